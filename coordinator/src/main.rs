@@ -39,6 +39,9 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Draw the trajectory and time-splitting figure of a run's output directory.
     Plot(plot::PlotArgs),
+    /// Evolve one island of a run: what `skyisles run` starts per island, and what to
+    /// start by hand for `skyisles run --external-workers`.
+    Worker(skyisles_worker::cli::WorkerArgs),
 }
 
 /// Restores the default SIGPIPE action, so that `skyisles … | head` ends quietly like
@@ -61,6 +64,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(*args),
         Command::Experiment(args) => experiment::run(args),
         Command::Plot(args) => plot::run(args),
+        Command::Worker(args) => return skyisles_worker::cli::main(&args),
     };
     match result {
         Ok(code) => code,

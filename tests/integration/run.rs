@@ -380,3 +380,28 @@ fn bad_flags_and_config_exit_2_naming_the_flag() {
     }
     assert!(!sb.path().join("runs").exists(), "a refused run writes nothing");
 }
+
+/// What `cargo run --bin skyisles` and `cargo install` give a user is the `skyisles`
+/// executable alone: copied into an empty folder, with no other program on PATH, it must
+/// run its islands (the workers are the same executable).
+#[test]
+fn the_skyisles_executable_alone_runs_islands() {
+    let sb = Sandbox::new();
+    let bin = sb.path().join("bin");
+    std::fs::create_dir(&bin).unwrap();
+    let lone = bin.join("skyisles");
+    std::fs::copy(skyisles_tests::bin("skyisles"), &lone).unwrap();
+    let id = run_id("lone");
+    let done = run(std::process::Command::new(&lone)
+        .current_dir(sb.path())
+        .env("PATH", &bin)
+        .env_remove("RUST_LOG")
+        .args(["run", "--run-id", &id, "--out", "out", "--islands", "ga:1,ipso:1", "--population", "12"])
+        .args(["--max-generations", "30", "--seed", "3", "--json"]))
+    .expect_code(0);
+    let summary: Value = serde_json::from_str(&done.stdout).expect("--json prints JSON");
+    assert_eq!(summary["islands"].as_array().map(Vec::len), Some(2), "{summary}");
+    assert_eq!(summary["lost_islands"].as_array().map(Vec::len), Some(0), "{summary}");
+    assert!(sb.path().join("out/result.json").is_file());
+    assert_clean(&id);
+}

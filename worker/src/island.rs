@@ -21,8 +21,8 @@ use skyisles_transport::{
     ControlReceiver, CoordinatorStatus, Emigrant, Endpoint, EpochInbox, MigrantReceiver, MigrantSender, Progress,
     ProgressSender, Received, Role, RunId, RunSpace, Sizing, WakeListener,
 };
-use skyisles_worker::WorkerPlan;
-use skyisles_worker::records::{HistoryRecord, MigrationRecord, RecordWriter};
+use crate::WorkerPlan;
+use crate::records::{HistoryRecord, MigrationRecord, RecordWriter};
 
 /// Why the loop ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,11 +1,14 @@
 //! The island worker of a skyisles run, as a library: the plan a coordinator hands its
-//! workers ([`plan`]) and the per-island record files they leave behind ([`records`]).
-//! The `skyisles-worker` binary runs one island of a plan; the coordinator
+//! workers ([`plan`]), the island loop ([`island`]), the per-island record files they
+//! leave behind ([`records`]) and the command line ([`cli`]). `skyisles worker` and the
+//! `skyisles-worker` binary are both thin wiring over [`cli::main`]; the coordinator
 //! (`skyisles run`) writes the plan and reads the records back.
 //!
 //! Architecture invariant: this crate never names iceoryx2; everything that crosses
 //! processes goes through `skyisles-transport`.
 
+pub mod cli;
+pub mod island;
 pub mod plan;
 pub mod records;
 

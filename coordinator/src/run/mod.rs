@@ -1,7 +1,7 @@
 //! `skyisles run`: the island runtime's coordinator (and the BCD baseline).
 //!
 //! - [`config`]: every flag and the run config file, checked in one place;
-//! - [`supervise`]: the coordinator proper — starts one `skyisles-worker` per island,
+//! - [`supervise`]: the coordinator proper — starts one `skyisles worker` process per island,
 //!   keeps the global best it is sent, applies the global stop criteria, handles dead
 //!   workers and signals (tokio: child processes, signals, timers);
 //! - [`display`]: the live progress display on a terminal;
@@ -96,7 +96,7 @@ pub struct RunArgs {
     /// Run id naming the run's shared memory [default: UTC time and process id].
     #[arg(long, value_name = "ID")]
     run_id: Option<String>,
-    /// Start no workers: wait for one `skyisles-worker --plan <out>/islands/plan.json
+    /// Start no workers: wait for one `skyisles worker --plan <out>/islands/plan.json
     /// --island I` per island, started by hand or by a service manager.
     #[arg(long)]
     external_workers: bool,

@@ -1,7 +1,7 @@
 //! The coordinator of an island run.
 //!
 //! It writes the worker plan, opens the run's transport space, starts one
-//! `skyisles-worker` per island (or waits for workers started by hand), and then runs
+//! `skyisles worker` process per island (or waits for workers started by hand), and then runs
 //! one loop on a single-threaded tokio runtime (iceoryx2 ports stay on the thread that
 //! made them; children are spawned from the main thread, so their parent-death signal
 //! fires only when the process dies): every tick it drains the progress reports, keeps
@@ -164,15 +164,10 @@ pub fn run(config: &RunConfig, model: &Model, source: String, display: Display) 
     runtime.block_on(supervise(config, model, source, display))
 }
 
-fn worker_binary() -> PathBuf {
-    if let Some(p) = std::env::var_os("SKYISLES_WORKER") {
-        return PathBuf::from(p);
-    }
-    let sibling = std::env::current_exe().ok().and_then(|e| e.parent().map(|d| d.join("skyisles-worker")));
-    match sibling {
-        Some(p) if p.exists() => p,
-        _ => PathBuf::from("skyisles-worker"),
-    }
+/// The program the workers run: this very executable, as `skyisles worker` (so that
+/// `cargo run --bin skyisles` and `cargo install` need no second binary beside it).
+fn worker_binary() -> anyhow::Result<PathBuf> {
+    std::env::current_exe().context("cannot locate the skyisles executable to start the workers")
 }
 
 fn unix_now_s() -> f64 {
@@ -217,7 +212,7 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
             plan,
             plan_path,
             problem,
-            worker_bin: worker_binary(),
+            worker_bin: worker_binary()?,
             slots: (0..n)
                 .map(|id| Slot {
                     id,
@@ -257,7 +252,7 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
             // Printed whatever the log level: the person starting the workers needs it.
             eprintln!("waiting for {n} workers; start each island with:");
             for id in 0..n {
-                eprintln!("  skyisles-worker --plan {} --island {id}", c.plan_path.display());
+                eprintln!("  {} worker --plan {} --island {id}", c.worker_bin.display(), c.plan_path.display());
             }
         } else {
             for id in 0..n {
@@ -290,7 +285,7 @@ impl Coordinator<'_> {
             .open(self.plan.log_path(id))
             .with_context(|| format!("cannot open {}", self.plan.log_path(id).display()))?;
         let mut cmd = Command::new(&self.worker_bin);
-        cmd.arg("--plan").arg(&self.plan_path).arg("--island").arg(id.to_string());
+        cmd.arg("worker").arg("--plan").arg(&self.plan_path).arg("--island").arg(id.to_string());
         if resume {
             cmd.arg("--resume");
         }

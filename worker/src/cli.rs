@@ -1,0 +1,82 @@
+//! The worker's command line, shared by the `skyisles worker` subcommand (what the
+//! coordinator starts) and the `skyisles-worker` binary: both parse [`WorkerArgs`] and
+//! call [`main`].
+//!
+//! Exit codes: 0 stopped by the coordinator (or by SIGINT/SIGTERM, after a final
+//! report); 1 a failure; 2 bad arguments or plan; 3 the coordinator is gone.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use crate::WorkerPlan;
+use crate::island::{self, Exit};
+
+/// Evolve one island of a skyisles run (started by `skyisles run`, or by hand to join
+/// a coordinator started with `--external-workers`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct WorkerArgs {
+    /// The run's worker plan, `<out>/islands/plan.json`.
+    #[arg(long, value_name = "FILE")]
+    pub plan: PathBuf,
+    /// The island this worker evolves (0-based).
+    #[arg(long, value_name = "I")]
+    pub island: u32,
+    /// Resume the island from its last checkpoint, if it has one (used by the
+    /// coordinator's --respawn). In synchronous runs a resumed island migrates
+    /// asynchronously: its neighbours no longer wait for it.
+    #[arg(long)]
+    pub resume: bool,
+    /// Give up when no coordinator shows up within this many seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
+    pub join_timeout: f64,
+}
+
+/// Prints an error line on stderr; a closed or full stderr is not a reason to panic.
+fn report(message: std::fmt::Arguments<'_>) {
+    let _ = writeln!(std::io::stderr(), "error: {message}");
+}
+
+/// Runs one island as `args` say, with logs on stderr, and returns the exit code.
+pub fn main(args: &WorkerArgs) -> ExitCode {
+    // A second initialization (a host program that has its own subscriber) is harmless.
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .try_init();
+    let plan = match WorkerPlan::read(&args.plan) {
+        Ok(plan) => plan,
+        Err(e) => {
+            report(format_args!("{e}"));
+            return ExitCode::from(2);
+        }
+    };
+    if args.island >= plan.island_count() {
+        report(format_args!("--island {}: the plan has islands 0..{}", args.island, plan.island_count()));
+        return ExitCode::from(2);
+    }
+    let join_timeout = match Duration::try_from_secs_f64(args.join_timeout) {
+        Ok(d) => d,
+        Err(_) => {
+            report(format_args!("--join-timeout: {} is not a number of seconds", args.join_timeout));
+            return ExitCode::from(2);
+        }
+    };
+    match island::run(&plan, args.island, args.resume, join_timeout) {
+        Ok(Exit::Stopped) => ExitCode::SUCCESS,
+        Ok(Exit::CoordinatorGone) => {
+            tracing::warn!(island = args.island, "the coordinator is gone; exiting");
+            ExitCode::from(3)
+        }
+        Err(e) => {
+            tracing::error!(island = args.island, "{e:#}");
+            report(format_args!("{e:#}"));
+            ExitCode::from(1)
+        }
+    }
+}
