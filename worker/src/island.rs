@@ -1,30 +1,27 @@
-//! The worker's loop: step the island, exchange migrants, report progress, obey the
-//! coordinator, checkpoint, and leave when told to or when the coordinator is gone.
+//! One island of a run in this process: the plan's island on the evolve crate's
+//! [`Executor`], with the shared-memory [`IpcMigrator`] (migration, the coordinator's
+//! control, signals, the coordinator's liveness) and three observers: the history
+//! file, the progress reports and the checkpoints.
 //!
-//! Asynchronous migration: every `migration_interval` generations the island sends a
-//! batch of emigrants to its out-neighbours and takes whatever batches have arrived,
-//! never waiting. Synchronous migration: at the end of epoch `e` the island sends its
-//! batch tagged `e`, then waits for the epoch-`e` batch of every live in-neighbour and
-//! takes them in a fixed order (source island, then batch position); it starts epoch
-//! `e + 1` only when the coordinator's `epoch_limit` allows. It reports exactly once per
-//! epoch, which is what the coordinator's deterministic stop decision reads.
-//!
-//! Migrants are re-evaluated on receipt: the receiver trusts no objective it is sent.
+//! Reports: asynchronous islands report on improvement, every [`REPORT_EVERY`]
+//! generations and at the generation limit; synchronous islands report exactly once
+//! per epoch, which is what the coordinator's deterministic stop decision reads.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use serde::{Deserialize, Serialize};
-use skyisles_evolve::{Individual, Island, Problem, Score, UavProblem};
-use skyisles_transport::{
-    ControlReceiver, CoordinatorStatus, Emigrant, Endpoint, EpochInbox, MigrantReceiver, MigrantSender, Progress,
-    ProgressSender, Received, Role, RunId, RunSpace, Sizing, WakeListener,
+use skyisles_evolve::{
+    Ending, Executor, Island, IslandSnapshot, LoopError, Observer, Problem, Score, UavProblem, View,
 };
-use crate::WorkerPlan;
-use crate::records::{HistoryRecord, MigrationRecord, RecordWriter};
+use skyisles_transport::{Endpoint, Progress, ProgressSender, Role, RunId, RunSpace, Sizing};
 
-/// Why the loop ended.
+use crate::WorkerPlan;
+use crate::migrate::IpcMigrator;
+use crate::records::{HistoryRecord, RecordWriter};
+
+/// Why the worker ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Exit {
     /// Stopped by the coordinator or a signal, after the final report.
@@ -37,17 +34,11 @@ pub enum Exit {
 const REPORT_EVERY: u64 = 10;
 /// How often the island's state is saved.
 const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
-/// How often the coordinator's liveness is checked.
-const LIVENESS_EVERY: Duration = Duration::from_millis(250);
-/// How long a worker waits for the coordinator to acknowledge its final report.
-const FINAL_ACK_TIMEOUT: Duration = Duration::from_secs(2);
-/// Sleep of an idle worker between checks.
-const IDLE_WAIT: Duration = Duration::from_millis(50);
 
 /// What a checkpoint file holds (bincode, serde).
 #[derive(Debug, Serialize, Deserialize)]
 struct Checkpoint {
-    island: Island,
+    island: IslandSnapshot,
     epoch: u64,
     migrants_in: u64,
     migrants_out: u64,
@@ -68,37 +59,6 @@ fn read_checkpoint(path: &Path) -> anyhow::Result<Option<Checkpoint>> {
     }
 }
 
-enum Input {
-    Async(MigrantReceiver),
-    Sync(EpochInbox),
-}
-
-struct Worker<'p> {
-    plan: &'p WorkerPlan,
-    id: u32,
-    problem: UavProblem,
-    island: Island,
-    endpoint: Endpoint,
-    wake: WakeListener,
-    control: ControlReceiver,
-    progress: ProgressSender,
-    sender: Option<MigrantSender>,
-    input: Input,
-    history: RecordWriter,
-    migrations: RecordWriter,
-    epoch: u64,
-    migrants_in: u64,
-    migrants_out: u64,
-    migrants_rejected: u64,
-    reported_best: Option<Score>,
-    last_checkpoint: Instant,
-    last_liveness: Instant,
-    started: Instant,
-    join_timeout: Duration,
-    coordinator_seen: bool,
-    run_started_unix_s: f64,
-}
-
 /// Runs island `id` of `plan` until stopped.
 pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> anyhow::Result<Exit> {
     let problem = plan.problem().map_err(|e| anyhow::anyhow!(e))?;
@@ -106,293 +66,168 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     let run_id = RunId::new(&plan.run_id)?;
     let space = RunSpace::new(run_id, Sizing::new(plan.island_count(), plan.migration.migrants)?)?;
     let endpoint = Endpoint::open(&space, Role::Worker(id))?;
-    let wake = endpoint.wake_listener()?;
-    let control = endpoint.control_receiver()?;
     let progress = endpoint.progress_sender(id, genome_len)?;
-    let targets = plan.targets(id);
-    let sender = if targets.is_empty() { None } else { Some(endpoint.migrant_sender(id, genome_len, &targets)?) };
 
     let checkpoint = if resume { read_checkpoint(&plan.checkpoint_path(id))? } else { None };
     let resumed = checkpoint.is_some();
+    let config = &plan.islands[id as usize];
     let (island, epoch, counters) = match checkpoint {
         Some(c) => {
-            tracing::info!(island = id, generation = c.island.generation(), "resuming from the checkpoint");
-            (c.island, c.epoch, (c.migrants_in, c.migrants_out, c.migrants_rejected))
+            let island = Island::resume(config, c.island)
+                .with_context(|| format!("{}: not island {id}'s", plan.checkpoint_path(id).display()))?;
+            tracing::info!(island = id, generation = island.generation(), "resuming from the checkpoint");
+            (island, c.epoch, [c.migrants_in, c.migrants_out, c.migrants_rejected])
         }
-        None => {
-            let config = plan.islands[id as usize].clone();
-            (Island::new(&problem, config, plan.seed, u64::from(id))?, 0, (0, 0, 0))
-        }
+        None => (Island::new(&problem, config.clone(), plan.seed, u64::from(id))?, 0, [0; 3]),
     };
     // A resumed island of a synchronous run has missed its neighbours' batches: it
     // migrates asynchronously from now on, and the coordinator no longer has anyone
     // wait for it.
-    let receiver = endpoint.migrant_receiver(&plan.sources(id), genome_len)?;
-    let input = if plan.migration.sync && !resume {
-        Input::Sync(EpochInbox::new(receiver, epoch))
-    } else {
-        Input::Async(receiver)
-    };
-    let history = RecordWriter::append(&plan.history_path(id)).context("history file")?;
-    let migrations = RecordWriter::append(&plan.migrations_path(id)).context("migrations file")?;
-    let now = Instant::now();
-    let mut worker = Worker {
-        plan,
+    let sync = plan.migration.sync && !resume;
+    let mut migrator = IpcMigrator::open(plan, id, endpoint, &problem, sync, join_timeout, epoch, counters)?;
+    let mut history = HistoryFile {
         id,
-        problem,
-        island,
-        endpoint,
-        wake,
-        control,
-        progress,
-        sender,
-        input,
-        history,
-        migrations,
-        epoch,
-        migrants_in: counters.0,
-        migrants_out: counters.1,
-        migrants_rejected: counters.2,
-        reported_best: None,
-        last_checkpoint: now,
-        last_liveness: now - LIVENESS_EVERY,
-        started: now,
-        join_timeout,
-        coordinator_seen: false,
-        run_started_unix_s: plan.started_unix_s,
+        out: RecordWriter::append(&plan.history_path(id)).context("history file")?,
+        skip_start: resumed,
     };
-    tracing::info!(
-        island = id,
-        algorithm = worker.island.config().algorithm.name(),
-        sync = plan.migration.sync,
-        resumed,
-        "worker started"
-    );
-    if !resumed {
-        worker.record_history()?;
+    let mut checkpoints = Checkpoints { path: plan.checkpoint_path(id), last: Instant::now() };
+    let mut reports = Reports { id, progress, sync, max_generations: plan.max_generations, reported_best: None };
+    tracing::info!(island = id, algorithm = config.algorithm.name(), sync, resumed, "worker started");
+
+    let finished = Executor::new(&problem, island)
+        .migrate_with(&mut migrator)
+        .observe(&mut history)
+        .observe(&mut checkpoints)
+        .observe(&mut reports)
+        .run()
+        .map_err(|e| anyhow::anyhow!(e))?;
+    match finished.ending {
+        Ending::Abandoned => Ok(Exit::CoordinatorGone),
+        Ending::Requested | Ending::Criteria(_) => {
+            migrator.await_final_ack(finished.island.generation()).map_err(|e| anyhow::anyhow!(e))
+        }
     }
-    // A first checkpoint at once, so a worker killed early is resumed, not restarted.
-    worker.checkpoint()?;
-    // The "ready" report: every port of this island exists.
-    worker.report(false)?;
-    let exit = match worker.input {
-        Input::Async(_) => worker.run_async(),
-        Input::Sync(_) => worker.run_sync(),
-    }?;
-    worker.finish(exit)
 }
 
-impl Worker<'_> {
-    fn run_async(&mut self) -> anyhow::Result<Option<Exit>> {
-        let interval = self.plan.migration.interval;
-        loop {
-            if let Some(exit) = self.check()? {
-                return Ok(exit);
-            }
-            if self.island.generation() >= self.plan.max_generations {
-                self.wake.wait(IDLE_WAIT)?;
-                continue;
-            }
-            self.step()?;
-            let generation = self.island.generation();
-            if generation % interval == 0 {
-                self.emigrate(generation / interval - 1)?;
-                self.epoch = generation / interval;
-            }
-            self.immigrate_async()?;
-            let improved = self.improved();
-            if improved || generation % REPORT_EVERY == 0 || generation >= self.plan.max_generations {
-                self.report(false)?;
-            }
-            self.maybe_checkpoint()?;
-        }
-    }
+/// Appends one history row per generation to the island's `history.csv`.
+struct HistoryFile {
+    id: u32,
+    out: RecordWriter,
+    /// A resumed island's starting generation is already in the file.
+    skip_start: bool,
+}
 
-    /// `Ok(None)` inside means "stop requested": the caller finishes normally.
-    fn run_sync(&mut self) -> anyhow::Result<Option<Exit>> {
-        let interval = self.plan.migration.interval;
-        loop {
-            if let Some(exit) = self.check()? {
-                return Ok(exit);
-            }
-            let full_end = (self.epoch + 1) * interval;
-            let end = full_end.min(self.plan.max_generations);
-            if self.island.generation() >= self.plan.max_generations || self.epoch >= self.control.state().epoch_limit {
-                self.wake.wait(IDLE_WAIT)?;
-                continue;
-            }
-            while self.island.generation() < end {
-                self.step()?;
-                if let Some(exit) = self.check()? {
-                    return Ok(exit);
-                }
-            }
-            if end == full_end {
-                self.emigrate(self.epoch)?;
-                if let Some(exit) = self.await_epoch(self.epoch)? {
-                    return Ok(exit);
-                }
-            }
-            self.epoch += 1;
-            self.report(false)?;
-            self.maybe_checkpoint()?;
-        }
-    }
-
-    /// Handles the control state, signals and the coordinator's liveness. `Some(None)`:
-    /// stop normally; `Some(Some(exit))`: leave at once.
-    fn check(&mut self) -> anyhow::Result<Option<Option<Exit>>> {
-        let state = *self.control.poll()?;
-        if state.stop {
-            return Ok(Some(None));
-        }
-        if self.endpoint.termination_requested() {
-            tracing::info!(island = self.id, "termination requested");
-            return Ok(Some(None));
-        }
-        if self.last_liveness.elapsed() >= LIVENESS_EVERY {
-            self.last_liveness = Instant::now();
-            match self.endpoint.coordinator_status()? {
-                CoordinatorStatus::Alive => self.coordinator_seen = true,
-                CoordinatorStatus::Dead => return Ok(Some(Some(Exit::CoordinatorGone))),
-                CoordinatorStatus::Missing if self.coordinator_seen || self.started.elapsed() > self.join_timeout => {
-                    return Ok(Some(Some(Exit::CoordinatorGone)));
-                }
-                CoordinatorStatus::Missing => {}
-            }
-        }
-        Ok(None)
-    }
-
-    fn step(&mut self) -> anyhow::Result<()> {
-        self.island.step(&self.problem);
-        self.record_history()
-    }
-
-    fn record_history(&mut self) -> anyhow::Result<()> {
-        let best = self.island.best().evaluation;
-        let stats = self.island.statistics();
-        self.history.write(&HistoryRecord {
+impl HistoryFile {
+    fn write(&mut self, island: &Island) -> std::io::Result<()> {
+        let best = island.best().evaluation;
+        let stats = island.statistics();
+        self.out.write(&HistoryRecord {
             island: self.id,
-            generation: self.island.generation(),
+            generation: island.generation(),
             best_mbit: if best.feasible { UavProblem::delivered_mbit(&best) } else { 0.0 },
             best_feasible: best.feasible,
             mean_fitness: stats.mean_fitness,
             feasible_fraction: stats.feasible_fraction,
-            evaluations: self.island.evaluations(),
-        })?;
-        Ok(())
+            evaluations: island.evaluations(),
+        })
+    }
+}
+
+impl Observer for HistoryFile {
+    fn started(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        if !self.skip_start {
+            self.write(view.island)?;
+        }
+        Ok(self.out.flush()?)
     }
 
-    /// Whether the island's best improved since the last report.
-    fn improved(&self) -> bool {
-        let now = self.island.best_score();
-        self.reported_best.is_none_or(|r| now.improves_on(r, 0.0))
+    fn stepped(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        Ok(self.write(view.island)?)
     }
 
-    fn emigrate(&mut self, epoch: u64) -> anyhow::Result<()> {
-        let Some(sender) = self.sender.as_mut() else { return Ok(()) };
-        let chosen = self.island.emigrants(self.plan.migration.migrants as usize, &self.plan.migration.selection);
-        if chosen.is_empty() {
-            return Ok(());
-        }
-        // The wire carries finite numbers only; the receiver re-evaluates anyway.
-        let finite = |v: f64| if v.is_finite() { v } else { f64::MAX };
-        let batch: Vec<Emigrant<'_>> = chosen
-            .iter()
-            .map(|m| Emigrant {
-                genome: &m.genome,
-                objective: finite(m.evaluation.objective),
-                violation: finite(m.evaluation.violation),
-                feasible: m.evaluation.feasible,
-            })
-            .collect();
-        sender.send_batch(epoch, self.island.generation(), &batch)?;
-        self.migrants_out += batch.len() as u64;
-        Ok(())
-    }
-
-    fn immigrate_async(&mut self) -> anyhow::Result<()> {
-        let Input::Async(receiver) = &mut self.input else { return Ok(()) };
-        let mut received = Vec::new();
-        while let Some(r) = receiver.receive()? {
-            match r {
-                Received::Accepted(m) => received.push(m),
-                Received::Rejected(rejection) => {
-                    self.migrants_rejected += 1;
-                    tracing::debug!(island = self.id, ?rejection, "migrant rejected");
-                }
-            }
-        }
-        self.take(received)
-    }
-
-    /// Immigrates received migrants batch by batch (source island, epoch), in order.
-    fn take(&mut self, received: Vec<skyisles_transport::Migrant>) -> anyhow::Result<()> {
-        if received.is_empty() {
-            return Ok(());
-        }
-        let mut batches: Vec<((u32, u64), Vec<skyisles_transport::Migrant>)> = Vec::new();
-        for m in received {
-            let key = (m.island, m.epoch);
-            match batches.iter_mut().find(|(k, _)| *k == key) {
-                Some((_, batch)) => batch.push(m),
-                None => batches.push((key, vec![m])),
-            }
-        }
-        let time_s = unix_now_s() - self.run_started_unix_s;
-        for ((from, _), batch) in batches {
-            let generation = batch[0].generation;
-            let migrants: Vec<Individual> =
-                batch.into_iter().map(|m| Individual::evaluated(&self.problem, m.genome)).collect();
-            let objective = migrants.iter().map(|m| m.evaluation.objective).fold(f64::INFINITY, f64::min);
-            let stats = self.island.immigrate(&migrants, &self.plan.migration.replacement);
-            self.migrants_in += stats.accepted as u64;
-            self.migrants_rejected += stats.malformed as u64;
-            self.migrations.write(&MigrationRecord {
-                time_s,
-                from,
-                to: self.id,
-                generation,
-                objective,
-                accepted: stats.accepted as u32,
-            })?;
+    fn migrated(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        if view.migration.epoch_completed || view.island.generation() % REPORT_EVERY == 0 {
+            self.out.flush()?;
         }
         Ok(())
     }
 
-    /// Synchronous mode: waits for every live in-neighbour's batch of `epoch` and
-    /// immigrates them. `Some(..)` when the wait was cut short (see [`Worker::check`]).
-    fn await_epoch(&mut self, epoch: u64) -> anyhow::Result<Option<Option<Exit>>> {
-        loop {
-            if let Some(exit) = self.check()? {
-                return Ok(Some(exit));
-            }
-            let dead = self.control.state().dead;
-            let Input::Sync(inbox) = &mut self.input else { unreachable!("synchronous input") };
-            inbox.stash().set_dead_islands(dead);
-            if let Some(migrants) = inbox.try_take(epoch)? {
-                self.migrants_rejected += inbox.take_rejections().len() as u64;
-                self.take(migrants)?;
-                return Ok(None);
-            }
-            self.wake.wait(IDLE_WAIT)?;
-        }
+    fn finished(&mut self, _view: &View<'_>, _ending: &Ending) -> Result<(), LoopError> {
+        Ok(self.out.flush()?)
+    }
+}
+
+/// Saves the island's whole state at start, every [`CHECKPOINT_EVERY`] and at the end.
+struct Checkpoints {
+    path: PathBuf,
+    last: Instant,
+}
+
+impl Checkpoints {
+    fn write(&mut self, view: &View<'_>) -> anyhow::Result<()> {
+        self.last = Instant::now();
+        let m = view.migration;
+        let checkpoint = Checkpoint {
+            island: view.island.snapshot(),
+            epoch: m.epoch,
+            migrants_in: m.migrants_in,
+            migrants_out: m.migrants_out,
+            migrants_rejected: m.migrants_rejected,
+        };
+        let bytes = bincode::serde::encode_to_vec(&checkpoint, BINCODE).context("encoding the checkpoint")?;
+        let tmp = self.path.with_extension("bin.tmp");
+        std::fs::write(&tmp, bytes)
+            .and_then(|()| std::fs::rename(&tmp, &self.path))
+            .with_context(|| format!("cannot write {}", self.path.display()))?;
+        tracing::trace!(generation = view.island.generation(), "checkpoint written");
+        Ok(())
+    }
+}
+
+impl Observer for Checkpoints {
+    fn started(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        // At once, so a worker killed early is resumed, not restarted.
+        Ok(self.write(view)?)
     }
 
-    fn report(&mut self, final_report: bool) -> anyhow::Result<()> {
-        let best = self.island.best();
-        let stats = self.island.statistics();
+    fn migrated(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        if self.last.elapsed() >= CHECKPOINT_EVERY {
+            self.write(view)?;
+        }
+        Ok(())
+    }
+
+    fn finished(&mut self, view: &View<'_>, _ending: &Ending) -> Result<(), LoopError> {
+        Ok(self.write(view)?)
+    }
+}
+
+/// Sends progress reports to the coordinator: the "ready" report at start, the
+/// reports of the loop, and the final report of a normal stop.
+struct Reports {
+    id: u32,
+    progress: ProgressSender,
+    sync: bool,
+    max_generations: u64,
+    reported_best: Option<Score>,
+}
+
+impl Reports {
+    fn send(&mut self, view: &View<'_>, final_report: bool) -> Result<(), LoopError> {
+        let island = view.island;
+        let best = island.best();
+        let stats = island.statistics();
+        let m = view.migration;
         let finite = |v: f64| if v.is_finite() { v } else { f64::MAX };
         let mean = if stats.mean_fitness.is_nan() { f64::INFINITY } else { stats.mean_fitness };
         let report = Progress {
             island: self.id,
-            generation: self.island.generation(),
-            epoch: self.epoch,
-            evaluations: self.island.evaluations(),
-            migrants_in: self.migrants_in,
-            migrants_out: self.migrants_out,
-            migrants_rejected: self.migrants_rejected,
+            generation: island.generation(),
+            epoch: m.epoch,
+            evaluations: island.evaluations(),
+            migrants_in: m.migrants_in,
+            migrants_out: m.migrants_out,
+            migrants_rejected: m.migrants_rejected,
             best_objective: finite(best.evaluation.objective),
             best_violation: finite(best.evaluation.violation),
             best_feasible: best.evaluation.feasible,
@@ -403,62 +238,33 @@ impl Worker<'_> {
             ..Progress::default()
         };
         self.progress.send(&report)?;
-        self.reported_best = Some(self.island.best_score());
-        self.history.flush()?;
-        self.migrations.flush()?;
+        self.reported_best = Some(island.best_score());
         Ok(())
     }
 
-    fn maybe_checkpoint(&mut self) -> anyhow::Result<()> {
-        if self.last_checkpoint.elapsed() >= CHECKPOINT_EVERY {
-            self.checkpoint()?;
-        }
-        Ok(())
-    }
-
-    fn checkpoint(&mut self) -> anyhow::Result<()> {
-        self.last_checkpoint = Instant::now();
-        let checkpoint = Checkpoint {
-            island: self.island.clone(),
-            epoch: self.epoch,
-            migrants_in: self.migrants_in,
-            migrants_out: self.migrants_out,
-            migrants_rejected: self.migrants_rejected,
-        };
-        let bytes = bincode::serde::encode_to_vec(&checkpoint, BINCODE).context("encoding the checkpoint")?;
-        let path = self.plan.checkpoint_path(self.id);
-        let tmp = path.with_extension("bin.tmp");
-        std::fs::write(&tmp, bytes)
-            .and_then(|()| std::fs::rename(&tmp, &path))
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        tracing::trace!(island = self.id, generation = self.island.generation(), "checkpoint written");
-        Ok(())
-    }
-
-    /// Sends the final report and waits until the coordinator holds it.
-    fn finish(mut self, exit: Option<Exit>) -> anyhow::Result<Exit> {
-        self.history.flush()?;
-        self.migrations.flush()?;
-        self.checkpoint()?;
-        if let Some(exit) = exit {
-            return Ok(exit);
-        }
-        self.report(true)?;
-        let deadline = Instant::now() + FINAL_ACK_TIMEOUT;
-        while Instant::now() < deadline {
-            if self.control.poll()?.finals.contains(self.id) {
-                tracing::info!(island = self.id, generation = self.island.generation(), "stopped");
-                return Ok(Exit::Stopped);
-            }
-            if self.endpoint.coordinator_status()? != CoordinatorStatus::Alive {
-                return Ok(Exit::CoordinatorGone);
-            }
-            self.wake.wait(IDLE_WAIT)?;
-        }
-        bail!("the coordinator did not acknowledge the final report within {FINAL_ACK_TIMEOUT:?}")
+    /// Whether the island's best improved since the last report.
+    fn improved(&self, island: &Island) -> bool {
+        self.reported_best.is_none_or(|r| island.best_score().improves_on(r, 0.0))
     }
 }
 
-fn unix_now_s() -> f64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+impl Observer for Reports {
+    fn started(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        // The "ready" report: every port of this island exists.
+        self.send(view, false)
+    }
+
+    fn migrated(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        let generation = view.island.generation();
+        let due = if self.sync {
+            view.migration.epoch_completed
+        } else {
+            self.improved(view.island) || generation % REPORT_EVERY == 0 || generation >= self.max_generations
+        };
+        if due { self.send(view, false) } else { Ok(()) }
+    }
+
+    fn finished(&mut self, view: &View<'_>, ending: &Ending) -> Result<(), LoopError> {
+        if *ending == Ending::Abandoned { Ok(()) } else { self.send(view, true) }
+    }
 }

@@ -9,6 +9,7 @@
 
 pub mod cli;
 pub mod island;
+pub mod migrate;
 pub mod plan;
 pub mod records;
 

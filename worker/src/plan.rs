@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use skyisles_evolve::{IslandConfig, Replacement, Selection, Topology, UavInit, UavProblem};
+use skyisles_evolve::{IslandConfig, UavInit, UavProblem};
 use skyisles_model::{Model, Scenario};
 use thiserror::Error;
 
@@ -33,24 +33,9 @@ pub enum PlanError {
     },
 }
 
-/// How the islands exchange migrants: the same settings in the coordinator's checked
-/// configuration and in the plan every worker reads.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Migration {
-    /// Who sends migrants to whom.
-    pub topology: Topology,
-    /// Generations between migrations (one epoch).
-    pub interval: u64,
-    /// Migrants per batch (k).
-    pub migrants: u32,
-    /// Which members emigrate.
-    pub selection: Selection,
-    /// Which residents immigrants replace.
-    pub replacement: Replacement,
-    /// Synchronous migration (epoch barrier) instead of asynchronous.
-    pub sync: bool,
-}
+/// How the islands exchange migrants (the evolve crate's settings, shared with the
+/// coordinator's checked configuration and the in-process archipelago).
+pub use skyisles_evolve::Migration;
 
 /// One run's plan, the same for every island.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

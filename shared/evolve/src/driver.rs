@@ -1,14 +1,15 @@
-//! The single-island driver: the one loop that steps an island, records its
-//! history and stops it. A coordinator of many islands uses the same pieces
-//! ([`Island`], [`StopTracker`]) with migration between generations.
+//! The single-island driver: one island on the [`Executor`] with a history observer
+//! and the stop criteria.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use crate::island::{ConfigError, Island, IslandConfig};
+use crate::algorithm::ConfigError;
+use crate::executor::{Ending, Executor, LoopError, Observer, View};
+use crate::island::{Island, IslandConfig};
 use crate::problem::{Individual, Problem};
-use crate::stop::{StopCriteria, StopReason, StopTracker};
+use crate::stop::{StopCriteria, StopReason};
 use crate::swarm::IpsoConfig;
 
 /// The state of a run after one generation.
@@ -62,37 +63,49 @@ impl Outcome {
 /// generation bound), so the inertia schedule spans the run's budget as the seed's
 /// t/T does; at the default budget of 6000 nothing changes. Any other horizon is
 /// used as given.
-pub fn run<P: Problem + ?Sized>(
-    problem: &P,
+pub fn run(
+    problem: &dyn Problem,
     config: &IslandConfig,
     stop: &StopCriteria,
     seed: u64,
 ) -> Result<Outcome, ConfigError> {
-    let start = Instant::now();
     let mut config = config.clone();
     if config.algorithm.horizon() == Some(IpsoConfig::DEFAULT_HORIZON) && stop.max_generations != u64::MAX {
         config = config.with_generation_budget(stop.max_generations);
     }
-    let mut island = Island::new(problem, config, seed, 0)?;
-    let mut tracker = StopTracker::new(stop.clone());
+    let island = Island::new(problem, config, seed, 0)?;
     let mut history = Vec::new();
-    let reason = loop {
-        history.push(record(&island));
-        if let Some(reason) =
-            tracker.observe(island.generation(), island.best_score(), island.evaluations(), start.elapsed())
-        {
-            break reason;
-        }
-        island.step(problem);
-    };
+    let finished = Executor::new(problem, island)
+        .stop_when(stop.clone())
+        .observe(History(&mut history))
+        .run()
+        .expect("an isolated island with an in-memory history cannot fail");
+    let Ending::Criteria(reason) = finished.ending else { unreachable!("only the stop criteria end an isolated run") };
+    let island = finished.island;
     Ok(Outcome {
         best: island.best().clone(),
         history,
         stop: reason,
         generations: island.generation(),
         evaluations: island.evaluations(),
-        elapsed: start.elapsed(),
+        elapsed: finished.elapsed,
     })
+}
+
+/// Collects one [`GenerationRecord`] per generation, the starting population first.
+#[derive(Debug)]
+pub struct History<'h>(pub &'h mut Vec<GenerationRecord>);
+
+impl Observer for History<'_> {
+    fn started(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        self.0.push(record(view.island));
+        Ok(())
+    }
+
+    fn stepped(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        self.0.push(record(view.island));
+        Ok(())
+    }
 }
 
 /// The history record of an island's current state.
@@ -129,8 +142,8 @@ mod secs {
 mod tests {
     use super::*;
     use crate::benchmarks::{Benchmark, TestFunction};
-    use crate::island::AlgorithmConfig;
     use crate::problem::ConstraintHandling;
+    use crate::registry::AlgorithmConfig;
     use crate::uav::UavProblem;
 
     /// 1500 generations of the default population (100), with IPSO's inertia
@@ -268,7 +281,7 @@ mod tests {
         // At the default budget the default horizon is the budget: nothing changes.
         let long = StopCriteria { max_generations: IpsoConfig::DEFAULT_HORIZON, ..stop };
         let island = Island::new(&problem, default.clone(), 4, 0).unwrap();
-        assert_eq!(island.config().algorithm.horizon(), Some(long.max_generations));
+        assert_eq!(island.algorithm().horizon(), Some(long.max_generations));
         // The GA and PSO have no horizon.
         let mut ga = AlgorithmConfig::by_name("ga").unwrap();
         ga.set_horizon(7);

@@ -33,13 +33,15 @@
 //! claim that the GA leads at high power. The earlier defaults were U = 10 and 2
 //! elites (GA 56.2 Mbit at 40 dBW from the seed's starts).
 
+use std::any::Any;
+
 use rand::RngCore;
 use rand_distr::Normal;
 use serde::{Deserialize, Serialize};
 
-use crate::island::{ConfigError, StepContext};
+use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_state, save_state};
 use crate::operators::{arithmetic_crossover, cumulate, gaussian_mutation, roulette_pick, roulette_weights};
-use crate::problem::{Evaluation, Individual, Problem};
+use crate::problem::{ConstraintHandling, Evaluation, Individual, Problem};
 
 /// Parameters of the GA, with the seed's defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -111,41 +113,50 @@ struct Scratch {
     cumulative: Vec<f64>,
 }
 
-/// The GA's population. Serializes to the members alone.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+impl Algorithm for GaConfig {
+    fn name(&self) -> &'static str {
+        "ga"
+    }
+
+    fn population(&self) -> usize {
+        self.population
+    }
+
+    fn set_population(&mut self, population: usize) {
+        GaConfig::set_population(self, population);
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        GaConfig::validate(self)
+    }
+
+    fn init(&self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> Box<dyn Population> {
+        let members = (0..self.population).map(|_| ctx.start(problem, rng)).collect();
+        Box::new(GaState { config: self.clone(), members, scratch: Scratch::default() })
+    }
+
+    fn restore(&self, saved: &[u8]) -> Result<Box<dyn Population>, ConfigError> {
+        let members: Vec<Individual> = restore_state("ga", saved)?;
+        if members.len() != self.population {
+            return Err(ConfigError::new("ga.state", format!("{} members, not {}", members.len(), self.population)));
+        }
+        Ok(Box::new(GaState { config: self.clone(), members, scratch: Scratch::default() }))
+    }
+}
+
+/// The GA's population. Saves the members alone (the parameters come with the
+/// algorithm, the buffers are rebuilt).
+#[derive(Debug, Clone)]
 pub struct GaState {
+    config: GaConfig,
     /// The current members, in no particular order.
     pub members: Vec<Individual>,
-    #[serde(skip)]
     scratch: Scratch,
 }
 
-impl PartialEq for GaState {
-    fn eq(&self, other: &Self) -> bool {
-        self.members == other.members
-    }
-}
-
-impl GaState {
-    /// A population of `config.population` heuristic starts.
-    pub(crate) fn init<P: Problem + ?Sized>(
-        config: &GaConfig,
-        problem: &P,
-        ctx: &StepContext,
-        rng: &mut dyn RngCore,
-    ) -> Self {
-        let members = (0..config.population).map(|_| ctx.start(problem, rng)).collect();
-        Self { members, scratch: Scratch::default() }
-    }
-
-    /// Advances one generation; returns the number of evaluations made.
-    pub(crate) fn step<P: Problem + ?Sized>(
-        &mut self,
-        config: &GaConfig,
-        problem: &P,
-        ctx: &StepContext,
-        rng: &mut dyn RngCore,
-    ) -> u64 {
+impl Population for GaState {
+    fn step(&mut self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> u64 {
+        let config = &self.config;
         let s = self.members.len();
         let d = problem.dimension();
         let sc = &mut self.scratch;
@@ -197,14 +208,36 @@ impl GaState {
         evaluations
     }
 
-    /// The evaluations of the current members.
-    pub(crate) fn evaluations(&self) -> impl Iterator<Item = &Evaluation> + Clone {
-        self.members.iter().map(|m| &m.evaluation)
+    fn best(&self, handling: ConstraintHandling) -> &Individual {
+        self.members.iter().min_by(|a, b| handling.compare(&a.evaluation, &b.evaluation)).expect("never empty")
     }
 
-    /// Puts `migrant` in place of member `slot`.
-    pub(crate) fn replace(&mut self, slot: usize, migrant: &Individual) {
+    fn len(&self) -> usize {
+        self.members.len()
+    }
+
+    fn member(&self, i: usize) -> &Individual {
+        &self.members[i]
+    }
+
+    fn current(&self, i: usize) -> &Evaluation {
+        &self.members[i].evaluation
+    }
+
+    fn replace(&mut self, slot: usize, migrant: &Individual, _ctx: &StepContext) {
         self.members[slot].clone_from(migrant);
+    }
+
+    fn save(&self) -> Vec<u8> {
+        save_state(&self.members)
+    }
+
+    fn clone_box(&self) -> Box<dyn Population> {
+        Box::new(self.clone())
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
     }
 }
 

@@ -1,126 +1,26 @@
 //! An island: one algorithm, its population and its random stream, advanced one
 //! generation at a time, able to send emigrants and take immigrants between
-//! generations. It knows nothing of processes or transport, and its whole state
-//! serializes (serde) so that a checkpoint or a respawned worker resumes it exactly.
+//! generations. It knows nothing of processes or transport; its whole state saves as
+//! an [`IslandSnapshot`], so that a checkpoint or a respawned worker resumes it
+//! exactly.
 //!
 //! The random stream is PCG-64 (M. E. O'Neill, "PCG: a family of simple fast
 //! space-efficient statistically good algorithms for random number generation",
 //! HMC-CS-2014-0905) seeded from the run seed, with the island id as the PCG
 //! stream selector, so islands of one run draw from distinct streams.
 
-use rand::RngCore;
+use std::sync::Arc;
+
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
-use crate::ga::{GaConfig, GaState};
+use crate::algorithm::{Algorithm, ConfigError, Population, StepContext};
 use crate::migration::{Replacement, Selection};
-use crate::operators::clamp_unit;
 use crate::problem::{ConstraintHandling, Evaluation, Individual, Problem, Score};
-use crate::swarm::{IpsoConfig, PsoConfig, SwarmState};
+use crate::registry::AlgorithmConfig;
 
 /// An individual sent from one island to another.
 pub type Migrant = Individual;
-
-/// A configuration value out of range.
-#[derive(Debug, Clone, PartialEq, Eq, Error)]
-#[error("invalid configuration `{field}`: {reason}")]
-pub struct ConfigError {
-    /// The offending field, e.g. `ga.mutation_rate`.
-    pub field: String,
-    /// Why it is rejected.
-    pub reason: String,
-}
-
-impl ConfigError {
-    pub(crate) fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self { field: field.into(), reason: reason.into() }
-    }
-}
-
-/// Which algorithm an island runs, with its parameters. Serialized externally
-/// tagged (`{"ipso": {"population": 50}}`, or `[algorithm.ipso]` in TOML) so that
-/// non-self-describing formats such as bincode can carry it too.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AlgorithmConfig {
-    /// The seed's GA (Algorithm 1).
-    Ga(GaConfig),
-    /// The seed's improved PSO (Algorithm 2).
-    Ipso(IpsoConfig),
-    /// The standard global-best PSO baseline.
-    Pso(PsoConfig),
-}
-
-impl Default for AlgorithmConfig {
-    fn default() -> Self {
-        Self::Ga(GaConfig::default())
-    }
-}
-
-impl AlgorithmConfig {
-    /// The algorithm's short name: `ga`, `ipso` or `pso`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Ga(_) => "ga",
-            Self::Ipso(_) => "ipso",
-            Self::Pso(_) => "pso",
-        }
-    }
-
-    /// The algorithm with the seed's defaults, by short name.
-    pub fn by_name(name: &str) -> Option<Self> {
-        match name.trim().to_ascii_lowercase().as_str() {
-            "ga" => Some(Self::Ga(GaConfig::default())),
-            "ipso" => Some(Self::Ipso(IpsoConfig::default())),
-            "pso" => Some(Self::Pso(PsoConfig::default())),
-            _ => None,
-        }
-    }
-
-    /// Sets the population (swarm) size; the GA keeps its elite's share.
-    pub fn set_population(&mut self, population: usize) {
-        match self {
-            Self::Ga(c) => c.set_population(population),
-            Self::Ipso(c) => c.population = population,
-            Self::Pso(c) => c.population = population,
-        }
-    }
-
-    /// Population (swarm) size.
-    pub fn population(&self) -> usize {
-        match self {
-            Self::Ga(c) => c.population,
-            Self::Ipso(c) => c.population,
-            Self::Pso(c) => c.population,
-        }
-    }
-
-    /// The inertia horizon T of IPSO; `None` for the algorithms without one.
-    pub fn horizon(&self) -> Option<u64> {
-        match self {
-            Self::Ipso(c) => Some(c.horizon),
-            Self::Ga(_) | Self::Pso(_) => None,
-        }
-    }
-
-    /// Sets IPSO's inertia horizon T to `generations` (the seed's t/T runs over
-    /// the generation budget); does nothing for the GA and the PSO baseline.
-    pub fn set_horizon(&mut self, generations: u64) {
-        if let Self::Ipso(c) = self {
-            c.horizon = generations;
-        }
-    }
-
-    /// Checks every parameter.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        match self {
-            Self::Ga(c) => c.validate(),
-            Self::Ipso(c) => c.validate(),
-            Self::Pso(c) => c.validate(),
-        }
-    }
-}
 
 /// Everything that defines how an island searches.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -156,46 +56,6 @@ impl IslandConfig {
     }
 }
 
-/// What an algorithm's generation needs to know besides its own state.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct StepContext {
-    pub handling: ConstraintHandling,
-    pub repair: bool,
-    /// Generations completed before this one.
-    pub generation: u64,
-}
-
-impl StepContext {
-    /// The individual adjustment into `[0, 1]`, then the optional repair. The one
-    /// place every algorithm brings a new genome back into shape.
-    pub fn adjust<P: Problem + ?Sized>(&self, problem: &P, genome: &mut [f64]) {
-        clamp_unit(genome);
-        if self.repair {
-            problem.repair(genome);
-            // A repair must stay inside the box; enforce it rather than trust it.
-            clamp_unit(genome);
-        }
-    }
-
-    /// A heuristic start: the problem's initial genome, adjusted and evaluated.
-    pub fn start<P: Problem + ?Sized>(&self, problem: &P, rng: &mut dyn RngCore) -> Individual {
-        let mut genome = problem.initial(rng);
-        assert_eq!(genome.len(), problem.dimension(), "Problem::initial returned a genome of the wrong length");
-        self.adjust(problem, &mut genome);
-        Individual::evaluated(problem, genome)
-    }
-}
-
-/// The algorithm-specific part of an island's state.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Population {
-    /// A GA population.
-    Ga(GaState),
-    /// An IPSO or PSO swarm.
-    Swarm(SwarmState),
-}
-
 /// What happened to a batch of immigrants.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct ImmigrationStats {
@@ -224,15 +84,53 @@ pub struct PopulationStats {
     pub feasible_fraction: f64,
 }
 
-/// An island of the archipelago.
+/// An island's whole state, as a checkpoint keeps it. It names its algorithm, so that
+/// it is never resumed under another one.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IslandSnapshot {
+    /// The algorithm's short name.
+    pub algorithm: String,
+    /// The genome length.
+    pub dimension: usize,
+    /// The population as [`Population::save`] wrote it.
+    pub population: Vec<u8>,
+    /// The random stream.
+    pub rng: Pcg64,
+    /// Generations completed.
+    pub generation: u64,
+    /// Evaluations made.
+    pub evaluations: u64,
+}
+
+/// An island of the archipelago.
+#[derive(Debug)]
 pub struct Island {
-    config: IslandConfig,
+    algorithm: Arc<dyn Algorithm>,
+    constraints: ConstraintHandling,
+    repair: bool,
     dimension: usize,
-    population: Population,
+    population: Box<dyn Population>,
     rng: Pcg64,
     generation: u64,
     evaluations: u64,
+}
+
+impl Clone for Island {
+    fn clone(&self) -> Self {
+        Self {
+            algorithm: Arc::clone(&self.algorithm),
+            population: self.population.clone_box(),
+            rng: self.rng.clone(),
+            ..*self
+        }
+    }
+}
+
+impl PartialEq for Island {
+    /// Same algorithm name, handling and repair, and the same saved state.
+    fn eq(&self, other: &Self) -> bool {
+        self.constraints == other.constraints && self.repair == other.repair && self.snapshot() == other.snapshot()
+    }
 }
 
 /// The random stream of island `island_id` in a run seeded with `run_seed`.
@@ -251,86 +149,134 @@ fn splitmix64(x: u64) -> u64 {
 }
 
 impl Island {
-    /// Creates an island and its initial population (which costs one evaluation
-    /// per member).
-    pub fn new<P: Problem + ?Sized>(
-        problem: &P,
+    /// Creates an island of a built-in algorithm and its initial population (which
+    /// costs one evaluation per member).
+    pub fn new(
+        problem: &dyn Problem,
         config: IslandConfig,
         run_seed: u64,
         island_id: u64,
     ) -> Result<Self, ConfigError> {
-        config.algorithm.validate()?;
+        Self::with_algorithm(
+            problem,
+            config.algorithm.to_shared(),
+            config.constraints,
+            config.repair,
+            run_seed,
+            island_id,
+        )
+    }
+
+    /// Creates an island of any [`Algorithm`] and its initial population.
+    pub fn with_algorithm(
+        problem: &dyn Problem,
+        algorithm: Arc<dyn Algorithm>,
+        constraints: ConstraintHandling,
+        repair: bool,
+        run_seed: u64,
+        island_id: u64,
+    ) -> Result<Self, ConfigError> {
+        algorithm.validate()?;
         if problem.dimension() == 0 {
             return Err(ConfigError::new("problem.dimension", "must be at least 1"));
         }
         let mut rng = island_rng(run_seed, island_id);
-        let ctx = StepContext { handling: config.constraints, repair: config.repair, generation: 0 };
-        let population = match &config.algorithm {
-            AlgorithmConfig::Ga(c) => Population::Ga(GaState::init(c, problem, &ctx, &mut rng)),
-            AlgorithmConfig::Ipso(c) => Population::Swarm(SwarmState::init(&c.params(), problem, &ctx, &mut rng)),
-            AlgorithmConfig::Pso(c) => Population::Swarm(SwarmState::init(&c.params(), problem, &ctx, &mut rng)),
-        };
-        let evaluations = config.algorithm.population() as u64;
-        Ok(Self { config, dimension: problem.dimension(), population, rng, generation: 0, evaluations })
+        let ctx = StepContext { handling: constraints, repair, generation: 0 };
+        let population = algorithm.init(problem, &ctx, &mut rng);
+        let evaluations = algorithm.population() as u64;
+        Ok(Self {
+            algorithm,
+            constraints,
+            repair,
+            dimension: problem.dimension(),
+            population,
+            rng,
+            generation: 0,
+            evaluations,
+        })
+    }
+
+    /// The island's whole state.
+    pub fn snapshot(&self) -> IslandSnapshot {
+        IslandSnapshot {
+            algorithm: self.algorithm.name().to_string(),
+            dimension: self.dimension,
+            population: self.population.save(),
+            rng: self.rng.clone(),
+            generation: self.generation,
+            evaluations: self.evaluations,
+        }
+    }
+
+    /// Resumes a built-in algorithm's island from `snapshot`.
+    pub fn resume(config: &IslandConfig, snapshot: IslandSnapshot) -> Result<Self, ConfigError> {
+        Self::restore(config.algorithm.to_shared(), config.constraints, config.repair, snapshot)
+    }
+
+    /// Resumes an island of `algorithm` from `snapshot`; refuses a snapshot of another
+    /// algorithm or of a population these parameters would not build.
+    pub fn restore(
+        algorithm: Arc<dyn Algorithm>,
+        constraints: ConstraintHandling,
+        repair: bool,
+        snapshot: IslandSnapshot,
+    ) -> Result<Self, ConfigError> {
+        algorithm.validate()?;
+        if snapshot.algorithm != algorithm.name() {
+            let reason = format!("is a {} island, not {}", snapshot.algorithm, algorithm.name());
+            return Err(ConfigError::new("snapshot.algorithm", reason));
+        }
+        let population = algorithm.restore(&snapshot.population)?;
+        let wrong_length = (0..population.len()).any(|i| population.member(i).genome.len() != snapshot.dimension);
+        if snapshot.dimension == 0 || wrong_length {
+            return Err(ConfigError::new("snapshot.dimension", "members do not have the snapshot's genome length"));
+        }
+        Ok(Self {
+            algorithm,
+            constraints,
+            repair,
+            dimension: snapshot.dimension,
+            population,
+            rng: snapshot.rng,
+            generation: snapshot.generation,
+            evaluations: snapshot.evaluations,
+        })
     }
 
     fn context(&self) -> StepContext {
-        StepContext { handling: self.config.constraints, repair: self.config.repair, generation: self.generation }
+        StepContext { handling: self.constraints, repair: self.repair, generation: self.generation }
     }
 
     /// Advances one generation. `problem` must be the one the island was created
     /// with (its dimension is checked).
-    pub fn step<P: Problem + ?Sized>(&mut self, problem: &P) {
+    pub fn step(&mut self, problem: &dyn Problem) {
         assert_eq!(problem.dimension(), self.dimension, "island stepped with a problem of another dimension");
         let ctx = self.context();
-        let evaluations = match (&mut self.population, &self.config.algorithm) {
-            (Population::Ga(s), AlgorithmConfig::Ga(c)) => s.step(c, problem, &ctx, &mut self.rng),
-            (Population::Swarm(s), AlgorithmConfig::Ipso(c)) => s.step(&c.params(), problem, &ctx, &mut self.rng),
-            (Population::Swarm(s), AlgorithmConfig::Pso(c)) => s.step(&c.params(), problem, &ctx, &mut self.rng),
-            _ => unreachable!("population kind always matches the algorithm"),
-        };
-        self.evaluations += evaluations;
+        self.evaluations += self.population.step(problem, &ctx, &mut self.rng);
         self.generation += 1;
     }
 
     /// The best solution the island holds (for a swarm: the global best).
     pub fn best(&self) -> &Individual {
-        match &self.population {
-            Population::Ga(s) => s
-                .members
-                .iter()
-                .min_by(|a, b| self.config.constraints.compare(&a.evaluation, &b.evaluation))
-                .expect("a population is never empty"),
-            Population::Swarm(s) => &s.global,
-        }
+        self.population.best(self.constraints)
     }
 
     /// The value a stop tracker follows: the constraint handling's score of the best.
     pub fn best_score(&self) -> Score {
-        self.config.constraints.score(&self.best().evaluation)
+        self.constraints.score(&self.best().evaluation)
     }
 
     /// The members migration chooses from (for a swarm: the personal bests).
     fn member_evaluations(&self) -> Vec<Evaluation> {
-        match &self.population {
-            Population::Ga(s) => s.evaluations().copied().collect(),
-            Population::Swarm(s) => s.evaluations().copied().collect(),
-        }
-    }
-
-    fn member(&self, i: usize) -> &Individual {
-        match &self.population {
-            Population::Ga(s) => &s.members[i],
-            Population::Swarm(s) => s.member(i),
-        }
+        (0..self.population.len()).map(|i| self.population.member(i).evaluation).collect()
     }
 
     /// Copies of up to `k` members chosen by `selection`, for sending away. The
     /// island keeps its members (migration copies, as in pagmo's `preserve`).
     pub fn emigrants(&mut self, k: usize, selection: &Selection) -> Vec<Migrant> {
         let members = self.member_evaluations();
-        let chosen = selection.select(&members, k, self.config.constraints, &mut self.rng);
-        chosen.into_iter().map(|i| self.member(i).clone()).collect()
+        let chosen = selection.select(&members, k, self.constraints, &mut self.rng);
+        chosen.into_iter().map(|i| self.population.member(i).clone()).collect()
     }
 
     /// Takes immigrants by `replacement`. Malformed ones are rejected and counted
@@ -339,13 +285,10 @@ impl Island {
         let (valid, invalid): (Vec<&Migrant>, Vec<&Migrant>) = migrants.iter().partition(|m| self.is_well_formed(m));
         let residents = self.member_evaluations();
         let incoming: Vec<Evaluation> = valid.iter().map(|m| m.evaluation).collect();
-        let plan = replacement.plan(&residents, &incoming, self.config.constraints, &mut self.rng);
+        let plan = replacement.plan(&residents, &incoming, self.constraints, &mut self.rng);
         let ctx = self.context();
         for &(slot, i) in &plan.moves {
-            match &mut self.population {
-                Population::Ga(s) => s.replace(slot, valid[i]),
-                Population::Swarm(s) => s.replace(slot, valid[i], &ctx),
-            }
+            self.population.replace(slot, valid[i], &ctx);
         }
         ImmigrationStats { accepted: plan.moves.len(), declined: plan.declined, malformed: invalid.len() }
     }
@@ -360,19 +303,22 @@ impl Island {
     /// Statistics of the current population (for a swarm: the particles' current
     /// positions as last evaluated).
     pub fn statistics(&self) -> PopulationStats {
-        let current: Vec<&Evaluation> = match &self.population {
-            Population::Ga(s) => s.evaluations().collect(),
-            Population::Swarm(s) => s.particles.iter().map(|p| &p.current).collect(),
-        };
+        let n = self.population.len();
+        let current: Vec<&Evaluation> = (0..n).map(|i| self.population.current(i)).collect();
         let finite: Vec<f64> = current.iter().map(|e| e.fitness).filter(|f| f.is_finite()).collect();
         let mean_fitness = if finite.is_empty() { f64::NAN } else { finite.iter().sum::<f64>() / finite.len() as f64 };
         let feasible = current.iter().filter(|e| e.feasible).count();
-        PopulationStats { mean_fitness, feasible_fraction: feasible as f64 / current.len() as f64 }
+        PopulationStats { mean_fitness, feasible_fraction: feasible as f64 / n as f64 }
     }
 
-    /// The configuration.
-    pub fn config(&self) -> &IslandConfig {
-        &self.config
+    /// The algorithm and its parameters.
+    pub fn algorithm(&self) -> &dyn Algorithm {
+        self.algorithm.as_ref()
+    }
+
+    /// How the island ranks infeasible solutions.
+    pub fn constraints(&self) -> ConstraintHandling {
+        self.constraints
     }
 
     /// The genome length.
@@ -391,8 +337,8 @@ impl Island {
     }
 
     /// The algorithm-specific state (population, velocities, personal bests).
-    pub fn population(&self) -> &Population {
-        &self.population
+    pub fn population(&self) -> &dyn Population {
+        self.population.as_ref()
     }
 }
 
@@ -400,32 +346,30 @@ impl Island {
 mod tests {
     use super::*;
     use crate::benchmarks::{Benchmark, TestFunction};
+    use crate::ga::GaConfig;
+    use crate::problem::ConstraintHandling;
 
     fn rastrigin() -> Benchmark {
         Benchmark::new(TestFunction::Rastrigin, 10)
     }
 
     fn small(name: &str) -> IslandConfig {
-        let mut algorithm = AlgorithmConfig::by_name(name).unwrap();
-        match &mut algorithm {
-            AlgorithmConfig::Ga(c) => c.population = 30,
-            AlgorithmConfig::Ipso(c) => {
-                c.population = 30;
-                c.horizon = 100;
-            }
-            AlgorithmConfig::Pso(c) => c.population = 30,
-        }
+        // Each algorithm's own defaults but the population (the GA keeps its 10 elites).
+        let mut algorithm: AlgorithmConfig =
+            serde_json::from_value(serde_json::json!({ name: { "population": 30 } })).unwrap();
+        algorithm.set_horizon(100);
         IslandConfig::with_algorithm(algorithm)
     }
 
     const ALGORITHMS: [&str; 3] = ["ga", "ipso", "pso"];
 
     fn encode(island: &Island) -> Vec<u8> {
-        bincode::serde::encode_to_vec(island, bincode::config::standard()).unwrap()
+        bincode::serde::encode_to_vec(island.snapshot(), bincode::config::standard()).unwrap()
     }
 
-    fn decode(bytes: &[u8]) -> Island {
-        bincode::serde::decode_from_slice(bytes, bincode::config::standard()).unwrap().0
+    fn decode(name: &str, bytes: &[u8]) -> Island {
+        let snapshot = bincode::serde::decode_from_slice(bytes, bincode::config::standard()).unwrap().0;
+        Island::resume(&small(name), snapshot).unwrap()
     }
 
     #[test]
@@ -474,7 +418,7 @@ mod tests {
             for _ in 0..50 {
                 first.step(&p);
             }
-            let mut resumed = decode(&encode(&first));
+            let mut resumed = decode(name, &encode(&first));
             assert_eq!(resumed, first);
             for _ in 0..50 {
                 resumed.step(&p);
@@ -539,7 +483,7 @@ mod tests {
             let stats = i.immigrate(&bad, &Replacement::Worst);
             assert_eq!(stats, ImmigrationStats { accepted: 0, declined: 0, malformed: 5 }, "{name}");
             assert_eq!(stats.rejected(), 5);
-            assert_eq!(i.population(), before.population(), "{name}: population untouched");
+            assert_eq!(i.population().save(), before.population().save(), "{name}: population untouched");
         }
     }
 
@@ -570,7 +514,7 @@ mod tests {
         }
         let m = migrant(vec![0.25; 10], -1.0);
         assert_eq!(i.immigrate(std::slice::from_ref(&m), &Replacement::Worst).accepted, 1);
-        let Population::Swarm(s) = i.population() else { panic!("a swarm") };
+        let s = &i.population().as_any().downcast_ref::<crate::Swarm>().expect("a swarm").state;
         let particle = s.particles.iter().find(|q| q.best == m).expect("the migrant's particle");
         assert_eq!(particle.position, m.genome);
         assert!(particle.velocity.iter().all(|&v| v == 0.0));
@@ -605,6 +549,123 @@ mod tests {
         assert_eq!(config.constraints, ConstraintHandling::Feasibility);
         assert!(config.repair);
         assert!(serde_json::from_str::<IslandConfig>(r#"{"algorithm": {"de": {}}}"#).is_err());
+    }
+
+    #[test]
+    fn a_snapshot_resumes_only_its_own_algorithm_and_intact_state() {
+        let p = rastrigin();
+        let ga = Island::new(&p, small("ga"), 1, 0).unwrap();
+        let e = Island::resume(&small("ipso"), ga.snapshot()).unwrap_err();
+        assert_eq!(e.field, "snapshot.algorithm");
+        assert!(e.reason.contains("ga"), "{e}");
+        let mut cut = ga.snapshot();
+        cut.population.truncate(cut.population.len() / 2);
+        assert_eq!(Island::resume(&small("ga"), cut).unwrap_err().field, "ga.state");
+        let mut other_size = small("ga");
+        other_size.algorithm.set_population(31);
+        assert_eq!(Island::resume(&other_size, ga.snapshot()).unwrap_err().field, "ga.state");
+        let mut wrong_dimension = ga.snapshot();
+        wrong_dimension.dimension = 11;
+        assert_eq!(Island::resume(&small("ga"), wrong_dimension).unwrap_err().field, "snapshot.dimension");
+    }
+
+    /// Adding an algorithm is one `Algorithm` + `Population` implementation: this
+    /// random search runs on an island, on the executor and migrates, with no other
+    /// change anywhere.
+    mod a_new_algorithm {
+        use std::any::Any;
+        use std::sync::Arc;
+
+        use rand::{Rng, RngCore};
+
+        use super::*;
+        use crate::algorithm::{Algorithm, Population, StepContext};
+        use crate::executor::{Ending, Executor};
+        use crate::stop::{StopCriteria, StopReason};
+
+        #[derive(Debug, Clone)]
+        struct RandomSearch(usize);
+
+        #[derive(Debug, Clone)]
+        struct Samples(Vec<Individual>);
+
+        impl Algorithm for RandomSearch {
+            fn name(&self) -> &'static str {
+                "random"
+            }
+            fn population(&self) -> usize {
+                self.0
+            }
+            fn set_population(&mut self, population: usize) {
+                self.0 = population;
+            }
+            fn validate(&self) -> Result<(), ConfigError> {
+                if self.0 == 0 { Err(ConfigError::new("random.population", "must be at least 1")) } else { Ok(()) }
+            }
+            fn init(&self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> Box<dyn Population> {
+                Box::new(Samples((0..self.0).map(|_| ctx.start(problem, rng)).collect()))
+            }
+            fn restore(&self, _saved: &[u8]) -> Result<Box<dyn Population>, ConfigError> {
+                Err(ConfigError::new("random.state", "not saved"))
+            }
+        }
+
+        impl Population for Samples {
+            fn step(&mut self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> u64 {
+                for m in &mut self.0 {
+                    let genome: Vec<f64> = (0..problem.dimension()).map(|_| rng.random()).collect();
+                    let candidate = Individual::evaluated(problem, genome);
+                    if ctx.handling.better(&candidate.evaluation, &m.evaluation) {
+                        *m = candidate;
+                    }
+                }
+                self.0.len() as u64
+            }
+            fn best(&self, handling: ConstraintHandling) -> &Individual {
+                self.0.iter().min_by(|a, b| handling.compare(&a.evaluation, &b.evaluation)).unwrap()
+            }
+            fn len(&self) -> usize {
+                self.0.len()
+            }
+            fn member(&self, i: usize) -> &Individual {
+                &self.0[i]
+            }
+            fn current(&self, i: usize) -> &Evaluation {
+                &self.0[i].evaluation
+            }
+            fn replace(&mut self, slot: usize, migrant: &Individual, _ctx: &StepContext) {
+                self.0[slot] = migrant.clone();
+            }
+            fn save(&self) -> Vec<u8> {
+                Vec::new()
+            }
+            fn clone_box(&self) -> Box<dyn Population> {
+                Box::new(self.clone())
+            }
+            fn as_any(&self) -> &dyn Any {
+                self
+            }
+        }
+
+        #[test]
+        fn runs_on_the_executor_and_trades_migrants_with_a_ga() {
+            let p = rastrigin();
+            let island =
+                Island::with_algorithm(&p, Arc::new(RandomSearch(8)), ConstraintHandling::Paper, false, 3, 0).unwrap();
+            assert_eq!(island.algorithm().name(), "random");
+            let first = island.best().evaluation.objective;
+            let stop = StopCriteria { max_generations: 20, stagnation: 0, ..Default::default() };
+            let done = Executor::new(&p, island).stop_when(stop).run().unwrap();
+            assert_eq!(done.ending, Ending::Criteria(StopReason::MaxGenerations { generations: 20 }));
+            let mut random = done.island;
+            assert_eq!(random.evaluations(), 8 + 20 * 8);
+            assert!(random.best().evaluation.objective <= first);
+            let mut ga = Island::new(&p, small("ga"), 3, 1).unwrap();
+            let best_ga = ga.emigrants(1, &Selection::Best);
+            let stats = random.immigrate(&best_ga, &Replacement::Worst);
+            assert_eq!(stats.accepted + stats.declined, 1);
+            assert_eq!(ga.immigrate(&random.emigrants(2, &Selection::Best), &Replacement::Worst).malformed, 0);
+        }
     }
 
     #[test]

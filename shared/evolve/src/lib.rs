@@ -3,71 +3,70 @@
 //! single-island driver.
 //!
 //! The shape follows argmin and pagmo2: a [`Problem`] is a small pure trait over
-//! normalized genomes in `[0, 1]^d`; an [`Island`] advances its algorithm one
-//! generation at a time and serializes whole; selection, replacement and topology
-//! are separate pure pieces ([`migration`]); only a driver ([`run`], or a
-//! coordinator using [`StopTracker`]) loops and stops. Nothing here does I/O or
-//! knows about processes.
+//! normalized genomes in `[0, 1]^d`; an [`Algorithm`] (parameters) starts a
+//! [`Population`] (the running search) that an [`Island`] advances one generation at a
+//! time and saves whole ([`IslandSnapshot`]); the built-in algorithms are listed once,
+//! in [`registry`]. Only the [`Executor`] loops: it steps an island, applies the stop
+//! criteria, lets a [`Migrator`] exchange individuals and tells its [`Observer`]s.
+//! Selection, replacement and topology are separate pure pieces ([`migration`]). The
+//! single-island driver ([`run`]), the in-process [`archipelago`] ([`evolve`]) and the
+//! worker process all run that one loop. Nothing here does I/O or knows about
+//! processes.
 //!
 //! The seed is T. V. Chien, N. M. Quan, O.-S. Shin, V.-D. Nguyen, "Metaheuristic
 //! Optimization of Trajectory and Dynamic Time Splitting for UAV Communication
 //! Systems", arXiv 2504.20425.
 //!
-//! # Two islands on a ring, by hand
+//! # Three islands on a ring, in one process
 //!
 //! ```
-//! use std::time::Instant;
 //! use skyisles_evolve::*;
 //!
 //! let problem = Benchmark::new(TestFunction::Rastrigin, 5);
-//! let config = IslandConfig::with_algorithm(AlgorithmConfig::by_name("ipso").unwrap());
-//! let mut islands: Vec<Island> =
-//!     (0..2).map(|id| Island::new(&problem, config.clone(), 42, id).unwrap()).collect();
-//! let topology: Topology = "ring".parse().unwrap();
-//! let mut tracker = StopTracker::new(StopCriteria { max_generations: 50, ..Default::default() });
-//! let start = Instant::now();
-//! loop {
-//!     let best = islands.iter().map(Island::best_score).min_by(Score::total_cmp).unwrap();
-//!     let evaluations = islands.iter().map(Island::evaluations).sum();
-//!     if tracker.observe(islands[0].generation(), best, evaluations, start.elapsed()).is_some() {
-//!         break;
-//!     }
-//!     for island in &mut islands {
-//!         island.step(&problem);
-//!     }
-//!     if islands[0].generation() % 10 == 0 {
-//!         let outgoing: Vec<Vec<Migrant>> =
-//!             islands.iter_mut().map(|i| i.emigrants(2, &Selection::Best)).collect();
-//!         for (from, migrants) in outgoing.iter().enumerate() {
-//!             for to in topology.targets(from, islands.len()) {
-//!                 islands[to].immigrate(migrants, &Replacement::Fair);
-//!             }
-//!         }
-//!     }
-//! }
-//! assert_eq!(islands[0].generation(), 50);
+//! let islands = ["ga", "ipso", "pso"]
+//!     .map(|name| IslandConfig::with_algorithm(AlgorithmConfig::by_name(name).unwrap()))
+//!     .to_vec();
+//! let migration = Migration {
+//!     topology: "ring".parse().unwrap(),
+//!     interval: 10,
+//!     migrants: 2,
+//!     selection: Selection::Best,
+//!     replacement: Replacement::Fair,
+//!     sync: true,
+//! };
+//! let stop = StopCriteria { max_generations: 50, ..Default::default() };
+//! let outcome = evolve(&problem, &ArchipelagoConfig { islands, migration, stop, seed: 42 }).unwrap();
+//! assert_eq!(outcome.stop, StopReason::MaxGenerations { generations: 50 });
+//! assert!(outcome.islands.iter().all(|i| i.generations == 50));
 //! ```
 
+pub mod algorithm;
+pub mod archipelago;
 pub mod benchmarks;
 pub mod driver;
+pub mod executor;
 pub mod ga;
 pub mod island;
 pub mod migration;
 pub mod operators;
 pub mod problem;
+pub mod registry;
 pub mod stop;
 pub mod swarm;
 pub mod uav;
 
-pub use benchmarks::{Benchmark, TestFunction};
-pub use driver::{GenerationRecord, Outcome, run};
-pub use ga::GaConfig;
-pub use island::{
-    AlgorithmConfig, ConfigError, ImmigrationStats, Island, IslandConfig, Migrant, Population, PopulationStats,
-    island_rng,
+pub use algorithm::{Algorithm, ConfigError, Population, StepContext};
+pub use archipelago::{
+    ArchipelagoConfig, ArchipelagoError, ArchipelagoOutcome, ChannelMigrator, IslandOutcome, evolve,
 };
-pub use migration::{PolicyParseError, Replacement, ReplacementPlan, Selection, Topology, TopologyError};
+pub use benchmarks::{Benchmark, TestFunction};
+pub use driver::{GenerationRecord, History, Outcome, run};
+pub use executor::{Ending, Executor, Finished, Gate, Isolated, LoopError, MigrationStatus, Migrator, Observer, View};
+pub use ga::GaConfig;
+pub use island::{ImmigrationStats, Island, IslandConfig, IslandSnapshot, Migrant, PopulationStats, island_rng};
+pub use migration::{Migration, PolicyParseError, Replacement, ReplacementPlan, Selection, Topology, TopologyError};
 pub use problem::{ConstraintHandling, Evaluation, Individual, Problem, Score};
+pub use registry::AlgorithmConfig;
 pub use stop::{StopCriteria, StopReason, StopTracker};
-pub use swarm::{Inertia, IpsoConfig, PsoConfig};
+pub use swarm::{Inertia, IpsoConfig, PsoConfig, Swarm};
 pub use uav::{UavInit, UavProblem, v_shape_solution};

@@ -342,6 +342,25 @@ impl FromStr for Replacement {
     }
 }
 
+/// How the islands of a run exchange migrants: the same settings in a worker plan,
+/// the coordinator's configuration and the in-process archipelago.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Migration {
+    /// Who sends migrants to whom.
+    pub topology: Topology,
+    /// Generations between migrations (one epoch).
+    pub interval: u64,
+    /// Migrants per batch (k).
+    pub migrants: u32,
+    /// Which members emigrate.
+    pub selection: Selection,
+    /// Which residents immigrants replace.
+    pub replacement: Replacement,
+    /// Synchronous migration (epoch barrier) instead of asynchronous.
+    pub sync: bool,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

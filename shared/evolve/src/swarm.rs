@@ -36,14 +36,16 @@
 //! new particle): the old velocity pointed away from a point it no longer holds.
 //! Velocities and personal bests of all other particles persist.
 
+use std::any::Any;
+
 use rand::{Rng, RngCore};
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
+use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_state, save_state};
 use crate::ga::check_rate;
-use crate::island::{ConfigError, StepContext};
 use crate::operators::clamp_unit;
-use crate::problem::{Evaluation, Individual, Problem};
+use crate::problem::{ConstraintHandling, Evaluation, Individual, Problem};
 
 /// Parameters of IPSO, with the seed's defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -200,6 +202,66 @@ impl PsoConfig {
     }
 }
 
+impl Algorithm for IpsoConfig {
+    fn name(&self) -> &'static str {
+        "ipso"
+    }
+
+    fn population(&self) -> usize {
+        self.population
+    }
+
+    fn set_population(&mut self, population: usize) {
+        self.population = population;
+    }
+
+    fn horizon(&self) -> Option<u64> {
+        Some(self.horizon)
+    }
+
+    fn set_horizon(&mut self, generations: u64) {
+        self.horizon = generations;
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        IpsoConfig::validate(self)
+    }
+
+    fn init(&self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> Box<dyn Population> {
+        Box::new(Swarm::init(self.params(), problem, ctx, rng))
+    }
+
+    fn restore(&self, saved: &[u8]) -> Result<Box<dyn Population>, ConfigError> {
+        Ok(Box::new(Swarm::restore(self.name(), self.params(), saved)?))
+    }
+}
+
+impl Algorithm for PsoConfig {
+    fn name(&self) -> &'static str {
+        "pso"
+    }
+
+    fn population(&self) -> usize {
+        self.population
+    }
+
+    fn set_population(&mut self, population: usize) {
+        self.population = population;
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        PsoConfig::validate(self)
+    }
+
+    fn init(&self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> Box<dyn Population> {
+        Box::new(Swarm::init(self.params(), problem, ctx, rng))
+    }
+
+    fn restore(&self, saved: &[u8]) -> Result<Box<dyn Population>, ConfigError> {
+        Ok(Box::new(Swarm::restore(self.name(), self.params(), saved)?))
+    }
+}
+
 impl SwarmParams {
     fn validate(&self, name: &'static str) -> Result<(), ConfigError> {
         let field = |f: &str| format!("{name}.{f}");
@@ -240,14 +302,17 @@ pub struct SwarmState {
     pub global: Individual,
 }
 
-impl SwarmState {
+/// A running swarm: the parameters of the variant that built it and its state.
+#[derive(Debug, Clone)]
+pub struct Swarm {
+    params: SwarmParams,
+    /// Particles and global best (what is saved).
+    pub state: SwarmState,
+}
+
+impl Swarm {
     /// A swarm of heuristic starts with zero velocities.
-    pub(crate) fn init<P: Problem + ?Sized>(
-        params: &SwarmParams,
-        problem: &P,
-        ctx: &StepContext,
-        rng: &mut dyn RngCore,
-    ) -> Self {
+    fn init(params: SwarmParams, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> Self {
         let d = problem.dimension();
         let particles: Vec<Particle> = (0..params.population)
             .map(|_| {
@@ -261,22 +326,41 @@ impl SwarmState {
             .min_by(|a, b| ctx.handling.compare(&a.evaluation, &b.evaluation))
             .expect("a swarm has at least two particles")
             .clone();
-        Self { particles, global }
+        Self { params, state: SwarmState { particles, global } }
     }
 
-    /// Advances one generation at generation index `ctx.generation`; returns the
-    /// number of evaluations made.
-    pub(crate) fn step<P: Problem + ?Sized>(
-        &mut self,
-        params: &SwarmParams,
-        problem: &P,
-        ctx: &StepContext,
-        rng: &mut dyn RngCore,
-    ) -> u64 {
+    fn restore(name: &str, params: SwarmParams, saved: &[u8]) -> Result<Self, ConfigError> {
+        let state: SwarmState = restore_state(name, saved)?;
+        if state.particles.len() != params.population {
+            let reason = format!("{} particles, not {}", state.particles.len(), params.population);
+            return Err(ConfigError::new(format!("{name}.state"), reason));
+        }
+        Ok(Self { params, state })
+    }
+
+    fn update_global(&mut self, handling: ConstraintHandling) {
+        let state = &mut self.state;
+        let best = state
+            .particles
+            .iter()
+            .map(|p| &p.best)
+            .min_by(|a, b| handling.compare(&a.evaluation, &b.evaluation))
+            .expect("a swarm is never empty");
+        if handling.better(&best.evaluation, &state.global.evaluation) {
+            state.global.clone_from(best);
+        }
+    }
+}
+
+impl Population for Swarm {
+    /// Advances one generation at generation index `ctx.generation`.
+    fn step(&mut self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> u64 {
+        let params = self.params;
         let w = params.inertia.at(ctx.generation);
         let vmax = params.velocity_limit.unwrap_or(f64::INFINITY);
-        let gbest = &self.global.genome;
-        for p in &mut self.particles {
+        let state = &mut self.state;
+        let gbest = &state.global.genome;
+        for p in &mut state.particles {
             let genes = p.position.iter_mut().zip(p.velocity.iter_mut()).zip(&p.best.genome).zip(gbest);
             for (((x, v), pbest), gbest) in genes {
                 let r1: f64 = rng.random();
@@ -292,10 +376,10 @@ impl SwarmState {
                 p.best.evaluation = p.current;
             }
         }
-        self.update_global(ctx);
+        self.update_global(ctx.handling);
         if let Some((rate, sigma)) = params.mutation {
             let noise = Normal::new(0.0, sigma).expect("validated mutation_sigma");
-            for p in &mut self.particles {
+            for p in &mut self.state.particles {
                 for g in p.position.iter_mut() {
                     if rng.random::<f64>() < rate {
                         *g += noise.sample(rng);
@@ -304,40 +388,47 @@ impl SwarmState {
                 clamp_unit(&mut p.position);
             }
         }
-        self.particles.len() as u64
+        self.state.particles.len() as u64
     }
 
-    fn update_global(&mut self, ctx: &StepContext) {
-        let best = self
-            .particles
-            .iter()
-            .map(|p| &p.best)
-            .min_by(|a, b| ctx.handling.compare(&a.evaluation, &b.evaluation))
-            .expect("a swarm is never empty");
-        if ctx.handling.better(&best.evaluation, &self.global.evaluation) {
-            self.global.clone_from(best);
-        }
+    fn best(&self, _handling: ConstraintHandling) -> &Individual {
+        &self.state.global
     }
 
-    /// The personal bests' evaluations: what migration selects from.
-    pub(crate) fn evaluations(&self) -> impl Iterator<Item = &Evaluation> + Clone {
-        self.particles.iter().map(|p| &p.best.evaluation)
+    fn len(&self) -> usize {
+        self.state.particles.len()
     }
 
-    /// The personal best of particle `i`.
-    pub(crate) fn member(&self, i: usize) -> &Individual {
-        &self.particles[i].best
+    /// The personal best of particle `i`: what migration selects from.
+    fn member(&self, i: usize) -> &Individual {
+        &self.state.particles[i].best
+    }
+
+    fn current(&self, i: usize) -> &Evaluation {
+        &self.state.particles[i].current
     }
 
     /// Puts `migrant` in place of particle `slot` (position and personal best;
     /// zero velocity) and updates the global best.
-    pub(crate) fn replace(&mut self, slot: usize, migrant: &Individual, ctx: &StepContext) {
-        let p = &mut self.particles[slot];
+    fn replace(&mut self, slot: usize, migrant: &Individual, ctx: &StepContext) {
+        let p = &mut self.state.particles[slot];
         p.position.clone_from(&migrant.genome);
         p.velocity.fill(0.0);
         p.current = migrant.evaluation;
         p.best.clone_from(migrant);
-        self.update_global(ctx);
+        self.update_global(ctx.handling);
+    }
+
+    fn save(&self) -> Vec<u8> {
+        save_state(&self.state)
+    }
+
+    fn clone_box(&self) -> Box<dyn Population> {
+        Box::new(self.clone())
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
     }
 }
 

@@ -1,0 +1,155 @@
+//! What an island algorithm is, as two small traits after argmin's `Solver` (parameters
+//! that start and advance a search) and its `State` (what the search holds between
+//! generations):
+//!
+//! - [`Algorithm`]: the parameters. It validates itself, builds the initial
+//!   [`Population`] and restores a saved one.
+//! - [`Population`]: the running search. It advances one generation at a time, names
+//!   its best, offers its members to emigrant selection, takes immigrants into a slot,
+//!   and saves itself as bytes.
+//!
+//! An [`Island`](crate::Island) drives any pair of them; the built-in algorithms are
+//! registered by name in [`registry`](crate::registry). Nothing here does I/O or
+//! knows about processes or migration transport.
+
+use std::any::Any;
+use std::fmt::Debug;
+
+use rand::RngCore;
+use thiserror::Error;
+
+use crate::operators::clamp_unit;
+use crate::problem::{ConstraintHandling, Evaluation, Individual, Problem};
+
+/// A configuration value out of range.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("invalid configuration `{field}`: {reason}")]
+pub struct ConfigError {
+    /// The offending field, e.g. `ga.mutation_rate`.
+    pub field: String,
+    /// Why it is rejected.
+    pub reason: String,
+}
+
+impl ConfigError {
+    /// A rejection of `field` for `reason`.
+    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self { field: field.into(), reason: reason.into() }
+    }
+}
+
+/// What an algorithm's generation needs to know besides its own state.
+#[derive(Debug, Clone, Copy)]
+pub struct StepContext {
+    /// How infeasible solutions are ranked.
+    pub handling: ConstraintHandling,
+    /// Whether the problem's repair follows the adjustment into `[0, 1]`.
+    pub repair: bool,
+    /// Generations completed before this one.
+    pub generation: u64,
+}
+
+impl StepContext {
+    /// The individual adjustment into `[0, 1]`, then the optional repair. The one
+    /// place every algorithm brings a new genome back into shape.
+    pub fn adjust(&self, problem: &dyn Problem, genome: &mut [f64]) {
+        clamp_unit(genome);
+        if self.repair {
+            problem.repair(genome);
+            // A repair must stay inside the box; enforce it rather than trust it.
+            clamp_unit(genome);
+        }
+    }
+
+    /// A heuristic start: the problem's initial genome, adjusted and evaluated.
+    pub fn start(&self, problem: &dyn Problem, rng: &mut dyn RngCore) -> Individual {
+        let mut genome = problem.initial(rng);
+        assert_eq!(genome.len(), problem.dimension(), "Problem::initial returned a genome of the wrong length");
+        self.adjust(problem, &mut genome);
+        Individual::evaluated(problem, genome)
+    }
+}
+
+/// An algorithm's parameters: they check themselves and start (or restore) a search.
+pub trait Algorithm: Debug + Send + Sync {
+    /// The short name the registry knows it by (`ga`, `ipso`, `pso`, …).
+    fn name(&self) -> &'static str;
+
+    /// The population (swarm) size.
+    fn population(&self) -> usize;
+
+    /// Sets the population size (an algorithm with derived sizes keeps their shares).
+    fn set_population(&mut self, population: usize);
+
+    /// A schedule horizon in generations that should span the run's budget (IPSO's
+    /// inertia T); `None` for algorithms without one.
+    fn horizon(&self) -> Option<u64> {
+        None
+    }
+
+    /// Sets the horizon of [`Algorithm::horizon`]; nothing for algorithms without one.
+    fn set_horizon(&mut self, _generations: u64) {}
+
+    /// Checks every parameter, naming the first one out of range.
+    fn validate(&self) -> Result<(), ConfigError>;
+
+    /// The initial population (one evaluation per member).
+    fn init(&self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> Box<dyn Population>;
+
+    /// A population saved by [`Population::save`] with these parameters.
+    fn restore(&self, saved: &[u8]) -> Result<Box<dyn Population>, ConfigError>;
+}
+
+/// A running search: what an algorithm holds from one generation to the next.
+pub trait Population: Debug + Send {
+    /// Advances one generation; returns the number of evaluations made.
+    fn step(&mut self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> u64;
+
+    /// The best solution held (for a swarm: the global best).
+    fn best(&self, handling: ConstraintHandling) -> &Individual;
+
+    /// The number of members emigrant selection and immigrant replacement work on.
+    fn len(&self) -> usize;
+
+    /// Never true: a population has at least one member.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Member `i` as migration sees it (for a swarm: particle `i`'s personal best).
+    fn member(&self, i: usize) -> &Individual;
+
+    /// The evaluation of member `i`'s current point, for population statistics (for
+    /// a swarm: the particle's position as last evaluated).
+    fn current(&self, i: usize) -> &Evaluation;
+
+    /// Puts `migrant` in place of member `slot`.
+    fn replace(&mut self, slot: usize, migrant: &Individual, ctx: &StepContext);
+
+    /// The whole state as bytes, for [`Algorithm::restore`].
+    fn save(&self) -> Vec<u8>;
+
+    /// A copy of the population.
+    fn clone_box(&self) -> Box<dyn Population>;
+
+    /// The concrete type, for tests and tools that inspect one algorithm's state.
+    fn as_any(&self) -> &dyn Any;
+}
+
+/// The binary form of saved populations (bincode's standard configuration).
+pub(crate) const BINCODE: bincode::config::Configuration = bincode::config::standard();
+
+/// Saves a serde state as bytes.
+pub(crate) fn save_state<T: serde::Serialize>(state: &T) -> Vec<u8> {
+    bincode::serde::encode_to_vec(state, BINCODE).expect("an in-memory population always encodes")
+}
+
+/// Restores a serde state saved by [`save_state`], refusing trailing or missing bytes.
+pub(crate) fn restore_state<T: serde::de::DeserializeOwned>(name: &str, saved: &[u8]) -> Result<T, ConfigError> {
+    let bad = |reason: String| ConfigError::new(format!("{name}.state"), reason);
+    let (state, used) = bincode::serde::decode_from_slice(saved, BINCODE).map_err(|e| bad(e.to_string()))?;
+    if used != saved.len() {
+        return Err(bad(format!("{} trailing bytes", saved.len() - used)));
+    }
+    Ok(state)
+}

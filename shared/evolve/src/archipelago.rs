@@ -1,0 +1,493 @@
+//! An archipelago in one process: one thread per island, each island on its own
+//! [`Executor`] with a [`ChannelMigrator`], migrants carried by channels along the
+//! topology's edges, and one board where the islands post their bests and the global
+//! stop is decided. The same migration settings ([`Migration`]) and the same loop as
+//! the multi-process run, so it serves as a library and as the test bed of the
+//! migration protocol.
+//!
+//! Synchronous migration is deterministic: at the end of epoch `e` every island sends
+//! its batch, waits for the epoch-`e` batch of each in-neighbour and takes them in
+//! source order; the last island to finish epoch `e` applies the stop criteria to the
+//! global best of that epoch, and every island stops at that same epoch. Asynchronous
+//! migration never waits for a neighbour; the stop criteria follow the slowest island.
+
+use std::collections::BTreeMap;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use crate::algorithm::ConfigError;
+use crate::executor::{Ending, Executor, Gate, LoopError, MigrationStatus, Migrator};
+use crate::island::{Island, IslandConfig, Migrant};
+use crate::migration::Migration;
+use crate::problem::{Individual, Problem, Score};
+use crate::stop::{StopCriteria, StopReason, StopTracker};
+
+/// How long a blocked island waits before it looks whether the run failed.
+const POLL: Duration = Duration::from_millis(50);
+
+/// An archipelago's settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArchipelagoConfig {
+    /// One configuration per island, island `i` at index `i`.
+    pub islands: Vec<IslandConfig>,
+    /// How migrants move.
+    pub migration: Migration,
+    /// The global stop criteria (applied to the best over all islands).
+    pub stop: StopCriteria,
+    /// The run seed; island `i` draws from stream `i` of it.
+    pub seed: u64,
+}
+
+/// One island's end.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IslandOutcome {
+    /// Its best.
+    pub best: Individual,
+    /// Generations it completed.
+    pub generations: u64,
+    /// Evaluations it made.
+    pub evaluations: u64,
+    /// Its migration counters.
+    pub migration: MigrationStatus,
+}
+
+/// What an archipelago produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArchipelagoOutcome {
+    /// The best over all islands.
+    pub best: Individual,
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// Per island, in island order.
+    pub islands: Vec<IslandOutcome>,
+    /// Wall time.
+    pub elapsed: Duration,
+}
+
+/// Why an archipelago did not run to its stop.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ArchipelagoError {
+    /// A setting is out of range.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// An island failed while running.
+    #[error("island {island} failed: {reason}")]
+    Island {
+        /// The island.
+        island: usize,
+        /// What happened.
+        reason: String,
+    },
+}
+
+/// A batch of migrants on its way.
+#[derive(Debug, Clone)]
+struct Batch {
+    from: usize,
+    epoch: u64,
+    migrants: Vec<Migrant>,
+}
+
+/// Where islands post their progress and learn of the global stop.
+#[derive(Debug)]
+struct Board {
+    state: Mutex<BoardState>,
+    changed: Condvar,
+    started: Instant,
+}
+
+#[derive(Debug)]
+struct BoardState {
+    tracker: StopTracker,
+    /// Per island: generations done and the score of its best.
+    islands: Vec<(u64, Score)>,
+    evaluations: Vec<u64>,
+    /// Sync: per epoch, the islands that have posted it.
+    posted: BTreeMap<u64, usize>,
+    /// Sync: the epochs decided so far (all epochs below it).
+    decided: u64,
+    /// The stop, once decided (sync: with the epoch it takes effect after).
+    stop: Option<(StopReason, u64)>,
+    /// Async: the generation the tracker last looked at.
+    observed: Option<u64>,
+    /// An island failed: everyone leaves.
+    failed: bool,
+}
+
+impl Board {
+    fn lock(&self) -> MutexGuard<'_, BoardState> {
+        self.state.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    fn global_best(state: &BoardState) -> Score {
+        state.islands.iter().map(|(_, s)| *s).min_by(Score::total_cmp).expect("at least one island")
+    }
+
+    /// Sync: island `id` has finished `epoch` at `generation`.
+    fn post_epoch(&self, id: usize, epoch: u64, generation: u64, best: Score, evaluations: u64) {
+        let mut state = self.lock();
+        state.islands[id] = (generation, best);
+        state.evaluations[id] = evaluations;
+        let count = state.posted.entry(epoch).or_insert(0);
+        *count += 1;
+        if *count == state.islands.len() {
+            state.posted.remove(&epoch);
+            if state.stop.is_none() {
+                let best = Self::global_best(&state);
+                let total = state.evaluations.iter().sum();
+                let elapsed = self.started.elapsed();
+                if let Some(reason) = state.tracker.observe(generation, best, total, elapsed) {
+                    state.stop = Some((reason, epoch));
+                }
+            }
+            state.decided = epoch + 1;
+            self.changed.notify_all();
+        }
+    }
+
+    /// Async: island `id` is at `generation`.
+    fn post_generation(&self, id: usize, generation: u64, best: Score, evaluations: u64) {
+        let mut state = self.lock();
+        state.islands[id] = (generation, best);
+        state.evaluations[id] = evaluations;
+        let slowest = state.islands.iter().map(|(g, _)| *g).min().unwrap_or(0);
+        if state.stop.is_none() && state.observed.is_none_or(|o| slowest > o) {
+            state.observed = Some(slowest);
+            let best = Self::global_best(&state);
+            let total = state.evaluations.iter().sum();
+            if let Some(reason) = state.tracker.observe(slowest, best, total, self.started.elapsed()) {
+                state.stop = Some((reason, u64::MAX));
+                self.changed.notify_all();
+            }
+        }
+    }
+
+    fn fail(&self) {
+        self.lock().failed = true;
+        self.changed.notify_all();
+    }
+}
+
+/// The in-process [`Migrator`]: channels to the island's out-neighbours, one inbox,
+/// and the shared board.
+#[derive(Debug)]
+pub struct ChannelMigrator {
+    id: usize,
+    migration: Migration,
+    max_generations: u64,
+    targets: Vec<Sender<Batch>>,
+    sources: Vec<usize>,
+    inbox: Receiver<Batch>,
+    stash: Vec<Batch>,
+    board: Arc<Board>,
+    status: MigrationStatus,
+}
+
+impl ChannelMigrator {
+    fn sync(&self) -> bool {
+        self.migration.sync
+    }
+
+    fn emigrate(&mut self, island: &mut Island, epoch: u64) {
+        if self.targets.is_empty() {
+            return;
+        }
+        let migrants = island.emigrants(self.migration.migrants as usize, &self.migration.selection);
+        self.status.migrants_out += migrants.len() as u64;
+        for tx in &self.targets {
+            // A neighbour that has ended drops its inbox; its batches are not missed.
+            let _ = tx.send(Batch { from: self.id, epoch, migrants: migrants.clone() });
+        }
+    }
+
+    /// Takes batches in (source, epoch) order: the same order whatever the timing.
+    fn immigrate(&mut self, island: &mut Island, problem: &dyn Problem, mut batches: Vec<Batch>) {
+        batches.sort_by_key(|b| (b.from, b.epoch));
+        for batch in batches {
+            // Re-evaluated: an island trusts no objective it is sent.
+            let migrants: Vec<Migrant> =
+                batch.migrants.into_iter().map(|m| Individual::evaluated(problem, m.genome)).collect();
+            let stats = island.immigrate(&migrants, &self.migration.replacement);
+            self.status.migrants_in += stats.accepted as u64;
+            self.status.migrants_rejected += stats.malformed as u64;
+        }
+    }
+
+    /// Sync: waits for the epoch-`epoch` batch of every in-neighbour.
+    fn await_epoch(&mut self, epoch: u64) -> Result<Option<Vec<Batch>>, LoopError> {
+        loop {
+            let have: Vec<usize> = self.stash.iter().filter(|b| b.epoch == epoch).map(|b| b.from).collect();
+            if self.sources.iter().all(|s| have.contains(s)) {
+                let (now, later): (Vec<Batch>, Vec<Batch>) = self.stash.drain(..).partition(|b| b.epoch == epoch);
+                self.stash = later;
+                return Ok(Some(now));
+            }
+            match self.inbox.recv_timeout(POLL) {
+                Ok(batch) => self.stash.push(batch),
+                Err(RecvTimeoutError::Timeout) if self.board.lock().failed => return Ok(None),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return Ok(None),
+            }
+        }
+    }
+}
+
+impl Migrator for ChannelMigrator {
+    fn gate(&mut self, island: &Island) -> Result<Gate, LoopError> {
+        let generation = island.generation();
+        let mut state = self.board.lock();
+        loop {
+            if state.failed {
+                return Ok(Gate::Leave);
+            }
+            if self.sync() {
+                // Before epoch e's first generation, epoch e − 1 must be decided.
+                let epoch = self.status.epoch;
+                let at_start = generation == epoch * self.migration.interval;
+                let waiting = at_start && epoch > 0 && state.decided < epoch;
+                if !waiting {
+                    if let Some((_, at)) = &state.stop
+                        && *at < epoch
+                    {
+                        return Ok(Gate::Stop);
+                    }
+                    if generation < self.max_generations {
+                        return Ok(Gate::Step);
+                    }
+                }
+            } else {
+                if state.stop.is_some() {
+                    return Ok(Gate::Stop);
+                }
+                if generation < self.max_generations {
+                    return Ok(Gate::Step);
+                }
+            }
+            state = self.board.changed.wait_timeout(state, POLL).map(|(s, _)| s).unwrap_or_else(|p| p.into_inner().0);
+        }
+    }
+
+    fn migrate(&mut self, island: &mut Island, problem: &dyn Problem) -> Result<Gate, LoopError> {
+        let generation = island.generation();
+        let interval = self.migration.interval;
+        self.status.epoch_completed = false;
+        if self.sync() {
+            let epoch = self.status.epoch;
+            if generation == (epoch + 1) * interval {
+                self.emigrate(island, epoch);
+                let Some(batches) = self.await_epoch(epoch)? else { return Ok(Gate::Leave) };
+                self.immigrate(island, problem, batches);
+            } else if generation < self.max_generations {
+                return Ok(Gate::Step);
+            }
+            self.status.epoch += 1;
+            self.status.epoch_completed = true;
+            self.board.post_epoch(self.id, epoch, generation, island.best_score(), island.evaluations());
+        } else {
+            if generation % interval == 0 {
+                self.emigrate(island, generation / interval - 1);
+                self.status.epoch = generation / interval;
+                self.status.epoch_completed = true;
+            }
+            let arrived: Vec<Batch> = self.inbox.try_iter().collect();
+            self.immigrate(island, problem, arrived);
+            self.board.post_generation(self.id, generation, island.best_score(), island.evaluations());
+        }
+        Ok(Gate::Step)
+    }
+
+    fn status(&self) -> MigrationStatus {
+        self.status
+    }
+}
+
+/// Runs the archipelago until the global stop criteria end it.
+pub fn evolve(
+    problem: &(dyn Problem + Sync),
+    config: &ArchipelagoConfig,
+) -> Result<ArchipelagoOutcome, ArchipelagoError> {
+    let n = config.islands.len();
+    if n == 0 {
+        return Err(ConfigError::new("islands", "at least one island is needed").into());
+    }
+    let migration = &config.migration;
+    migration.topology.validate(n).map_err(|e| ConfigError::new("migration.topology", e.to_string()))?;
+    if migration.interval == 0 {
+        return Err(ConfigError::new("migration.interval", "must be at least 1").into());
+    }
+    let islands: Vec<Island> = config
+        .islands
+        .iter()
+        .enumerate()
+        .map(|(i, c)| Island::new(problem, c.clone(), config.seed, i as u64))
+        .collect::<Result<_, _>>()?;
+    let started = Instant::now();
+    let board = Arc::new(Board {
+        state: Mutex::new(BoardState {
+            tracker: StopTracker::new(config.stop.clone()),
+            islands: islands.iter().map(|i| (0, i.best_score())).collect(),
+            evaluations: islands.iter().map(Island::evaluations).collect(),
+            posted: BTreeMap::new(),
+            decided: 0,
+            stop: None,
+            observed: None,
+            failed: false,
+        }),
+        changed: Condvar::new(),
+        started,
+    });
+    let (senders, inboxes): (Vec<Sender<Batch>>, Vec<Receiver<Batch>>) = (0..n).map(|_| mpsc::channel()).unzip();
+    let max_generations = config.stop.max_generations;
+    let migrators: Vec<ChannelMigrator> = inboxes
+        .into_iter()
+        .enumerate()
+        .map(|(id, inbox)| ChannelMigrator {
+            id,
+            migration: migration.clone(),
+            max_generations,
+            targets: migration.topology.targets(id, n).into_iter().map(|t| senders[t].clone()).collect(),
+            sources: migration.topology.sources(id, n),
+            inbox,
+            stash: Vec::new(),
+            board: Arc::clone(&board),
+            status: MigrationStatus::default(),
+        })
+        .collect();
+    drop(senders);
+    let finished: Vec<Result<(Island, MigrationStatus), String>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = islands
+            .into_iter()
+            .zip(migrators)
+            .map(|(island, migrator)| {
+                let board = Arc::clone(&board);
+                scope.spawn(move || {
+                    let result = Executor::new(problem, island).migrate_with(migrator).run();
+                    if !matches!(&result, Ok(f) if f.ending == Ending::Requested) {
+                        board.fail();
+                    }
+                    result.map(|f| (f.island, f.migration)).map_err(|e| e.to_string())
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err("the island's thread panicked".into()))).collect()
+    });
+    let mut outcomes = Vec::with_capacity(n);
+    let mut bests = Vec::with_capacity(n);
+    for (id, result) in finished.into_iter().enumerate() {
+        let (island, migration) = result.map_err(|reason| ArchipelagoError::Island { island: id, reason })?;
+        bests.push(island.best_score());
+        outcomes.push(IslandOutcome {
+            best: island.best().clone(),
+            generations: island.generation(),
+            evaluations: island.evaluations(),
+            migration,
+        });
+    }
+    let stop = board.lock().stop.take().map(|(reason, _)| reason).expect("the islands end only at the global stop");
+    let winner = (0..n).min_by(|&a, &b| bests[a].total_cmp(&bests[b])).expect("at least one island");
+    Ok(ArchipelagoOutcome { best: outcomes[winner].best.clone(), stop, islands: outcomes, elapsed: started.elapsed() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::benchmarks::{Benchmark, TestFunction};
+    use crate::migration::{Replacement, Selection, Topology};
+    use crate::registry::AlgorithmConfig;
+
+    fn config(islands: &[&str], topology: &str, sync: bool, max_generations: u64) -> ArchipelagoConfig {
+        let islands = islands
+            .iter()
+            .map(|name| {
+                let mut algorithm = AlgorithmConfig::by_name(name).unwrap();
+                algorithm.set_population(20);
+                algorithm.set_horizon(max_generations);
+                IslandConfig::with_algorithm(algorithm)
+            })
+            .collect();
+        ArchipelagoConfig {
+            islands,
+            migration: Migration {
+                topology: topology.parse::<Topology>().unwrap(),
+                interval: 5,
+                migrants: 2,
+                selection: Selection::Best,
+                replacement: Replacement::Worst,
+                sync,
+            },
+            stop: StopCriteria { max_generations, stagnation: 0, ..Default::default() },
+            seed: 9,
+        }
+    }
+
+    fn problem() -> Benchmark {
+        Benchmark::new(TestFunction::Rastrigin, 8)
+    }
+
+    #[test]
+    fn synchronous_runs_are_identical_and_stop_together() {
+        let c = config(&["ga", "ipso", "pso"], "ring", true, 60);
+        let a = evolve(&problem(), &c).unwrap();
+        let b = evolve(&problem(), &c).unwrap();
+        assert_eq!(a.stop, StopReason::MaxGenerations { generations: 60 });
+        assert_eq!(a.best, b.best);
+        assert_eq!(a.islands, b.islands);
+        for island in &a.islands {
+            assert_eq!(island.generations, 60);
+            assert_eq!(island.migration.epoch, 12);
+            // Two migrants to the one out-neighbour per epoch.
+            assert_eq!(island.migration.migrants_out, 24);
+        }
+        let best = a.islands.iter().map(|i| i.best.evaluation.objective).fold(f64::INFINITY, f64::min);
+        assert_eq!(a.best.evaluation.objective, best);
+    }
+
+    #[test]
+    fn a_partial_last_epoch_ends_at_the_generation_limit() {
+        let a = evolve(&problem(), &config(&["ga", "ga"], "bi-ring", true, 23)).unwrap();
+        assert_eq!(a.stop, StopReason::MaxGenerations { generations: 23 });
+        assert!(a.islands.iter().all(|i| i.generations == 23 && i.migration.epoch == 5));
+    }
+
+    #[test]
+    fn migrants_travel_along_the_edges_only() {
+        for sync in [true, false] {
+            let a = evolve(&problem(), &config(&["ga", "ga", "ga"], "0-1", sync, 40)).unwrap();
+            let [zero, one, two] = &a.islands[..] else { panic!("three islands") };
+            assert!(zero.migration.migrants_out > 0, "sync {sync}");
+            assert_eq!(zero.migration.migrants_in, 0, "sync {sync}");
+            assert_eq!(one.migration.migrants_out, 0, "sync {sync}");
+            assert_eq!((two.migration.migrants_in, two.migration.migrants_out), (0, 0), "sync {sync}");
+            assert!(a.islands.iter().all(|i| i.generations <= 40), "sync {sync}");
+        }
+    }
+
+    #[test]
+    fn an_asynchronous_run_stops_when_the_slowest_island_reaches_the_limit() {
+        let a = evolve(&problem(), &config(&["ipso", "pso"], "ring", false, 50)).unwrap();
+        assert_eq!(a.stop, StopReason::MaxGenerations { generations: 50 });
+        assert!(a.islands.iter().all(|i| i.generations == 50));
+    }
+
+    #[test]
+    fn stagnation_is_judged_on_the_global_best() {
+        let mut c = config(&["ga", "ga"], "ring", true, 5000);
+        c.stop.stagnation = 30;
+        let a = evolve(&problem(), &c).unwrap();
+        assert!(matches!(a.stop, StopReason::Stagnation { .. }), "{:?}", a.stop);
+        let generations = a.islands[0].generations;
+        assert!(generations < 5000 && a.islands.iter().all(|i| i.generations == generations));
+    }
+
+    #[test]
+    fn bad_settings_name_the_field() {
+        let mut c = config(&["ga"], "0-3", true, 10);
+        assert!(matches!(evolve(&problem(), &c), Err(ArchipelagoError::Config(e)) if e.field == "migration.topology"));
+        c.migration.topology = Topology::Ring;
+        c.migration.interval = 0;
+        assert!(matches!(evolve(&problem(), &c), Err(ArchipelagoError::Config(e)) if e.field == "migration.interval"));
+        c.islands.clear();
+        assert!(matches!(evolve(&problem(), &c), Err(ArchipelagoError::Config(e)) if e.field == "islands"));
+    }
+}
