@@ -3,7 +3,7 @@
 //! tables read every run the same way:
 //!
 //! - `result.json`: [`RunResult`];
-//! - `solution.json`: the best solution in MODEL.md's solution format;
+//! - `solution.json`: the best solution in the solution format of docs/model.md §11;
 //! - `history.csv`: one row per island and generation (BCD: per outer iteration);
 //! - `migrations.csv`: one row per migrant batch delivered (island runs only).
 //!

@@ -105,7 +105,7 @@ impl Finished {
     }
 }
 
-/// MODEL.md's solution JSON for the `seed` preset's straight path with constant δ.
+/// The solution JSON (docs/model.md §11) for the `seed` preset's straight path with constant δ.
 pub fn straight_solution_json(n: usize, delta: f64) -> String {
     let waypoints: Vec<[f64; 2]> = (0..=n).map(|j| [20.0 * j as f64 / n as f64, 10.0]).collect();
     serde_json::json!({ "waypoints": waypoints, "delta": vec![delta; n] }).to_string()

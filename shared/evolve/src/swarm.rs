@@ -87,7 +87,7 @@ impl Default for IpsoConfig {
     }
 }
 
-/// Parameters of the baseline PSO (MODEL.md reading 7).
+/// Parameters of the baseline PSO (docs/model.md §7 R7).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PsoConfig {

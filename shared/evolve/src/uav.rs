@@ -1,4 +1,4 @@
-//! The UAV trajectory and time-splitting problem (MODEL.md, problem P1) as a
+//! The UAV trajectory and time-splitting problem (docs/model.md §5, problem P1) as a
 //! [`Problem`], on top of the model crate, which holds every formula.
 //!
 //! - objective: −Σ D_d in Mbit (minimized), whether or not feasible;

@@ -1,7 +1,7 @@
 //! The system model of a UAV that carries a backscatter device and a cache, relaying a
 //! ground base station (which also charges it wirelessly) to an end user.
 //!
-//! This crate is the single source of every formula of `MODEL.md`: the scenario and its
+//! This crate is the single source of every formula of `docs/model.md`: the scenario and its
 //! presets ([`Scenario`]), the exact evaluation of a solution ([`Model::evaluate`],
 //! [`Model::fitness`]), the genome view the algorithms search in ([`Model::encode`],
 //! [`Model::decode`]), the speed repair ([`Model::repair`]) and the feasibility diagnosis

@@ -1,5 +1,5 @@
 //! The exact evaluation of a solution: per-slot quantities, the objective (delivered
-//! bits) and the four constraint slacks of problem P1 (MODEL.md).
+//! bits) and the four constraint slacks of problem P1 (docs/model.md §4, §5).
 //!
 //! [`Model`] holds the scenario's constants, combined once; [`Model::slot`] is the only
 //! place the per-slot formulas are written. The allocation-free [`Model::fitness`] (the
@@ -22,7 +22,7 @@ const LN1P_BELOW: f64 = 1e-3;
 /// Relative tolerance on each slack for feasibility.
 pub const FEASIBILITY_TOLERANCE: f64 = 1e-9;
 
-/// The quantities of one slot (MODEL.md, "Per-slot quantities").
+/// The quantities of one slot (docs/model.md §4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Slot {
     /// V_i [m/s].

@@ -161,7 +161,7 @@ pub struct Propulsion {
     pub induced_correction: f64,
     /// Profile drag coefficient δ_p.
     pub profile_drag: f64,
-    /// κ: the factor applied to propulsion energy (see MODEL.md, reading 1).
+    /// κ: the factor applied to propulsion energy (see docs/model.md §7 R1).
     pub energy_scale: f64,
     /// Form of λ1.
     pub lambda1: Lambda1,
@@ -476,7 +476,7 @@ fn key_doc(key: &str) -> Option<&'static str> {
         "propulsion.induced_correction" => "k, incremental correction factor to induced power",
         "propulsion.profile_drag" => "δ_p, profile drag coefficient",
         "propulsion.energy_scale" => {
-            "κ, factor on propulsion energy (1e-3 reproduces the seed; see MODEL.md reading 1)"
+            "κ, factor on propulsion energy (1e-3 reproduces the seed; see docs/model.md §7 R1)"
         }
         "propulsion.lambda1" => "λ1 form: \"zeng\" (3/U_tip²) or \"seed\" (3σ_t/U_tip²)",
         _ => return None,

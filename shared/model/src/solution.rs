@@ -1,4 +1,4 @@
-//! A solution in MODEL.md's JSON form: all N + 1 waypoints (endpoints included) and the
+//! A solution in the JSON form of docs/model.md §11: all N + 1 waypoints (endpoints included) and the
 //! N time-splitting ratios — and its checks against a scenario.
 
 use serde::{Deserialize, Serialize};

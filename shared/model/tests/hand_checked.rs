@@ -1,5 +1,5 @@
 //! One small scenario and solution, every per-slot quantity recomputed here straight
-//! from MODEL.md's formulas (with `powf`, `log2` and libm's J0 instead of the crate's
+//! from the formulas of docs/model.md (with `powf`, `log2` and libm's J0 instead of the crate's
 //! forms), and compared with the report.
 
 use skyisles_model::{Model, Scenario, ScenarioBuilder, Solution};
