@@ -104,7 +104,8 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     match finished.ending {
         Ending::Abandoned => Ok(Exit::CoordinatorGone),
         Ending::Requested | Ending::Criteria(_) => {
-            migrator.await_final_ack(finished.island.generation()).map_err(|e| anyhow::anyhow!(e))
+            let held = migrator.await_final_ack(finished.island.generation())?;
+            Ok(if held { Exit::Stopped } else { Exit::CoordinatorGone })
         }
     }
 }

@@ -21,7 +21,6 @@ use skyisles_transport::{
 };
 
 use crate::WorkerPlan;
-use crate::island::Exit;
 use crate::records::{MigrationRecord, RecordWriter};
 
 /// How often the coordinator's liveness is checked.
@@ -259,16 +258,17 @@ impl<'p> IpcMigrator<'p> {
         Ok(Gate::Step)
     }
 
-    /// After the final report: waits until the coordinator holds it.
-    pub fn await_final_ack(&mut self, generation: u64) -> anyhow::Result<Exit> {
+    /// After the final report: waits until the coordinator holds it (true), or is gone
+    /// (false).
+    pub fn await_final_ack(&mut self, generation: u64) -> anyhow::Result<bool> {
         let deadline = Instant::now() + FINAL_ACK_TIMEOUT;
         while Instant::now() < deadline {
             if self.control.poll()?.finals.contains(self.id) {
                 tracing::info!(island = self.id, generation, "stopped");
-                return Ok(Exit::Stopped);
+                return Ok(true);
             }
             if self.endpoint.coordinator_status()? != CoordinatorStatus::Alive {
-                return Ok(Exit::CoordinatorGone);
+                return Ok(false);
             }
             self.wake.wait(IDLE_WAIT)?;
         }
