@@ -405,3 +405,167 @@ fn the_skyisles_executable_alone_runs_islands() {
     assert!(sb.path().join("out/result.json").is_file());
     assert_clean(&id);
 }
+
+/// Island counts are added up and checked against the shared-memory sizing's limit
+/// before any list is built: `ga:1000000000000` once asked for 16 TB, `ga:200000000`
+/// held 3.1 GB for seconds before refusing. Under a memory limit, so a regression fails
+/// here rather than on the machine.
+#[test]
+fn island_counts_beyond_the_shared_memory_limit_are_refused_at_once() {
+    let sb = Sandbox::new();
+    for spec in ["ga:1000000000000", "ga:200000000", "ga:200,ipso:57", "ipso:99999999999999999999999"] {
+        let started = std::time::Instant::now();
+        let done = sb.run_bounded(sb.skyisles().args(["run", "--islands", spec]));
+        assert_eq!(done.code, Some(2), "{spec}: stderr:\n{}", done.stderr);
+        for f in ["--islands", spec, "at most 256"] {
+            assert!(done.stderr.contains(f), "{spec}: stderr lacks {f:?}:\n{}", done.stderr);
+        }
+        assert!(started.elapsed() < Duration::from_secs(5), "{spec}: refused only after {:?}", started.elapsed());
+    }
+    // The largest run the transport can size is still accepted (refused here only for
+    // its topology, after the island list was built).
+    sb.run_bounded(sb.skyisles().args(["run", "--islands", "ga:128,ipso:128", "--topology", "0-300"]))
+        .expect_code(2)
+        .stderr_has(&["--topology", "island 300"]);
+    assert!(!sb.path().join("runs").exists(), "a refused run writes nothing");
+}
+
+/// `--population 100000000` once started workers that asked for 5.6–13.6 GB each: the
+/// population, and population × genome length, are bounded before any worker starts,
+/// naming the flag (or the config file) and the limit.
+#[test]
+fn populations_beyond_the_limits_are_refused_naming_the_flag() {
+    let sb = Sandbox::new();
+    let big_ipso = sb.write("ipso.toml", "[ipso]\npopulation = 200000\n");
+    let cases: Vec<(Vec<String>, Vec<&str>)> = vec![
+        (
+            vec!["--population".into(), "100000000".into()],
+            vec!["--population 100000000", "ga.population", "at most 100000"],
+        ),
+        (
+            // N = 400 slots: 50000 × 1198 genes is beyond the per-island bound.
+            vec!["--population".into(), "50000".into(), "--set".into(), "time.slot_s=0.05".into()],
+            vec!["--population 50000", "50000 members × 1198 genes", "at most 10000000 genes per island"],
+        ),
+        (
+            vec!["--islands".into(), "ipso:1".into(), "--config".into(), big_ipso.display().to_string()],
+            vec!["--config", "ipso.toml", "ipso.population", "at most 100000"],
+        ),
+    ];
+    for (args, fragments) in cases {
+        let done = sb.run_bounded(sb.skyisles().arg("run").args(&args));
+        assert_eq!(done.code, Some(2), "{args:?}: stderr:\n{}", done.stderr);
+        for f in fragments {
+            assert!(done.stderr.contains(f), "{args:?}: stderr lacks {f:?}:\n{}", done.stderr);
+        }
+    }
+    assert!(!sb.path().join("runs").exists(), "a refused run writes nothing");
+}
+
+/// Generation counts and migration settings at their type's limit are refused like
+/// any other bad value, with the bound in the message.
+#[test]
+fn generation_counts_and_migration_settings_are_bounded() {
+    let sb = Sandbox::new();
+    let max = u64::MAX.to_string();
+    let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
+        (vec!["--max-generations", &max], vec!["--max-generations", "between 1 and 1000000"]),
+        (vec!["--stagnation", &max], vec!["--stagnation", "at most 1000000"]),
+        (vec!["--migration-interval", &max], vec!["--migration-interval", "at most 1000000"]),
+        (vec!["--migrants", "4294967295"], vec!["--migrants 4294967295", "between 1 and 100"]),
+        (vec!["--migrants", "2000", "--population", "5000"], vec!["--migrants 2000", "at most 1024 per batch"]),
+    ];
+    for (args, fragments) in cases {
+        let done = sb.run_bounded(sb.skyisles().arg("run").args(&args));
+        assert_eq!(done.code, Some(2), "{args:?}: stderr:\n{}", done.stderr);
+        for f in fragments {
+            assert!(done.stderr.contains(f), "{args:?}: stderr lacks {f:?}:\n{}", done.stderr);
+        }
+    }
+    assert!(!sb.path().join("runs").exists(), "a refused run writes nothing");
+}
+
+/// `--time-limit 1e20` once panicked (exit 101) converting to a Duration; every
+/// duration is converted with a checked conversion and a range.
+#[test]
+fn durations_at_their_type_limit_are_refused_not_panicked_on() {
+    let sb = Sandbox::new();
+    for value in ["1e20", "1e12", "inf", "NaN", "0"] {
+        let done = sb.run_bounded(sb.skyisles().args(["run", "--time-limit", value]));
+        assert_eq!(done.code, Some(2), "--time-limit {value}: stderr:\n{}", done.stderr);
+        for f in ["--time-limit", "positive number of seconds", "at most 31536000"] {
+            assert!(done.stderr.contains(f), "--time-limit {value}: stderr lacks {f:?}:\n{}", done.stderr);
+        }
+    }
+    let plan = sb.tiny_run("plan-source").join("islands/plan.json");
+    for value in ["1e20", "-1"] {
+        sb.run_bounded(
+            sb.skyisles()
+                .arg("worker")
+                .arg("--plan")
+                .arg(&plan)
+                .args(["--island", "0"])
+                .arg(format!("--join-timeout={value}")),
+        )
+        .expect_code(2)
+        .stderr_has(&["--join-timeout", "from 0 to 31536000"]);
+    }
+}
+
+/// A worker plan whose sizes do not fit (islands, populations against the scenario's
+/// genome length, migration settings, budget) is a bad plan, exit 2 naming the field,
+/// before the worker allocates or opens anything; it used to fail later (exit 1) or
+/// allocate what the plan asked for.
+#[test]
+fn a_worker_plan_with_bad_sizes_exits_2_naming_the_field() {
+    let sb = Sandbox::new();
+    let source = sb.tiny_run("plan-source");
+    let good = read_json(&source.join("islands/plan.json"));
+    let edit = |f: &dyn Fn(&mut Value)| {
+        let mut plan = good.clone();
+        f(&mut plan);
+        plan
+    };
+    let cases: Vec<(&str, Value, Vec<&str>)> = vec![
+        (
+            "islands",
+            edit(&|p| {
+                let one = p["islands"][0].clone();
+                p["islands"] = Value::Array(vec![one; 300]);
+            }),
+            vec!["islands: 300 islands", "at most 256"],
+        ),
+        (
+            "population",
+            edit(&|p| p["islands"][0]["algorithm"]["ga"]["population"] = 100_000_000.into()),
+            vec!["islands[0].ga.population", "at most 100000"],
+        ),
+        (
+            "genes",
+            edit(&|p| {
+                // N = 100000 slots, a genome of 299998 genes: 100 members are too many.
+                let toml = p["scenario_toml"].as_str().unwrap().replace("slot_s = 0.5", "slot_s = 0.0002");
+                p["scenario_toml"] = toml.into();
+                p["islands"][0]["algorithm"]["ga"]["population"] = 100.into();
+            }),
+            vec!["islands[0].ga.population", "× 299998 genes", "at most 10000000"],
+        ),
+        ("migrants", edit(&|p| p["migration"]["migrants"] = 5000.into()), vec!["migration.migrants", "5000"]),
+        ("no-migrants", edit(&|p| p["migration"]["migrants"] = 0.into()), vec!["migration.migrants", "1..=1024"]),
+        (
+            "interval",
+            edit(&|p| p["migration"]["interval"] = u64::MAX.into()),
+            vec!["migration.interval", "1..=1000000"],
+        ),
+        ("budget", edit(&|p| p["max_generations"] = 0.into()), vec!["max_generations", "1..=1000000"]),
+        ("run-id", edit(&|p| p["run_id"] = "a/b".into()), vec!["run_id", "a/b"]),
+    ];
+    for (name, plan, fragments) in cases {
+        let file = sb.write(&format!("{name}.json"), &plan.to_string());
+        let done = sb.run_bounded(sb.skyisles().arg("worker").arg("--plan").arg(&file).args(["--island", "0"]));
+        assert_eq!(done.code, Some(2), "{name}: stderr:\n{}", done.stderr);
+        for f in fragments.iter().chain(&[name, "not a valid worker plan"]) {
+            assert!(done.stderr.contains(f), "{name}: stderr lacks {f:?}:\n{}", done.stderr);
+        }
+    }
+}

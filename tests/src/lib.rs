@@ -5,8 +5,19 @@
 //! each have an integration test, which makes cargo build their executables) into the
 //! same target directory as this test binary.
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
+
+/// Address space a program run with [`Sandbox::run_bounded`] may map (RLIMIT_AS): ample
+/// for refusing an input, far too little for the allocations the size checks exist to
+/// prevent, so a regression fails its test instead of exhausting the machine.
+pub const MEMORY_LIMIT: u64 = 512 << 20;
+
+/// How long a program run with [`Sandbox::run_bounded`] may take.
+pub const BOUNDED_TIMEOUT: Duration = Duration::from_secs(20);
 
 /// The directory holding the workspace's executables for this build profile.
 pub fn bin_dir() -> PathBuf {
@@ -51,6 +62,48 @@ impl Sandbox {
         c.current_dir(self.path()).env("NO_COLOR", "1").env_remove("RUST_LOG");
         c
     }
+
+    /// Runs `cmd` to completion with its address space limited to [`MEMORY_LIMIT`]
+    /// (inherited by any process it starts) and killed after [`BOUNDED_TIMEOUT`]
+    /// (failing the test), its output going to files in the sandbox.
+    pub fn run_bounded(&self, cmd: &mut Command) -> Finished {
+        static CALLS: AtomicUsize = AtomicUsize::new(0);
+        limit_memory(cmd, MEMORY_LIMIT);
+        let name = format!("bounded-{}", CALLS.fetch_add(1, Ordering::Relaxed));
+        Spawned::start(cmd, self.path(), &name).wait(BOUNDED_TIMEOUT)
+    }
+
+    /// Runs the smallest island run there is (one GA island of 4, one generation) into
+    /// `<sandbox>/<name>` and returns that directory, with its `result.json` and its
+    /// `islands/plan.json`.
+    pub fn tiny_run(&self, name: &str) -> PathBuf {
+        let id = run_id(name);
+        run(self.skyisles().args(["run", "--run-id", &id, "--out", name, "--quiet", "--seed", "1"]).args([
+            "--islands",
+            "ga:1",
+            "--population",
+            "4",
+            "--max-generations",
+            "1",
+        ]))
+        .expect_code(0);
+        self.path().join(name)
+    }
+}
+
+/// Limits the address space of the process `cmd` starts (and of its children) to
+/// `bytes`, with setrlimit(RLIMIT_AS) between fork and exec.
+pub fn limit_memory(cmd: &mut Command, bytes: u64) -> &mut Command {
+    let limit = libc::rlimit { rlim_cur: bytes as libc::rlim_t, rlim_max: bytes as libc::rlim_t };
+    // SAFETY: the closure runs in the child between fork and exec; it only calls
+    // setrlimit(2), which is async-signal-safe, on a value it owns, and allocates nothing.
+    #[allow(unsafe_code)]
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::setrlimit(libc::RLIMIT_AS, &limit) == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
+        });
+    }
+    cmd
 }
 
 impl Default for Sandbox {

@@ -10,6 +10,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
+use skyisles_evolve::MAX_TIME_LIMIT;
+
 use crate::WorkerPlan;
 use crate::island::{self, Exit};
 
@@ -61,9 +63,13 @@ pub fn main(args: &WorkerArgs) -> ExitCode {
         return ExitCode::from(2);
     }
     let join_timeout = match Duration::try_from_secs_f64(args.join_timeout) {
-        Ok(d) => d,
-        Err(_) => {
-            report(format_args!("--join-timeout: {} is not a number of seconds", args.join_timeout));
+        Ok(d) if d <= MAX_TIME_LIMIT => d,
+        _ => {
+            report(format_args!(
+                "--join-timeout {}: must be a number of seconds from 0 to {}",
+                args.join_timeout,
+                MAX_TIME_LIMIT.as_secs()
+            ));
             return ExitCode::from(2);
         }
     };

@@ -8,8 +8,11 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use skyisles_evolve::{IslandConfig, Replacement, Selection, Topology, UavInit, UavProblem};
+use skyisles_evolve::{
+    IslandConfig, MAX_GENERATIONS, Replacement, Selection, Topology, UavInit, UavProblem, check_population_genes,
+};
 use skyisles_model::{Model, Scenario};
+use skyisles_transport::{MAX_ISLANDS, RunId, Sizing, TransportError};
 use thiserror::Error;
 
 /// Why a plan cannot be used.
@@ -157,14 +160,55 @@ impl WorkerPlan {
             .map_err(|e| PlanError::Io { path: path.to_path_buf(), reason: e.to_string() })?;
         let invalid = |reason: String| PlanError::Invalid { path: path.to_path_buf(), reason };
         let plan: Self = serde_json::from_str(&text).map_err(|e| invalid(e.to_string()))?;
-        if plan.islands.is_empty() {
-            return Err(invalid("no islands".into()));
-        }
-        if plan.migration.interval == 0 {
-            return Err(invalid("migration.interval must be at least 1".into()));
-        }
-        plan.migration.topology.validate(plan.islands.len()).map_err(|e| invalid(e.to_string()))?;
-        plan.scenario().map_err(invalid)?;
+        plan.check().map_err(invalid)?;
         Ok(plan)
+    }
+
+    /// Checks every size of the plan against its scenario and the run's limits, before
+    /// anything is allocated from them: the island count and migrants per batch against
+    /// the shared-memory [`Sizing`], each island's configuration and population ×
+    /// genome length ([`skyisles_evolve::limits`]), the migration settings and the
+    /// generation budget. The error names the field.
+    pub fn check(&self) -> Result<(), String> {
+        RunId::new(&self.run_id).map_err(|e| format!("run_id: {e}"))?;
+        let islands = self.islands.len();
+        if islands == 0 {
+            return Err("islands: no islands".into());
+        }
+        if islands > MAX_ISLANDS as usize {
+            return Err(format!("islands: {islands} islands; a run has at most {MAX_ISLANDS}"));
+        }
+        let genome_len = Model::new(&self.scenario()?).map_err(|e| format!("scenario: {e:?}"))?.genome_len();
+        for (i, island) in self.islands.iter().enumerate() {
+            let population_field = format!("{}.population", island.algorithm.name());
+            island
+                .algorithm
+                .validate()
+                .and_then(|()| check_population_genes(&population_field, island.algorithm.population(), genome_len))
+                .map_err(|e| format!("islands[{i}].{}: {}", e.field, e.reason))?;
+        }
+        let m = &self.migration;
+        if !(1..=MAX_GENERATIONS).contains(&m.interval) {
+            return Err(format!("migration.interval: {} is not in 1..={MAX_GENERATIONS}", m.interval));
+        }
+        let smallest = self.islands.iter().map(|c| c.algorithm.population()).min().unwrap_or(0);
+        if m.migrants as usize > smallest {
+            return Err(format!("migration.migrants: {} is more than the smallest population, {smallest}", m.migrants));
+        }
+        Sizing::new(islands as u32, m.migrants).map_err(|e| match e {
+            TransportError::InvalidSizing { field: "migrants_per_batch", reason } => {
+                format!("migration.migrants: {reason}")
+            }
+            TransportError::InvalidSizing { field, reason } => format!("{field}: {reason}"),
+            other => other.to_string(),
+        })?;
+        m.topology.validate(islands).map_err(|e| format!("migration.topology: {e}"))?;
+        if !(1..=MAX_GENERATIONS).contains(&self.max_generations) {
+            return Err(format!("max_generations: {} is not in 1..={MAX_GENERATIONS}", self.max_generations));
+        }
+        if !(self.started_unix_s.is_finite() && self.started_unix_s >= 0.0) {
+            return Err(format!("started_unix_s: {} is not a time since the Unix epoch", self.started_unix_s));
+        }
+        Ok(())
     }
 }

@@ -16,14 +16,19 @@
 //!
 //! `--population` overrides every section's population; IPSO's inertia `horizon`
 //! follows `--max-generations` unless the file sets it.
+//!
+//! Sizes are bounded before anything is built from them: at most
+//! [`MAX_ISLANDS`] islands (the shared-memory sizing), [`MAX_MIGRANTS_PER_BATCH`]
+//! migrants, and the limits of [`skyisles_evolve::limits`] (population, population ×
+//! genome length, generations, stagnation, migration interval, time limit).
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 use skyisles_evolve::{
-    AlgorithmConfig, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, PsoConfig, Replacement, Selection,
-    StopCriteria, Topology, UavInit,
+    AlgorithmConfig, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS, MAX_TIME_LIMIT,
+    PsoConfig, Replacement, Selection, StopCriteria, Topology, UavInit, check_population_genes,
 };
 use skyisles_transport::{MAX_ISLANDS, MAX_MIGRANTS_PER_BATCH, RunId};
 use skyisles_worker::Migration;
@@ -89,19 +94,26 @@ struct ConfigFile {
     bcd: Option<toml::Table>,
 }
 
-/// The islands of `skyisles run` without `--islands`: one per core (at least two),
-/// GA and IPSO alternating.
+/// The islands of `skyisles run` without `--islands`: one per core (at least two, at
+/// most [`MAX_ISLANDS`]), GA and IPSO alternating.
 pub fn default_island_spec() -> String {
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2).max(2);
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2).clamp(2, MAX_ISLANDS as usize);
     let ga = cores.div_ceil(2);
     let ipso = cores / 2;
     format!("ga:{ga},ipso:{ipso}")
 }
 
 /// Parses `ga:2,ipso:2` (a bare name counts one) into algorithm names, in island order.
-fn parse_islands(spec: &str) -> anyhow::Result<Vec<&'static str>> {
+/// The counts are added up first: more than [`MAX_ISLANDS`] islands (the size of the
+/// shared-memory services, see `skyisles_transport::Sizing`) is refused before any list
+/// is built.
+pub(crate) fn parse_islands(spec: &str) -> anyhow::Result<Vec<&'static str>> {
     let bad = |reason: String| input_error(format!("--islands {spec:?}: {reason}"));
-    let mut names = Vec::new();
+    let too_many = |islands: String| {
+        bad(format!("{islands} islands; a run has at most {MAX_ISLANDS} (the size of its shared-memory services)"))
+    };
+    let mut parts = Vec::new();
+    let mut total: u64 = 0;
     for part in spec.split(',') {
         let part = part.trim();
         let (name, count) = match part.split_once(':') {
@@ -110,17 +122,20 @@ fn parse_islands(spec: &str) -> anyhow::Result<Vec<&'static str>> {
         };
         let algorithm = AlgorithmConfig::by_name(name)
             .ok_or_else(|| bad(format!("unknown algorithm {name:?} (expected ga, ipso or pso, as ALGORITHM:COUNT)")))?;
-        let count: usize = count
-            .parse()
-            .ok()
-            .filter(|c| *c >= 1)
-            .ok_or_else(|| bad(format!("{part:?}: the count must be a whole number of at least 1")))?;
-        names.extend(std::iter::repeat_n(algorithm.name(), count));
+        let whole = !count.is_empty() && count.bytes().all(|b| b.is_ascii_digit());
+        let count = match count.parse::<u64>() {
+            Ok(c) if c >= 1 => c,
+            // A whole number too large for u64 is still a count, just far too many.
+            Err(_) if whole => return Err(too_many(format!("more than {}", u64::MAX))),
+            _ => return Err(bad(format!("{part:?}: the count must be a whole number of at least 1"))),
+        };
+        total = total.checked_add(count).ok_or_else(|| too_many(format!("more than {}", u64::MAX)))?;
+        if total > u64::from(MAX_ISLANDS) {
+            return Err(too_many(total.to_string()));
+        }
+        parts.push((algorithm.name(), count as usize));
     }
-    if names.len() > MAX_ISLANDS as usize {
-        return Err(bad(format!("{} islands; at most {MAX_ISLANDS}", names.len())));
-    }
-    Ok(names)
+    Ok(parts.into_iter().flat_map(|(name, count)| std::iter::repeat_n(name, count)).collect())
 }
 
 fn section<T: serde::de::DeserializeOwned + Default>(
@@ -160,8 +175,9 @@ fn generated_run_id() -> String {
 }
 
 impl RunConfig {
-    /// Checks every flag and the config file.
-    pub fn from_args(args: &RunArgs) -> anyhow::Result<Self> {
+    /// Checks every flag and the config file; `genome_len` is the scenario's genome
+    /// length, which bounds the population (see [`skyisles_evolve::limits`]).
+    pub fn from_args(args: &RunArgs, genome_len: usize) -> anyhow::Result<Self> {
         let method = match args.algorithm.as_deref().unwrap_or("islands") {
             "islands" => Method::Islands,
             "bcd" => Method::Bcd,
@@ -179,14 +195,29 @@ impl RunConfig {
 
         let defaults = StopCriteria::default();
         let max_generations = args.max_generations.unwrap_or(defaults.max_generations);
-        if max_generations == 0 {
-            return Err(input_error("--max-generations 0: must be at least 1"));
+        if !(1..=MAX_GENERATIONS).contains(&max_generations) {
+            return Err(input_error(format!(
+                "--max-generations {max_generations}: must be between 1 and {MAX_GENERATIONS}"
+            )));
         }
         let stagnation = args.stagnation.unwrap_or(defaults.stagnation);
+        if stagnation > MAX_GENERATIONS {
+            return Err(input_error(format!(
+                "--stagnation {stagnation}: must be at most {MAX_GENERATIONS} generations (0 disables it)"
+            )));
+        }
         let time_limit = match args.time_limit {
             None => None,
-            Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
-            Some(s) => return Err(input_error(format!("--time-limit {s}: must be a positive number of seconds"))),
+            // A checked conversion: `Duration::from_secs_f64` panics beyond u64 seconds.
+            Some(s) => match Duration::try_from_secs_f64(s) {
+                Ok(d) if !d.is_zero() && d <= MAX_TIME_LIMIT => Some(d),
+                _ => {
+                    return Err(input_error(format!(
+                        "--time-limit {s}: must be a positive number of seconds, at most {} (365 days)",
+                        MAX_TIME_LIMIT.as_secs()
+                    )));
+                }
+            },
         };
         let target = match args.target {
             None => None,
@@ -218,16 +249,20 @@ impl RunConfig {
                 "ipso" => AlgorithmConfig::Ipso(ipso.clone()),
                 _ => AlgorithmConfig::Pso(pso.clone()),
             };
-            algorithm.validate().map_err(|e| {
-                let source = if args.population.is_some() && e.field.ends_with(".population") {
-                    format!("--population {}", args.population.unwrap_or_default())
-                } else if args.config.is_some() {
-                    format!("--config {file_name}")
-                } else {
-                    "defaults".to_string()
-                };
-                input_error(format!("{source}: {}: {}", e.field, e.reason))
-            })?;
+            let population_field = format!("{}.population", algorithm.name());
+            algorithm
+                .validate()
+                .and_then(|()| check_population_genes(&population_field, algorithm.population(), genome_len))
+                .map_err(|e| {
+                    let source = if args.population.is_some() && e.field.ends_with(".population") {
+                        format!("--population {}", args.population.unwrap_or_default())
+                    } else if args.config.is_some() {
+                        format!("--config {file_name}")
+                    } else {
+                        "defaults".to_string()
+                    };
+                    input_error(format!("{source}: {}: {}", e.field, e.reason))
+                })?;
             islands.push(IslandConfig { algorithm, constraints, repair });
         }
         let smallest = islands.iter().map(|c| c.algorithm.population()).min().unwrap_or(1);
@@ -241,11 +276,18 @@ impl RunConfig {
                 "--migration-interval 0: must be at least 1 generation (use --topology none for no migration)",
             ));
         }
+        if migration_interval > MAX_GENERATIONS {
+            return Err(input_error(format!(
+                "--migration-interval {migration_interval}: must be at most {MAX_GENERATIONS} generations \
+                 (use --topology none for no migration)"
+            )));
+        }
         let migrants = args.migrants.unwrap_or(2);
         let most = (smallest as u32).min(MAX_MIGRANTS_PER_BATCH);
         if !(1..=most).contains(&migrants) {
             return Err(input_error(format!(
-                "--migrants {migrants}: must be between 1 and {most} (the smallest island's population)"
+                "--migrants {migrants}: must be between 1 and {most} (the smallest island's population, \
+                 and at most {MAX_MIGRANTS_PER_BATCH} per batch)"
             )));
         }
         let selection: Selection =
@@ -317,6 +359,13 @@ mod tests {
         assert!(e.contains("--islands") && e.contains("unknown algorithm"), "{e}");
         assert!(parse_islands("ga:0").is_err());
         assert!(parse_islands("ga:x").is_err());
+        assert_eq!(parse_islands("ga:128,ipso:128").unwrap().len(), MAX_ISLANDS as usize);
+        let e = parse_islands("ga:128,ipso:129").unwrap_err().to_string();
+        assert!(e.contains("257 islands") && e.contains("at most 256"), "{e}");
+        let e = parse_islands("ga:1000000000000").unwrap_err().to_string();
+        assert!(e.contains("1000000000000 islands"), "{e}");
+        let e = parse_islands("ga:1,pso:99999999999999999999").unwrap_err().to_string();
+        assert!(e.contains("more than 18446744073709551615 islands"), "{e}");
         assert!(default_island_spec().starts_with("ga:"));
     }
 

@@ -23,6 +23,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use crate::inputs::ScenarioArgs;
+pub(crate) use config::parse_islands;
 use config::{Method, RunConfig};
 
 /// Optimize a scenario: GA/IPSO/PSO islands in worker processes exchanging migrants
@@ -107,7 +108,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let display = display::Display::new(args.quiet);
     display.init_logging(args.quiet);
     let model = args.scenario.model()?;
-    let config = RunConfig::from_args(&args)?;
+    let config = RunConfig::from_args(&args, model.genome_len())?;
     let source = args.scenario.source();
     let summary = match config.method {
         Method::Islands => supervise::run(&config, &model, source, display)?,

@@ -38,6 +38,7 @@ use rand_distr::Normal;
 use serde::{Deserialize, Serialize};
 
 use crate::island::{ConfigError, StepContext};
+use crate::limits::MAX_POPULATION;
 use crate::operators::{arithmetic_crossover, cumulate, gaussian_mutation, roulette_pick, roulette_weights};
 use crate::problem::{Evaluation, Individual, Problem};
 
@@ -78,6 +79,9 @@ impl GaConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         if self.population < 2 {
             return Err(ConfigError::new("ga.population", "must be at least 2"));
+        }
+        if self.population > MAX_POPULATION {
+            return Err(ConfigError::new("ga.population", format!("must be at most {MAX_POPULATION}")));
         }
         if self.elite >= self.population {
             return Err(ConfigError::new("ga.elite", "must be smaller than the population"));

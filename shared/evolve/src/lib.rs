@@ -1,6 +1,7 @@
 //! Island-model population methods for the skyisles UAV optimizer: the seed's GA
-//! and improved PSO, the PSO baseline, migration policies, stop criteria and a
-//! single-island driver.
+//! and improved PSO, the PSO baseline, migration policies, stop criteria, the size
+//! limits every configuration is checked against ([`limits`]) and a single-island
+//! driver.
 //!
 //! The shape follows argmin and pagmo2: a [`Problem`] is a small pure trait over
 //! normalized genomes in `[0, 1]^d`; an [`Island`] advances its algorithm one
@@ -52,6 +53,7 @@ pub mod benchmarks;
 pub mod driver;
 pub mod ga;
 pub mod island;
+pub mod limits;
 pub mod migration;
 pub mod operators;
 pub mod problem;
@@ -66,6 +68,7 @@ pub use island::{
     AlgorithmConfig, ConfigError, ImmigrationStats, Island, IslandConfig, Migrant, Population, PopulationStats,
     island_rng,
 };
+pub use limits::{MAX_GENERATIONS, MAX_POPULATION, MAX_POPULATION_GENES, MAX_TIME_LIMIT, check_population_genes};
 pub use migration::{PolicyParseError, Replacement, ReplacementPlan, Selection, Topology, TopologyError};
 pub use problem::{ConstraintHandling, Evaluation, Individual, Problem, Score};
 pub use stop::{StopCriteria, StopReason, StopTracker};

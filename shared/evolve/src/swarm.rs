@@ -42,6 +42,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::ga::check_rate;
 use crate::island::{ConfigError, StepContext};
+use crate::limits::MAX_POPULATION;
 use crate::operators::clamp_unit;
 use crate::problem::{Evaluation, Individual, Problem};
 
@@ -205,6 +206,9 @@ impl SwarmParams {
         let field = |f: &str| format!("{name}.{f}");
         if self.population < 2 {
             return Err(ConfigError::new(field("population"), "must be at least 2"));
+        }
+        if self.population > MAX_POPULATION {
+            return Err(ConfigError::new(field("population"), format!("must be at most {MAX_POPULATION}")));
         }
         if !(self.c1.is_finite() && self.c2.is_finite() && self.c1 >= 0.0 && self.c2 >= 0.0) {
             return Err(ConfigError::new(field("c1/c2"), "must be finite and non-negative"));
