@@ -105,6 +105,13 @@ pub fn read_solution(path: &Path, model: &Model) -> anyhow::Result<Solution> {
     let text = read_text(path)?;
     let solution: Solution = serde_json::from_str(&text)
         .map_err(|e| input_error(format!("{}: not a valid solution file: {e}", path.display())))?;
-    model.check_solution(&solution).map_err(|e| input_error(format!("{}: {e}", path.display())))?;
+    check_solution(model, &solution, &path.display().to_string())?;
     Ok(solution)
+}
+
+/// Checks a solution against the model ([`Model::check_solution`]), as an input error
+/// that starts with `source` (the file, and where in it the solution is) and names the
+/// field: `runs/a/result.json: solution: waypoints: has 200001 entries, …`.
+pub fn check_solution(model: &Model, solution: &Solution, source: &str) -> anyhow::Result<()> {
+    model.check_solution(solution).map_err(|e| input_error(format!("{source}: {e}")))
 }

@@ -1,4 +1,4 @@
-//! `skyisles scenario` and `skyisles evaluate`, and their input errors.
+//! `skyisles scenario`, `skyisles evaluate` and `skyisles plot`, and their input errors.
 
 use skyisles_tests::{Sandbox, run, straight_solution_json};
 
@@ -178,4 +178,54 @@ fn bad_solution_files_exit_2_with_the_reason() {
         let f = sb.write(name, &text);
         run(sb.skyisles().arg("evaluate").arg("--solution").arg(&f)).expect_code(2).stderr_has(&[name, reason]);
     }
+}
+
+/// `skyisles plot` once drew 200001 waypoints for a scenario with N = 40: a run's
+/// result.json is input like a solution file, checked against its scenario by the same
+/// check as `skyisles evaluate`, exit 2 naming the field, and nothing is drawn.
+#[test]
+fn plot_checks_the_solution_against_the_scenario_as_evaluate_does() {
+    let sb = Sandbox::new();
+    let dir = sb.tiny_run("tiny");
+    let result_path = dir.join("result.json");
+    let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&result_path).unwrap()).unwrap();
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut result = good.clone();
+        f(&mut result);
+        result
+    };
+    let cases: Vec<(&str, serde_json::Value, Vec<&str>)> = vec![
+        (
+            "too-many-waypoints",
+            edit(&|r| {
+                let first = r["solution"]["waypoints"][0].clone();
+                r["solution"]["waypoints"] = serde_json::Value::Array(vec![first; 2001]);
+            }),
+            vec!["result.json: solution: waypoints: has 2001 entries, the scenario needs 41 (N = 40)"],
+        ),
+        (
+            "delta",
+            edit(&|r| r["solution"]["delta"][5] = 7.0.into()),
+            vec!["result.json: solution: delta[5]: 7 lies outside [0, 1]"],
+        ),
+        (
+            "scenario",
+            edit(&|r| r["scenario"]["time"]["slot_s"] = (-1.0).into()),
+            vec!["result.json: scenario: time.slot_s", "must be positive"],
+        ),
+    ];
+    for (name, result, fragments) in cases {
+        let run_dir = sb.path().join(name);
+        std::fs::create_dir(&run_dir).unwrap();
+        std::fs::write(run_dir.join("result.json"), result.to_string()).unwrap();
+        let done = sb.run_bounded(sb.skyisles().arg("plot").arg(&run_dir));
+        assert_eq!(done.code, Some(2), "{name}: stderr:\n{}", done.stderr);
+        for f in fragments {
+            assert!(done.stderr.contains(f), "{name}: stderr lacks {f:?}:\n{}", done.stderr);
+        }
+        assert!(!run_dir.join("trajectory.svg").exists(), "{name}: a refused plot draws nothing");
+    }
+    // The run as written plots.
+    run(sb.skyisles().arg("plot").arg(&dir)).expect_code(0);
+    assert!(dir.join("trajectory.svg").is_file());
 }

@@ -1,6 +1,8 @@
 //! `skyisles plot`: the trajectory and time-splitting figure of one run's output
 //! directory (any method: it reads `result.json`, the common format), written as
-//! `trajectory.svg` and `trajectory.png` into that directory or `--out`.
+//! `trajectory.svg` and `trajectory.png` into that directory or `--out`. The file's
+//! solution is checked against its scenario first, as `skyisles evaluate` checks a
+//! solution file (exit 2 naming the field).
 
 pub mod charts;
 
@@ -8,7 +10,9 @@ use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use crate::inputs::input_error;
+use skyisles_model::Model;
+
+use crate::inputs::{check_solution, input_error};
 use crate::results::{OutputDir, RunResult};
 
 /// Draw the trajectory and time-splitting figure of a run.
@@ -27,6 +31,11 @@ pub fn run(args: PlotArgs) -> anyhow::Result<ExitCode> {
         return Err(input_error(format!("{}: no result.json (not a run's output directory)", args.dir.display())));
     }
     let result = OutputDir::read_result(&args.dir).map_err(|e| input_error(format!("{e:#}")))?;
+    // The file is input like any other: its solution must fit its scenario, as for
+    // `skyisles evaluate`, before anything is drawn from it.
+    let file = args.dir.join("result.json").display().to_string();
+    let model = Model::new(&result.scenario).map_err(|e| input_error(format!("{file}: scenario: {e}")))?;
+    check_solution(&model, &result.solution, &format!("{file}: solution"))?;
     let out = args.out.unwrap_or_else(|| args.dir.clone());
     std::fs::create_dir_all(&out).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", out.display()))?;
     let written = draw_run(&result, &out.join("trajectory"))?;
