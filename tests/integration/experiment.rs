@@ -187,3 +187,62 @@ fn bad_definitions_are_input_errors() {
         .stderr_has(&["no profile `nope`"]);
     run(sb.skyisles().args(["plot", "nowhere"])).expect_code(2).stderr_has(&["no result.json"]);
 }
+
+/// A definition's seeds and points are bounded before anything is expanded
+/// (`seeds = 18446744073709551615` once grew to 2 GB and never started), the runs of
+/// an invocation are counted before any is built, and beyond 2000 runs to do nothing
+/// starts without `--yes`. Under a memory limit, so a regression fails here.
+#[test]
+fn experiment_sizes_are_bounded_before_anything_is_expanded() {
+    let sb = Sandbox::new();
+    let points =
+        |n: usize| (0..n).map(|i| format!("{}", 30.0 + 10.0 * i as f64 / n as f64)).collect::<Vec<_>>().join(", ");
+    let with = |values: &str, seeds: &str, methods: &str| {
+        TINY.replace("values = [36, 40]", &format!("values = [{values}]"))
+            .replace("seeds = 2", &format!("seeds = {seeds}"))
+            .replacen(r#"methods = ["ga", "pso"]"#, &format!("methods = {methods}"), 1)
+    };
+    let cases: Vec<(&str, String, Vec<&str>, Vec<String>)> = vec![
+        (
+            "seeds.toml",
+            with("36, 40", "18446744073709551615", r#"["ga", "pso"]"#),
+            vec!["seeds.toml", "profile.quick.seeds", "18446744073709551615 is not in 1..=1000"],
+            vec![],
+        ),
+        (
+            "points.toml",
+            with(&points(10_000), "2", r#"["ga", "pso"]"#),
+            vec!["points.toml", "sweep.values: 10000 points; at most 1000"],
+            vec![],
+        ),
+        (
+            "runs.toml",
+            with(&points(1000), "40", r#"["ga", "ipso", "pso"]"#),
+            vec!["120000 runs", "at most 100000"],
+            vec!["--yes".into()],
+        ),
+        (
+            "confirm.toml",
+            with(&points(500), "5", r#"["ga"]"#),
+            vec!["2500 runs to do", "more than 2000", "--yes"],
+            vec![],
+        ),
+    ];
+    for (name, text, fragments, extra) in cases {
+        let file = sb.write(name, &text);
+        let out = sb.path().join(format!("out-{name}"));
+        let started = std::time::Instant::now();
+        let done = sb.run_bounded(sb.skyisles().arg("experiment").arg(&file).arg("--out").arg(&out).args(&extra));
+        assert_eq!(done.code, Some(2), "{name}: stderr:\n{}", done.stderr);
+        for f in fragments {
+            assert!(done.stderr.contains(f), "{name}: stderr lacks {f:?}:\n{}", done.stderr);
+        }
+        assert!(started.elapsed() < std::time::Duration::from_secs(10), "{name}: took {:?}", started.elapsed());
+        assert!(!out.join("runs").exists(), "{name}: a refused experiment starts nothing");
+    }
+    // One pool thread per job: a million of them is refused, not attempted.
+    let file = sb.write("tiny.toml", TINY);
+    sb.run_bounded(sb.skyisles().arg("experiment").arg(&file).args(["--jobs", "1000000", "--out", "jobs"]))
+        .expect_code(2)
+        .stderr_has(&["--jobs 1000000", "at most 1024"]);
+}

@@ -5,15 +5,38 @@
 //!
 //! Everything is checked here (keys, sweep values through the scenario builder, the
 //! profile, plot and claim references), so that the runner never meets a bad value.
+//!
+//! Sizes are bounded before anything is expanded from them: at most [`MAX_POINTS`]
+//! sweep values and [`MAX_SEEDS`] seeds per experiment, the run limits of
+//! `skyisles run` for the profile (population, population × genome length at every
+//! point, generations, stagnation, the hybrid's islands), and [`MAX_RUNS`] runs per
+//! invocation ([`planned_runs`]); beyond [`CONFIRM_RUNS`] runs to do, `skyisles
+//! experiment` asks for `--yes`.
 
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use skyisles_evolve::ConstraintHandling;
-use skyisles_model::{Scenario, ScenarioBuilder};
+use skyisles_evolve::{ConstraintHandling, MAX_GENERATIONS, MAX_POPULATION, check_population_genes};
+use skyisles_model::{Model, Scenario, ScenarioBuilder};
 
+use super::runner::RunSpec;
 use crate::inputs::{input_error, read_text};
+
+/// Most values one sweep may have.
+pub const MAX_POINTS: usize = 1000;
+
+/// Most seeds one profile may ask for.
+pub const MAX_SEEDS: u64 = 1000;
+
+/// Most runs one invocation may plan, over all its experiments (counted before
+/// experiments that share runs are merged). Beyond it nothing is expanded, even with
+/// `--yes`: the run list alone would take hundreds of megabytes.
+pub const MAX_RUNS: u64 = 100_000;
+
+/// Runs to do beyond which `skyisles experiment` refuses to start without `--yes`
+/// (the shipped `all.toml` has 902 at `--profile full`, about 35 minutes on 2 cores).
+pub const CONFIRM_RUNS: usize = 2000;
 
 /// One method of a comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Deserialize, serde::Serialize)]
@@ -351,6 +374,19 @@ impl Experiment {
     }
 }
 
+/// The runs the experiments ask for, counted without building any (experiments that
+/// share runs count them twice, so this bounds the runs to do from above); `None`
+/// beyond `u64`.
+pub fn planned_runs(experiments: &[Experiment]) -> Option<u64> {
+    experiments.iter().try_fold(0u64, |total, e| {
+        let per_point = e.methods.iter().try_fold(0u64, |n, &m| {
+            let seeds = RunSpec::seeds(m, e.profile.seeds);
+            n.checked_add(seeds.end - seeds.start)
+        })?;
+        total.checked_add(per_point.checked_mul(e.sweep.values.len() as u64)?)
+    })
+}
+
 /// Reads experiment files, following `include`s, and checks each with the profile.
 pub fn load(files: &[PathBuf], profile: &str) -> anyhow::Result<Vec<Experiment>> {
     let mut out = Vec::new();
@@ -394,6 +430,9 @@ fn check(file: &Path, f: ExperimentFile, profile_name: &str) -> anyhow::Result<E
     if sweep.values.is_empty() || sweep.values.iter().any(|v| !v.is_finite()) {
         return Err(at("sweep.values: give at least one finite number".into()));
     }
+    if sweep.values.len() > MAX_POINTS {
+        return Err(at(format!("sweep.values: {} points; at most {MAX_POINTS}", sweep.values.len())));
+    }
     if f.methods.is_empty() {
         return Err(at("methods: name at least one of ga, ipso, pso, bcd, hybrid".into()));
     }
@@ -401,9 +440,24 @@ fn check(file: &Path, f: ExperimentFile, profile_name: &str) -> anyhow::Result<E
         let known: Vec<&str> = f.profile.keys().map(String::as_str).collect();
         at(format!("no profile `{profile_name}` (defined: {})", known.join(", ")))
     })?;
-    if profile.seeds == 0 || profile.generations == 0 || profile.population < 2 {
-        return Err(at(format!("profile.{profile_name}: seeds and generations must be ≥ 1, population ≥ 2")));
+    let key = |field: &str| format!("profile.{profile_name}.{field}");
+    if !(1..=MAX_SEEDS).contains(&profile.seeds) {
+        return Err(at(format!("{}: {} is not in 1..={MAX_SEEDS}", key("seeds"), profile.seeds)));
     }
+    if !(1..=MAX_GENERATIONS).contains(&profile.generations) {
+        return Err(at(format!("{}: {} is not in 1..={MAX_GENERATIONS}", key("generations"), profile.generations)));
+    }
+    if profile.stagnation > MAX_GENERATIONS {
+        return Err(at(format!(
+            "{}: {} is more than {MAX_GENERATIONS} (0 disables it)",
+            key("stagnation"),
+            profile.stagnation
+        )));
+    }
+    if !(2..=MAX_POPULATION).contains(&profile.population) {
+        return Err(at(format!("{}: {} is not in 2..={MAX_POPULATION}", key("population"), profile.population)));
+    }
+    crate::run::parse_islands(&profile.islands).map_err(|e| at(format!("{}: {e}", key("islands"))))?;
     let base = Scenario::preset(f.scenario.preset.as_deref().unwrap_or("seed"))
         .map_err(|e| at(format!("scenario.preset: {e}")))?;
     // Every point's scenario is built once here, so a bad key or value is an input
@@ -413,7 +467,10 @@ fn check(file: &Path, f: ExperimentFile, profile_name: &str) -> anyhow::Result<E
         for assignment in f.scenario.set.iter().chain(std::iter::once(&sweep.assignment(value))) {
             builder.set(assignment).map_err(|e| at(format!("`{assignment}`: {e}")))?;
         }
-        builder.build().map_err(|e| at(format!("sweep value {value}: {e}")))?;
+        let scenario = builder.build().map_err(|e| at(format!("sweep value {value}: {e}")))?;
+        let model = Model::new(&scenario).map_err(|e| at(format!("sweep value {value}: {e}")))?;
+        check_population_genes(&key("population"), profile.population, model.genome_len())
+            .map_err(|e| at(format!("sweep value {value}: {}: {}", e.field, e.reason)))?;
     }
     let plots = if f.plot.is_empty() {
         vec![PlotSpec {

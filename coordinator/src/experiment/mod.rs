@@ -36,6 +36,9 @@ use crate::inputs::input_error;
 use crate::plot::charts::{self, Series};
 use crate::results::{OutputDir, RunResult};
 
+/// Most cores `--jobs` may name (the pool starts one thread per core).
+const MAX_JOBS: usize = 1024;
+
 /// Run experiment files.
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
@@ -48,7 +51,8 @@ pub struct ExperimentArgs {
     /// Output directory (default: results/<profile>).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Cores to use (default: all). An island hybrid run holds one per island.
+    /// Cores to use, at most 1024 (default: all). An island hybrid run holds one per
+    /// island.
     #[arg(long, value_name = "N")]
     jobs: Option<usize>,
     /// Only redraw tables, figures and the report from the finished runs.
@@ -57,6 +61,9 @@ pub struct ExperimentArgs {
     /// No progress output.
     #[arg(long)]
     quiet: bool,
+    /// Start even when more than 2000 runs are to do (at most 100000 are ever planned).
+    #[arg(long)]
+    yes: bool,
 }
 
 /// Runs the subcommand.
@@ -67,12 +74,24 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     }
     let cores = match args.jobs {
         Some(0) => return Err(input_error("--jobs must be at least 1")),
+        // One thread each: beyond a machine's cores they only wait.
+        Some(n) if n > MAX_JOBS => return Err(input_error(format!("--jobs {n}: at most {MAX_JOBS}"))),
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
+    // Counted before any run is built, so that a definition asking for billions of
+    // runs costs nothing.
+    let planned = definition::planned_runs(&experiments);
+    if planned.is_none_or(|n| n > definition::MAX_RUNS) {
+        return Err(input_error(format!(
+            "the experiments ask for {} runs (points × methods × seeds); at most {} per invocation: \
+             use fewer sweep values, methods or seeds, or several invocations",
+            planned.map_or_else(|| format!("more than {}", u64::MAX), |n| n.to_string()),
+            definition::MAX_RUNS
+        )));
+    }
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&args.profile));
     let runs_dir = out.join("runs");
-    std::fs::create_dir_all(&runs_dir).with_context(|| format!("cannot create {}", runs_dir.display()))?;
 
     // Every run of every experiment, once (experiments may share runs).
     let mut all: BTreeMap<String, Task> = BTreeMap::new();
@@ -90,6 +109,15 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     }
     let total = all.len();
     let todo: Vec<Task> = all.into_values().filter(|t| !runner::is_finished(&t.dir, &t.spec)).collect();
+    if !args.no_run && !args.yes && todo.len() > definition::CONFIRM_RUNS {
+        return Err(input_error(format!(
+            "{} runs to do ({total} in all, {} finished before): more than {}; pass --yes to start them all",
+            todo.len(),
+            total - todo.len(),
+            definition::CONFIRM_RUNS
+        )));
+    }
+    std::fs::create_dir_all(&runs_dir).with_context(|| format!("cannot create {}", runs_dir.display()))?;
     let started = Instant::now();
     let mut failures = Vec::new();
     if !args.quiet {
@@ -276,6 +304,9 @@ mod tests {
             for e in &each {
                 assert!(!e.claims.is_empty(), "{} checks no claim", e.id);
             }
+            // The shipped experiments start without --yes.
+            let planned = definition::planned_runs(&all).unwrap();
+            assert!(planned <= definition::CONFIRM_RUNS as u64, "{profile}: {planned} runs planned");
         }
         let full = definition::load(&files, "full").unwrap();
         for e in &full {
