@@ -1,6 +1,7 @@
 //! Island-model population methods for the skyisles UAV optimizer: the seed's GA
-//! and improved PSO, the PSO baseline, migration policies, stop criteria and a
-//! single-island driver.
+//! and improved PSO, the PSO baseline, migration policies, stop criteria, the size
+//! limits every configuration is checked against ([`limits`]) and a single-island
+//! driver.
 //!
 //! The shape follows argmin and pagmo2: a [`Problem`] is a small pure trait over
 //! normalized genomes in `[0, 1]^d`; an [`Algorithm`] (parameters) starts a
@@ -47,6 +48,7 @@ pub mod driver;
 pub mod executor;
 pub mod ga;
 pub mod island;
+pub mod limits;
 pub mod migration;
 pub mod operators;
 pub mod problem;
@@ -65,6 +67,7 @@ pub use executor::{Ending, Executor, Finished, Gate, Isolated, LoopError, Migrat
 pub use ga::GaConfig;
 pub use island::{ImmigrationStats, Island, IslandConfig, IslandSnapshot, Migrant, PopulationStats, island_rng};
 pub use migration::{Migration, PolicyParseError, Replacement, ReplacementPlan, Selection, Topology, TopologyError};
+pub use limits::{MAX_GENERATIONS, MAX_POPULATION, MAX_POPULATION_GENES, MAX_TIME_LIMIT, check_population_genes};
 pub use problem::{ConstraintHandling, Evaluation, Individual, Problem, Score};
 pub use registry::AlgorithmConfig;
 pub use stop::{StopCriteria, StopReason, StopTracker};

@@ -3,7 +3,7 @@
 //! (6000 generations at most, 200 without improvement). Prints one line per run
 //! and a summary table in Markdown.
 //!
-//! Usage: `cargo run --release -p skyisles-evolve --example measure -- [SEEDS] [REPAIR] [KEY=VALUE …]`
+//! Usage: `cargo run --release -p skyisles-evolve --example measure_islands -- [SEEDS] [REPAIR] [KEY=VALUE …]`
 //! (defaults: 5 seeds, repair on; REPAIR is `repair` or `no-repair`). Keys, each
 //! optional:
 //! - `power=40,30` P_WPT values in dBW (default `40,30`);

@@ -1,7 +1,7 @@
 //! Measures the BCD baseline on the `seed` preset: P_WPT 30, 34, 40 dBW (T = 20 s) and
 //! T = 20, 40, 70 s (40 dBW). Prints objective, iterations and wall time per case.
 //!
-//! `cargo run -p skyisles-bcd --release --example measure`
+//! `cargo run -p skyisles-bcd --release --example measure_bcd`
 
 use skyisles_bcd::{BcdOptions, solve};
 use skyisles_model::{Model, Scenario, ScenarioBuilder};
