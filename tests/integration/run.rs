@@ -569,3 +569,39 @@ fn a_worker_plan_with_bad_sizes_exits_2_naming_the_field() {
         }
     }
 }
+
+/// A rebuild or reinstall replaces the executable under a running coordinator; the
+/// workers it starts later (here: a respawn) still run the coordinator's own image.
+#[test]
+fn a_respawn_works_after_the_executable_was_replaced_on_disk() {
+    let sb = Sandbox::new();
+    let lone = sb.path().join("skyisles-copy");
+    std::fs::copy(skyisles_tests::bin("skyisles"), &lone).unwrap();
+    let id = run_id("replaced");
+    let mut cmd = std::process::Command::new(&lone);
+    cmd.current_dir(sb.path()).env_remove("RUST_LOG").args(["run", "--run-id", &id, "--out", "out"]).args([
+        "--islands",
+        "ga:2",
+        "--population",
+        "24",
+        "--max-generations",
+        "3000",
+        "--stagnation",
+        "0",
+        "--respawn",
+    ]);
+    let coordinator = Spawned::start(&mut cmd, sb.path(), "run");
+    let out = sb.path().join("out");
+    assert!(wait_until(RUN_TIMEOUT, || island_generations(&out, 1) > 300), "island 1 never got going");
+    std::fs::remove_file(&lone).unwrap();
+    let plan = out.join("islands/plan.json");
+    let workers = processes_with(&[&plan.to_string_lossy(), "--island 1"]);
+    assert_eq!(workers.len(), 1, "one worker for island 1: {workers:?}");
+    skyisles_tests::kill9(workers[0]);
+    let done = coordinator.wait(RUN_TIMEOUT).expect_code(0);
+    assert!(done.stderr.contains("respawning island 1"), "{}", done.stderr);
+    let island = &read_json(&out.join("result.json"))["islands"][1];
+    assert!(island["status"].as_str().unwrap().starts_with("respawned"), "{island}");
+    assert_eq!(island["generations"], 3000, "{island}");
+    assert_clean(&id);
+}

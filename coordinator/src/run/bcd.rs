@@ -9,16 +9,12 @@ use skyisles_model::Model;
 
 use super::config::RunConfig;
 use super::outputs::{self, Summary};
-use crate::inputs::input_error;
 use crate::results::{HistoryRow, RunResult};
 
 /// Runs BCD and writes the results.
 pub fn run(config: &RunConfig, model: &Model, source: String) -> anyhow::Result<Summary> {
-    let options: BcdOptions =
-        serde_json::from_value(config.bcd.clone()).map_err(|e| input_error(format!("--config: [bcd]: {e}")))?;
-    options.validate().map_err(|e| input_error(format!("--config: [bcd]: {e}")))?;
     tracing::info!("running the BCD baseline");
-    let (result, history) = solve_to_result(model, &options, source, config.seed)?;
+    let (result, history) = solve_to_result(model, &config.bcd, source, config.seed)?;
     outputs::write(&config.out, &result, &history, None, |_| "bcd".to_string())?;
     Ok(Summary { result, out: config.out.clone(), lost: Vec::new() })
 }

@@ -26,6 +26,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
+use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{
     AlgorithmConfig, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS, MAX_TIME_LIMIT,
     PsoConfig, Replacement, Selection, StopCriteria, Topology, UavInit, check_population_genes,
@@ -71,8 +72,8 @@ pub struct RunConfig {
     pub respawn: bool,
     /// Wait for workers started by hand instead of starting them.
     pub external_workers: bool,
-    /// BCD settings (for `--algorithm bcd`).
-    pub bcd: serde_json::Value,
+    /// BCD settings (for `--algorithm bcd`), validated.
+    pub bcd: BcdOptions,
     /// No progress display or logs below warnings; print only the output directory.
     #[serde(skip)]
     pub quiet: bool,
@@ -312,10 +313,8 @@ impl RunConfig {
                 "--respawn: the coordinator can only restart workers it started (not with --external-workers)",
             ));
         }
-        let bcd = match &file.bcd {
-            None => serde_json::Value::Object(Default::default()),
-            Some(t) => serde_json::to_value(t).map_err(|e| input_error(format!("--config {file_name}: [bcd]: {e}")))?,
-        };
+        let bcd: BcdOptions = section(&file_name, "bcd", &file.bcd)?;
+        bcd.validate().map_err(|e| input_error(format!("--config {file_name}: [bcd]: {e}")))?;
         Ok(RunConfig {
             method,
             island_spec,

@@ -30,7 +30,7 @@
 //! runs the respawned island migrates asynchronously and stays out of the barrier.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
@@ -284,7 +284,11 @@ impl Coordinator<'_> {
             .append(true)
             .open(self.plan.log_path(id))
             .with_context(|| format!("cannot open {}", self.plan.log_path(id).display()))?;
-        let mut cmd = Command::new(&self.worker_bin);
+        // Through /proc/self/exe where there is one: the very file this process runs,
+        // even if a rebuild or reinstall has replaced it on disk since.
+        let own_image = Path::new("/proc/self/exe");
+        let mut cmd = Command::new(if own_image.exists() { own_image } else { self.worker_bin.as_path() });
+        cmd.arg0(&self.worker_bin);
         cmd.arg("worker").arg("--plan").arg(&self.plan_path).arg("--island").arg(id.to_string());
         if resume {
             cmd.arg("--resume");

@@ -11,27 +11,8 @@
 //! Readings of the seed. "N(0, U⁻²)" is a variance, so the mutation's standard
 //! deviation is 1/U in normalized units; the seed gives no value for U, and it
 //! names elitism without a count. Both are configuration values; the defaults
-//! were chosen by measurement on the `seed` preset (one island, population 100,
-//! the seed's stop rule, 3 seeds, `paper` handling, `UavInit::mixed` starts; mean
-//! delivered Mbit at 40 dBW / 30 dBW, feasible runs at 30 dBW):
-//!
-//! | U (σ = 1/U) | reading | elite 2 | elite 10 |
-//! |---|---|---|---|
-//! | 10 (0.1) | the IPSO step; ≈ √(3N − 2) = 10.9 | 59.3 / — ¹ | 66.9 / 34.6 (2/3) |
-//! | 30 (0.033) | — | 64.4 / 26.9 ¹ ² | — |
-//! | 40 (0.025) | U = N, the number of slots | 65.7 / 28.0 | **70.5 / 35.5 (3/3)** |
-//! | 100 (0.01) | U = S, the population | ≈ 62 / — ³ | — |
-//! | 118 (0.0085) | U = 3N − 2, the genome's dimension | — | 69.1 / 33.5 (3/3) ³ |
-//!
-//! ¹ with an earlier V-start σ of 0.1, which leaves no feasible start at 30 dBW
-//! under `paper`; ² `feasibility` handling at 30 dBW; ³ still improving when the
-//! 6000-generation budget ended. A step of 0.1 on a tenth of the genes moves a
-//! child about 2 m per mutated waypoint, which almost always breaks the energy or
-//! speed budget of a good trajectory; steps of 1/N–1/d refine instead. The
-//! defaults are U = 40 and 10 elites (10 % of S): with them the GA is within
-//! about 1 Mbit of IPSO at 40 dBW, the closest of these readings to the seed's
-//! claim that the GA leads at high power. The earlier defaults were U = 10 and 2
-//! elites (GA 56.2 Mbit at 40 dBW from the seed's starts).
+//! (U = 40, 10 elites) were chosen by measurement on the `seed` preset, recorded in
+//! the crate README ("GA readings measured").
 
 use std::any::Any;
 

@@ -26,10 +26,8 @@
 //! baseline's constant inertia is Clerc's 0.7298 (also pygmo's default).
 //!
 //! Option beyond the seed: `velocity_limit` bounds |v| per gene (off by default,
-//! as the seed). On the `seed` preset a bound of 0.1 keeps IPSO's early, high-inertia
-//! swarm near the feasible set; mean Mbit over 5 seeds (`feasibility` handling, the
-//! seed's starts) rose from 71.3 to 72.1 at 40 dBW, 42.6 to 53.5 at 34 dBW and
-//! 24.0 (2/5 feasible) to 33.9 (5/5) at 30 dBW; see the crate README.
+//! as the seed). A bound of 0.1 keeps IPSO's early, high-inertia swarm near the
+//! feasible set; the crate README records what it measured at 30, 34 and 40 dBW.
 //!
 //! Migration: an immigrant that replaces a particle becomes its position and its
 //! personal best, and the particle's velocity is reset to zero (v_0 = 0, as for a
