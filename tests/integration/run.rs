@@ -605,3 +605,42 @@ fn a_respawn_works_after_the_executable_was_replaced_on_disk() {
     assert_eq!(island["generations"], 3000, "{island}");
     assert_clean(&id);
 }
+
+/// A checkpoint names its run, island and algorithm and carries a checksum: another
+/// island's checkpoint, or a damaged one, is refused (the island starts afresh, never
+/// as the other island's algorithm).
+#[test]
+fn a_foreign_or_damaged_checkpoint_is_refused() {
+    let sb = Sandbox::new();
+    let id = run_id("ckpt");
+    run(&mut skyisles_run(
+        &sb,
+        &id,
+        "out",
+        &["--islands", "ga:1,ipso:1", "--population", "8", "--max-generations", "5", "--quiet", "--seed", "2"],
+    ))
+    .expect_code(0);
+    let islands = sb.path().join("out/islands");
+    let plan = islands.join("plan.json").to_string_lossy().into_owned();
+    let resume_island_1 = |sb: &Sandbox| {
+        run(sb.skyisles().args(["worker", "--plan", &plan, "--island", "1", "--resume", "--join-timeout", "0.3"]))
+    };
+    std::fs::copy(islands.join("island-0/checkpoint.bin"), islands.join("island-1/checkpoint.bin")).unwrap();
+    resume_island_1(&sb).expect_code(3).stderr_has(&[
+        "checkpoint refused",
+        "belongs to island 0 (ga)",
+        "not to island 1 (ipso)",
+        "starting the island afresh",
+    ]);
+    // Its own checkpoint (the refused worker wrote a fresh one) with 8 bytes overwritten.
+    let own = islands.join("island-1/checkpoint.bin");
+    let mut bytes = std::fs::read(&own).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle..middle + 8].copy_from_slice(&[0x5A; 8]);
+    std::fs::write(&own, bytes).unwrap();
+    resume_island_1(&sb).expect_code(3).stderr_has(&["checkpoint refused", "checksum does not match"]);
+    // The hand-started workers found no coordinator; a run with the same id cleans up after them.
+    run(&mut skyisles_run(&sb, &id, "last", &["--islands", "ga:1", "--population", "4", "--max-generations", "1"]))
+        .expect_code(0);
+    assert_clean(&id);
+}

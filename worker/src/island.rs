@@ -7,17 +7,15 @@
 //! generations and at the generation limit; synchronous islands report exactly once
 //! per epoch, which is what the coordinator's deterministic stop decision reads.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use serde::{Deserialize, Serialize};
-use skyisles_evolve::{
-    Ending, Executor, Island, IslandSnapshot, LoopError, Observer, Problem, Score, UavProblem, View,
-};
+use skyisles_evolve::{Ending, Executor, Island, LoopError, Observer, Problem, Score, UavProblem, View};
 use skyisles_transport::{Endpoint, Progress, ProgressSender, Role, RunId, RunSpace, Sizing};
 
 use crate::WorkerPlan;
+use crate::checkpoint::{self, Checkpoint, Owner};
 use crate::migrate::IpcMigrator;
 use crate::records::{HistoryRecord, RecordWriter};
 
@@ -35,30 +33,6 @@ const REPORT_EVERY: u64 = 10;
 /// How often the island's state is saved.
 const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
 
-/// What a checkpoint file holds (bincode, serde).
-#[derive(Debug, Serialize, Deserialize)]
-struct Checkpoint {
-    island: IslandSnapshot,
-    epoch: u64,
-    migrants_in: u64,
-    migrants_out: u64,
-    migrants_rejected: u64,
-}
-
-const BINCODE: bincode::config::Configuration = bincode::config::standard();
-
-fn read_checkpoint(path: &Path) -> anyhow::Result<Option<Checkpoint>> {
-    match std::fs::read(path) {
-        Ok(bytes) => {
-            let (checkpoint, _) = bincode::serde::decode_from_slice(&bytes, BINCODE)
-                .with_context(|| format!("{}: not a checkpoint", path.display()))?;
-            Ok(Some(checkpoint))
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
-    }
-}
-
 /// Runs island `id` of `plan` until stopped.
 pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> anyhow::Result<Exit> {
     let problem = plan.problem().map_err(|e| anyhow::anyhow!(e))?;
@@ -68,16 +42,33 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     let endpoint = Endpoint::open(&space, Role::Worker(id))?;
     let progress = endpoint.progress_sender(id, genome_len)?;
 
-    let checkpoint = if resume { read_checkpoint(&plan.checkpoint_path(id))? } else { None };
-    let resumed = checkpoint.is_some();
     let config = &plan.islands[id as usize];
-    let (island, epoch, counters) = match checkpoint {
-        Some(c) => {
-            let island = Island::resume(config, c.island)
-                .with_context(|| format!("{}: not island {id}'s", plan.checkpoint_path(id).display()))?;
-            tracing::info!(island = id, generation = island.generation(), "resuming from the checkpoint");
-            (island, c.epoch, [c.migrants_in, c.migrants_out, c.migrants_rejected])
+    let owner = Owner { run_id: &plan.run_id, island: id, algorithm: config.algorithm.name() };
+    let checkpoint_path = plan.checkpoint_path(id);
+    let resumed = match resume.then(|| checkpoint::read(&checkpoint_path, owner)).transpose()?.flatten() {
+        None => None,
+        Some(Ok(c)) => match Island::resume(config, c.island) {
+            Ok(island) => Some((island, c.epoch, [c.migrants_in, c.migrants_out, c.migrants_rejected])),
+            Err(e) => {
+                tracing::warn!(island = id, "checkpoint refused ({e}); starting the island afresh");
+                None
+            }
+        },
+        Some(Err(e)) => {
+            tracing::warn!(
+                island = id,
+                "{}: checkpoint refused: {e}; starting the island afresh",
+                checkpoint_path.display()
+            );
+            None
         }
+    };
+    if let Some((island, ..)) = &resumed {
+        tracing::info!(island = id, generation = island.generation(), "resuming from the checkpoint");
+    }
+    let from_checkpoint = resumed.is_some();
+    let (island, epoch, counters) = match resumed {
+        Some(r) => r,
         None => (Island::new(&problem, config.clone(), plan.seed, u64::from(id))?, 0, [0; 3]),
     };
     // A resumed island of a synchronous run has missed its neighbours' batches: it
@@ -88,11 +79,11 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     let mut history = HistoryFile {
         id,
         out: RecordWriter::append(&plan.history_path(id)).context("history file")?,
-        skip_start: resumed,
+        skip_start: from_checkpoint,
     };
-    let mut checkpoints = Checkpoints { path: plan.checkpoint_path(id), last: Instant::now() };
+    let mut checkpoints = Checkpoints { path: checkpoint_path.clone(), owner, last: Instant::now() };
     let mut reports = Reports { id, progress, sync, max_generations: plan.max_generations, reported_best: None };
-    tracing::info!(island = id, algorithm = config.algorithm.name(), sync, resumed, "worker started");
+    tracing::info!(island = id, algorithm = config.algorithm.name(), sync, resumed = from_checkpoint, "worker started");
 
     let finished = Executor::new(&problem, island)
         .migrate_with(&mut migrator)
@@ -159,12 +150,13 @@ impl Observer for HistoryFile {
 }
 
 /// Saves the island's whole state at start, every [`CHECKPOINT_EVERY`] and at the end.
-struct Checkpoints {
+struct Checkpoints<'p> {
     path: PathBuf,
+    owner: Owner<'p>,
     last: Instant,
 }
 
-impl Checkpoints {
+impl Checkpoints<'_> {
     fn write(&mut self, view: &View<'_>) -> anyhow::Result<()> {
         self.last = Instant::now();
         let m = view.migration;
@@ -175,17 +167,13 @@ impl Checkpoints {
             migrants_out: m.migrants_out,
             migrants_rejected: m.migrants_rejected,
         };
-        let bytes = bincode::serde::encode_to_vec(&checkpoint, BINCODE).context("encoding the checkpoint")?;
-        let tmp = self.path.with_extension("bin.tmp");
-        std::fs::write(&tmp, bytes)
-            .and_then(|()| std::fs::rename(&tmp, &self.path))
-            .with_context(|| format!("cannot write {}", self.path.display()))?;
+        checkpoint::write(&self.path, self.owner, &checkpoint)?;
         tracing::trace!(generation = view.island.generation(), "checkpoint written");
         Ok(())
     }
 }
 
-impl Observer for Checkpoints {
+impl Observer for Checkpoints<'_> {
     fn started(&mut self, view: &View<'_>) -> Result<(), LoopError> {
         // At once, so a worker killed early is resumed, not restarted.
         Ok(self.write(view)?)

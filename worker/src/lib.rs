@@ -7,6 +7,7 @@
 //! Architecture invariant: this crate never names iceoryx2; everything that crosses
 //! processes goes through `skyisles-transport`.
 
+pub mod checkpoint;
 pub mod cli;
 pub mod island;
 pub mod migrate;
