@@ -146,9 +146,8 @@ pub fn write(path: &Path, owner: Owner<'_>, checkpoint: &Checkpoint) -> anyhow::
     let tmp = path.with_extension("bin.tmp");
     std::fs::write(&tmp, bytes)
         .and_then(|()| std::fs::rename(&tmp, path))
-        .map_err(|e| {
+        .inspect_err(|_| {
             let _ = std::fs::remove_file(&tmp);
-            e
         })
         .with_context(|| format!("cannot write {}", path.display()))
 }
