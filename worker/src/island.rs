@@ -1,6 +1,6 @@
 //! One island of a run in this process: the plan's island on the evolve crate's
-//! [`Executor`], with the shared-memory [`IpcMigrator`] (migration, the coordinator's
-//! control, signals, the coordinator's liveness) and three observers: the history
+//! [`Executor`], with the [`EpochMigrator`] over the shared-memory [`IpcLink`]
+//! (migrants, the coordinator's control, signals, the coordinator's liveness) and three observers: the history
 //! file, the progress reports and the checkpoints.
 //!
 //! Reports: asynchronous islands report on improvement, every [`REPORT_EVERY`]
@@ -11,12 +11,14 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use skyisles_evolve::{Ending, Executor, Island, LoopError, Observer, Problem, Score, UavProblem, View};
+use skyisles_evolve::{
+    Ending, EpochMigrator, Executor, Island, LoopError, MigrationStatus, Observer, Problem, Score, UavProblem, View,
+};
 use skyisles_transport::{Endpoint, Progress, ProgressSender, Role, RunId, RunSpace, Sizing};
 
 use crate::WorkerPlan;
 use crate::checkpoint::{self, Checkpoint, Owner};
-use crate::migrate::IpcMigrator;
+use crate::migrate::IpcLink;
 use crate::records::{HistoryRecord, RecordWriter};
 
 /// Why the worker ended.
@@ -48,7 +50,16 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     let resumed = match resume.then(|| checkpoint::read(&checkpoint_path, owner)).transpose()?.flatten() {
         None => None,
         Some(Ok(c)) => match Island::resume(config, c.island) {
-            Ok(island) => Some((island, c.epoch, [c.migrants_in, c.migrants_out, c.migrants_rejected])),
+            Ok(island) => {
+                let status = MigrationStatus {
+                    epoch: c.epoch,
+                    epoch_completed: false,
+                    migrants_in: c.migrants_in,
+                    migrants_out: c.migrants_out,
+                    migrants_rejected: c.migrants_rejected,
+                };
+                Some((island, status))
+            }
             Err(e) => {
                 tracing::warn!(island = id, "checkpoint refused ({e}); starting the island afresh");
                 None
@@ -67,15 +78,16 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
         tracing::info!(island = id, generation = island.generation(), "resuming from the checkpoint");
     }
     let from_checkpoint = resumed.is_some();
-    let (island, epoch, counters) = match resumed {
+    let (island, status) = match resumed {
         Some(r) => r,
-        None => (Island::new(&problem, config.clone(), plan.seed, u64::from(id))?, 0, [0; 3]),
+        None => (Island::new(&problem, config.clone(), plan.seed, u64::from(id))?, MigrationStatus::default()),
     };
     // A resumed island of a synchronous run has missed its neighbours' batches: it
     // migrates asynchronously from now on, and the coordinator no longer has anyone
     // wait for it.
     let sync = plan.migration.sync && !resume;
-    let mut migrator = IpcMigrator::open(plan, id, endpoint, &problem, sync, join_timeout, epoch, counters)?;
+    let link = IpcLink::open(plan, id, endpoint, genome_len, sync, status.epoch, join_timeout)?;
+    let mut migrator = EpochMigrator::new(link, plan.migration.clone(), sync, plan.max_generations, status);
     let mut history = HistoryFile {
         id,
         out: RecordWriter::append(&plan.history_path(id)).context("history file")?,
@@ -95,7 +107,7 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     match finished.ending {
         Ending::Abandoned => Ok(Exit::CoordinatorGone),
         Ending::Requested | Ending::Criteria(_) => {
-            let held = migrator.await_final_ack(finished.island.generation())?;
+            let held = migrator.link().await_final_ack(finished.island.generation())?;
             Ok(if held { Exit::Stopped } else { Exit::CoordinatorGone })
         }
     }

@@ -1,7 +1,7 @@
 //! An archipelago in one process: one thread per island, each island on its own
-//! [`Executor`] with a [`ChannelMigrator`], migrants carried by channels along the
-//! topology's edges, and one board where the islands post their bests and the global
-//! stop is decided. The same migration settings ([`Migration`]) and the same loop as
+//! [`Executor`] with the [`EpochMigrator`] over a [`ChannelLink`], migrants carried by
+//! channels along the topology's edges, and one board where the islands post their
+//! bests and the global stop is decided. The same migration settings ([`Migration`]) and the same loop as
 //! the multi-process run, so it serves as a library and as the test bed of the
 //! migration protocol.
 //!
@@ -17,7 +17,8 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use crate::algorithm::ConfigError;
-use crate::executor::{Ending, Executor, Gate, LoopError, MigrationStatus, Migrator};
+use crate::exchange::{Arrival, Control, EpochMigrator, Link};
+use crate::executor::{Ending, Executor, Gate, LoopError, MigrationStatus, Observer, View};
 use crate::island::{Island, IslandConfig, Migrant};
 use crate::migration::Migration;
 use crate::problem::{Individual, Problem, Score};
@@ -79,14 +80,6 @@ pub enum ArchipelagoError {
         /// What happened.
         reason: String,
     },
-}
-
-/// A batch of migrants on its way.
-#[derive(Debug, Clone)]
-struct Batch {
-    from: usize,
-    epoch: u64,
-    migrants: Vec<Migrant>,
 }
 
 /// Where islands post their progress and learn of the global stop.
@@ -169,136 +162,98 @@ impl Board {
     }
 }
 
-/// The in-process [`Migrator`]: channels to the island's out-neighbours, one inbox,
-/// and the shared board.
+/// The in-process [`Link`]: channels to the island's out-neighbours, one inbox, and
+/// the shared board as the control.
 #[derive(Debug)]
-pub struct ChannelMigrator {
+pub struct ChannelLink {
     id: usize,
-    migration: Migration,
-    max_generations: u64,
-    targets: Vec<Sender<Batch>>,
-    sources: Vec<usize>,
-    inbox: Receiver<Batch>,
-    stash: Vec<Batch>,
+    sync: bool,
+    targets: Vec<Sender<Arrival>>,
+    sources: Vec<u32>,
+    inbox: Receiver<Arrival>,
+    stash: Vec<Arrival>,
     board: Arc<Board>,
-    status: MigrationStatus,
 }
 
-impl ChannelMigrator {
-    fn sync(&self) -> bool {
-        self.migration.sync
+impl Link for ChannelLink {
+    fn has_targets(&self) -> bool {
+        !self.targets.is_empty()
     }
 
-    fn emigrate(&mut self, island: &mut Island, epoch: u64) {
-        if self.targets.is_empty() {
-            return;
-        }
-        let migrants = island.emigrants(self.migration.migrants as usize, &self.migration.selection);
-        self.status.migrants_out += migrants.len() as u64;
+    fn send(&mut self, epoch: u64, generation: u64, emigrants: &[Migrant]) -> Result<(), LoopError> {
+        let genomes: Vec<Vec<f64>> = emigrants.iter().map(|m| m.genome.clone()).collect();
         for tx in &self.targets {
-            // A neighbour that has ended drops its inbox; its batches are not missed.
-            let _ = tx.send(Batch { from: self.id, epoch, migrants: migrants.clone() });
+            // A neighbour that has ended drops its inbox; nothing waits for the batch.
+            let _ = tx.send(Arrival { from: self.id as u32, epoch, generation, genomes: genomes.clone() });
         }
+        Ok(())
     }
 
-    /// Takes batches in (source, epoch) order: the same order whatever the timing.
-    fn immigrate(&mut self, island: &mut Island, problem: &dyn Problem, mut batches: Vec<Batch>) {
-        batches.sort_by_key(|b| (b.from, b.epoch));
-        for batch in batches {
-            // Re-evaluated: an island trusts no objective it is sent.
-            let migrants: Vec<Migrant> =
-                batch.migrants.into_iter().map(|m| Individual::evaluated(problem, m.genome)).collect();
-            let stats = island.immigrate(&migrants, &self.migration.replacement);
-            self.status.migrants_in += stats.accepted as u64;
-            self.status.migrants_rejected += stats.malformed as u64;
-        }
+    fn poll(&mut self) -> Result<Vec<Arrival>, LoopError> {
+        let mut arrived = std::mem::take(&mut self.stash);
+        arrived.extend(self.inbox.try_iter());
+        arrived.sort_by_key(|a| (a.from, a.epoch));
+        Ok(arrived)
     }
 
-    /// Sync: waits for the epoch-`epoch` batch of every in-neighbour.
-    fn await_epoch(&mut self, epoch: u64) -> Result<Option<Vec<Batch>>, LoopError> {
-        loop {
-            let have: Vec<usize> = self.stash.iter().filter(|b| b.epoch == epoch).map(|b| b.from).collect();
-            if self.sources.iter().all(|s| have.contains(s)) {
-                let (now, later): (Vec<Batch>, Vec<Batch>) = self.stash.drain(..).partition(|b| b.epoch == epoch);
-                self.stash = later;
-                return Ok(Some(now));
-            }
-            match self.inbox.recv_timeout(POLL) {
-                Ok(batch) => self.stash.push(batch),
-                Err(RecvTimeoutError::Timeout) if self.board.lock().failed => return Ok(None),
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return Ok(None),
-            }
+    fn try_epoch(&mut self, epoch: u64) -> Result<Option<Vec<Arrival>>, LoopError> {
+        self.stash.extend(self.inbox.try_iter());
+        let complete = self.sources.iter().all(|s| self.stash.iter().any(|a| a.epoch == epoch && a.from == *s));
+        if !complete {
+            return Ok(None);
         }
+        let (mut now, later): (Vec<Arrival>, Vec<Arrival>) = self.stash.drain(..).partition(|a| a.epoch == epoch);
+        self.stash = later;
+        now.sort_by_key(|a| a.from);
+        Ok(Some(now))
+    }
+
+    fn control(&mut self) -> Result<Control, LoopError> {
+        let state = self.board.lock();
+        let halt = if state.failed {
+            Some(Gate::Leave)
+        } else if state.stop.is_some() {
+            Some(Gate::Stop)
+        } else {
+            None
+        };
+        // Epoch e may start once epochs 0 … e − 1 are decided.
+        Ok(Control { halt, epoch_limit: if self.sync { state.decided + 1 } else { u64::MAX } })
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Result<(), LoopError> {
+        // Whatever comes first: a batch, or a look at the board again soon.
+        match self.inbox.recv_timeout(timeout.min(POLL)) {
+            Ok(arrival) => self.stash.push(arrival),
+            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {}
+        }
+        Ok(())
+    }
+
+    fn take_rejected(&mut self) -> u64 {
+        0
     }
 }
 
-impl Migrator for ChannelMigrator {
-    fn gate(&mut self, island: &Island) -> Result<Gate, LoopError> {
-        let generation = island.generation();
-        let mut state = self.board.lock();
-        loop {
-            if state.failed {
-                return Ok(Gate::Leave);
-            }
-            if self.sync() {
-                // Before epoch e's first generation, epoch e − 1 must be decided.
-                let epoch = self.status.epoch;
-                let at_start = generation == epoch * self.migration.interval;
-                let waiting = at_start && epoch > 0 && state.decided < epoch;
-                if !waiting {
-                    if let Some((_, at)) = &state.stop
-                        && *at < epoch
-                    {
-                        return Ok(Gate::Stop);
-                    }
-                    if generation < self.max_generations {
-                        return Ok(Gate::Step);
-                    }
-                }
-            } else {
-                if state.stop.is_some() {
-                    return Ok(Gate::Stop);
-                }
-                if generation < self.max_generations {
-                    return Ok(Gate::Step);
-                }
-            }
-            state = self.board.changed.wait_timeout(state, POLL).map(|(s, _)| s).unwrap_or_else(|p| p.into_inner().0);
-        }
-    }
+/// Posts an island's progress to the board: once per epoch (synchronous) or once per
+/// generation (asynchronous).
+#[derive(Debug)]
+struct BoardReporter {
+    id: usize,
+    sync: bool,
+    board: Arc<Board>,
+}
 
-    fn migrate(&mut self, island: &mut Island, problem: &dyn Problem) -> Result<Gate, LoopError> {
-        let generation = island.generation();
-        let interval = self.migration.interval;
-        self.status.epoch_completed = false;
-        if self.sync() {
-            let epoch = self.status.epoch;
-            if generation == (epoch + 1) * interval {
-                self.emigrate(island, epoch);
-                let Some(batches) = self.await_epoch(epoch)? else { return Ok(Gate::Leave) };
-                self.immigrate(island, problem, batches);
-            } else if generation < self.max_generations {
-                return Ok(Gate::Step);
-            }
-            self.status.epoch += 1;
-            self.status.epoch_completed = true;
-            self.board.post_epoch(self.id, epoch, generation, island.best_score(), island.evaluations());
-        } else {
-            if generation % interval == 0 {
-                self.emigrate(island, generation / interval - 1);
-                self.status.epoch = generation / interval;
-                self.status.epoch_completed = true;
-            }
-            let arrived: Vec<Batch> = self.inbox.try_iter().collect();
-            self.immigrate(island, problem, arrived);
-            self.board.post_generation(self.id, generation, island.best_score(), island.evaluations());
+impl Observer for BoardReporter {
+    fn migrated(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        let island = view.island;
+        if !self.sync {
+            self.board.post_generation(self.id, island.generation(), island.best_score(), island.evaluations());
+        } else if view.migration.epoch_completed {
+            let epoch = view.migration.epoch - 1;
+            self.board.post_epoch(self.id, epoch, island.generation(), island.best_score(), island.evaluations());
         }
-        Ok(Gate::Step)
-    }
-
-    fn status(&self) -> MigrationStatus {
-        self.status
+        Ok(())
     }
 }
 
@@ -337,32 +292,39 @@ pub fn evolve(
         changed: Condvar::new(),
         started,
     });
-    let (senders, inboxes): (Vec<Sender<Batch>>, Vec<Receiver<Batch>>) = (0..n).map(|_| mpsc::channel()).unzip();
+    let (senders, inboxes): (Vec<Sender<Arrival>>, Vec<Receiver<Arrival>>) = (0..n).map(|_| mpsc::channel()).unzip();
     let max_generations = config.stop.max_generations;
-    let migrators: Vec<ChannelMigrator> = inboxes
+    let links: Vec<ChannelLink> = inboxes
         .into_iter()
         .enumerate()
-        .map(|(id, inbox)| ChannelMigrator {
+        .map(|(id, inbox)| ChannelLink {
             id,
-            migration: migration.clone(),
-            max_generations,
+            sync: migration.sync,
             targets: migration.topology.targets(id, n).into_iter().map(|t| senders[t].clone()).collect(),
-            sources: migration.topology.sources(id, n),
+            sources: migration.topology.sources(id, n).into_iter().map(|s| s as u32).collect(),
             inbox,
             stash: Vec::new(),
             board: Arc::clone(&board),
-            status: MigrationStatus::default(),
         })
         .collect();
     drop(senders);
     let finished: Vec<Result<(Island, MigrationStatus), String>> = std::thread::scope(|scope| {
         let handles: Vec<_> = islands
             .into_iter()
-            .zip(migrators)
-            .map(|(island, migrator)| {
+            .zip(links)
+            .enumerate()
+            .map(|(id, (island, link))| {
                 let board = Arc::clone(&board);
+                let migrator = EpochMigrator::new(
+                    link,
+                    migration.clone(),
+                    migration.sync,
+                    max_generations,
+                    MigrationStatus::default(),
+                );
+                let reporter = BoardReporter { id, sync: migration.sync, board: Arc::clone(&board) };
                 scope.spawn(move || {
-                    let result = Executor::new(problem, island).migrate_with(migrator).run();
+                    let result = Executor::new(problem, island).migrate_with(migrator).observe(reporter).run();
                     if !matches!(&result, Ok(f) if f.ending == Ending::Requested) {
                         board.fail();
                     }

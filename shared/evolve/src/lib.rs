@@ -45,6 +45,7 @@ pub mod algorithm;
 pub mod archipelago;
 pub mod benchmarks;
 pub mod driver;
+pub mod exchange;
 pub mod executor;
 pub mod ga;
 pub mod island;
@@ -58,11 +59,10 @@ pub mod swarm;
 pub mod uav;
 
 pub use algorithm::{Algorithm, ConfigError, Population, StepContext};
-pub use archipelago::{
-    ArchipelagoConfig, ArchipelagoError, ArchipelagoOutcome, ChannelMigrator, IslandOutcome, evolve,
-};
+pub use archipelago::{ArchipelagoConfig, ArchipelagoError, ArchipelagoOutcome, ChannelLink, IslandOutcome, evolve};
 pub use benchmarks::{Benchmark, TestFunction};
 pub use driver::{GenerationRecord, History, Outcome, run};
+pub use exchange::{Arrival, Control, EpochMigrator, Link, Taken};
 pub use executor::{Ending, Executor, Finished, Gate, Isolated, LoopError, MigrationStatus, Migrator, Observer, View};
 pub use ga::GaConfig;
 pub use island::{ImmigrationStats, Island, IslandConfig, IslandSnapshot, Migrant, PopulationStats, island_rng};
