@@ -48,6 +48,9 @@ pub fn main(args: &WorkerArgs) -> ExitCode {
         )
         .with_writer(std::io::stderr)
         .with_ansi(false)
+        // A full or closed stderr: the line is lost, and nothing panics (by default the
+        // subscriber reports its own write errors with eprintln!, which panics then).
+        .log_internal_errors(false)
         .try_init();
     let plan = match WorkerPlan::read(&args.plan) {
         Ok(plan) => plan,
@@ -67,7 +70,16 @@ pub fn main(args: &WorkerArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match island::run(&plan, args.island, args.resume, join_timeout) {
+    let outcome = island::run(&plan, args.island, args.resume, join_timeout);
+    // The last process of a run to leave removes the node counter iceoryx2 keeps per
+    // run (it does nothing while any node of the run, alive or dead, remains).
+    if let Ok(space) = plan.space() {
+        match space.remove_residue() {
+            Ok(removed) => tracing::trace!(removed, "shared memory residue of the run"),
+            Err(e) => tracing::debug!("removing the run's shared memory: {e}"),
+        }
+    }
+    match outcome {
         Ok(Exit::Stopped) => ExitCode::SUCCESS,
         Ok(Exit::CoordinatorGone) => {
             tracing::warn!(island = args.island, "the coordinator is gone; exiting");

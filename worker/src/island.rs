@@ -14,6 +14,8 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use crate::WorkerPlan;
+use crate::records::{HistoryRecord, MigrationRecord, RecordWriter};
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 use skyisles_evolve::{Individual, Island, Problem, Score, UavProblem};
@@ -21,8 +23,6 @@ use skyisles_transport::{
     ControlReceiver, CoordinatorStatus, Emigrant, Endpoint, EpochInbox, MigrantReceiver, MigrantSender, Progress,
     ProgressSender, Received, Role, RunId, RunSpace, Sizing, WakeListener,
 };
-use crate::WorkerPlan;
-use crate::records::{HistoryRecord, MigrationRecord, RecordWriter};
 
 /// Why the loop ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,8 +35,12 @@ pub enum Exit {
 
 /// A progress report is sent at least every this many generations (and on improvement).
 const REPORT_EVERY: u64 = 10;
-/// How often the island's state is saved.
+/// How often the island's state is saved, at the most.
 const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
+/// The interval between checkpoints is at least this many times what the last one cost,
+/// so a large island (the IPSO state at the largest N is hundreds of MB) spends at most
+/// about 1/40 = 2.5% of its time checkpointing.
+const CHECKPOINT_COST_FACTOR: u32 = 40;
 /// How often the coordinator's liveness is checked.
 const LIVENESS_EVERY: Duration = Duration::from_millis(250);
 /// How long a worker waits for the coordinator to acknowledge its final report.
@@ -44,10 +48,21 @@ const FINAL_ACK_TIMEOUT: Duration = Duration::from_secs(2);
 /// Sleep of an idle worker between checks.
 const IDLE_WAIT: Duration = Duration::from_millis(50);
 
-/// What a checkpoint file holds (bincode, serde).
-#[derive(Debug, Serialize, Deserialize)]
+/// What a checkpoint file holds (bincode, serde); written from [`CheckpointRef`].
+#[derive(Debug, Deserialize)]
 struct Checkpoint {
     island: Island,
+    epoch: u64,
+    migrants_in: u64,
+    migrants_out: u64,
+    migrants_rejected: u64,
+}
+
+/// The same fields as [`Checkpoint`], borrowed: saving copies nothing (serde encodes a
+/// reference like the value).
+#[derive(Serialize)]
+struct CheckpointRef<'a> {
+    island: &'a Island,
     epoch: u64,
     migrants_in: u64,
     migrants_out: u64,
@@ -92,6 +107,7 @@ struct Worker<'p> {
     migrants_rejected: u64,
     reported_best: Option<Score>,
     last_checkpoint: Instant,
+    checkpoint_every: Duration,
     last_liveness: Instant,
     started: Instant,
     join_timeout: Duration,
@@ -155,6 +171,7 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
         migrants_rejected: counters.2,
         reported_best: None,
         last_checkpoint: now,
+        checkpoint_every: CHECKPOINT_EVERY,
         last_liveness: now - LIVENESS_EVERY,
         started: now,
         join_timeout,
@@ -410,28 +427,45 @@ impl Worker<'_> {
     }
 
     fn maybe_checkpoint(&mut self) -> anyhow::Result<()> {
-        if self.last_checkpoint.elapsed() >= CHECKPOINT_EVERY {
+        if self.last_checkpoint.elapsed() >= self.checkpoint_every {
             self.checkpoint()?;
         }
         Ok(())
     }
 
+    /// Saves the island's state (streamed to a temporary file, then renamed over the
+    /// last checkpoint) and sets the next interval from what this one cost.
     fn checkpoint(&mut self) -> anyhow::Result<()> {
-        self.last_checkpoint = Instant::now();
-        let checkpoint = Checkpoint {
-            island: self.island.clone(),
+        use std::io::Write;
+        let started = Instant::now();
+        let checkpoint = CheckpointRef {
+            island: &self.island,
             epoch: self.epoch,
             migrants_in: self.migrants_in,
             migrants_out: self.migrants_out,
             migrants_rejected: self.migrants_rejected,
         };
-        let bytes = bincode::serde::encode_to_vec(&checkpoint, BINCODE).context("encoding the checkpoint")?;
         let path = self.plan.checkpoint_path(self.id);
-        let tmp = path.with_extension("bin.tmp");
-        std::fs::write(&tmp, bytes)
-            .and_then(|()| std::fs::rename(&tmp, &path))
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        tracing::trace!(island = self.id, generation = self.island.generation(), "checkpoint written");
+        let tmp = self.plan.checkpoint_tmp_path(self.id);
+        let written = std::fs::File::create(&tmp).map_err(anyhow::Error::from).and_then(|file| {
+            let mut out = std::io::BufWriter::with_capacity(1 << 20, file);
+            bincode::serde::encode_into_std_write(&checkpoint, &mut out, BINCODE).context("encoding the checkpoint")?;
+            out.flush()?;
+            drop(out);
+            std::fs::rename(&tmp, &path)?;
+            Ok(())
+        });
+        written.with_context(|| format!("cannot write {}", path.display()))?;
+        let cost = started.elapsed();
+        self.last_checkpoint = Instant::now();
+        self.checkpoint_every = CHECKPOINT_EVERY.max(cost * CHECKPOINT_COST_FACTOR);
+        tracing::trace!(
+            island = self.id,
+            generation = self.island.generation(),
+            cost_ms = cost.as_millis() as u64,
+            next_in_ms = self.checkpoint_every.as_millis() as u64,
+            "checkpoint written"
+        );
         Ok(())
     }
 
@@ -439,7 +473,12 @@ impl Worker<'_> {
     fn finish(mut self, exit: Option<Exit>) -> anyhow::Result<Exit> {
         self.history.flush()?;
         self.migrations.flush()?;
-        self.checkpoint()?;
+        // After the coordinator's stop nobody resumes the island, and a large state
+        // would only delay the final report; leaving for any other reason (a signal,
+        // the coordinator gone), the checkpoint is what a respawn resumes from.
+        if !self.control.state().stop {
+            self.checkpoint()?;
+        }
         if let Some(exit) = exit {
             return Ok(exit);
         }

@@ -121,6 +121,19 @@ impl WorkerPlan {
         self.island_dir(island).join("checkpoint.bin")
     }
 
+    /// Where island `island`'s checkpoint is written before it replaces the last one:
+    /// it exists while a checkpoint is being written (the coordinator's stop wait
+    /// allows for that).
+    pub fn checkpoint_tmp_path(&self, island: u32) -> PathBuf {
+        self.island_dir(island).join("checkpoint.bin.tmp")
+    }
+
+    /// The run's transport space, as every process of the run builds it.
+    pub fn space(&self) -> Result<skyisles_transport::RunSpace, skyisles_transport::TransportError> {
+        let sizing = skyisles_transport::Sizing::new(self.island_count(), self.migration.migrants)?;
+        skyisles_transport::RunSpace::new(skyisles_transport::RunId::new(&self.run_id)?, sizing)
+    }
+
     /// Island `island`'s per-generation history.
     pub fn history_path(&self, island: u32) -> PathBuf {
         self.island_dir(island).join("history.csv")

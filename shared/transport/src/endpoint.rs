@@ -22,14 +22,51 @@ use crate::services::{self, Ipc, WAKE_NOTIFIER_DEAD};
 use crate::space::{MAX_MIGRANTS_PER_BATCH, Role, RunSpace, names};
 use crate::wire::{ControlMessage, MigrantHeader, ProgressHeader};
 
-/// Who handles SIGINT/SIGTERM.
+/// Who handles SIGINT/SIGTERM/SIGHUP.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Signals {
-    /// iceoryx2 catches them; poll [`Endpoint::termination_requested`] (workers).
+    /// iceoryx2 catches SIGINT and SIGTERM, and this crate SIGHUP (a dropped ssh
+    /// session must not kill a worker without its final report); poll
+    /// [`Endpoint::termination_requested`] (workers).
     #[default]
     Caught,
     /// Left alone, for a caller with its own handlers (e.g. tokio's, in the coordinator).
     LeftToCaller,
+}
+
+/// SIGHUP, caught like iceoryx2 catches SIGINT and SIGTERM: a flag the loop polls.
+mod hangup {
+    use std::sync::Once;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    static RECEIVED: AtomicBool = AtomicBool::new(false);
+    static INSTALL: Once = Once::new();
+
+    extern "C" fn on_hangup(_: libc::c_int) {
+        RECEIVED.store(true, Ordering::Relaxed);
+    }
+
+    /// Installs the handler (once per process).
+    pub(super) fn catch() {
+        INSTALL.call_once(|| {
+            // SAFETY: the handler only stores to an atomic, which is async-signal-safe;
+            // the sigaction struct is zeroed and then filled as sigaction(2) requires.
+            #[allow(unsafe_code)]
+            unsafe {
+                let mut action: libc::sigaction = std::mem::zeroed();
+                action.sa_sigaction = on_hangup as extern "C" fn(libc::c_int) as libc::sighandler_t;
+                libc::sigemptyset(&mut action.sa_mask);
+                if libc::sigaction(libc::SIGHUP, &action, std::ptr::null_mut()) != 0 {
+                    tracing::debug!("cannot catch SIGHUP: {}", std::io::Error::last_os_error());
+                }
+            }
+        });
+    }
+
+    /// Whether SIGHUP arrived since [`catch`].
+    pub(super) fn received() -> bool {
+        RECEIVED.load(Ordering::Relaxed)
+    }
 }
 
 /// One process's node in a run; every port of the process comes from here.
@@ -66,6 +103,9 @@ impl Endpoint {
             .signal_handling_mode(mode)
             .create::<Ipc>()
             .map_err(|e| node_error(format!("{e:?}")))?;
+        if signals == Signals::Caught {
+            hangup::catch();
+        }
         tracing::trace!(run = %space.id(), node = %name, "transport node created");
         Ok(Self { node, space: space.clone(), role })
     }
@@ -84,9 +124,9 @@ impl Endpoint {
         &self.node
     }
 
-    /// Whether SIGINT or SIGTERM arrived (only with [`Signals::Caught`]).
+    /// Whether SIGINT, SIGTERM or SIGHUP arrived (only with [`Signals::Caught`]).
     pub fn termination_requested(&self) -> bool {
-        self.node.wait(Duration::ZERO).is_err()
+        hangup::received() || self.node.wait(Duration::ZERO).is_err()
     }
 
     fn expect(&self, genome_len: usize) -> Expect {

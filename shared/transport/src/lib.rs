@@ -70,13 +70,15 @@
 //!   samples a subscriber had not yet connected to.
 //! - **Dead coordinator**: a worker checks [`Endpoint::coordinator_status`] every few
 //!   hundred milliseconds and exits on `Dead` or `Missing`.
-//! - **Signals**: with [`Signals::Caught`] iceoryx2 swallows SIGINT/SIGTERM; the worker
-//!   loop must check [`Endpoint::termination_requested`]. A coordinator with its own
-//!   (tokio) handlers opens with [`Signals::LeftToCaller`].
+//! - **Signals**: with [`Signals::Caught`] iceoryx2 swallows SIGINT/SIGTERM and this
+//!   crate SIGHUP; the worker loop must check [`Endpoint::termination_requested`]. A
+//!   coordinator with its own (tokio) handlers opens with [`Signals::LeftToCaller`].
 //! - **Clean-up**: a killed run leaves dead nodes behind; creating a node in the same
 //!   space, and [`Endpoint::reap_dead`], remove them. When a run is over and every
 //!   endpoint dropped, [`RunSpace::remove_residue`] removes the 16-byte node counter
-//!   iceoryx2 keeps per prefix.
+//!   iceoryx2 keeps per prefix. Run ids are rarely reused, so a coordinator also calls
+//!   [`remove_stale_runs`] at start: the residue of every other run of this user that
+//!   has no live node goes.
 //!
 //! Ports stay on the thread that created them (`ipc::Service` ports are not `Send`).
 

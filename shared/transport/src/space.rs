@@ -242,6 +242,34 @@ impl RunSpace {
         removed.map_err(|e| TransportError::NodeList { reason: format!("removing the node counter: {e:?}") })
     }
 
+    /// Whether any node of the run is alive (or in a state that cannot be told apart
+    /// from alive). When none is, the dead ones are cleaned up (never while a live one
+    /// exists: its coordinator must see its dead workers itself).
+    fn has_live_node(&self) -> Result<bool, TransportError> {
+        use iceoryx2::node::{Node, NodeState};
+        use iceoryx2::prelude::CallbackProgression;
+        let list_error = |e| TransportError::NodeList { reason: format!("{e:?}") };
+        let mut live = false;
+        Node::<crate::services::Ipc>::list(&self.config, |node| {
+            live |= !matches!(node, NodeState::Dead(_));
+            CallbackProgression::Continue
+        })
+        .map_err(list_error)?;
+        if live {
+            return Ok(true);
+        }
+        Node::<crate::services::Ipc>::list(&self.config, |node| {
+            if let NodeState::Dead(view) = node
+                && let Err(e) = view.blocking_remove_stale_resources(STALE_CLEANUP_TIMEOUT)
+            {
+                tracing::debug!(run = %self.id, error = ?e, "clean-up of a dead node failed");
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(list_error)?;
+        Ok(false)
+    }
+
     /// Checks that `island` exists in this run.
     pub(crate) fn check_island(&self, island: u32) -> Result<(), TransportError> {
         if island < self.sizing.islands {
@@ -250,6 +278,76 @@ impl RunSpace {
             Err(TransportError::IslandOutOfRange { island, islands: self.sizing.islands })
         }
     }
+}
+
+/// How long cleaning one dead node of a stale run may wait for another process
+/// cleaning it at the same time.
+const STALE_CLEANUP_TIMEOUT: core::time::Duration = core::time::Duration::from_millis(100);
+
+/// Where iceoryx2 keeps its shared memory on this system.
+const SHM_DIR: &str = "/dev/shm";
+
+/// Removes what other runs of skyisles left in shared memory: a killed run (`kill -9`,
+/// a crash) leaves its node counter and the files of its dead nodes, and generated run
+/// ids are not reused, so nobody else would ever remove them.
+///
+/// Only runs whose every file under [`SHM_DIR`] carries skyisles's prefix
+/// (`sky_<run id>_`) and belongs to the calling user are considered, and of those only
+/// runs without a live node: their dead nodes are cleaned up, then the node counter is
+/// removed. `keep` (the caller's own run) is left alone. Returns the runs cleaned;
+/// problems are logged at debug level and skipped, never fatal.
+pub fn remove_stale_runs(keep: &RunId) -> Vec<RunId> {
+    use std::collections::BTreeMap;
+    use std::os::unix::fs::MetadataExt;
+
+    let Ok(entries) = std::fs::read_dir(SHM_DIR) else { return Vec::new() };
+    // SAFETY: geteuid(2) cannot fail and has no memory-safety requirements.
+    #[allow(unsafe_code)]
+    let me = unsafe { libc::geteuid() };
+    // Run id → (has a node counter, every file is ours).
+    let mut runs: BTreeMap<String, (bool, bool)> = BTreeMap::new();
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let Some(rest) = name.strip_prefix("sky_") else { continue };
+        let Some((id, _)) = rest.split_once('_') else { continue };
+        if id == keep.as_str() || RunId::new(id).is_err() {
+            continue;
+        }
+        // symlink_metadata: a link is judged by its own owner, never followed.
+        let ours = entry.path().symlink_metadata().is_ok_and(|m| m.uid() == me && m.file_type().is_file());
+        let run = runs.entry(id.to_owned()).or_insert((false, true));
+        run.0 |= name.ends_with(".global_mgmt");
+        run.1 &= ours;
+    }
+    let mut cleaned = Vec::new();
+    for (id, (counter, ours)) in runs {
+        if !counter || !ours {
+            continue;
+        }
+        let Ok(run_id) = RunId::new(&id) else { continue };
+        let space = match Sizing::new(1, 1).and_then(|sizing| RunSpace::new(run_id.clone(), sizing)) {
+            Ok(space) => space,
+            Err(_) => continue,
+        };
+        match space.has_live_node() {
+            Ok(false) => {}
+            Ok(true) => continue,
+            Err(e) => {
+                tracing::debug!(run = %id, "cannot list the nodes of a stale run: {e}");
+                continue;
+            }
+        }
+        match space.remove_residue() {
+            Ok(true) => {
+                tracing::debug!(run = %id, "shared memory of a stale run removed");
+                cleaned.push(run_id);
+            }
+            Ok(false) => {}
+            Err(e) => tracing::debug!(run = %id, "removing the shared memory of a stale run: {e}"),
+        }
+    }
+    cleaned
 }
 
 /// Names of a run's services; the prefix, not the name, separates runs.
