@@ -69,7 +69,7 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            output::to_stderr(&format!("error: {err:#}\n"));
             if err.downcast_ref::<InputError>().is_some() { ExitCode::from(2) } else { ExitCode::from(1) }
         }
     }

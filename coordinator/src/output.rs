@@ -28,3 +28,18 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result
     text.push('\n');
     write_atomic(path, text.as_bytes())
 }
+
+/// Writes `text` on stderr. A full or closed stderr loses the text and nothing else:
+/// unlike `eprintln!`, this never panics.
+pub fn to_stderr(text: &str) {
+    let mut err = std::io::stderr().lock();
+    let _ = err.write_all(text.as_bytes()).and_then(|()| err.flush());
+}
+
+/// Writes `text` on stdout; unlike `println!`, a full or closed stdout is an error to
+/// handle, not a panic.
+pub fn to_stdout(text: &str) -> std::io::Result<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())?;
+    out.flush()
+}

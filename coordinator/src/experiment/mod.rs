@@ -93,13 +93,13 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     let started = Instant::now();
     let mut failures = Vec::new();
     if !args.quiet {
-        eprintln!(
-            "{} experiments, {total} runs: {} finished before, {} to do on {cores} cores → {}",
+        crate::output::to_stderr(&format!(
+            "{} experiments, {total} runs: {} finished before, {} to do on {cores} cores → {}\n",
             experiments.len(),
             total - todo.len(),
             if args.no_run { 0 } else { todo.len() },
             out.display()
-        );
+        ));
     }
     if !args.no_run && !todo.is_empty() {
         let exe = std::env::current_exe().context("cannot locate the skyisles binary")?;
@@ -128,7 +128,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
             };
             bar.set_message(d.task.label.clone());
             if bar.is_hidden() && !quiet {
-                eprintln!("[{}/{}] {line}", bar.position(), bar.length().unwrap_or(0));
+                crate::output::to_stderr(&format!("[{}/{}] {line}\n", bar.position(), bar.length().unwrap_or(0)));
             } else if d.result.is_err() {
                 bar.println(line);
             }
@@ -149,15 +149,20 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     }
     report::write_report(&out)?;
     if !args.quiet {
-        eprintln!("done in {:.1} s: {}", started.elapsed().as_secs_f64(), out.join("REPORT.md").display());
+        crate::output::to_stderr(&format!(
+            "done in {:.1} s: {}\n",
+            started.elapsed().as_secs_f64(),
+            out.join("REPORT.md").display()
+        ));
     }
     if failures.is_empty() {
         Ok(ExitCode::SUCCESS)
     } else {
-        eprintln!("{} runs failed:", failures.len());
+        let mut text = format!("{} runs failed:\n", failures.len());
         for f in &failures {
-            eprintln!("  {f}");
+            text += &format!("  {f}\n");
         }
+        crate::output::to_stderr(&text);
         Ok(ExitCode::from(1))
     }
 }

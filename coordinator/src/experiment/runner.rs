@@ -221,6 +221,10 @@ fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResul
     for a in &spec.set {
         cmd.args(["--set", a]);
     }
+    // A killed experiment (even `kill -9`) takes its runs along: the child gets SIGTERM,
+    // stops its workers and removes its shared memory. This pool thread waits for the
+    // child, so it outlives it (the signal follows the spawning thread).
+    crate::run::die_with_parent(&mut cmd);
     let output = cmd.output().with_context(|| format!("cannot start {}", exe.display()))?;
     if !output.status.success() {
         let stderr = String::from_utf8_lossy(&output.stderr);

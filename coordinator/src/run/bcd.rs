@@ -20,7 +20,7 @@ pub fn run(config: &RunConfig, model: &Model, source: String) -> anyhow::Result<
     tracing::info!("running the BCD baseline");
     let (result, history) = solve_to_result(model, &options, source, config.seed)?;
     outputs::write(&config.out, &result, &history, None, |_| "bcd".to_string())?;
-    Ok(Summary { result, out: config.out.clone(), lost: Vec::new() })
+    Ok(Summary { result, out: config.out.clone(), lost: Vec::new(), all_lost: false })
 }
 
 /// Solves with BCD and turns the outcome into a run result and its history (one row

@@ -66,6 +66,9 @@ pub struct RunConfig {
     pub respawn: bool,
     /// Wait for workers started by hand instead of starting them.
     pub external_workers: bool,
+    /// How long an island's worker may take to send its first report (from its start,
+    /// or from the coordinator's with `--external-workers`) before the island is lost.
+    pub join_timeout: Duration,
     /// BCD settings (for `--algorithm bcd`).
     pub bcd: serde_json::Value,
     /// No progress display or logs below warnings; print only the output directory.
@@ -270,6 +273,15 @@ impl RunConfig {
                 "--respawn: the coordinator can only restart workers it started (not with --external-workers)",
             ));
         }
+        let join_timeout = match Duration::try_from_secs_f64(args.join_timeout) {
+            Ok(d) if !d.is_zero() => d,
+            _ => {
+                return Err(input_error(format!(
+                    "--join-timeout {}: must be a positive number of seconds",
+                    args.join_timeout
+                )));
+            }
+        };
         let bcd = match &file.bcd {
             None => serde_json::Value::Object(Default::default()),
             Some(t) => serde_json::to_value(t).map_err(|e| input_error(format!("--config {file_name}: [bcd]: {e}")))?,
@@ -293,6 +305,7 @@ impl RunConfig {
             out,
             respawn: args.respawn,
             external_workers: args.external_workers,
+            join_timeout,
             bcd,
             quiet: args.quiet,
             json: args.json,

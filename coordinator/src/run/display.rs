@@ -52,6 +52,9 @@ impl Display {
             .with_target(false)
             .with_ansi(multi.is_some())
             .with_writer(move || LogWriter { multi: multi.clone(), buf: Vec::new() })
+            // The writer ignores a full or closed stderr; nothing may report that with
+            // eprintln!, which would panic.
+            .log_internal_errors(false)
             .try_init();
     }
 

@@ -18,6 +18,8 @@ mod display;
 mod outputs;
 mod supervise;
 
+pub(crate) use supervise::die_with_parent;
+
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -100,6 +102,11 @@ pub struct RunArgs {
     /// --island I` per island, started by hand or by a service manager.
     #[arg(long)]
     external_workers: bool,
+    /// Seconds an island's worker may take to send its first report (from its start, or
+    /// from the coordinator's with --external-workers). An island that never joins is
+    /// lost; when no island joins, the run fails naming them.
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+    join_timeout: f64,
 }
 
 /// Runs the subcommand.
@@ -113,6 +120,19 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         Method::Islands => supervise::run(&config, &model, source, display)?,
         Method::Bcd => bcd::run(&config, &model, source)?,
     };
-    summary.print(&config);
+    if let Err(e) = summary.print(&config) {
+        // Every file is written already; only the summary on stdout is missing.
+        crate::output::to_stderr(&format!(
+            "error: cannot print the summary ({e}); the results are in {}\n",
+            summary.out.display()
+        ));
+        return Ok(ExitCode::from(1));
+    }
+    if summary.all_lost {
+        crate::output::to_stderr(&format!(
+            "error: every island was lost; {} holds the best they reported\n",
+            summary.out.display()
+        ));
+    }
     Ok(summary.exit_code())
 }

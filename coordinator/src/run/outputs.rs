@@ -20,6 +20,9 @@ pub struct Summary {
     pub out: PathBuf,
     /// Islands lost (dead and not brought back).
     pub lost: Vec<u32>,
+    /// Every island was lost: the run failed (exit code 1), though its files hold the
+    /// best the islands reported.
+    pub all_lost: bool,
 }
 
 /// The machine-readable summary (`--json`).
@@ -41,8 +44,11 @@ struct JsonSummary<'a> {
 
 impl Summary {
     /// Prints the summary on stdout (`--json`: as JSON; `--quiet`: the directory only).
-    pub fn print(&self, config: &RunConfig) {
+    /// A stdout that cannot be written to is an error (the files are written already).
+    pub fn print(&self, config: &RunConfig) -> std::io::Result<()> {
+        use std::fmt::Write;
         let r = &self.result;
+        let mut text = String::new();
         if config.json {
             let json = JsonSummary {
                 out: &self.out,
@@ -58,13 +64,14 @@ impl Summary {
                 lost_islands: &self.lost,
                 islands: &r.islands,
             };
-            println!("{}", serde_json::to_string_pretty(&json).unwrap_or_default());
+            let _ = writeln!(text, "{}", serde_json::to_string_pretty(&json).unwrap_or_default());
         } else if config.quiet {
-            println!("{}", self.out.display());
+            let _ = writeln!(text, "{}", self.out.display());
         } else {
             let verdict = if r.feasible { "feasible" } else { "INFEASIBLE" };
-            println!("best: {:.6} Mbit ({verdict}), seed {}", r.delivered_mbit, r.seed);
-            println!(
+            let _ = writeln!(text, "best: {:.6} Mbit ({verdict}), seed {}", r.delivered_mbit, r.seed);
+            let _ = writeln!(
+                text,
                 "stop: {}{} after {} generations, {} evaluations, {:.2} s",
                 r.stop_reason,
                 if r.interrupted { " (interrupted)" } else { "" },
@@ -73,15 +80,22 @@ impl Summary {
                 r.wall_time_s
             );
             if !self.lost.is_empty() {
-                println!("lost islands: {:?}", self.lost);
+                let _ = writeln!(text, "lost islands: {:?}", self.lost);
             }
-            println!("results: {}", self.out.display());
+            let _ = writeln!(text, "results: {}", self.out.display());
         }
+        crate::output::to_stdout(&text)
     }
 
-    /// 130 for an interrupted run, else 0.
+    /// 1 when every island was lost, 130 for an interrupted run, else 0.
     pub fn exit_code(&self) -> ExitCode {
-        if self.result.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
+        if self.all_lost {
+            ExitCode::from(1)
+        } else if self.result.interrupted {
+            ExitCode::from(130)
+        } else {
+            ExitCode::SUCCESS
+        }
     }
 }
 

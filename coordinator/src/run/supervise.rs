@@ -7,11 +7,24 @@
 //! fires only when the process dies): every tick it drains the progress reports, keeps
 //! the global best (re-evaluated by the exact model, never taken on trust), checks its
 //! children and the run's dead nodes, applies the global stop criteria, and redraws the
-//! display. SIGINT/SIGTERM stop the run the same way as a criterion, marked interrupted.
+//! display. SIGINT, SIGTERM and SIGHUP (a dropped ssh session) stop the run the same
+//! way as a criterion, marked interrupted: results are written and the shared memory
+//! removed. At start, what other runs of this user left in shared memory (killed runs
+//! whose ids nobody reuses) is removed when none of their nodes is alive.
+//!
+//! Joining: every island must send its first report within `--join-timeout` of being
+//! started (or, with `--external-workers`, of the coordinator's start). A worker that
+//! does not is killed (if the coordinator started it) and its island lost; when no
+//! island ever joined, the run fails naming them. `--time-limit` counts from the
+//! coordinator's start, so it covers the wait too; the generation criteria apply once
+//! every island has joined or been lost.
 //!
 //! Stopping: the control state's `stop` flag goes out, every worker sends its final
 //! report, the coordinator acknowledges each one, and the workers exit. A worker that
-//! does not exit within [`STOP_GRACE`] is killed.
+//! does not exit within its grace is killed: [`STOP_GRACE`], plus twice the longest
+//! gap seen between its reports (a generation and a checkpoint of a large island
+//! take long), extended for as long as it is visibly writing a checkpoint, at most
+//! [`STOP_WAIT_MAX`] in all.
 //!
 //! Global stop criteria ([`StopTracker`] on the global best's score, Deb's order):
 //! - asynchronous runs: the global generation is the generation of the slowest live
@@ -23,11 +36,16 @@
 //!   [`EPOCH_WINDOW`] epochs ahead of the slowest; what they do after the stop epoch is
 //!   not part of the result.
 //!
-//! Faults: a dead worker is seen at once through its exit status (spawned workers) or
-//! by the dead-node scan (every [`REAP_EVERY`]); its island is marked dead in the
-//! control state, so synchronous neighbours stop waiting for it. With `--respawn` it is
-//! restarted from its last checkpoint (at most [`MAX_RESPAWNS`] times); in synchronous
-//! runs the respawned island migrates asynchronously and stays out of the barrier.
+//! Faults: a worker that ends before the run does, for any reason but the
+//! coordinator's stop, is lost: a dead one is seen at once through its exit status
+//! (spawned workers) or by the dead-node scan (every [`REAP_EVERY`]); one that leaves
+//! by itself (SIGTERM or SIGHUP to the worker) sends a final report before the
+//! coordinator asked for one. The island is marked dead in the control state, so
+//! synchronous neighbours stop waiting for it, and the loss is logged. With `--respawn`
+//! it is restarted from its last checkpoint once its old process is gone (at most
+//! [`MAX_RESPAWNS`] times); in synchronous runs the respawned island migrates
+//! asynchronously and stays out of the barrier. A run whose every island was lost
+//! ends with exit code 1 (its results still hold the best any island reported).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -43,7 +61,7 @@ use skyisles_transport::{
 };
 use skyisles_worker::WorkerPlan;
 use tokio::process::{Child, Command};
-use tokio::signal::unix::{SignalKind, signal};
+use tokio::signal::unix::{Signal, SignalKind, signal};
 
 use super::config::RunConfig;
 use super::display::{Display, IslandLine};
@@ -56,8 +74,11 @@ const TICK: Duration = Duration::from_millis(10);
 const REAP_EVERY: Duration = Duration::from_millis(200);
 /// How often the display is redrawn.
 const DRAW_EVERY: Duration = Duration::from_millis(100);
-/// How long workers have to send their final reports and exit once told to stop.
+/// How long workers have to send their final reports and exit once told to stop, at
+/// least (see the module docs).
 const STOP_GRACE: Duration = Duration::from_secs(5);
+/// The longest the stop waits for any worker, however large its checkpoint.
+const STOP_WAIT_MAX: Duration = Duration::from_secs(600);
 /// Respawns per island at most.
 const MAX_RESPAWNS: u32 = 3;
 
@@ -101,6 +122,16 @@ struct Slot {
     /// Synchronous runs: nobody waits for this island (it was respawned).
     detached: bool,
     respawns: u32,
+    /// Since when the island's current worker was started (or waited for).
+    since: Instant,
+    /// Whether any worker of the island ever reported.
+    joined: bool,
+    /// When its last report arrived, and the longest gap between two of them (or
+    /// between a start and the first report).
+    last_report_at: Option<Instant>,
+    slowest_gap: Duration,
+    /// Lost while its process still ran: respawn once that process has exited.
+    respawn_pending: bool,
 }
 
 impl Slot {
@@ -131,6 +162,33 @@ enum Ending {
     AllLost,
 }
 
+/// The termination signals the coordinator handles; installed before any worker
+/// starts, so none of them can end the coordinator without its clean-up.
+struct Interrupts {
+    int: Signal,
+    term: Signal,
+    hup: Signal,
+}
+
+impl Interrupts {
+    fn new() -> anyhow::Result<Self> {
+        Ok(Self {
+            int: signal(SignalKind::interrupt()).context("SIGINT handler")?,
+            term: signal(SignalKind::terminate()).context("SIGTERM handler")?,
+            hup: signal(SignalKind::hangup()).context("SIGHUP handler")?,
+        })
+    }
+
+    /// The name of the next signal to arrive.
+    async fn recv(&mut self) -> &'static str {
+        tokio::select! {
+            _ = self.int.recv() => "SIGINT",
+            _ = self.term.recv() => "SIGTERM",
+            _ = self.hup.recv() => "SIGHUP",
+        }
+    }
+}
+
 struct Coordinator<'a> {
     config: &'a RunConfig,
     plan: WorkerPlan,
@@ -151,9 +209,12 @@ struct Coordinator<'a> {
     pending_stop: Option<StopReason>,
     /// Sync: the best is that of the stop epoch; later reports do not change it.
     frozen: bool,
-    /// When every island had joined (the clock of --time-limit).
+    /// When every island had joined or been lost (the generation criteria apply from then).
     joined_at: Option<Instant>,
+    /// The coordinator's start (the clock of --time-limit and of external joins).
     started: Instant,
+    /// The stop went out: final reports from now on are expected.
+    stop_sent: bool,
     display: Display,
 }
 
@@ -170,12 +231,39 @@ fn worker_binary() -> anyhow::Result<PathBuf> {
     std::env::current_exe().context("cannot locate the skyisles executable to start the workers")
 }
 
+/// Makes the child `cmd` starts get SIGTERM when its parent dies, however it dies
+/// (`kill -9` included), so no child outlives the process that started it. Linux
+/// delivers the signal when the *thread* that spawned the child ends: spawn from a
+/// thread that outlives the child (the coordinator spawns from its main thread; the
+/// experiment's pool threads wait for their child).
+pub(crate) fn die_with_parent(cmd: &mut std::process::Command) {
+    use std::os::unix::process::CommandExt;
+    let parent = std::process::id();
+    // SAFETY: the closure runs in the forked child before exec and only calls the
+    // async-signal-safe functions prctl, getppid and _exit; it allocates nothing and
+    // takes no locks.
+    #[allow(unsafe_code)]
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The parent died between fork and prctl: leave at once.
+            if libc::getppid() as u32 != parent {
+                libc::_exit(3);
+            }
+            Ok(())
+        });
+    }
+}
+
 fn unix_now_s() -> f64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
 }
 
 async fn supervise(config: &RunConfig, model: &Model, source: String, display: Display) -> anyhow::Result<Summary> {
     let started = Instant::now();
+    let mut interrupts = Interrupts::new()?;
     std::fs::create_dir_all(&config.out)
         .with_context(|| format!("cannot create output directory {}", config.out.display()))?;
     let islands_dir = config.out.join("islands");
@@ -199,6 +287,10 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
     let genome_len = problem.dimension();
     let n = plan.island_count();
     let space = RunSpace::new(RunId::new(&config.run_id)?, Sizing::new(n, config.migration.migrants)?)?;
+    let stale = skyisles_transport::remove_stale_runs(space.id());
+    if !stale.is_empty() {
+        tracing::debug!(runs = ?stale, "removed the shared memory other runs left behind");
+    }
 
     let mut display = display;
     display.start(n as usize);
@@ -226,6 +318,11 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
                     epochs: BTreeMap::new(),
                     detached: false,
                     respawns: 0,
+                    since: started,
+                    joined: false,
+                    last_report_at: None,
+                    slowest_gap: Duration::ZERO,
+                    respawn_pending: false,
                 })
                 .collect(),
             best: None,
@@ -238,6 +335,7 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
             frozen: false,
             joined_at: None,
             started,
+            stop_sent: false,
             display,
         };
         tracing::info!(
@@ -250,17 +348,22 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
         );
         if config.external_workers {
             // Printed whatever the log level: the person starting the workers needs it.
-            eprintln!("waiting for {n} workers; start each island with:");
+            let mut text = format!(
+                "waiting for {n} workers (at most {:.0} s); start each island with:\n",
+                config.join_timeout.as_secs_f64()
+            );
             for id in 0..n {
-                eprintln!("  {} worker --plan {} --island {id}", c.worker_bin.display(), c.plan_path.display());
+                text +=
+                    &format!("  {} worker --plan {} --island {id}\n", c.worker_bin.display(), c.plan_path.display());
             }
+            crate::output::to_stderr(&text);
         } else {
             for id in 0..n {
                 c.spawn(id, false)?;
             }
         }
-        let ending = c.main_loop(&endpoint, &mut progress, &mut control).await?;
-        c.stop_workers(&endpoint, &mut progress, &mut control).await?;
+        let ending = c.main_loop(&endpoint, &mut progress, &mut control, &mut interrupts).await?;
+        c.stop_workers(&endpoint, &mut progress, &mut control, &mut interrupts).await?;
         let lost: Vec<u32> = c.slots.iter().filter(|s| s.status == Status::Died).map(|s| s.id).collect();
         let summaries = c.island_summaries();
         // Clean what dead workers left before the endpoint goes.
@@ -294,28 +397,15 @@ impl Coordinator<'_> {
         // which stops the workers in order.
         cmd.process_group(0);
         cmd.kill_on_drop(true);
-        let parent = std::process::id();
-        // SAFETY: the closure runs in the forked child before exec and only calls the
-        // async-signal-safe functions prctl, getppid and _exit; it allocates nothing and
-        // takes no locks.
-        #[allow(unsafe_code)]
-        unsafe {
-            cmd.pre_exec(move || {
-                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                // The coordinator died between fork and prctl: leave at once.
-                if libc::getppid() as u32 != parent {
-                    libc::_exit(3);
-                }
-                Ok(())
-            });
-        }
+        die_with_parent(cmd.as_std_mut());
         let child = cmd.spawn().with_context(|| format!("cannot start the worker {}", self.worker_bin.display()))?;
         let slot = &mut self.slots[id as usize];
         slot.pid = child.id();
         slot.child = Some(child);
         slot.status = Status::Starting;
+        slot.since = Instant::now();
+        slot.last_report_at = None;
+        slot.respawn_pending = false;
         tracing::debug!(island = id, pid = ?slot.pid, resume, "worker started");
         Ok(())
     }
@@ -325,9 +415,8 @@ impl Coordinator<'_> {
         endpoint: &Endpoint,
         progress: &mut ProgressReceiver,
         control: &mut ControlSender,
+        interrupts: &mut Interrupts,
     ) -> anyhow::Result<Ending> {
-        let mut sigint = signal(SignalKind::interrupt()).context("SIGINT handler")?;
-        let mut sigterm = signal(SignalKind::terminate()).context("SIGTERM handler")?;
         let mut tick = tokio::time::interval(TICK);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let mut last_reap = Instant::now();
@@ -335,18 +424,15 @@ impl Coordinator<'_> {
         loop {
             tokio::select! {
                 _ = tick.tick() => {}
-                _ = sigint.recv() => {
-                    tracing::warn!("interrupted (SIGINT): stopping the workers");
-                    return Ok(Ending::Interrupted);
-                }
-                _ = sigterm.recv() => {
-                    tracing::warn!("terminated (SIGTERM): stopping the workers");
+                name = interrupts.recv() => {
+                    tracing::warn!("interrupted ({name}): stopping the workers");
                     return Ok(Ending::Interrupted);
                 }
             }
             control.update_connections()?;
             self.drain(progress, control)?;
             self.check_children(control)?;
+            self.check_joins(control)?;
             if last_reap.elapsed() >= REAP_EVERY {
                 last_reap = Instant::now();
                 self.reap(endpoint, control)?;
@@ -355,7 +441,7 @@ impl Coordinator<'_> {
                 last_draw = Instant::now();
                 self.draw();
             }
-            if self.slots.iter().all(|s| !s.active()) {
+            if self.slots.iter().all(|s| !s.active() && !s.respawn_pending) {
                 return Ok(Ending::AllLost);
             }
             if let Some(ending) = self.decide() {
@@ -375,7 +461,19 @@ impl Coordinator<'_> {
                 }
             };
             let id = report.island;
+            let stop_sent = self.stop_sent;
             let slot = &mut self.slots[id as usize];
+            let now = Instant::now();
+            // A spawned worker's first report comes after its first checkpoint; a worker
+            // started by hand was waited for, which says nothing of its speed.
+            let gap = match slot.last_report_at {
+                Some(at) => now.duration_since(at),
+                None if slot.child.is_some() => now.duration_since(slot.since),
+                None => Duration::ZERO,
+            };
+            slot.slowest_gap = slot.slowest_gap.max(gap);
+            slot.last_report_at = Some(now);
+            slot.joined = true;
             if slot.status == Status::Died {
                 // A report that was in flight when the worker died: its best still counts.
                 tracing::debug!(island = id, "report of a dead worker");
@@ -383,13 +481,28 @@ impl Coordinator<'_> {
                 slot.status = Status::Running;
             }
             slot.last = Some(report.clone());
+            let mut left_early = false;
             if report.final_report {
-                slot.final_report = Some(report.clone());
-                if slot.status != Status::Died {
-                    slot.status = Status::Finished;
+                if stop_sent {
+                    slot.final_report = Some(report.clone());
+                    if slot.status != Status::Died {
+                        slot.status = Status::Finished;
+                    }
+                } else {
+                    // Nobody asked it to stop (a signal to the worker): the island is lost.
+                    left_early = slot.status != Status::Died;
                 }
                 control.acknowledge_final(id)?;
             }
+            if left_early {
+                tracing::warn!(
+                    island = id,
+                    generation = report.generation,
+                    "island {id} lost: its worker left before the run ended"
+                );
+                self.island_died(id, control)?;
+            }
+            let slot = &mut self.slots[id as usize];
             let synchronous = self.config.migration.sync && !slot.detached;
             if synchronous && !report.final_report {
                 slot.epochs.insert(report.epoch, report);
@@ -475,12 +588,47 @@ impl Coordinator<'_> {
             let Some(child) = slot.child.as_mut() else { continue };
             let Some(status) = child.try_wait().context("waiting for a worker")? else { continue };
             slot.child = None;
-            if slot.status == Status::Finished {
-                tracing::debug!(island = id, %status, "worker exited");
+            match slot.status {
+                Status::Finished => tracing::debug!(island = id, %status, "worker exited"),
+                Status::Died => {
+                    // Already counted lost (it left by itself, or never joined).
+                    tracing::debug!(island = id, %status, "worker of a lost island exited");
+                    if std::mem::take(&mut slot.respawn_pending) && !self.stop_sent {
+                        self.respawn(id as u32, control)?;
+                    }
+                }
+                Status::Starting | Status::Running => {
+                    tracing::warn!(island = id, pid = ?slot.pid, %status, "island {id} lost: its worker died");
+                    self.island_died(id as u32, control)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Islands whose worker has not reported within the join timeout: a spawned one is
+    /// killed (its exit then makes the island lost, and respawned if asked); one started
+    /// by hand is lost at once.
+    fn check_joins(&mut self, control: &mut ControlSender) -> anyhow::Result<()> {
+        let timeout = self.config.join_timeout;
+        for id in 0..self.slots.len() {
+            let slot = &mut self.slots[id];
+            if slot.status != Status::Starting || slot.since.elapsed() < timeout {
                 continue;
             }
-            tracing::warn!(island = id, pid = ?slot.pid, %status, "island {id} lost: its worker died");
-            self.island_died(id as u32, control)?;
+            let waited = timeout.as_secs_f64();
+            match slot.child.as_mut() {
+                Some(child) => {
+                    tracing::warn!(island = id, pid = ?slot.pid, "island {id}: its worker did not join within {waited:.0} s; killing it");
+                    let _ = child.start_kill();
+                    // check_children sees the exit; ask again only after another timeout.
+                    slot.since = Instant::now();
+                }
+                None => {
+                    tracing::warn!(island = id, "island {id} lost: its worker never joined within {waited:.0} s");
+                    self.island_died(id as u32, control)?;
+                }
+            }
         }
         Ok(())
     }
@@ -501,7 +649,7 @@ impl Coordinator<'_> {
     }
 
     fn island_died(&mut self, id: u32, control: &mut ControlSender) -> anyhow::Result<()> {
-        let stopping = self.stop_epoch.is_some();
+        let stopping = self.stop_epoch.is_some() || self.stop_sent;
         let respawn = self.config.respawn && !stopping;
         let slot = &mut self.slots[id as usize];
         slot.status = Status::Died;
@@ -509,10 +657,14 @@ impl Coordinator<'_> {
         // Nobody waits for it any more (a respawned island stays out of the barrier).
         control.set_dead(id, true)?;
         if respawn && slot.respawns < MAX_RESPAWNS {
-            slot.respawns += 1;
-            slot.detached = true;
-            tracing::warn!(island = id, attempt = slot.respawns, "respawning island {id} from its checkpoint");
-            self.spawn(id, true)?;
+            if slot.child.is_some() {
+                // Its process still runs (it is leaving): respawn once it has exited, so
+                // that the checkpoint it wrote last is complete and the old worker is
+                // never mistaken for the new one.
+                slot.respawn_pending = true;
+            } else {
+                self.respawn(id, control)?;
+            }
         }
         if self.config.migration.sync {
             self.process_epochs(control)?;
@@ -520,17 +672,34 @@ impl Coordinator<'_> {
         Ok(())
     }
 
+    /// Restarts island `id`'s worker from its checkpoint.
+    fn respawn(&mut self, id: u32, control: &mut ControlSender) -> anyhow::Result<()> {
+        let slot = &mut self.slots[id as usize];
+        slot.respawns += 1;
+        slot.detached = true;
+        tracing::warn!(island = id, attempt = slot.respawns, "respawning island {id} from its checkpoint");
+        // The old worker's final report may have been acknowledged: the new one must
+        // wait for an acknowledgement of its own.
+        let mut state = *control.state();
+        if state.finals.remove(id) {
+            control.set(state)?;
+        }
+        self.spawn(id, true)
+    }
+
     /// Applies the stop criteria; `Some` ends the main loop.
     fn decide(&mut self) -> Option<Ending> {
         if let Some(reason) = self.pending_stop.clone() {
             return Some(Ending::Criterion(reason));
         }
-        let joined = self.joined_at?;
+        // The time limit counts from the coordinator's start: it covers the wait for
+        // workers that are slow to join (or never do).
         if let Some(limit) = self.config.stop.time_limit
-            && joined.elapsed() >= limit
+            && self.started.elapsed() >= limit
         {
-            return Some(Ending::Criterion(StopReason::TimeLimit { elapsed_s: joined.elapsed().as_secs_f64() }));
+            return Some(Ending::Criterion(StopReason::TimeLimit { elapsed_s: self.started.elapsed().as_secs_f64() }));
         }
+        self.joined_at?;
         let synchronous = self.config.migration.sync && self.slots.iter().any(|s| s.in_barrier());
         if synchronous {
             return None;
@@ -552,18 +721,24 @@ impl Coordinator<'_> {
         endpoint: &Endpoint,
         progress: &mut ProgressReceiver,
         control: &mut ControlSender,
+        interrupts: &mut Interrupts,
     ) -> anyhow::Result<()> {
         if self.stop_epoch.is_none() {
             self.stop_epoch = Some(u64::MAX);
         }
+        self.stop_sent = true;
         control.stop()?;
-        let deadline = Instant::now() + STOP_GRACE;
-        let mut sigint = signal(SignalKind::interrupt()).context("SIGINT handler")?;
+        let stopped = Instant::now();
+        // Each worker's grace: a generation and a checkpoint of a large island take long,
+        // and its reports show how long (a start's first report includes the first
+        // checkpoint).
+        let grace = |s: &Slot| STOP_GRACE + 2 * s.slowest_gap;
+        let mut deadline = stopped + self.slots.iter().map(grace).max().unwrap_or(STOP_GRACE).min(STOP_WAIT_MAX);
         let mut tick = tokio::time::interval(TICK);
         loop {
             tokio::select! {
                 _ = tick.tick() => {}
-                _ = sigint.recv() => {
+                _ = interrupts.int.recv() => {
                     tracing::warn!("interrupted again: killing the workers");
                     break;
                 }
@@ -572,8 +747,17 @@ impl Coordinator<'_> {
             self.drain(progress, control)?;
             self.check_children(control)?;
             self.reap(endpoint, control)?;
-            let waiting = self.slots.iter().any(|s| s.child.is_some() || (s.active() && s.last.is_some()));
-            if !waiting || Instant::now() >= deadline {
+            let waited_for = |s: &Slot| s.child.is_some() || (s.active() && s.last.is_some());
+            if !self.slots.iter().any(waited_for) {
+                break;
+            }
+            // A worker writing a checkpoint answers once it is written: wait for it.
+            let checkpointing =
+                self.slots.iter().filter(|s| waited_for(s)).any(|s| self.plan.checkpoint_tmp_path(s.id).exists());
+            if checkpointing {
+                deadline = deadline.max(Instant::now() + STOP_GRACE).min(stopped + STOP_WAIT_MAX);
+            }
+            if Instant::now() >= deadline {
                 break;
             }
         }
@@ -638,6 +822,7 @@ impl Coordinator<'_> {
                     s.final_report.as_ref().or(s.last.as_ref())
                 };
                 let status = match (s.status, s.respawns) {
+                    (Status::Died, _) if !s.joined => "never joined".to_string(),
                     (Status::Died, _) => "died".to_string(),
                     (_, 0) => "finished".to_string(),
                     (_, r) => format!("respawned ({r}×)"),
@@ -667,6 +852,20 @@ impl Coordinator<'_> {
         islands: Vec<IslandSummary>,
     ) -> anyhow::Result<Summary> {
         let Some(best) = self.best.clone() else {
+            let never: Vec<String> = self.slots.iter().filter(|s| !s.joined).map(|s| s.id.to_string()).collect();
+            if !never.is_empty() {
+                let waited = self.started.elapsed().as_secs_f64();
+                let how = if self.config.external_workers {
+                    format!("start them with `skyisles worker --plan {} --island I`", self.plan_path.display())
+                } else {
+                    format!("see the worker logs in {}", self.plan.dir.display())
+                };
+                anyhow::bail!(
+                    "no island reported a solution: island{} {} never joined (waited {waited:.1} s; {how})",
+                    if never.len() == 1 { "" } else { "s" },
+                    never.join(", ")
+                );
+            }
             anyhow::bail!("no island reported a solution (see the worker logs in {})", self.plan.dir.display());
         };
         let (stop_reason, interrupted) = match &ending {
@@ -711,6 +910,7 @@ impl Coordinator<'_> {
             "run finished: {}",
             result.stop_reason
         );
-        Ok(Summary { result, out: config.out.clone(), lost })
+        let all_lost = matches!(ending, Ending::AllLost);
+        Ok(Summary { result, out: config.out.clone(), lost, all_lost })
     }
 }
