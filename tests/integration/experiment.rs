@@ -2,8 +2,9 @@
 //! 2 methods × 2 seeds, a few generations) produces every table, figure and the report;
 //! a second invocation runs nothing; the SVGs hold the expected series.
 
-use skyisles_tests::{Sandbox, run};
+use skyisles_tests::{Sandbox, Spawned, kill9, processes_with, run, shared_memory_of, wait_until};
 use std::path::Path;
+use std::time::Duration;
 
 /// Two powers, GA and PSO (in-process islands, so the test needs neither the island
 /// runtime nor the convex solver), two seeds, 15 generations of 12.
@@ -186,4 +187,110 @@ fn bad_definitions_are_input_errors() {
         .expect_code(2)
         .stderr_has(&["no profile `nope`"]);
     run(sb.skyisles().args(["plot", "nowhere"])).expect_code(2).stderr_has(&["no result.json"]);
+}
+
+/// One island hybrid that would run for a long time (stopped by the tests).
+const LONG_HYBRID: &str = r#"
+id = "long"
+title = "A long hybrid"
+methods = ["hybrid"]
+
+[sweep]
+key = "power.p_wpt_w"
+unit = "dBW"
+values = [40]
+label = "P_WPT [dBW]"
+
+[profile.quick]
+seeds = 1
+generations = 1000000
+stagnation = 0
+population = 12
+constraints = "feasibility"
+islands = "ga:1,ipso:1"
+"#;
+
+/// Starts `skyisles experiment` on [`LONG_HYBRID`] with its output under the sandbox
+/// (an absolute path, so every process it starts names the sandbox), and waits until
+/// both workers of its hybrid run are under way. Returns the experiment and the run's
+/// directory.
+fn start_long_hybrid(sb: &Sandbox) -> (Spawned, std::path::PathBuf) {
+    let file = sb.write("long.toml", LONG_HYBRID);
+    let out = sb.path().join("out");
+    let experiment = Spawned::start(
+        sb.skyisles().arg("experiment").arg(&file).arg("--out").arg(&out).args(["--jobs", "2"]),
+        sb.path(),
+        "experiment",
+    );
+    let mut dir = None;
+    let ready = wait_until(Duration::from_secs(90), || {
+        dir = std::fs::read_dir(out.join("runs"))
+            .ok()
+            .and_then(|d| d.flatten().map(|e| e.path()).find(|p| p.to_string_lossy().contains("/hybrid-")));
+        dir.as_ref().is_some_and(|d| {
+            (0..2).all(|i| {
+                std::fs::read_to_string(d.join(format!("islands/island-{i}/history.csv")))
+                    .is_ok_and(|t| t.lines().count() > 20)
+            })
+        })
+    });
+    assert!(ready, "the hybrid run never got going:\n{}", experiment.stderr_so_far());
+    let dir = dir.unwrap();
+    let plan = dir.join("islands/plan.json").to_string_lossy().into_owned();
+    assert_eq!(processes_with(&[&plan]).len(), 2, "two workers");
+    (experiment, dir)
+}
+
+/// The run id a hybrid run's coordinator generated (its plan records it).
+fn run_id_of(dir: &Path) -> String {
+    let plan: serde_json::Value = serde_json::from_str(&read(&dir.join("islands/plan.json"))).unwrap();
+    plan["run_id"].as_str().unwrap().to_string()
+}
+
+/// A hybrid run whose every island was lost exits 1, so the experiment records it as
+/// failed, and a later invocation runs it again.
+#[test]
+fn a_hybrid_run_that_lost_every_island_is_a_failure_and_retried() {
+    let sb = Sandbox::new();
+    let (experiment, dir) = start_long_hybrid(&sb);
+    let plan = dir.join("islands/plan.json").to_string_lossy().into_owned();
+    for pid in processes_with(&[&plan]) {
+        kill9(pid);
+    }
+    let done = experiment.wait(Duration::from_secs(90)).expect_code(1);
+    assert!(done.stderr.contains("1 runs failed"), "{}", done.stderr);
+    assert!(done.stderr.contains("exited with exit status: 1"), "{}", done.stderr);
+    assert!(done.stderr.contains("every island was lost"), "{}", done.stderr);
+    assert!(!dir.join("spec.json").exists(), "the failed run is marked finished");
+    let again = run(sb
+        .skyisles()
+        .arg("experiment")
+        .arg(sb.path().join("long.toml"))
+        .arg("--out")
+        .arg(sb.path().join("out"))
+        .arg("--no-run"))
+    .expect_code(0);
+    assert!(again.stderr.contains("0 finished before"), "{}", again.stderr);
+    assert!(wait_until(Duration::from_secs(10), || processes_with(&[&sb.path().to_string_lossy()]).is_empty()));
+    assert!(shared_memory_of(&run_id_of(&dir)).is_empty());
+}
+
+/// `kill -9` of `skyisles experiment` takes its hybrid run (a `skyisles run` child) and
+/// that run's workers along; the run still removes its shared memory.
+#[test]
+fn a_killed_experiment_takes_its_runs_and_their_workers_along() {
+    let sb = Sandbox::new();
+    let (mut experiment, dir) = start_long_hybrid(&sb);
+    let sandbox = sb.path().to_string_lossy().into_owned();
+    assert!(processes_with(&[&sandbox, " run "]).len() == 1, "one hybrid run: {:?}", processes_with(&[&sandbox]));
+    experiment.kill9();
+    assert!(
+        wait_until(Duration::from_secs(30), || processes_with(&[&sandbox]).is_empty()),
+        "processes outlived the experiment: {:?}",
+        processes_with(&[&sandbox])
+    );
+    assert!(shared_memory_of(&run_id_of(&dir)).is_empty(), "{:?}", shared_memory_of(&run_id_of(&dir)));
+    // The orphaned run stopped like on SIGTERM: its results say so.
+    let result: serde_json::Value = serde_json::from_str(&read(&dir.join("result.json"))).unwrap();
+    assert_eq!(result["interrupted"], true);
 }

@@ -7,7 +7,9 @@ use std::path::Path;
 use std::time::Duration;
 
 use serde_json::Value;
-use skyisles_tests::{Sandbox, Spawned, processes_with, run, run_id, shared_memory_of, wait_until};
+use skyisles_tests::{
+    Sandbox, Spawned, dev_full, processes_with, run, run_id, send_signal, shared_memory_of, wait_until,
+};
 
 /// Longest any run of these tests may take.
 const RUN_TIMEOUT: Duration = Duration::from_secs(90);
@@ -196,6 +198,12 @@ fn synchronous_runs_with_the_same_seed_are_identical() {
 
 /// Starts a run of three islands, waits until island 1 is under way, kills its worker.
 fn run_and_kill_island_1(sb: &Sandbox, id: &str, extra: &[&str]) -> skyisles_tests::Finished {
+    run_and_signal_island_1(sb, id, extra, libc::SIGKILL)
+}
+
+/// Starts a run of three islands, waits until island 1 is under way, sends its worker
+/// `signal`.
+fn run_and_signal_island_1(sb: &Sandbox, id: &str, extra: &[&str], signal: libc::c_int) -> skyisles_tests::Finished {
     let mut flags =
         vec!["--islands", "ga:2,ipso:1", "--population", "24", "--max-generations", "3000", "--stagnation", "0"];
     flags.extend_from_slice(extra);
@@ -206,7 +214,7 @@ fn run_and_kill_island_1(sb: &Sandbox, id: &str, extra: &[&str]) -> skyisles_tes
     let plan = plan.to_string_lossy();
     let workers = processes_with(&[&plan, "--island 1"]);
     assert_eq!(workers.len(), 1, "one worker for island 1: {workers:?}");
-    skyisles_tests::kill9(workers[0]);
+    send_signal(workers[0], signal);
     coordinator.wait(RUN_TIMEOUT)
 }
 
@@ -274,8 +282,9 @@ fn a_killed_coordinator_takes_its_workers_along_and_the_place_is_reusable() {
         "workers outlived their coordinator: {:?}",
         processes_with(&[&plan])
     );
-    assert!(!shared_memory_of(&id).is_empty(), "a killed run leaves its shared memory");
-    // The same run id and directory again: the stale shared memory is cleaned up.
+    // The workers clean up their dead coordinator's node and the last one out removes
+    // the run's node counter; whatever may remain, the same run id and directory work
+    // again and the run's shared memory is gone at its end.
     run(&mut skyisles_run(
         &sb,
         &id,
@@ -403,5 +412,274 @@ fn the_skyisles_executable_alone_runs_islands() {
     assert_eq!(summary["islands"].as_array().map(Vec::len), Some(2), "{summary}");
     assert_eq!(summary["lost_islands"].as_array().map(Vec::len), Some(0), "{summary}");
     assert!(sb.path().join("out/result.json").is_file());
+    assert_clean(&id);
+}
+
+/// The path of a run's worker plan, as the workers' command lines carry it.
+fn plan_of(out: &Path) -> String {
+    out.join("islands/plan.json").to_string_lossy().into_owned()
+}
+
+/// The only running worker of island `island` of the run in `out`.
+fn worker_pid(out: &Path, island: u32) -> u32 {
+    let plan = plan_of(out);
+    let island = format!("--island {island}");
+    let mut found = Vec::new();
+    assert!(
+        wait_until(Duration::from_secs(10), || {
+            found = processes_with(&[&plan, &island]);
+            found.len() == 1
+        }),
+        "one worker for {island}: {found:?}"
+    );
+    found[0]
+}
+
+/// A dropped ssh session sends SIGHUP: the coordinator ends the run like SIGTERM
+/// (results written, exit 130, shared memory removed) and a worker leaves with its
+/// final report, like on SIGTERM, its island lost.
+#[test]
+fn sighup_ends_a_run_like_sigterm_and_a_hung_up_worker_leaves_cleanly() {
+    let sb = Sandbox::new();
+    let id = run_id("hup");
+    let flags = ["--islands", "ga:1,ipso:1", "--population", "16", "--max-generations", "1000000", "--stagnation", "0"];
+    let coordinator = Spawned::start(&mut skyisles_run(&sb, &id, "out", &flags), sb.path(), "run");
+    let out = sb.path().join("out");
+    assert!(wait_until(RUN_TIMEOUT, || island_generations(&out, 0) > 50 && island_generations(&out, 1) > 50));
+    send_signal(worker_pid(&out, 1), libc::SIGHUP);
+    assert!(
+        wait_until(RUN_TIMEOUT, || coordinator.stderr_so_far().contains("island 1 lost")),
+        "{}",
+        coordinator.stderr_so_far()
+    );
+    send_signal(coordinator.pid(), libc::SIGHUP);
+    let done = coordinator.wait(RUN_TIMEOUT).expect_code(130);
+    assert!(done.stderr.contains("interrupted (SIGHUP)"), "{}", done.stderr);
+    assert!(done.stdout.contains("lost islands: [1]"), "{}", done.stdout);
+    let result = read_json(&out.join("result.json"));
+    assert_eq!(result["interrupted"], true);
+    assert_eq!(result["islands"][0]["status"], "finished");
+    assert_eq!(result["islands"][1]["status"], "died");
+    let log = std::fs::read_to_string(out.join("islands/island-1/worker.log")).unwrap();
+    assert!(log.contains("termination requested"), "the worker caught SIGHUP: {log}");
+    assert_clean(&id);
+}
+
+/// A worker that leaves before the run ends (here SIGTERM, by someone else than the
+/// coordinator) is lost, not "finished", and `--respawn` brings it back.
+#[test]
+fn a_worker_ended_by_sigterm_is_lost_and_respawned() {
+    let sb = Sandbox::new();
+    let id = run_id("term");
+    let done = run_and_signal_island_1(&sb, &id, &["--respawn"], libc::SIGTERM).expect_code(0);
+    assert!(done.stderr.contains("island 1 lost: its worker left before the run ended"), "{}", done.stderr);
+    assert!(done.stderr.contains("respawning island 1"), "{}", done.stderr);
+    let out = sb.path().join("out");
+    let result = read_json(&out.join("result.json"));
+    let island = &result["islands"][1];
+    assert!(island["status"].as_str().unwrap().starts_with("respawned"), "{island}");
+    assert_eq!(island["generations"], 3000, "the respawned island ran to the end: {island}");
+    let log = std::fs::read_to_string(out.join("islands/island-1/worker.log")).unwrap();
+    assert!(log.contains("termination requested"), "{log}");
+    assert!(log.contains("resuming from the checkpoint"), "{log}");
+    assert_clean(&id);
+}
+
+/// `--external-workers` waits no longer than `--time-limit` or `--join-timeout`: with
+/// nobody joining the run fails naming the islands; with some joined the others are
+/// lost and the run completes with what it has.
+#[test]
+fn external_workers_that_never_join_end_the_wait() {
+    let sb = Sandbox::new();
+    let (id_a, id_b, id_c) = (run_id("join-a"), run_id("join-b"), run_id("join-c"));
+    let common = ["--external-workers", "--population", "12", "--quiet"];
+    let mut a_flags = vec!["--islands", "ga:2", "--time-limit", "2"];
+    a_flags.extend(common);
+    let a = Spawned::start(&mut skyisles_run(&sb, &id_a, "a", &a_flags), sb.path(), "a");
+    let mut c_flags = vec!["--islands", "ga:1,pso:1", "--join-timeout", "2"];
+    c_flags.extend(common);
+    let c = Spawned::start(&mut skyisles_run(&sb, &id_c, "c", &c_flags), sb.path(), "c");
+    let mut b_flags = vec!["--islands", "ga:1,ipso:1", "--max-generations", "40", "--join-timeout", "5", "--json"];
+    b_flags.extend(common);
+    let b = Spawned::start(&mut skyisles_run(&sb, &id_b, "b", &b_flags), sb.path(), "b");
+    assert!(wait_until(RUN_TIMEOUT, || sb.path().join("b/islands/plan.json").is_file()));
+    let worker = Spawned::start(
+        sb.skyisles().args(["worker", "--plan", "b/islands/plan.json", "--island", "0"]),
+        sb.path(),
+        "w",
+    );
+
+    a.wait(RUN_TIMEOUT).expect_code(1).stderr_has(&["islands 0, 1 never joined", "skyisles worker --plan"]);
+    c.wait(RUN_TIMEOUT).expect_code(1).stderr_has(&["islands 0, 1 never joined"]);
+    let done = b.wait(RUN_TIMEOUT).expect_code(0);
+    assert!(done.stderr.contains("island 1 lost: its worker never joined"), "{}", done.stderr);
+    let summary: Value = serde_json::from_str(&done.stdout).expect("--json prints JSON");
+    assert_eq!(summary["lost_islands"], serde_json::json!([1]), "{summary}");
+    let result = read_json(&sb.path().join("b/result.json"));
+    assert_eq!(result["islands"][0]["status"], "finished");
+    assert_eq!(result["islands"][0]["generations"], 40);
+    assert_eq!(result["islands"][1]["status"], "never joined");
+    worker.wait(RUN_TIMEOUT).expect_code(0);
+    for id in [&id_a, &id_b, &id_c] {
+        assert_clean(id);
+    }
+}
+
+/// Removes a file when dropped (also when the test fails).
+struct RemoveOnDrop(std::path::PathBuf);
+
+impl Drop for RemoveOnDrop {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+/// What a killed run leaves in shared memory (its ids are not reused) is removed by
+/// the next run of any id; a live run's files and another user's are left alone.
+#[test]
+fn stale_shared_memory_of_other_runs_is_removed_at_start() {
+    let sb = Sandbox::new();
+    let (stale, live, fresh) = (run_id("stale"), run_id("live"), run_id("fresh"));
+    let waiting = ["--external-workers", "--islands", "ga:1", "--population", "12", "--quiet"];
+    // Coordinators waiting for workers that never come: each has a live node.
+    let mut killed = Spawned::start(&mut skyisles_run(&sb, &stale, "stale", &waiting), sb.path(), "stale");
+    let alive = Spawned::start(&mut skyisles_run(&sb, &live, "live", &waiting), sb.path(), "live");
+    let has_counter = |id: &str| shared_memory_of(id).iter().any(|f| f.ends_with(".global_mgmt"));
+    // Up once it asks for workers (a process killed while creating its node leaves one
+    // that cannot be told from a live one, never removed).
+    let up = |s: &Spawned| s.stderr_so_far().contains("waiting for 1 workers");
+    assert!(wait_until(RUN_TIMEOUT, || up(&killed) && up(&alive)));
+    assert!(has_counter(&stale) && has_counter(&live));
+    killed.kill9();
+    // A node counter of another user's run with no node: not ours to remove.
+    let foreign = format!("t{}-foreign", std::process::id());
+    let counter = shared_memory_of(&live).into_iter().find(|f| f.ends_with(".global_mgmt")).unwrap();
+    let foreign_file =
+        Path::new("/dev/shm").join(counter.replacen(&format!("sky_{live}_"), &format!("sky_{foreign}_"), 1));
+    std::fs::write(&foreign_file, [0u8; 16]).unwrap();
+    let _remove = RemoveOnDrop(foreign_file.clone());
+    let c_path = std::ffi::CString::new(foreign_file.to_string_lossy().as_bytes()).unwrap();
+    // SAFETY: chown(2) on a NUL-terminated path.
+    #[allow(unsafe_code)]
+    let chowned = unsafe { libc::chown(c_path.as_ptr(), 65534, 65534) } == 0;
+
+    run(&mut skyisles_run(
+        &sb,
+        &fresh,
+        "fresh",
+        &["--islands", "ga:1", "--population", "12", "--max-generations", "20"],
+    ))
+    .expect_code(0);
+    assert!(shared_memory_of(&stale).is_empty(), "the killed run's residue remains: {:?}", shared_memory_of(&stale));
+    assert!(has_counter(&live), "the live run's shared memory was removed: {:?}", shared_memory_of(&live));
+    if chowned {
+        assert!(foreign_file.exists(), "another user's file was removed");
+    }
+    send_signal(alive.pid(), libc::SIGINT);
+    alive.wait(RUN_TIMEOUT).expect_code(1).stderr_has(&["never joined"]);
+    assert_clean(&live);
+    assert_clean(&fresh);
+}
+
+/// Whether process `pid` is blocked opening a FIFO (its main thread's wait channel).
+fn blocked_on_fifo(pid: u32) -> bool {
+    let wchan = std::fs::read_to_string(format!("/proc/{pid}/wchan")).unwrap_or_default();
+    let syscall = std::fs::read_to_string(format!("/proc/{pid}/syscall")).unwrap_or_default();
+    wchan.contains("wait_for_partner") || wchan.contains("fifo_open") || syscall.starts_with("257 ")
+}
+
+/// A checkpoint that takes long (a large island's) is under way when the run stops: the
+/// coordinator waits for it instead of killing the island as dead. The checkpoint is
+/// made slow by a FIFO in place of its temporary file, which holds the write until the
+/// test reads it, well after the stop's usual grace.
+#[test]
+fn a_slow_checkpoint_under_way_at_the_stop_is_waited_for() {
+    use std::io::Read;
+    let sb = Sandbox::new();
+    let id = run_id("slowckpt");
+    let flags = ["--islands", "ga:1,ipso:1", "--population", "16", "--max-generations", "1000000", "--stagnation", "0"];
+    let coordinator = Spawned::start(&mut skyisles_run(&sb, &id, "out", &flags), sb.path(), "run");
+    let out = sb.path().join("out");
+    assert!(wait_until(RUN_TIMEOUT, || island_generations(&out, 0) > 50 && island_generations(&out, 1) > 50));
+    let worker = worker_pid(&out, 1);
+    let fifo = out.join("islands/island-1/checkpoint.bin.tmp");
+    let c_fifo = std::ffi::CString::new(fifo.to_string_lossy().as_bytes()).unwrap();
+    // EEXIST while the worker's own temporary file exists: try again.
+    assert!(
+        wait_until(RUN_TIMEOUT, || {
+            // SAFETY: mkfifo(3) on a NUL-terminated path.
+            #[allow(unsafe_code)]
+            let made = unsafe { libc::mkfifo(c_fifo.as_ptr(), 0o600) } == 0;
+            made
+        }),
+        "cannot make the FIFO"
+    );
+    assert!(wait_until(RUN_TIMEOUT, || blocked_on_fifo(worker)), "island 1 never started its next checkpoint");
+    send_signal(coordinator.pid(), libc::SIGINT);
+    // Longer than the 5 s every worker has to stop at the least.
+    std::thread::sleep(Duration::from_secs(8));
+    assert!(processes_with(&[&id]).contains(&coordinator.pid()), "the coordinator gave up on the checkpoint");
+    // Opened without waiting for a writer (a killed worker would never come), then read
+    // to the end of the checkpoint the worker is blocked on.
+    let mut reader = {
+        use std::os::unix::fs::OpenOptionsExt;
+        use std::os::unix::io::AsRawFd;
+        let f = std::fs::OpenOptions::new().read(true).custom_flags(libc::O_NONBLOCK).open(&fifo).unwrap();
+        // SAFETY: fcntl(2) on an open descriptor, clearing O_NONBLOCK.
+        #[allow(unsafe_code)]
+        unsafe {
+            libc::fcntl(f.as_raw_fd(), libc::F_SETFL, 0);
+        }
+        f
+    };
+    let mut bytes = Vec::new();
+    reader.read_to_end(&mut bytes).unwrap();
+    assert!(!bytes.is_empty(), "the checkpoint went through the FIFO");
+    let done = coordinator.wait(RUN_TIMEOUT).expect_code(130);
+    assert!(!done.stdout.contains("lost islands"), "{}\n{}", done.stdout, done.stderr);
+    let result = read_json(&out.join("result.json"));
+    for island in result["islands"].as_array().unwrap() {
+        assert_eq!(island["status"], "finished", "{island}");
+    }
+    assert_clean(&id);
+}
+
+/// A full stderr or stdout is no reason to panic: `skyisles worker` and `skyisles run`
+/// lose the text, a failed summary on stdout is exit 1 with every file written.
+#[test]
+fn a_full_stdout_or_stderr_never_panics() {
+    let sb = Sandbox::new();
+    // Exit 101 is a panic; the messages themselves cannot be seen.
+    run(sb.skyisles().args(["worker", "--plan", "missing.json", "--island", "0"]).stderr(dev_full())).expect_code(2);
+    run(sb.skyisles().args(["run", "--islands", "de:2"]).stderr(dev_full())).expect_code(2);
+
+    // A run and its worker, both logging into a full stderr.
+    let id = run_id("full-err");
+    let flags = ["--external-workers", "--islands", "ga:1", "--population", "12", "--max-generations", "30"];
+    let coordinator =
+        Spawned::start_with(&mut skyisles_run(&sb, &id, "a", &flags), sb.path(), "a", None, Some(dev_full()));
+    assert!(wait_until(RUN_TIMEOUT, || sb.path().join("a/islands/plan.json").is_file()));
+    let worker = Spawned::start_with(
+        sb.skyisles().args(["worker", "--plan", "a/islands/plan.json", "--island", "0"]),
+        sb.path(),
+        "w",
+        None,
+        Some(dev_full()),
+    );
+    worker.wait(RUN_TIMEOUT).expect_code(0);
+    coordinator.wait(RUN_TIMEOUT).expect_code(0).stdout_has(&["results: a"]);
+    assert!(sb.path().join("a/result.json").is_file());
+    assert_clean(&id);
+
+    // The summary cannot be printed: exit 1, and the results are all there.
+    let id = run_id("full-out");
+    let done =
+        run(skyisles_run(&sb, &id, "b", &["--islands", "ga:1", "--population", "12", "--max-generations", "20"])
+            .stdout(dev_full()))
+        .expect_code(1);
+    assert!(done.stderr.contains("cannot print the summary"), "{}", done.stderr);
+    for file in ["result.json", "solution.json", "history.csv", "migrations.csv"] {
+        assert!(sb.path().join("b").join(file).is_file(), "{file} missing");
+    }
     assert_clean(&id);
 }

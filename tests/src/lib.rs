@@ -6,7 +6,7 @@
 //! same target directory as this test binary.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Command, Output, Stdio};
 
 /// The directory holding the workspace's executables for this build profile.
 pub fn bin_dir() -> PathBuf {
@@ -122,14 +122,26 @@ pub struct Spawned {
 impl Spawned {
     /// Starts `cmd` with its output in `<dir>/<name>.stdout` and `.stderr`.
     pub fn start(cmd: &mut Command, dir: &Path, name: &str) -> Self {
-        let stdout = dir.join(format!("{name}.stdout"));
-        let stderr = dir.join(format!("{name}.stderr"));
+        Self::start_with(cmd, dir, name, None, None)
+    }
+
+    /// As [`Spawned::start`], with stdout and/or stderr going where given instead
+    /// (e.g. [`dev_full`]); what goes elsewhere reads as empty in [`Spawned::wait`].
+    pub fn start_with(cmd: &mut Command, dir: &Path, name: &str, stdout: Option<Stdio>, stderr: Option<Stdio>) -> Self {
+        let stdout_path = dir.join(format!("{name}.stdout"));
+        let stderr_path = dir.join(format!("{name}.stderr"));
+        let file = |p: &Path| Stdio::from(std::fs::File::create(p).expect("output file"));
         let child = cmd
-            .stdout(std::fs::File::create(&stdout).expect("stdout file"))
-            .stderr(std::fs::File::create(&stderr).expect("stderr file"))
+            .stdout(stdout.unwrap_or_else(|| file(&stdout_path)))
+            .stderr(stderr.unwrap_or_else(|| file(&stderr_path)))
             .spawn()
             .expect("spawn");
-        Spawned { child: Some(child), stdout, stderr }
+        Spawned { child: Some(child), stdout: stdout_path, stderr: stderr_path }
+    }
+
+    /// What it has written on stderr so far (when that goes to its file).
+    pub fn stderr_so_far(&self) -> String {
+        std::fs::read_to_string(&self.stderr).unwrap_or_default()
     }
 
     /// The process id.
@@ -200,11 +212,21 @@ pub fn processes_with(fragments: &[&str]) -> Vec<u32> {
 
 /// Sends SIGKILL to `pid`.
 pub fn kill9(pid: u32) {
+    send_signal(pid, libc::SIGKILL);
+}
+
+/// Sends `signal` (e.g. `libc::SIGHUP`) to `pid`.
+pub fn send_signal(pid: u32, signal: libc::c_int) {
     // SAFETY: kill(2) with a pid and a signal number has no memory-safety requirements.
     #[allow(unsafe_code)]
     unsafe {
-        libc::kill(pid as libc::pid_t, libc::SIGKILL);
+        libc::kill(pid as libc::pid_t, signal);
     }
+}
+
+/// `/dev/full` as a child's output: every write fails with "no space left on device".
+pub fn dev_full() -> Stdio {
+    Stdio::from(std::fs::OpenOptions::new().write(true).open("/dev/full").expect("/dev/full"))
 }
 
 /// Polls `condition` every 20 ms until it holds (true) or `timeout` passes (false).
