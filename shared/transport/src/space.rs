@@ -304,8 +304,10 @@ pub fn remove_stale_runs(keep: &RunId) -> Vec<RunId> {
     // SAFETY: geteuid(2) cannot fail and has no memory-safety requirements.
     #[allow(unsafe_code)]
     let me = unsafe { libc::geteuid() };
-    // Run id → (has a node counter, every file is ours).
-    let mut runs: BTreeMap<String, (bool, bool)> = BTreeMap::new();
+    // Run id → every file is ours. (Not only runs with a node counter: a run starting
+    // while another process sweeps may lose its counter, and its files must still go
+    // once it is over.)
+    let mut runs: BTreeMap<String, bool> = BTreeMap::new();
     for entry in entries.flatten() {
         let name = entry.file_name();
         let Some(name) = name.to_str() else { continue };
@@ -316,13 +318,11 @@ pub fn remove_stale_runs(keep: &RunId) -> Vec<RunId> {
         }
         // symlink_metadata: a link is judged by its own owner, never followed.
         let ours = entry.path().symlink_metadata().is_ok_and(|m| m.uid() == me && m.file_type().is_file());
-        let run = runs.entry(id.to_owned()).or_insert((false, true));
-        run.0 |= name.ends_with(".global_mgmt");
-        run.1 &= ours;
+        *runs.entry(id.to_owned()).or_insert(true) &= ours;
     }
     let mut cleaned = Vec::new();
-    for (id, (counter, ours)) in runs {
-        if !counter || !ours {
+    for (id, ours) in runs {
+        if !ours {
             continue;
         }
         let Ok(run_id) = RunId::new(&id) else { continue };
@@ -338,12 +338,13 @@ pub fn remove_stale_runs(keep: &RunId) -> Vec<RunId> {
                 continue;
             }
         }
+        // Its dead nodes are cleaned up (their services went with them); the node
+        // counter, if any, is the rest.
         match space.remove_residue() {
-            Ok(true) => {
+            Ok(_) => {
                 tracing::debug!(run = %id, "shared memory of a stale run removed");
                 cleaned.push(run_id);
             }
-            Ok(false) => {}
             Err(e) => tracing::debug!(run = %id, "removing the shared memory of a stale run: {e}"),
         }
     }
