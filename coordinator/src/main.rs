@@ -48,16 +48,22 @@ enum Command {
 /// any Unix filter instead of failing on a closed stdout.
 #[allow(unsafe_code)]
 fn default_sigpipe() {
-    // SAFETY: called first thing in main, before any thread exists; SIG_DFL is a valid
-    // disposition for SIGPIPE.
+    // SAFETY: called in main before any thread exists; SIG_DFL is a valid disposition
+    // for SIGPIPE.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 
 fn main() -> ExitCode {
-    default_sigpipe();
     let cli = Cli::parse();
+    // Runs, experiments and workers keep Rust's SIGPIPE-ignored default: a log line or
+    // summary written to a closed pipe (the experiment that read it was killed, a `tee`
+    // gone) fails and is lost, and the run still stops its workers and writes its
+    // results instead of being killed half-way.
+    if !matches!(cli.command, Command::Run(_) | Command::Experiment(_) | Command::Worker(_)) {
+        default_sigpipe();
+    }
     let result = match cli.command {
         Command::Scenario(cmd) => commands::scenario::run(cmd),
         Command::Evaluate(args) => commands::evaluate::run(args),
