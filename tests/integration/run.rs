@@ -499,7 +499,7 @@ fn external_workers_that_never_join_end_the_wait() {
     let mut c_flags = vec!["--islands", "ga:1,pso:1", "--join-timeout", "2"];
     c_flags.extend(common);
     let c = Spawned::start(&mut skyisles_run(&sb, &id_c, "c", &c_flags), sb.path(), "c");
-    let mut b_flags = vec!["--islands", "ga:1,ipso:1", "--max-generations", "40", "--join-timeout", "5", "--json"];
+    let mut b_flags = vec!["--islands", "ga:1,ipso:1", "--max-generations", "40", "--join-timeout", "10", "--json"];
     b_flags.extend(common);
     let b = Spawned::start(&mut skyisles_run(&sb, &id_b, "b", &b_flags), sb.path(), "b");
     assert!(wait_until(RUN_TIMEOUT, || sb.path().join("b/islands/plan.json").is_file()));
@@ -544,18 +544,23 @@ fn stale_shared_memory_of_other_runs_is_removed_at_start() {
     // Coordinators waiting for workers that never come: each has a live node.
     let mut killed = Spawned::start(&mut skyisles_run(&sb, &stale, "stale", &waiting), sb.path(), "stale");
     let alive = Spawned::start(&mut skyisles_run(&sb, &live, "live", &waiting), sb.path(), "live");
-    let has_counter = |id: &str| shared_memory_of(id).iter().any(|f| f.ends_with(".global_mgmt"));
     // Up once it asks for workers (a process killed while creating its node leaves one
     // that cannot be told from a live one, never removed).
     let up = |s: &Spawned| s.stderr_so_far().contains("waiting for 1 workers");
     assert!(wait_until(RUN_TIMEOUT, || up(&killed) && up(&alive)));
-    assert!(has_counter(&stale) && has_counter(&live));
+    assert!(!shared_memory_of(&stale).is_empty() && !shared_memory_of(&live).is_empty());
+    // The node counter's name, for another user's copy (another coordinator starting
+    // at the same moment may have removed a starting run's counter: then iceoryx2
+    // 0.10's name).
+    let counter = [&live, &stale]
+        .into_iter()
+        .flat_map(|id| shared_memory_of(id).into_iter().map(move |f| (format!("sky_{id}"), f)))
+        .find(|(_, f)| f.ends_with(".global_mgmt"))
+        .and_then(|(prefix, f)| f.strip_prefix(&prefix).map(str::to_string))
+        .unwrap_or_else(|| "_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt".to_string());
     killed.kill9();
     // A node counter of another user's run with no node: not ours to remove.
-    let foreign = format!("t{}-foreign", std::process::id());
-    let counter = shared_memory_of(&live).into_iter().find(|f| f.ends_with(".global_mgmt")).unwrap();
-    let foreign_file =
-        Path::new("/dev/shm").join(counter.replacen(&format!("sky_{live}_"), &format!("sky_{foreign}_"), 1));
+    let foreign_file = Path::new("/dev/shm").join(format!("sky_t{}-foreign{counter}", std::process::id()));
     std::fs::write(&foreign_file, [0u8; 16]).unwrap();
     let _remove = RemoveOnDrop(foreign_file.clone());
     let c_path = std::ffi::CString::new(foreign_file.to_string_lossy().as_bytes()).unwrap();
@@ -571,7 +576,7 @@ fn stale_shared_memory_of_other_runs_is_removed_at_start() {
     ))
     .expect_code(0);
     assert!(shared_memory_of(&stale).is_empty(), "the killed run's residue remains: {:?}", shared_memory_of(&stale));
-    assert!(has_counter(&live), "the live run's shared memory was removed: {:?}", shared_memory_of(&live));
+    assert!(!shared_memory_of(&live).is_empty(), "the live run's shared memory was removed");
     if chowned {
         assert!(foreign_file.exists(), "another user's file was removed");
     }

@@ -490,6 +490,11 @@ impl Worker<'_> {
                 return Ok(Exit::Stopped);
             }
             if self.endpoint.coordinator_status()? != CoordinatorStatus::Alive {
+                // The acknowledgement may have come just before the coordinator left.
+                if self.control.poll()?.finals.contains(self.id) {
+                    tracing::info!(island = self.id, generation = self.island.generation(), "stopped");
+                    return Ok(Exit::Stopped);
+                }
                 return Ok(Exit::CoordinatorGone);
             }
             self.wake.wait(IDLE_WAIT)?;

@@ -56,8 +56,8 @@ use anyhow::Context;
 use skyisles_evolve::{ConstraintHandling, Evaluation, Problem, Score, StopReason, StopTracker, UavProblem};
 use skyisles_model::Model;
 use skyisles_transport::{
-    ControlSender, ControlState, EPOCH_WINDOW, Endpoint, Progress, ProgressReceiver, Received, Role, RunId, RunSpace,
-    Signals, Sizing,
+    ControlSender, ControlState, EPOCH_WINDOW, Endpoint, PeerState, Progress, ProgressReceiver, Received, Role, RunId,
+    RunSpace, Signals, Sizing,
 };
 use skyisles_worker::WorkerPlan;
 use tokio::process::{Child, Command};
@@ -748,7 +748,20 @@ impl Coordinator<'_> {
             self.check_children(control)?;
             self.reap(endpoint, control)?;
             let waited_for = |s: &Slot| s.child.is_some() || (s.active() && s.last.is_some());
-            if !self.slots.iter().any(waited_for) {
+            // A worker started by hand has no exit status to wait for: its node shows
+            // whether it is still there (it leaves once it has seen its acknowledgement;
+            // leaving first would make it think its coordinator died).
+            let hand_started_left = || -> anyhow::Result<bool> {
+                if !self.config.external_workers {
+                    return Ok(true);
+                }
+                let peers = endpoint.peers()?;
+                Ok(!peers.iter().any(|p| {
+                    p.state == PeerState::Alive
+                        && matches!(p.role, Some(Role::Worker(i)) if self.slots[i as usize].status == Status::Finished)
+                }))
+            };
+            if !self.slots.iter().any(waited_for) && hand_started_left()? {
                 break;
             }
             // A worker writing a checkpoint answers once it is written: wait for it.
