@@ -140,10 +140,18 @@ impl<'b> Reader<'b> {
     }
 }
 
+/// The temporary sibling a checkpoint is written to before it is renamed into place
+/// (the coordinator sees a checkpoint under way by it).
+pub fn temporary(path: &Path) -> std::path::PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
 /// Writes a checkpoint atomically (a temporary sibling, then a rename).
 pub fn write(path: &Path, owner: Owner<'_>, checkpoint: &Checkpoint) -> anyhow::Result<()> {
     let bytes = encode(owner, checkpoint)?;
-    let tmp = path.with_extension("bin.tmp");
+    let tmp = temporary(path);
     std::fs::write(&tmp, bytes)
         .and_then(|()| std::fs::rename(&tmp, path))
         .inspect_err(|_| {
@@ -222,6 +230,7 @@ mod tests {
         assert!(read(&path, OWNER).unwrap().is_none());
         write(&path, OWNER, &checkpoint("ga")).unwrap();
         assert_eq!(read(&path, OWNER).unwrap().unwrap().unwrap(), checkpoint("ga"));
-        assert!(!path.with_extension("bin.tmp").exists());
+        assert_eq!(temporary(&path), dir.path().join("checkpoint.bin.tmp"));
+        assert!(!temporary(&path).exists());
     }
 }

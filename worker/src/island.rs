@@ -32,8 +32,12 @@ pub enum Exit {
 
 /// A progress report is sent at least every this many generations (and on improvement).
 const REPORT_EVERY: u64 = 10;
-/// How often the island's state is saved.
+/// How often the island's state is saved, at the most.
 const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
+/// The interval between checkpoints is at least this many times what the last one cost,
+/// so a large island (the IPSO state at the largest N is hundreds of MB) spends at most
+/// about 1/40 = 2.5% of its time checkpointing.
+const CHECKPOINT_COST_FACTOR: u32 = 40;
 
 /// Runs island `id` of `plan` until stopped.
 pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> anyhow::Result<Exit> {
@@ -93,7 +97,8 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
         out: RecordWriter::append(&plan.history_path(id)).context("history file")?,
         skip_start: from_checkpoint,
     };
-    let mut checkpoints = Checkpoints { path: checkpoint_path.clone(), owner, last: Instant::now() };
+    let mut checkpoints =
+        Checkpoints { path: checkpoint_path.clone(), owner, last: Instant::now(), every: CHECKPOINT_EVERY };
     let mut reports = Reports { id, progress, sync, max_generations: plan.max_generations, reported_best: None };
     tracing::info!(island = id, algorithm = config.algorithm.name(), sync, resumed = from_checkpoint, "worker started");
 
@@ -104,6 +109,12 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
         .observe(&mut reports)
         .run()
         .map_err(|e| anyhow::anyhow!(e))?;
+    // After the coordinator's stop nobody resumes the island, and a large state would
+    // only delay the exit; leaving for any other reason (a signal, the coordinator
+    // gone), the checkpoint is what a respawn resumes from.
+    if !migrator.link().coordinator_stopped() {
+        checkpoints.write(&finished.island, finished.migration)?;
+    }
     match finished.ending {
         Ending::Abandoned => Ok(Exit::CoordinatorGone),
         Ending::Requested | Ending::Criteria(_) => {
@@ -161,26 +172,34 @@ impl Observer for HistoryFile {
     }
 }
 
-/// Saves the island's whole state at start, every [`CHECKPOINT_EVERY`] and at the end.
+/// Saves the island's whole state at start and every [`CHECKPOINT_EVERY`] (or
+/// [`CHECKPOINT_COST_FACTOR`] times the last one's cost, if longer); the worker writes
+/// the last one itself when it leaves.
 struct Checkpoints<'p> {
     path: PathBuf,
     owner: Owner<'p>,
     last: Instant,
+    every: Duration,
 }
 
 impl Checkpoints<'_> {
-    fn write(&mut self, view: &View<'_>) -> anyhow::Result<()> {
-        self.last = Instant::now();
-        let m = view.migration;
+    fn write(&mut self, island: &Island, m: MigrationStatus) -> anyhow::Result<()> {
+        let started = Instant::now();
         let checkpoint = Checkpoint {
-            island: view.island.snapshot(),
+            island: island.snapshot(),
             epoch: m.epoch,
             migrants_in: m.migrants_in,
             migrants_out: m.migrants_out,
             migrants_rejected: m.migrants_rejected,
         };
         checkpoint::write(&self.path, self.owner, &checkpoint)?;
-        tracing::trace!(generation = view.island.generation(), "checkpoint written");
+        self.last = Instant::now();
+        self.every = CHECKPOINT_EVERY.max((self.last - started) * CHECKPOINT_COST_FACTOR);
+        tracing::trace!(
+            generation = island.generation(),
+            every_ms = self.every.as_millis() as u64,
+            "checkpoint written"
+        );
         Ok(())
     }
 }
@@ -188,18 +207,14 @@ impl Checkpoints<'_> {
 impl Observer for Checkpoints<'_> {
     fn started(&mut self, view: &View<'_>) -> Result<(), LoopError> {
         // At once, so a worker killed early is resumed, not restarted.
-        Ok(self.write(view)?)
+        Ok(self.write(view.island, view.migration)?)
     }
 
     fn migrated(&mut self, view: &View<'_>) -> Result<(), LoopError> {
-        if self.last.elapsed() >= CHECKPOINT_EVERY {
-            self.write(view)?;
+        if self.last.elapsed() >= self.every {
+            self.write(view.island, view.migration)?;
         }
         Ok(())
-    }
-
-    fn finished(&mut self, view: &View<'_>, _ending: &Ending) -> Result<(), LoopError> {
-        Ok(self.write(view)?)
     }
 }
 

@@ -92,11 +92,17 @@ impl<'p> IpcLink<'p> {
                 return Ok(true);
             }
             if self.endpoint.coordinator_status()? != CoordinatorStatus::Alive {
-                return Ok(false);
+                // The acknowledgement may have come just before the coordinator left.
+                return Ok(self.control.poll()?.finals.contains(self.id));
             }
             self.wake.wait(IDLE_WAIT)?;
         }
         bail!("the coordinator did not acknowledge the final report within {FINAL_ACK_TIMEOUT:?}")
+    }
+
+    /// Whether the coordinator has told the islands to stop (nobody resumes them then).
+    pub fn coordinator_stopped(&self) -> bool {
+        self.control.state().stop
     }
 
     /// The coordinator's stop, signals and the coordinator's liveness.

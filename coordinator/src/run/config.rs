@@ -72,6 +72,9 @@ pub struct RunConfig {
     pub respawn: bool,
     /// Wait for workers started by hand instead of starting them.
     pub external_workers: bool,
+    /// How long an island's worker may take to send its first report (from its start,
+    /// or from the coordinator's with `--external-workers`) before the island is lost.
+    pub join_timeout: Duration,
     /// BCD settings (for `--algorithm bcd`), validated.
     pub bcd: BcdOptions,
     /// No progress display or logs below warnings; print only the output directory.
@@ -313,6 +316,15 @@ impl RunConfig {
                 "--respawn: the coordinator can only restart workers it started (not with --external-workers)",
             ));
         }
+        let join_timeout = match Duration::try_from_secs_f64(args.join_timeout) {
+            Ok(d) if !d.is_zero() => d,
+            _ => {
+                return Err(input_error(format!(
+                    "--join-timeout {}: must be a positive number of seconds",
+                    args.join_timeout
+                )));
+            }
+        };
         let bcd: BcdOptions = section(&file_name, "bcd", &file.bcd)?;
         bcd.validate().map_err(|e| input_error(format!("--config {file_name}: [bcd]: {e}")))?;
         Ok(RunConfig {
@@ -334,6 +346,7 @@ impl RunConfig {
             out,
             respawn: args.respawn,
             external_workers: args.external_workers,
+            join_timeout,
             bcd,
             quiet: args.quiet,
             json: args.json,
