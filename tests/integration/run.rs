@@ -927,3 +927,29 @@ fn a_full_stdout_or_stderr_never_panics() {
     }
     assert_clean(&id);
 }
+
+/// Asynchronous islands start together: the first to join waits at its starting
+/// population until every island is there, so no migrants are sent to nobody (a fast
+/// island once finished its run before a late neighbour had subscribed).
+#[test]
+fn asynchronous_islands_start_only_when_every_island_has_joined() {
+    let sb = Sandbox::new();
+    let id = run_id("together");
+    let flags = ["--external-workers", "--islands", "ga:2", "--population", "12", "--max-generations", "300"];
+    let coordinator = Spawned::start(&mut skyisles_run(&sb, &id, "out", &flags), sb.path(), "run");
+    let out = sb.path().join("out");
+    assert!(wait_until(RUN_TIMEOUT, || out.join("islands/plan.json").is_file()));
+    let plan = plan_of(&out);
+    let worker = |i: &str| Spawned::start(sb.skyisles().args(["worker", "--plan", &plan, "--island", i]), sb.path(), i);
+    let first = worker("0");
+    assert!(wait_until(RUN_TIMEOUT, || island_generations(&out, 0) >= 1), "island 0 never reported");
+    std::thread::sleep(Duration::from_millis(700));
+    assert_eq!(island_generations(&out, 0), 1, "island 0 ran ahead of its neighbour");
+    let second = worker("1");
+    coordinator.wait(RUN_TIMEOUT).expect_code(0);
+    first.wait(RUN_TIMEOUT).expect_code(0);
+    second.wait(RUN_TIMEOUT).expect_code(0);
+    let edges: BTreeSet<(u32, u32)> = migration_edges(&out).into_iter().collect();
+    assert_eq!(edges, [(0, 1), (1, 0)].into_iter().collect());
+    assert_clean(&id);
+}

@@ -518,6 +518,11 @@ impl Coordinator<'_> {
         if self.joined_at.is_none() && self.slots.iter().all(|s| s.last.is_some() || s.status == Status::Died) {
             self.joined_at = Some(Instant::now());
             tracing::debug!("every island has joined");
+            if !self.config.migration.sync {
+                // The start signal of asynchronous islands: nobody's first migrants are
+                // sent before every neighbour is there to receive them.
+                control.continue_to(u64::MAX)?;
+            }
         }
         if self.config.migration.sync {
             self.process_epochs(control)?;

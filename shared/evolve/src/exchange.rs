@@ -53,6 +53,8 @@ pub struct Control {
     /// Stop ([`Gate::Stop`]) or leave ([`Gate::Leave`]) now; `None` to go on.
     pub halt: Option<Gate>,
     /// Synchronous migration: the first epoch the island may not start yet.
+    /// Asynchronous migration: 0 until every island of the run is there (no island
+    /// starts before its neighbours can hear it), anything else afterwards.
     pub epoch_limit: u64,
 }
 
@@ -115,13 +117,17 @@ impl<L: Link> EpochMigrator<L> {
     }
 
     /// Whether the island must wait before its next generation: the generation limit
-    /// is reached, or (synchronously, at an epoch's start) the epoch limit.
+    /// is reached, the run has not started (asynchronously), or (synchronously, at an
+    /// epoch's start) the epoch limit.
     fn must_wait(&self, generation: u64, control: &Control) -> bool {
         if generation >= self.max_generations {
             return true;
         }
+        if !self.sync {
+            return generation == 0 && control.epoch_limit == 0;
+        }
         let epoch_start = generation == self.status.epoch * self.interval();
-        self.sync && epoch_start && self.status.epoch >= control.epoch_limit
+        epoch_start && self.status.epoch >= control.epoch_limit
     }
 
     fn emigrate(&mut self, island: &mut Island, epoch: u64) -> Result<(), LoopError> {
