@@ -20,7 +20,6 @@ use std::path::{Path, PathBuf};
 use skyisles_evolve::{ConstraintHandling, MAX_GENERATIONS, MAX_POPULATION, check_population_genes};
 use skyisles_model::{Model, Scenario, ScenarioBuilder};
 
-use super::runner::RunSpec;
 use crate::inputs::{input_error, read_text};
 
 /// Most values one sweep may have.
@@ -55,6 +54,12 @@ pub enum Method {
 }
 
 impl Method {
+    /// The seeds the method runs with, of a profile's `seeds` (BCD is deterministic:
+    /// one run).
+    pub fn seeds(self, seeds: u64) -> std::ops::Range<u64> {
+        if self == Method::Bcd { 0..1 } else { 0..seeds }
+    }
+
     /// Every method, in the order tables and legends list them.
     pub const ALL: [Method; 5] = [Method::Ga, Method::Ipso, Method::Pso, Method::Bcd, Method::Hybrid];
 
@@ -380,7 +385,7 @@ impl Experiment {
 pub fn planned_runs(experiments: &[Experiment]) -> Option<u64> {
     experiments.iter().try_fold(0u64, |total, e| {
         let per_point = e.methods.iter().try_fold(0u64, |n, &m| {
-            let seeds = RunSpec::seeds(m, e.profile.seeds);
+            let seeds = m.seeds(e.profile.seeds);
             n.checked_add(seeds.end - seeds.start)
         })?;
         total.checked_add(per_point.checked_mul(e.sweep.values.len() as u64)?)

@@ -98,7 +98,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     for e in &experiments {
         for (point, &x) in e.sweep.values.iter().enumerate() {
             for &method in &e.methods {
-                for seed in RunSpec::seeds(method, e.profile.seeds) {
+                for seed in method.seeds(e.profile.seeds) {
                     let spec = RunSpec::new(e, point, method, seed);
                     let key = spec.key();
                     let label = format!("{} {} {} seed {seed}", e.id, e.sweep.point_label(x), method.name());
@@ -205,7 +205,7 @@ fn tabulate(e: &Experiment, runs_dir: &Path, out: &Path) -> anyhow::Result<usize
     let mut missing = 0;
     for (point, &x) in e.sweep.values.iter().enumerate() {
         for &method in &e.methods {
-            for seed in RunSpec::seeds(method, e.profile.seeds) {
+            for seed in method.seeds(e.profile.seeds) {
                 let spec = RunSpec::new(e, point, method, seed);
                 let run_dir = runs_dir.join(spec.key());
                 if !runner::is_finished(&run_dir, &spec) {

@@ -90,11 +90,6 @@ impl RunSpec {
         format!("{}-{:016x}-s{}", self.method.name(), fnv1a(json.as_bytes()), self.seed)
     }
 
-    /// The seeds a method runs with, of a profile's `seeds`.
-    pub fn seeds(method: Method, seeds: u64) -> std::ops::Range<u64> {
-        if method == Method::Bcd { 0..1 } else { 0..seeds }
-    }
-
     /// The scenario the spec names.
     pub fn scenario(&self) -> anyhow::Result<Scenario> {
         let mut builder = ScenarioBuilder::new(Scenario::preset(&self.preset).map_err(|e| anyhow::anyhow!("{e}"))?);

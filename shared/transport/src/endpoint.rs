@@ -18,8 +18,8 @@ use crate::message::{
     ControlState, Emigrant, Expect, Migrant, Progress, Received, Rejection, control_from_wire, migrant_from_wire,
     progress_from_wire,
 };
-use crate::services::{self, Ipc, WAKE_NOTIFIER_DEAD};
-use crate::space::{MAX_MIGRANTS_PER_BATCH, Role, RunSpace, names};
+use crate::services::{self, WAKE_NOTIFIER_DEAD};
+use crate::space::{Ipc, MAX_MIGRANTS_PER_BATCH, Role, RunSpace, names};
 use crate::wire::{ControlMessage, MigrantHeader, ProgressHeader};
 
 /// Who handles SIGINT/SIGTERM/SIGHUP.
@@ -545,7 +545,7 @@ impl ProgressSender {
     pub fn send(&mut self, report: &Progress) -> Result<bool, TransportError> {
         let invalid = |reason| TransportError::InvalidOutgoing { service: self.service_name.clone(), reason };
         if report.island != self.island {
-            return Err(invalid(crate::message::RejectReason::WrongIsland {
+            return Err(invalid(crate::error::RejectReason::WrongIsland {
                 expected: self.island,
                 found: report.island,
             }));

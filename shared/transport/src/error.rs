@@ -1,6 +1,6 @@
 //! The crate's error type.
 
-use crate::message::RejectReason;
+use core::fmt;
 
 /// What can go wrong in the transport; every variant names what it was doing and why it
 /// failed (iceoryx2's own error, as text).
@@ -94,4 +94,92 @@ pub enum TransportError {
         /// Most allowed.
         max: u32,
     },
+}
+
+/// Why a received message was not trusted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RejectReason {
+    /// The run tag is not this run's.
+    WrongRunTag {
+        /// Tag found.
+        found: u64,
+    },
+    /// The header names another island than the service's source.
+    WrongIsland {
+        /// Island the service belongs to.
+        expected: u32,
+        /// Island in the header.
+        found: u32,
+    },
+    /// The island id is not in the run.
+    IslandOutOfRange {
+        /// Island in the header.
+        found: u32,
+    },
+    /// Header and payload disagree on the genome length.
+    LengthMismatch {
+        /// Length in the header.
+        header: u32,
+        /// Length of the payload.
+        payload: usize,
+    },
+    /// The genome length is not the run's.
+    WrongGenomeLength {
+        /// Length of the run's genomes.
+        expected: usize,
+        /// Length received.
+        found: usize,
+    },
+    /// A gene is NaN or outside `[0, 1]`.
+    GeneOutOfRange {
+        /// Index of the first bad gene.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A number field is NaN or infinite (or negative, for violations and counts).
+    BadNumber {
+        /// Field name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A boolean field is neither 0 nor 1.
+    BadFlag {
+        /// Field name.
+        field: &'static str,
+        /// Its value.
+        value: u8,
+    },
+    /// Batch position outside the batch, or an empty batch.
+    BadBatch {
+        /// Position.
+        index: u32,
+        /// Batch size.
+        len: u32,
+    },
+}
+
+impl fmt::Display for RejectReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::WrongRunTag { found } => write!(f, "run tag {found:#x} is not this run's"),
+            Self::WrongIsland { expected, found } => {
+                write!(f, "island {found} on the service of island {expected}")
+            }
+            Self::IslandOutOfRange { found } => write!(f, "island {found} is not in the run"),
+            Self::LengthMismatch { header, payload } => {
+                write!(f, "header says {header} genes, payload has {payload}")
+            }
+            Self::WrongGenomeLength { expected, found } => {
+                write!(f, "genome has {found} genes, the run's have {expected}")
+            }
+            Self::GeneOutOfRange { index, value } => {
+                write!(f, "gene {index} is {value}, not in [0, 1]")
+            }
+            Self::BadNumber { field, value } => write!(f, "{field} is {value}"),
+            Self::BadFlag { field, value } => write!(f, "{field} is {value}, not 0 or 1"),
+            Self::BadBatch { index, len } => write!(f, "batch position {index} of {len}"),
+        }
+    }
 }

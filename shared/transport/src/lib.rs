@@ -93,7 +93,7 @@ pub mod wire;
 
 pub use endpoint::*;
 pub use epoch::*;
-pub use error::TransportError;
+pub use error::{RejectReason, TransportError};
 pub use liveness::*;
 pub use message::*;
 pub use services::PROGRESS_BUFFER;

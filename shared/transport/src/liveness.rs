@@ -14,7 +14,7 @@ use iceoryx2::prelude::CallbackProgression;
 
 use crate::endpoint::Endpoint;
 use crate::error::TransportError;
-use crate::services::Ipc;
+use crate::space::Ipc;
 use crate::space::Role;
 
 /// Whether a peer's process is alive.

@@ -13,12 +13,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::error::TransportError;
-use crate::space::{Role, RunSpace, names};
+use crate::space::{Ipc, Role, RunSpace, names};
 use crate::wire::{ControlMessage, MigrantHeader, ProgressHeader};
-
-/// The iceoryx2 service flavour of the whole run: processes, shared memory, ports that
-/// stay on the thread that made them.
-pub(crate) type Ipc = ipc::Service;
 
 /// Progress reports buffered per worker connection. Reports are level-like (each carries
 /// the island's totals and best so far) and the coordinator drains them every loop turn;

@@ -10,10 +10,11 @@ use iceoryx2::config::Config;
 use iceoryx2::prelude::{FileName, SemanticString, ServiceName};
 
 use crate::error::TransportError;
+pub use crate::wire::{MAX_ISLANDS, MAX_MIGRANTS_PER_BATCH};
 
-/// Most islands a run may have; the control message's dead-island set is a bitset of
-/// this size.
-pub const MAX_ISLANDS: u32 = 256;
+/// The iceoryx2 service flavour of the whole run: processes, shared memory, ports that
+/// stay on the thread that made them.
+pub(crate) type Ipc = iceoryx2::service::ipc::Service;
 
 /// Longest run id accepted. The prefix lands in file names under `/dev/shm`, which also
 /// carry service hashes; a short id keeps every name well below the 255-byte limit.
@@ -24,9 +25,6 @@ pub const MAX_RUN_ID_LEN: usize = 40;
 /// EPOCH_WINDOW`. The migrant buffers are sized from it, so a batch is never lost while
 /// the window holds.
 pub const EPOCH_WINDOW: u64 = 4;
-
-/// Most migrants one batch (one island, one epoch) may carry.
-pub const MAX_MIGRANTS_PER_BATCH: u32 = 1024;
 
 /// A validated run id: 1 to [`MAX_RUN_ID_LEN`] characters of `[A-Za-z0-9-]`.
 ///
@@ -227,7 +225,7 @@ impl RunSpace {
     /// while any node of the run, alive or dead, still exists.
     pub fn remove_residue(&self) -> Result<bool, TransportError> {
         let mut nodes = 0usize;
-        iceoryx2::node::Node::<crate::services::Ipc>::list(&self.config, |_| {
+        iceoryx2::node::Node::<Ipc>::list(&self.config, |_| {
             nodes += 1;
             iceoryx2::prelude::CallbackProgression::Continue
         })
@@ -235,11 +233,23 @@ impl RunSpace {
         if nodes > 0 {
             return Ok(false);
         }
-        // SAFETY: iceoryx2 requires that no process uses this prefix any more; no node
-        // of the run exists, and a run's nodes are only created while it runs.
-        #[allow(unsafe_code)]
-        let removed = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<crate::services::Ipc>(&self.config) };
-        removed.map_err(|e| TransportError::NodeList { reason: format!("removing the node counter: {e:?}") })
+        // The node counter is a file of the run's prefix; no process uses the prefix
+        // any more (no node of the run exists, and a run's nodes are only created while
+        // it runs). Only regular files of the calling user are removed.
+        let prefix = prefix_of(&self.id);
+        let Ok(entries) = std::fs::read_dir(SHM_DIR) else { return Ok(false) };
+        let mut removed = false;
+        for entry in entries.flatten() {
+            let name = entry.file_name();
+            let Some(name) = name.to_str() else { continue };
+            if name.starts_with(&prefix) && name.ends_with(".global_mgmt") && owned_file(&entry.path()) {
+                std::fs::remove_file(entry.path()).map_err(|e| TransportError::NodeList {
+                    reason: format!("removing the node counter {name}: {e}"),
+                })?;
+                removed = true;
+            }
+        }
+        Ok(removed)
     }
 
     /// Whether any node of the run is alive (or in a state that cannot be told apart
@@ -250,7 +260,7 @@ impl RunSpace {
         use iceoryx2::prelude::CallbackProgression;
         let list_error = |e| TransportError::NodeList { reason: format!("{e:?}") };
         let mut live = false;
-        Node::<crate::services::Ipc>::list(&self.config, |node| {
+        Node::<Ipc>::list(&self.config, |node| {
             live |= !matches!(node, NodeState::Dead(_));
             CallbackProgression::Continue
         })
@@ -258,7 +268,7 @@ impl RunSpace {
         if live {
             return Ok(true);
         }
-        Node::<crate::services::Ipc>::list(&self.config, |node| {
+        Node::<Ipc>::list(&self.config, |node| {
             if let NodeState::Dead(view) = node
                 && let Err(e) = view.blocking_remove_stale_resources(STALE_CLEANUP_TIMEOUT)
             {
@@ -287,6 +297,16 @@ const STALE_CLEANUP_TIMEOUT: core::time::Duration = core::time::Duration::from_m
 /// Where iceoryx2 keeps its shared memory on this system.
 const SHM_DIR: &str = "/dev/shm";
 
+/// Whether `path` is a regular file of the calling user (a link is judged by its own
+/// owner, never followed).
+fn owned_file(path: &std::path::Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    // SAFETY: geteuid(2) cannot fail and has no memory-safety requirements.
+    #[allow(unsafe_code)]
+    let me = unsafe { libc::geteuid() };
+    path.symlink_metadata().is_ok_and(|m| m.uid() == me && m.file_type().is_file())
+}
+
 /// Removes what other runs of skyisles left in shared memory: a killed run (`kill -9`,
 /// a crash) leaves its node counter and the files of its dead nodes, and generated run
 /// ids are not reused, so nobody else would ever remove them.
@@ -298,12 +318,8 @@ const SHM_DIR: &str = "/dev/shm";
 /// problems are logged at debug level and skipped, never fatal.
 pub fn remove_stale_runs(keep: &RunId) -> Vec<RunId> {
     use std::collections::BTreeMap;
-    use std::os::unix::fs::MetadataExt;
 
     let Ok(entries) = std::fs::read_dir(SHM_DIR) else { return Vec::new() };
-    // SAFETY: geteuid(2) cannot fail and has no memory-safety requirements.
-    #[allow(unsafe_code)]
-    let me = unsafe { libc::geteuid() };
     // Run id → every file is ours. (Not only runs with a node counter: a run starting
     // while another process sweeps may lose its counter, and its files must still go
     // once it is over.)
@@ -316,8 +332,7 @@ pub fn remove_stale_runs(keep: &RunId) -> Vec<RunId> {
         if id == keep.as_str() || RunId::new(id).is_err() {
             continue;
         }
-        // symlink_metadata: a link is judged by its own owner, never followed.
-        let ours = entry.path().symlink_metadata().is_ok_and(|m| m.uid() == me && m.file_type().is_file());
+        let ours = owned_file(&entry.path());
         *runs.entry(id.to_owned()).or_insert(true) &= ours;
     }
     let mut cleaned = Vec::new();

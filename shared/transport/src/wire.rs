@@ -7,6 +7,13 @@
 
 use iceoryx2::prelude::*;
 
+/// Most islands a run may have; the control message's dead-island set is a bitset of
+/// this size.
+pub const MAX_ISLANDS: u32 = 256;
+
+/// Most migrants one batch (one island, one epoch) may carry.
+pub const MAX_MIGRANTS_PER_BATCH: u32 = 1024;
+
 /// User header of a migrant sample; the sample's payload is the genome (`[f64]`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
