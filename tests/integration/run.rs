@@ -953,3 +953,61 @@ fn asynchronous_islands_start_only_when_every_island_has_joined() {
     assert_eq!(edges, [(0, 1), (1, 0)].into_iter().collect());
     assert_clean(&id);
 }
+
+/// Another local user cannot block a run: the shared-memory names derive from the
+/// run's secret (a counter planted under the old, predictable name changes nothing),
+/// and iceoryx2's own files live under a private per-user root, so a `/tmp/iceoryx2`
+/// that root made unusable for others does not matter either.
+#[test]
+fn another_user_can_neither_block_a_run_nor_share_its_root() {
+    use std::os::unix::fs::PermissionsExt;
+    use std::os::unix::process::CommandExt;
+    const NOBODY: u32 = 65534;
+    let sb = Sandbox::new();
+    let id = run_id("planted");
+    // Planted by "another user": mode 0666, 16 bytes of 0xff, under the name a run with
+    // this id once used.
+    let planted = Path::new("/dev/shm")
+        .join(format!("sky_{id}_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt"));
+    std::fs::write(&planted, [0xffu8; 16]).unwrap();
+    let remove = RemoveOnDrop(planted.clone());
+    std::fs::set_permissions(&planted, std::fs::Permissions::from_mode(0o666)).unwrap();
+    run(&mut skyisles_run(&sb, &id, "out", &["--islands", "ga:2", "--population", "8", "--max-generations", "20"]))
+        .expect_code(0);
+    assert!(planted.exists(), "a file that is not the run's own was removed");
+
+    // Root's /tmp/iceoryx2, closed to others, and a run by an unprivileged user.
+    let shared_root = Path::new("/tmp/iceoryx2");
+    let made = std::fs::create_dir(shared_root).is_ok();
+    if made {
+        std::fs::set_permissions(shared_root, std::fs::Permissions::from_mode(0o750)).unwrap();
+    }
+    let is_root =
+        std::fs::metadata("/proc/self").map(|m| std::os::unix::fs::MetadataExt::uid(&m) == 0).unwrap_or(false);
+    if is_root {
+        let home = sb.path().join("nobody");
+        std::fs::create_dir(&home).unwrap();
+        let c_path = std::ffi::CString::new(home.to_string_lossy().as_bytes()).unwrap();
+        // SAFETY: chown(2) on a NUL-terminated path.
+        #[allow(unsafe_code)]
+        let chowned = unsafe { libc::chown(c_path.as_ptr(), NOBODY, NOBODY) } == 0;
+        std::fs::set_permissions(sb.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
+        let id = run_id("nobody");
+        let mut cmd = sb.skyisles();
+        cmd.current_dir(&home).args(["run", "--run-id", &id, "--out", "out", "--islands", "ga:2"]);
+        cmd.args(["--population", "8", "--max-generations", "20"]).uid(NOBODY).gid(NOBODY);
+        assert!(chowned, "chown to nobody failed");
+        {
+            run(&mut cmd).expect_code(0);
+            assert!(home.join("out/result.json").is_file());
+            assert_clean(&id);
+        }
+    } else {
+        eprintln!("not root: the run by another user is not tried");
+    }
+    if made {
+        let _ = std::fs::remove_dir(shared_root);
+    }
+    drop(remove);
+    assert_clean(&id);
+}

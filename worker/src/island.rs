@@ -14,7 +14,7 @@ use anyhow::Context;
 use skyisles_evolve::{
     Ending, EpochMigrator, Executor, Island, LoopError, MigrationStatus, Observer, Problem, Score, UavProblem, View,
 };
-use skyisles_transport::{Endpoint, Progress, ProgressSender, Role, RunId, RunSpace, Sizing};
+use skyisles_transport::{Endpoint, Progress, ProgressSender, Role};
 
 use crate::WorkerPlan;
 use crate::checkpoint::{self, Checkpoint, Owner};
@@ -43,8 +43,7 @@ const CHECKPOINT_COST_FACTOR: u32 = 40;
 pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> anyhow::Result<Exit> {
     let problem = plan.problem().map_err(|e| anyhow::anyhow!(e))?;
     let genome_len = problem.dimension();
-    let run_id = RunId::new(&plan.run_id)?;
-    let space = RunSpace::new(run_id, Sizing::new(plan.island_count(), plan.migration.migrants)?)?;
+    let space = plan.space()?;
     let endpoint = Endpoint::open(&space, Role::Worker(id))?;
     let progress = endpoint.progress_sender(id, genome_len)?;
 

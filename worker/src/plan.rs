@@ -44,6 +44,9 @@ pub use skyisles_evolve::Migration;
 pub struct WorkerPlan {
     /// The run id (names the run's shared-memory space).
     pub run_id: String,
+    /// The run's secret: the run's shared-memory names and message tags derive from it
+    /// (this file is private to its user).
+    pub secret: skyisles_transport::RunSecret,
     /// The scenario, as TOML.
     pub scenario_toml: String,
     /// Heuristic initialization of the UAV problem.
@@ -117,7 +120,7 @@ impl WorkerPlan {
     /// The run's transport space, as every process of the run builds it.
     pub fn space(&self) -> Result<skyisles_transport::RunSpace, skyisles_transport::TransportError> {
         let sizing = skyisles_transport::Sizing::new(self.island_count(), self.migration.migrants)?;
-        skyisles_transport::RunSpace::new(skyisles_transport::RunId::new(&self.run_id)?, sizing)
+        skyisles_transport::RunSpace::new(skyisles_transport::RunId::new(&self.run_id)?, &self.secret, sizing)
     }
 
     /// Island `island`'s per-generation history.
@@ -142,10 +145,26 @@ impl WorkerPlan {
         for island in 0..self.island_count() {
             std::fs::create_dir_all(self.island_dir(island)).map_err(io)?;
         }
+        // The plan holds the run's secret: the folder and the file are the user's alone.
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&self.dir, std::fs::Permissions::from_mode(0o700)).map_err(io)?;
+        }
         let text = serde_json::to_string_pretty(self)
             .map_err(|e| PlanError::Invalid { path: path.clone(), reason: e.to_string() })?;
         let tmp = self.dir.join(format!(".{}.tmp", Self::FILE));
-        std::fs::write(&tmp, text).map_err(io)?;
+        {
+            use std::io::Write;
+            use std::os::unix::fs::OpenOptionsExt;
+            let mut file = std::fs::OpenOptions::new()
+                .write(true)
+                .create(true)
+                .truncate(true)
+                .mode(0o600)
+                .open(&tmp)
+                .map_err(io)?;
+            file.write_all(text.as_bytes()).map_err(io)?;
+        }
         std::fs::rename(&tmp, &path).map_err(io)?;
         Ok(path)
     }

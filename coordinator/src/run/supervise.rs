@@ -56,8 +56,7 @@ use anyhow::Context;
 use skyisles_evolve::{ConstraintHandling, Evaluation, Problem, Score, StopReason, StopTracker, UavProblem};
 use skyisles_model::Model;
 use skyisles_transport::{
-    ControlSender, ControlState, EPOCH_WINDOW, Endpoint, PeerState, Progress, ProgressReceiver, Received, Role, RunId,
-    RunSpace, Signals, Sizing,
+    ControlSender, ControlState, EPOCH_WINDOW, Endpoint, PeerState, Progress, ProgressReceiver, Received, Role, Signals,
 };
 use skyisles_worker::WorkerPlan;
 use tokio::process::{Child, Command};
@@ -273,6 +272,7 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
     }
     let plan = WorkerPlan {
         run_id: config.run_id.clone(),
+        secret: skyisles_transport::RunSecret::generate()?,
         scenario_toml: WorkerPlan::scenario_to_toml(model.scenario()).map_err(|e| anyhow::anyhow!(e))?,
         init: config.init,
         islands: config.islands.clone(),
@@ -286,7 +286,7 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
     let problem = plan.problem().map_err(|e| anyhow::anyhow!(e))?;
     let genome_len = problem.dimension();
     let n = plan.island_count();
-    let space = RunSpace::new(RunId::new(&config.run_id)?, Sizing::new(n, config.migration.migrants)?)?;
+    let space = plan.space()?;
     let stale = skyisles_transport::remove_stale_runs(space.id());
     if !stale.is_empty() {
         tracing::debug!(runs = ?stale, "removed the shared memory other runs left behind");

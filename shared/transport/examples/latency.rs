@@ -14,7 +14,7 @@ const QUIT_EPOCH: u64 = u64::MAX;
 const CONNECT_EPOCH: u64 = u64::MAX - 1;
 
 fn space(id: &str) -> RunSpace {
-    RunSpace::new(RunId::new(id).unwrap(), Sizing::new(2, 1).unwrap()).unwrap()
+    RunSpace::new(RunId::new(id).unwrap(), &RunSecret::from_bytes([7; 16]), Sizing::new(2, 1).unwrap()).unwrap()
 }
 
 fn emigrant(genome: &[f64]) -> Emigrant<'_> {

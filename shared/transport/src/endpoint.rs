@@ -130,7 +130,7 @@ impl Endpoint {
     }
 
     fn expect(&self, genome_len: usize) -> Expect {
-        Expect { run_tag: self.space.id().tag(), islands: self.space.sizing().islands(), genome_len }
+        Expect { run_tag: self.space.tag(), islands: self.space.sizing().islands(), genome_len }
     }
 
     /// A waker that can wake the processes of `targets`.
@@ -183,7 +183,7 @@ impl Endpoint {
         Ok(MigrantSender {
             island,
             genome_len,
-            run_tag: self.space.id().tag(),
+            run_tag: self.space.tag(),
             publisher,
             waker: self.waker(&targets)?,
             service_name: name,
@@ -230,7 +230,7 @@ impl Endpoint {
         Ok(ProgressSender {
             island,
             genome_len,
-            run_tag: self.space.id().tag(),
+            run_tag: self.space.tag(),
             publisher,
             waker: self.waker(&[Role::Coordinator])?,
             service_name: service_label(&names::progress()),
@@ -268,7 +268,7 @@ impl Endpoint {
             .map_err(|e| port_error("publisher", &names::control(), e))?;
         let workers: Vec<Role> = (0..self.space.sizing().islands()).map(Role::Worker).collect();
         let mut sender = ControlSender {
-            run_tag: self.space.id().tag(),
+            run_tag: self.space.tag(),
             publisher,
             waker: self.waker(&workers)?,
             service_name: service_label(&names::control()),
@@ -285,7 +285,7 @@ impl Endpoint {
         let subscriber =
             service.subscriber_builder().create().map_err(|e| port_error("subscriber", &names::control(), e))?;
         Ok(ControlReceiver {
-            run_tag: self.space.id().tag(),
+            run_tag: self.space.tag(),
             subscriber,
             service_name: service_label(&names::control()),
             state: ControlState::default(),

@@ -14,6 +14,20 @@ pub enum TransportError {
         /// Why it is not accepted.
         reason: &'static str,
     },
+    /// The per-user directory of the runs cannot be used safely.
+    #[error("{path}: {reason}")]
+    UnsafeRoot {
+        /// The directory.
+        path: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// No run secret could be drawn or read.
+    #[error("run secret: {reason}")]
+    Secret {
+        /// Why.
+        reason: String,
+    },
     /// A sizing value is out of range.
     #[error("transport sizing, {field}: {reason}")]
     InvalidSizing {

@@ -8,6 +8,7 @@ use core::fmt;
 
 use iceoryx2::config::Config;
 use iceoryx2::prelude::{FileName, SemanticString, ServiceName};
+use serde::{Deserialize, Serialize};
 
 use crate::error::TransportError;
 pub use crate::wire::{MAX_ISLANDS, MAX_MIGRANTS_PER_BATCH};
@@ -53,16 +54,71 @@ impl RunId {
     pub fn as_str(&self) -> &str {
         &self.0
     }
+}
 
-    /// A 64-bit tag (FNV-1a of the id) stamped into every message of the run and checked
-    /// on receipt, in addition to the isolation by file prefix.
-    pub fn tag(&self) -> u64 {
-        let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-        for byte in self.0.bytes() {
-            hash ^= u64::from(byte);
-            hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
+/// A run's secret: 128 random bits, drawn by the coordinator and handed to the workers
+/// in the plan file (private to its user). The run's file prefix and the tag every
+/// message carries derive from it, so another process can neither guess the run's
+/// shared-memory names nor forge its messages without reading the plan.
+#[derive(Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub struct RunSecret([u8; 16]);
+
+impl RunSecret {
+    /// A new secret from the operating system's random source.
+    pub fn generate() -> Result<Self, TransportError> {
+        use std::io::Read;
+        let mut bytes = [0u8; 16];
+        std::fs::File::open("/dev/urandom")
+            .and_then(|mut f| f.read_exact(&mut bytes))
+            .map_err(|e| TransportError::Secret { reason: format!("/dev/urandom: {e}") })?;
+        Ok(Self(bytes))
+    }
+
+    /// A secret with the given bits (tests and tools that share one on purpose).
+    pub fn from_bytes(bytes: [u8; 16]) -> Self {
+        Self(bytes)
+    }
+
+    /// A hash of the run id under this secret, for one `purpose`.
+    fn digest(&self, purpose: &str, id: &RunId) -> [u8; 32] {
+        use sha2::{Digest, Sha256};
+        let mut h = Sha256::new();
+        h.update(purpose.as_bytes());
+        h.update([0]);
+        h.update(id.as_str().as_bytes());
+        h.update([0]);
+        h.update(self.0);
+        h.finalize().into()
+    }
+}
+
+impl fmt::Debug for RunSecret {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("RunSecret(..)")
+    }
+}
+
+impl From<RunSecret> for String {
+    fn from(secret: RunSecret) -> String {
+        secret.0.iter().map(|b| format!("{b:02x}")).collect()
+    }
+}
+
+impl TryFrom<String> for RunSecret {
+    type Error = String;
+
+    fn try_from(hex: String) -> Result<Self, String> {
+        let bad =
+            || format!("a run secret is 32 hexadecimal digits, not {:?}", hex.chars().take(40).collect::<String>());
+        if hex.len() != 32 || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return Err(bad());
         }
-        hash
+        let mut bytes = [0u8; 16];
+        for (i, byte) in bytes.iter_mut().enumerate() {
+            *byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
+        }
+        Ok(Self(bytes))
     }
 }
 
@@ -178,20 +234,58 @@ impl Role {
 #[derive(Debug, Clone)]
 pub struct RunSpace {
     id: RunId,
+    prefix: String,
+    tag: u64,
     sizing: Sizing,
     config: Config,
 }
 
-/// The prefix of every file of the run with this id.
-pub(crate) fn prefix_of(id: &RunId) -> String {
-    format!("sky_{}_", id.as_str())
+/// The directory under which iceoryx2 keeps this user's static service and node files
+/// (`/tmp/skyisles-<uid>/`), created private to the user; refused when another user
+/// owns it or others may write to it.
+pub fn user_root() -> Result<std::path::PathBuf, TransportError> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    // SAFETY: geteuid(2) cannot fail and has no memory-safety requirements.
+    #[allow(unsafe_code)]
+    let me = unsafe { libc::geteuid() };
+    let root = std::env::temp_dir().join(format!("skyisles-{me}"));
+    let unsafe_root = |reason: String| TransportError::UnsafeRoot { path: root.display().to_string(), reason };
+    match std::fs::DirBuilder::new().mode(0o700).create(&root) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(unsafe_root(format!("cannot create it: {e}"))),
+    }
+    let meta = root.symlink_metadata().map_err(|e| unsafe_root(e.to_string()))?;
+    if !meta.file_type().is_dir() {
+        return Err(unsafe_root("is not a directory (a link or a file is never followed)".into()));
+    }
+    if meta.uid() != me {
+        return Err(unsafe_root(format!("belongs to user {}, not to this user ({me})", meta.uid())));
+    }
+    if meta.permissions().mode() & 0o077 != 0 {
+        return Err(unsafe_root(format!(
+            "mode {:o}: other users may use it (chmod 700 it, or remove it)",
+            meta.permissions().mode() & 0o777
+        )));
+    }
+    Ok(root)
 }
 
 impl RunSpace {
-    /// The space of run `id` with the given sizing.
-    pub fn new(id: RunId, sizing: Sizing) -> Result<Self, TransportError> {
+    /// The space of run `id` under `secret` with the given sizing: files named
+    /// `sky_<id>_<8 hex digits of the secret's hash>_…`, iceoryx2's own files under
+    /// [`user_root`], and messages tagged with a hash of the id and the secret.
+    pub fn new(id: RunId, secret: &RunSecret, sizing: Sizing) -> Result<Self, TransportError> {
+        let mark: String = secret.digest("skyisles prefix", &id)[..4].iter().map(|b| format!("{b:02x}")).collect();
+        let tag_bytes = secret.digest("skyisles message tag", &id);
+        let tag = u64::from_le_bytes(tag_bytes[..8].try_into().expect("8 bytes"));
+        Self::with_prefix(id, mark, tag, sizing)
+    }
+
+    /// The space with the prefix mark `mark` (what follows the id in the file names).
+    fn with_prefix(id: RunId, mark: String, tag: u64, sizing: Sizing) -> Result<Self, TransportError> {
         let mut config = Config::default();
-        let prefix = prefix_of(&id);
+        let prefix = format!("sky_{}_{mark}_", id.as_str());
         config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| TransportError::InvalidRunId {
             id: id.to_string(),
             reason: if matches!(e, iceoryx2::prelude::SemanticStringError::ExceedsMaximumLength) {
@@ -200,7 +294,18 @@ impl RunSpace {
                 "prefix is not a valid file name"
             },
         })?;
-        Ok(Self { id, sizing, config })
+        let root = user_root()?;
+        let mut root_text = root.display().to_string();
+        root_text.push('/');
+        let root_path = iceoryx2::prelude::Path::new(root_text.as_bytes())
+            .map_err(|e| TransportError::UnsafeRoot { path: root_text.clone(), reason: format!("{e:?}") })?;
+        config.global.set_root_path(&root_path);
+        Ok(Self { id, prefix, tag, sizing, config })
+    }
+
+    /// The tag every message of the run carries.
+    pub(crate) fn tag(&self) -> u64 {
+        self.tag
     }
 
     /// The run id.
@@ -236,13 +341,13 @@ impl RunSpace {
         // The node counter is a file of the run's prefix; no process uses the prefix
         // any more (no node of the run exists, and a run's nodes are only created while
         // it runs). Only regular files of the calling user are removed.
-        let prefix = prefix_of(&self.id);
+        let prefix = &self.prefix;
         let Ok(entries) = std::fs::read_dir(SHM_DIR) else { return Ok(false) };
         let mut removed = false;
         for entry in entries.flatten() {
             let name = entry.file_name();
             let Some(name) = name.to_str() else { continue };
-            if name.starts_with(&prefix) && name.ends_with(".global_mgmt") && owned_file(&entry.path()) {
+            if name.starts_with(prefix.as_str()) && name.ends_with(".global_mgmt") && owned_file(&entry.path()) {
                 std::fs::remove_file(entry.path()).map_err(|e| TransportError::NodeList {
                     reason: format!("removing the node counter {name}: {e}"),
                 })?;
@@ -320,28 +425,30 @@ pub fn remove_stale_runs(keep: &RunId) -> Vec<RunId> {
     use std::collections::BTreeMap;
 
     let Ok(entries) = std::fs::read_dir(SHM_DIR) else { return Vec::new() };
-    // Run id → every file is ours. (Not only runs with a node counter: a run starting
-    // while another process sweeps may lose its counter, and its files must still go
-    // once it is over.)
-    let mut runs: BTreeMap<String, bool> = BTreeMap::new();
+    // (Run id, prefix mark) → every file is ours. (Not only runs with a node counter: a
+    // run starting while another process sweeps may lose its counter, and its files
+    // must still go once it is over.)
+    let mut runs: BTreeMap<(String, String), bool> = BTreeMap::new();
     for entry in entries.flatten() {
         let name = entry.file_name();
         let Some(name) = name.to_str() else { continue };
         let Some(rest) = name.strip_prefix("sky_") else { continue };
-        let Some((id, _)) = rest.split_once('_') else { continue };
-        if id == keep.as_str() || RunId::new(id).is_err() {
+        let Some((id, rest)) = rest.split_once('_') else { continue };
+        let Some((mark, _)) = rest.split_once('_') else { continue };
+        let is_mark = mark.len() == 8 && mark.bytes().all(|b| b.is_ascii_hexdigit());
+        if id == keep.as_str() || RunId::new(id).is_err() || !is_mark {
             continue;
         }
         let ours = owned_file(&entry.path());
-        *runs.entry(id.to_owned()).or_insert(true) &= ours;
+        *runs.entry((id.to_owned(), mark.to_owned())).or_insert(true) &= ours;
     }
     let mut cleaned = Vec::new();
-    for (id, ours) in runs {
+    for ((id, mark), ours) in runs {
         if !ours {
             continue;
         }
         let Ok(run_id) = RunId::new(&id) else { continue };
-        let space = match Sizing::new(1, 1).and_then(|sizing| RunSpace::new(run_id.clone(), sizing)) {
+        let space = match Sizing::new(1, 1).and_then(|sizing| RunSpace::with_prefix(run_id.clone(), mark, 0, sizing)) {
             Ok(space) => space,
             Err(_) => continue,
         };
@@ -414,11 +521,38 @@ mod tests {
     }
 
     #[test]
-    fn tags_differ_between_runs() {
-        let a = RunId::new("run-a").unwrap();
-        let b = RunId::new("run-b").unwrap();
-        assert_ne!(a.tag(), b.tag());
-        assert_eq!(a.tag(), RunId::new("run-a").unwrap().tag());
+    fn tags_and_prefixes_follow_the_id_and_the_secret() {
+        let sizing = Sizing::new(2, 1).unwrap();
+        let space = |id: &str, s: u8| RunSpace::new(RunId::new(id).unwrap(), &RunSecret::from_bytes([s; 16]), sizing);
+        let a = space("run-a", 1).unwrap();
+        assert_eq!(a.tag(), space("run-a", 1).unwrap().tag());
+        assert_eq!(a.prefix, space("run-a", 1).unwrap().prefix);
+        for other in [space("run-b", 1).unwrap(), space("run-a", 2).unwrap()] {
+            assert_ne!(a.tag(), other.tag());
+            assert_ne!(a.prefix, other.prefix);
+        }
+        assert!(a.prefix.starts_with("sky_run-a_") && a.prefix.len() == "sky_run-a_".len() + 9, "{}", a.prefix);
+    }
+
+    #[test]
+    fn a_secret_reads_back_from_its_hex_form_and_never_prints() {
+        let secret = RunSecret::generate().unwrap();
+        let hex = String::from(secret);
+        assert_eq!(hex.len(), 32);
+        assert_eq!(RunSecret::try_from(hex.clone()).unwrap(), secret);
+        assert_ne!(RunSecret::generate().unwrap(), secret);
+        assert!(!format!("{secret:?}").contains(&hex[..8]));
+        for bad in ["", "00", &"g".repeat(32), &"0".repeat(33)] {
+            assert!(RunSecret::try_from(bad.to_string()).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn the_user_root_is_private() {
+        use std::os::unix::fs::PermissionsExt;
+        let root = user_root().unwrap();
+        let mode = root.metadata().unwrap().permissions().mode();
+        assert_eq!(mode & 0o077, 0, "{mode:o}");
     }
 
     #[test]

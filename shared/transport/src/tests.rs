@@ -8,7 +8,7 @@ use crate::*;
 
 fn space(test: &str, islands: u32, k: u32) -> Residue {
     let id = RunId::new(&format!("u{}-{test}", std::process::id())).unwrap();
-    Residue(RunSpace::new(id, Sizing::new(islands, k).unwrap()).unwrap())
+    Residue(RunSpace::new(id, &RunSecret::from_bytes([7; 16]), Sizing::new(islands, k).unwrap()).unwrap())
 }
 
 /// A test's run space, whose shared-memory residue goes when the test ends; declared
@@ -97,7 +97,7 @@ fn malformed_migrants_on_the_wire_are_rejected_and_counted() {
     let service = crate::services::migrants(rogue.node(), &space, 0).unwrap();
     let publisher = service.publisher_builder().initial_max_slice_len(3).create().unwrap();
     let good =
-        wire::MigrantHeader { run_tag: space.id().tag(), island: 0, genome_len: 2, batch_len: 1, ..Default::default() };
+        wire::MigrantHeader { run_tag: space.tag(), island: 0, genome_len: 2, batch_len: 1, ..Default::default() };
     type Case<'a> = (wire::MigrantHeader, &'a [f64], fn(&RejectReason) -> bool);
     let cases: [Case; 5] = [
         (wire::MigrantHeader { run_tag: 1, ..good }, &[0.1, 0.2], |r| matches!(r, RejectReason::WrongRunTag { .. })),
@@ -262,7 +262,7 @@ fn a_synchronous_epoch_completes_in_a_fixed_order() {
 #[test]
 fn a_second_sizing_that_asks_for_more_is_refused() {
     let small = space("sizing", 2, 1);
-    let big = RunSpace::new(small.id().clone(), Sizing::new(2, 8).unwrap()).unwrap();
+    let big = RunSpace::new(small.id().clone(), &RunSecret::from_bytes([7; 16]), Sizing::new(2, 8).unwrap()).unwrap();
     let a = Endpoint::open(&small, Role::Worker(0)).unwrap();
     let _rx = a.migrant_receiver(&[1], 1).unwrap();
     let b = Endpoint::open(&big, Role::Worker(1)).unwrap();

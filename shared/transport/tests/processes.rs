@@ -13,7 +13,7 @@ const CHILD_ENV: &str = "SKYISLES_TRANSPORT_CHILD";
 const CHILD_LIFETIME: Duration = Duration::from_secs(30);
 
 fn space(id: &str) -> RunSpace {
-    RunSpace::new(RunId::new(id).unwrap(), Sizing::new(2, 1).unwrap()).unwrap()
+    RunSpace::new(RunId::new(id).unwrap(), &RunSecret::from_bytes([7; 16]), Sizing::new(2, 1).unwrap()).unwrap()
 }
 
 /// Kills the child on drop, so a failing test leaves no process behind.
