@@ -1011,3 +1011,40 @@ fn another_user_can_neither_block_a_run_nor_share_its_root() {
     drop(remove);
     assert_clean(&id);
 }
+
+/// A worker started with a copied and edited plan (same run, same secret, other
+/// settings) is not part of the run: its messages carry another tag, so the
+/// coordinator rejects and counts its reports, and it never hears the coordinator's
+/// start signal either; the run's own island 0 is the one reported.
+#[test]
+fn a_worker_with_an_edited_plan_is_rejected_and_counted() {
+    let sb = Sandbox::new();
+    let id = run_id("rogue");
+    let flags = ["--islands", "ga:1,ipso:1", "--population", "12", "--max-generations", "1000000"];
+    let coordinator = Spawned::start(
+        &mut skyisles_run(&sb, &id, "out", &[&flags[..], &["--stagnation", "0", "--time-limit", "4"]].concat()),
+        sb.path(),
+        "run",
+    );
+    let out = sb.path().join("out");
+    assert!(wait_until(RUN_TIMEOUT, || island_generations(&out, 1) > 20), "the run never got going");
+    let plan = std::fs::read_to_string(out.join("islands/plan.json")).unwrap();
+    let edited = plan.replacen("\"population\": 12", "\"population\": 30", 1);
+    assert_ne!(edited, plan, "the plan names the population");
+    let rogue_plan = sb.write("rogue-plan.json", &edited);
+    let rogue = Spawned::start(
+        sb.skyisles().args(["worker", "--plan"]).arg(&rogue_plan).args(["--island", "0", "--join-timeout", "1"]),
+        sb.path(),
+        "rogue",
+    );
+    let done = coordinator.wait(RUN_TIMEOUT).expect_code(0);
+    assert!(done.stderr.contains("progress reports rejected"), "{}", done.stderr);
+    let result = read_json(&out.join("result.json"));
+    let island = &result["islands"][0];
+    assert_eq!(island["status"], "finished", "{island}");
+    // The honest island (population 12) ran all along: far more than a start of 30.
+    assert!(island["evaluations"].as_u64().unwrap() > 12 * 1000, "{island}");
+    let rogue = rogue.wait(RUN_TIMEOUT);
+    assert_eq!(rogue.code, Some(3), "the rogue leaves when the coordinator is gone: {}", rogue.stderr);
+    assert_clean(&id);
+}

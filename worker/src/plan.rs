@@ -120,7 +120,12 @@ impl WorkerPlan {
     /// The run's transport space, as every process of the run builds it.
     pub fn space(&self) -> Result<skyisles_transport::RunSpace, skyisles_transport::TransportError> {
         let sizing = skyisles_transport::Sizing::new(self.island_count(), self.migration.migrants)?;
-        skyisles_transport::RunSpace::new(skyisles_transport::RunId::new(&self.run_id)?, &self.secret, sizing)
+        let mut space =
+            skyisles_transport::RunSpace::new(skyisles_transport::RunId::new(&self.run_id)?, &self.secret, sizing)?;
+        // Every process of the run holds the same plan: its digest is part of the tag.
+        use sha2::Digest;
+        space.bind(&sha2::Sha256::digest(serde_json::to_vec(self).unwrap_or_default()));
+        Ok(space)
     }
 
     /// Island `island`'s per-generation history.

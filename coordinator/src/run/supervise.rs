@@ -364,6 +364,12 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
         }
         let ending = c.main_loop(&endpoint, &mut progress, &mut control, &mut interrupts).await?;
         c.stop_workers(&endpoint, &mut progress, &mut control, &mut interrupts).await?;
+        if progress.rejected() > 0 {
+            tracing::warn!(
+                rejected = progress.rejected(),
+                "progress reports rejected: not from this run's plan (a worker with another plan, or not of the run)"
+            );
+        }
         let lost: Vec<u32> = c.slots.iter().filter(|s| s.status == Status::Died).map(|s| s.id).collect();
         let summaries = c.island_summaries();
         // Clean what dead workers left before the endpoint goes.

@@ -234,6 +234,7 @@ impl Role {
 #[derive(Debug, Clone)]
 pub struct RunSpace {
     id: RunId,
+    secret: RunSecret,
     prefix: String,
     tag: u64,
     sizing: Sizing,
@@ -277,13 +278,23 @@ impl RunSpace {
     /// [`user_root`], and messages tagged with a hash of the id and the secret.
     pub fn new(id: RunId, secret: &RunSecret, sizing: Sizing) -> Result<Self, TransportError> {
         let mark: String = secret.digest("skyisles prefix", &id)[..4].iter().map(|b| format!("{b:02x}")).collect();
-        let tag_bytes = secret.digest("skyisles message tag", &id);
-        let tag = u64::from_le_bytes(tag_bytes[..8].try_into().expect("8 bytes"));
-        Self::with_prefix(id, mark, tag, sizing)
+        let mut space = Self::with_prefix(id, *secret, mark, sizing)?;
+        space.bind(&[]);
+        Ok(space)
+    }
+
+    /// Binds the message tag to `binding` as well (the worker plan's digest): a process
+    /// that joins with other settings than the run's, even with the run's secret, sends
+    /// messages every other process of the run rejects and counts.
+    pub fn bind(&mut self, binding: &[u8]) {
+        use sha2::{Digest, Sha256};
+        let key = self.secret.digest("skyisles message tag", &self.id);
+        let tag = Sha256::new().chain_update(key).chain_update(binding).finalize();
+        self.tag = u64::from_le_bytes(tag[..8].try_into().expect("8 bytes"));
     }
 
     /// The space with the prefix mark `mark` (what follows the id in the file names).
-    fn with_prefix(id: RunId, mark: String, tag: u64, sizing: Sizing) -> Result<Self, TransportError> {
+    fn with_prefix(id: RunId, secret: RunSecret, mark: String, sizing: Sizing) -> Result<Self, TransportError> {
         let mut config = Config::default();
         let prefix = format!("sky_{}_{mark}_", id.as_str());
         config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| TransportError::InvalidRunId {
@@ -300,7 +311,7 @@ impl RunSpace {
         let root_path = iceoryx2::prelude::Path::new(root_text.as_bytes())
             .map_err(|e| TransportError::UnsafeRoot { path: root_text.clone(), reason: format!("{e:?}") })?;
         config.global.set_root_path(&root_path);
-        Ok(Self { id, prefix, tag, sizing, config })
+        Ok(Self { id, secret, prefix, tag: 0, sizing, config })
     }
 
     /// The tag every message of the run carries.
@@ -448,7 +459,9 @@ pub fn remove_stale_runs(keep: &RunId) -> Vec<RunId> {
             continue;
         }
         let Ok(run_id) = RunId::new(&id) else { continue };
-        let space = match Sizing::new(1, 1).and_then(|sizing| RunSpace::with_prefix(run_id.clone(), mark, 0, sizing)) {
+        let space = match Sizing::new(1, 1)
+            .and_then(|sizing| RunSpace::with_prefix(run_id.clone(), RunSecret([0; 16]), mark, sizing))
+        {
             Ok(space) => space,
             Err(_) => continue,
         };
@@ -532,6 +545,10 @@ mod tests {
             assert_ne!(a.prefix, other.prefix);
         }
         assert!(a.prefix.starts_with("sky_run-a_") && a.prefix.len() == "sky_run-a_".len() + 9, "{}", a.prefix);
+        let mut bound = space("run-a", 1).unwrap();
+        bound.bind(b"plan digest");
+        assert_eq!(bound.prefix, a.prefix, "a binding changes the tag only");
+        assert_ne!(bound.tag(), a.tag());
     }
 
     #[test]
