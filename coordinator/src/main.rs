@@ -9,7 +9,6 @@ mod experiment;
 mod inputs;
 mod output;
 mod plot;
-mod results;
 mod run;
 
 use clap::{Parser, Subcommand};

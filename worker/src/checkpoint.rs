@@ -148,16 +148,10 @@ pub fn temporary(path: &Path) -> std::path::PathBuf {
     path.with_file_name(name)
 }
 
-/// Writes a checkpoint atomically (a temporary sibling, then a rename).
+/// Writes a checkpoint atomically, through [`temporary`] (skyisles-output's write:
+/// fsync, rename, fsync of the folder; the temporary is removed on failure).
 pub fn write(path: &Path, owner: Owner<'_>, checkpoint: &Checkpoint) -> anyhow::Result<()> {
-    let bytes = encode(owner, checkpoint)?;
-    let tmp = temporary(path);
-    std::fs::write(&tmp, bytes)
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .inspect_err(|_| {
-            let _ = std::fs::remove_file(&tmp);
-        })
-        .with_context(|| format!("cannot write {}", path.display()))
+    Ok(skyisles_output::atomic::write_atomic_through(path, &temporary(path), &encode(owner, checkpoint)?)?)
 }
 
 /// The checkpoint at `path`: `Ok(None)` when there is none; an error when it cannot be

@@ -19,7 +19,7 @@ use skyisles_transport::{Endpoint, Progress, ProgressSender, Role, RunId, RunSpa
 use crate::WorkerPlan;
 use crate::checkpoint::{self, Checkpoint, Owner};
 use crate::migrate::IpcLink;
-use crate::records::{HistoryRecord, RecordWriter};
+use skyisles_output::{HistoryRecord, RecordWriter};
 
 /// Why the worker ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,8 +1,8 @@
 //! The island worker of a skyisles run, as a library: the plan a coordinator hands its
-//! workers ([`plan`]), the island loop ([`island`]), the per-island record files they
-//! leave behind ([`records`]) and the command line ([`cli`]). `skyisles worker` and the
-//! `skyisles-worker` binary are both thin wiring over [`cli::main`]; the coordinator
-//! (`skyisles run`) writes the plan and reads the records back.
+//! workers ([`plan`]), the island loop ([`island`]) and the command line ([`cli`]); the
+//! per-island record files they leave behind are `skyisles-output`'s. `skyisles worker`
+//! and the `skyisles-worker` binary are both thin wiring over [`cli::main`]; the
+//! coordinator (`skyisles run`) writes the plan and reads the records back.
 //!
 //! Architecture invariant: this crate never names iceoryx2; everything that crosses
 //! processes goes through `skyisles-transport`.
@@ -12,7 +12,5 @@ pub mod cli;
 pub mod island;
 pub mod migrate;
 pub mod plan;
-pub mod records;
 
 pub use plan::{Migration, PlanError, WorkerPlan};
-pub use records::{HistoryRecord, MigrationRecord};

@@ -14,7 +14,7 @@ use skyisles_transport::{
 };
 
 use crate::WorkerPlan;
-use crate::records::{MigrationRecord, RecordWriter};
+use skyisles_output::{MigrationRecord, RecordWriter};
 
 /// How often the coordinator's liveness is checked.
 const LIVENESS_EVERY: Duration = Duration::from_millis(250);

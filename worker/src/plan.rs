@@ -142,12 +142,26 @@ impl WorkerPlan {
         for island in 0..self.island_count() {
             std::fs::create_dir_all(self.island_dir(island)).map_err(io)?;
         }
-        let text = serde_json::to_string_pretty(self)
-            .map_err(|e| PlanError::Invalid { path: path.clone(), reason: e.to_string() })?;
-        let tmp = self.dir.join(format!(".{}.tmp", Self::FILE));
-        std::fs::write(&tmp, text).map_err(io)?;
-        std::fs::rename(&tmp, &path).map_err(io)?;
+        skyisles_output::write_json(&path, self)
+            .map_err(|e| PlanError::Io { path: path.clone(), reason: e.to_string() })?;
         Ok(path)
+    }
+
+    /// Every file the run's workers and their coordinator write under
+    /// [`WorkerPlan::dir`]: the plan, and per island its checkpoint, history,
+    /// migrations and log.
+    pub fn files(&self) -> Vec<PathBuf> {
+        let mut files = vec![self.dir.join(Self::FILE)];
+        for island in 0..self.island_count() {
+            files.extend([
+                self.checkpoint_path(island),
+                self.checkpoint_tmp_path(island),
+                self.history_path(island),
+                self.migrations_path(island),
+                self.log_path(island),
+            ]);
+        }
+        files
     }
 
     /// Reads and checks a plan file.

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use skyisles_model::Report;
 
-use crate::inputs::{ScenarioArgs, read_solution};
+use crate::inputs::{ScenarioArgs, input_error, read_solution};
 
 /// Evaluate a solution file against a scenario.
 #[derive(Debug, Args)]
@@ -24,6 +24,8 @@ pub struct EvaluateArgs {
 /// Runs the subcommand.
 pub fn run(args: EvaluateArgs) -> anyhow::Result<ExitCode> {
     let model = args.scenario.model()?;
+    // A solution.json of a run that did not finish (or was changed since) is refused.
+    skyisles_output::dir::check_file(&args.solution).map_err(|e| input_error(format!("--solution: {e}")))?;
     let solution = read_solution(&args.solution, &model)?;
     let report = model.evaluate(&solution);
     if args.json {

@@ -5,7 +5,7 @@
 use super::definition::{Check, Claim, Direction, Experiment, Method, Metric, Points};
 use super::stats::linear_fit;
 use super::tables::SummaryTable;
-use crate::results::RunResult;
+use skyisles_output::RunResult;
 
 /// The outcome of a check.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

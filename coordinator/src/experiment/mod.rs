@@ -34,7 +34,7 @@ use tables::{RunRow, SummaryTable};
 
 use crate::inputs::input_error;
 use crate::plot::charts::{self, Series};
-use crate::results::{OutputDir, RunResult};
+use skyisles_output::{OutputDir, RunResult};
 
 /// Most cores `--jobs` may name (the pool starts one thread per core).
 const MAX_JOBS: usize = 1024;
@@ -281,7 +281,7 @@ fn tabulate(e: &Experiment, runs_dir: &Path, out: &Path) -> anyhow::Result<usize
     }
     let verdicts: Vec<_> = e.claims.iter().map(|c| claims::check(e, c, &table, &best)).collect();
     let text = report::section(e, &table, &figures, &verdicts, missing);
-    crate::output::write_atomic(&dir.join("section.md"), text.as_bytes())?;
+    skyisles_output::write_atomic(&dir.join("section.md"), text.as_bytes())?;
     Ok(missing)
 }
 

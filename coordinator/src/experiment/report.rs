@@ -8,7 +8,7 @@ use std::path::Path;
 use super::claims::Verdict;
 use super::definition::{Experiment, Method, Metric};
 use super::tables::SummaryTable;
-use crate::output::write_atomic;
+use skyisles_output::write_atomic;
 
 /// The Markdown section of one experiment. `figures` are paths relative to the
 /// report's directory.
@@ -116,5 +116,5 @@ pub fn write_report(out: &Path) -> anyhow::Result<()> {
     for p in sections {
         text.push_str(&std::fs::read_to_string(&p)?);
     }
-    write_atomic(&out.join("REPORT.md"), text.as_bytes())
+    Ok(write_atomic(&out.join("REPORT.md"), text.as_bytes())?)
 }

@@ -25,8 +25,9 @@ use skyisles_evolve::{AlgorithmConfig, ConstraintHandling, IslandConfig, StopCri
 use skyisles_model::{Model, Scenario, ScenarioBuilder};
 
 use super::definition::{Experiment, Method};
-use crate::output::write_json;
-use crate::results::{HistoryRow, OutputDir, RunResult};
+use skyisles_output::dir::{Layout, Outputs};
+use skyisles_output::records::HistoryRow;
+use skyisles_output::{HistoryRecord, OutputDir, RunResult, write_json};
 
 /// Everything that determines a run's result.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -123,11 +124,13 @@ pub fn execute(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResu
     if dir.exists() {
         std::fs::remove_dir_all(dir).with_context(|| format!("cannot clear {}", dir.display()))?;
     }
-    let out = OutputDir::create(dir)?;
     let source = format!("preset {} with {}", spec.preset, spec.set.join(", "));
     let result = match spec.method {
-        Method::Ga | Method::Ipso | Method::Pso => run_island(spec, &out, source)?,
-        Method::Bcd => run_bcd(spec, &out, source)?,
+        Method::Ga | Method::Ipso | Method::Pso => {
+            run_island(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?
+        }
+        Method::Bcd => run_bcd(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?,
+        // `skyisles run` claims the folder itself.
         Method::Hybrid => run_hybrid(spec, dir, exe)?,
     };
     write_json(&dir.join("spec.json"), spec)?;
@@ -155,7 +158,7 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
     let history: Vec<HistoryRow> = outcome
         .history
         .iter()
-        .map(|r| HistoryRow {
+        .map(|r| HistoryRecord {
             island: 0,
             generation: r.generation,
             best_mbit: if r.best_feasible { -r.best_objective } else { 0.0 },
@@ -164,6 +167,7 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
             feasible_fraction: r.feasible_fraction,
             evaluations: r.evaluations,
         })
+        .map(|r| HistoryRow::new(&r, spec.method.name()))
         .collect();
     let run_config = serde_json::json!({ "island": config, "stop": stop, "init": UavInit::default() });
     let result = RunResult::evaluated(
@@ -179,8 +183,7 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
         outcome.evaluations,
         outcome.elapsed.as_secs_f64(),
     );
-    out.write_history(&history, |_| spec.method.name().to_string())?;
-    out.write_result(&result)?;
+    out.write(Outputs { result: &result, history: Ok(history.as_slice()), migrations: None })?;
     Ok(result)
 }
 
@@ -188,8 +191,8 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
 fn run_bcd(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<RunResult> {
     let model = Model::new(&spec.scenario()?).map_err(|e| anyhow::anyhow!("{e}"))?;
     let (result, history) = crate::run::bcd::solve_to_result(&model, &BcdOptions::default(), source, 0)?;
-    out.write_history(&history, |_| "bcd".to_string())?;
-    out.write_result(&result)?;
+    let history: Vec<HistoryRow> = history.iter().map(|r| HistoryRow::new(r, "bcd")).collect();
+    out.write(Outputs { result: &result, history: Ok(history.as_slice()), migrations: None })?;
     Ok(result)
 }
 
@@ -199,12 +202,14 @@ fn run_bcd(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<Ru
 fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResult> {
     let config = dir.join("run-config.toml");
     let constraints = constraints_name(spec.constraints.unwrap_or_default());
-    crate::output::write_atomic(&config, format!("constraints = \"{constraints}\"\n").as_bytes())?;
+    skyisles_output::write_atomic(&config, format!("constraints = \"{constraints}\"\n").as_bytes())?;
     let mut cmd = Command::new(exe);
     cmd.arg("run")
         .args(["--islands", &spec.islands])
         .arg("--out")
         .arg(dir)
+        // The folder holds run-config.toml, which `skyisles run` leaves alone.
+        .arg("--force")
         .arg("--config")
         .arg(&config)
         .args(["--quiet", "--json"])
@@ -226,7 +231,7 @@ fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResul
         let tail: Vec<&str> = stderr.lines().rev().take(6).collect::<Vec<_>>().into_iter().rev().collect();
         anyhow::bail!("skyisles run exited with {}: {}", output.status, tail.join(" | "));
     }
-    OutputDir::read_result(dir)
+    Ok(OutputDir::read_result(dir)?)
 }
 
 /// The serde name of a constraint handling, for flags.

@@ -2,12 +2,13 @@
 //! metric, point and method (`summary.csv`), and the lookups the claims and plots use.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::Path;
+
+use serde::Serialize;
+use skyisles_output::table::{display, finite_or_empty, write_csv};
 
 use super::definition::{Experiment, Method, Metric};
 use super::stats::Summary;
-use crate::output::write_atomic;
 
 /// One finished run, as `runs.csv` lists it.
 #[derive(Debug, Clone, PartialEq)]
@@ -93,69 +94,125 @@ impl SummaryTable {
 }
 
 /// `runs.csv`'s header.
-pub const RUNS_HEADER: &str =
-    "point,x,method,seed,delivered_mbit,feasible,generations,generations_to_best,evaluations,wall_time_s,run";
+pub const RUNS_HEADER: [&str; 11] = [
+    "point",
+    "x",
+    "method",
+    "seed",
+    "delivered_mbit",
+    "feasible",
+    "generations",
+    "generations_to_best",
+    "evaluations",
+    "wall_time_s",
+    "run",
+];
 /// `summary.csv`'s header.
-pub const SUMMARY_HEADER: &str = "metric,point,x,method,n,n_feasible,mean,std,min,max,ci95_half,ci95_low,ci95_high";
+pub const SUMMARY_HEADER: [&str; 13] = [
+    "metric",
+    "point",
+    "x",
+    "method",
+    "n",
+    "n_feasible",
+    "mean",
+    "std",
+    "min",
+    "max",
+    "ci95_half",
+    "ci95_low",
+    "ci95_high",
+];
+
+/// A line of `runs.csv`.
+#[derive(Serialize)]
+struct RunsLine<'a> {
+    point: String,
+    #[serde(serialize_with = "display")]
+    x: f64,
+    method: &'a str,
+    seed: u64,
+    #[serde(serialize_with = "display")]
+    delivered_mbit: f64,
+    feasible: bool,
+    generations: u64,
+    generations_to_best: u64,
+    evaluations: u64,
+    #[serde(serialize_with = "display")]
+    wall_time_s: f64,
+    run: &'a str,
+}
+
+/// A line of `summary.csv`; non-finite statistics are empty fields.
+#[derive(Serialize)]
+struct SummaryLine<'a> {
+    metric: &'a str,
+    point: String,
+    #[serde(serialize_with = "display")]
+    x: f64,
+    method: &'a str,
+    n: usize,
+    n_feasible: usize,
+    #[serde(serialize_with = "finite_or_empty")]
+    mean: f64,
+    #[serde(serialize_with = "finite_or_empty")]
+    std: f64,
+    #[serde(serialize_with = "finite_or_empty")]
+    min: f64,
+    #[serde(serialize_with = "finite_or_empty")]
+    max: f64,
+    #[serde(serialize_with = "finite_or_empty")]
+    ci95_half: f64,
+    #[serde(serialize_with = "finite_or_empty")]
+    ci95_low: f64,
+    #[serde(serialize_with = "finite_or_empty")]
+    ci95_high: f64,
+}
 
 /// Writes `runs.csv`.
 pub fn write_runs(path: &Path, experiment: &Experiment, rows: &[RunRow]) -> anyhow::Result<()> {
-    let mut text = String::from(RUNS_HEADER);
-    text.push('\n');
-    for r in rows {
-        let _ = writeln!(
-            text,
-            "{},{},{},{},{},{},{},{},{},{},{}",
-            csv_field(&experiment.sweep.point_label(r.x)),
-            r.x,
-            r.method.name(),
-            r.seed,
-            r.delivered_mbit,
-            r.feasible,
-            r.generations,
-            r.generations_to_best,
-            r.evaluations,
-            r.wall_time_s,
-            r.run
-        );
-    }
-    write_atomic(path, text.as_bytes())
+    let lines = rows.iter().map(|r| RunsLine {
+        point: experiment.sweep.point_label(r.x),
+        x: r.x,
+        method: r.method.name(),
+        seed: r.seed,
+        delivered_mbit: r.delivered_mbit,
+        feasible: r.feasible,
+        generations: r.generations,
+        generations_to_best: r.generations_to_best,
+        evaluations: r.evaluations,
+        wall_time_s: r.wall_time_s,
+        run: &r.run,
+    });
+    Ok(write_csv(path, &RUNS_HEADER, lines)?)
 }
 
 /// Writes `summary.csv`: every metric, point and method that has runs.
 pub fn write_summary(path: &Path, experiment: &Experiment, table: &SummaryTable) -> anyhow::Result<()> {
-    let mut text = String::from(SUMMARY_HEADER);
-    text.push('\n');
-    let num = |v: f64| if v.is_finite() { format!("{v}") } else { String::new() };
+    let mut lines = Vec::new();
     for m in METRICS {
         for (point, &x) in experiment.sweep.values.iter().enumerate() {
             for &method in &experiment.methods {
                 let Some(s) = table.get(m, point, method) else { continue };
-                let _ = writeln!(
-                    text,
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                    m.name(),
-                    csv_field(&experiment.sweep.point_label(x)),
+                lines.push(SummaryLine {
+                    metric: m.name(),
+                    point: experiment.sweep.point_label(x),
                     x,
-                    method.name(),
-                    s.n,
-                    table.feasible(point, method),
-                    num(s.mean),
-                    num(s.std),
-                    num(s.min),
-                    num(s.max),
-                    num(s.ci95),
-                    num(s.ci_low()),
-                    num(s.ci_high())
-                );
+                    method: method.name(),
+                    n: s.n,
+                    n_feasible: table.feasible(point, method),
+                    mean: s.mean,
+                    std: s.std,
+                    min: s.min,
+                    max: s.max,
+                    ci95_half: s.ci95,
+                    ci95_low: s.ci_low(),
+                    ci95_high: s.ci_high(),
+                });
             }
         }
     }
-    write_atomic(path, text.as_bytes())
-}
-
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
+    Ok(write_csv(path, &SUMMARY_HEADER, lines)?)
 }
 
 #[cfg(test)]
@@ -193,5 +250,39 @@ mod tests {
         assert_eq!(t.mean(Metric::MbitPerGeneration, 0, Method::Ga), Some(10.0));
         assert_eq!(t.mean(Metric::WallTimeS, 0, Method::Ga), Some(1.5));
         assert_eq!(t.mean(Metric::DeliveredMbit, 0, Method::Pso), None);
+    }
+
+    #[test]
+    fn the_written_headers_are_the_row_types_field_names() {
+        let runs = RunsLine {
+            point: "36 dBW".into(),
+            x: 36.0,
+            method: "ga",
+            seed: 0,
+            delivered_mbit: 1.0,
+            feasible: true,
+            generations: 1,
+            generations_to_best: 1,
+            evaluations: 1,
+            wall_time_s: 1.0,
+            run: "r",
+        };
+        assert_eq!(skyisles_output::table::header_of(&runs).unwrap(), RUNS_HEADER.join(","));
+        let summary = SummaryLine {
+            metric: "delivered_mbit",
+            point: "36 dBW".into(),
+            x: 36.0,
+            method: "ga",
+            n: 1,
+            n_feasible: 1,
+            mean: 1.0,
+            std: f64::NAN,
+            min: 1.0,
+            max: 1.0,
+            ci95_half: f64::NAN,
+            ci95_low: f64::NAN,
+            ci95_high: f64::NAN,
+        };
+        assert_eq!(skyisles_output::table::header_of(&summary).unwrap(), SUMMARY_HEADER.join(","));
     }
 }

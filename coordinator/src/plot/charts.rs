@@ -6,7 +6,6 @@
 //! machines may have no system fonts, so DejaVu Sans (deploy/fonts, Bitstream Vera
 //! licence) is embedded in the binary and registered once as `sans-serif`.
 
-use anyhow::Context;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -14,7 +13,7 @@ use std::sync::Once;
 
 use skyisles_model::{Report, Scenario, Solution};
 
-use crate::output::write_atomic;
+use skyisles_output::{write_atomic, write_atomic_by_path};
 
 static FONT: &[u8] = include_bytes!("../../../deploy/fonts/DejaVuSans.ttf");
 
@@ -57,15 +56,11 @@ fn both(stem: &Path, size: (u32, u32), figure: &impl Figure) -> anyhow::Result<W
         root.present().map_err(|e| anyhow::anyhow!("svg: {e:?}"))?;
     }
     write_atomic(&svg, text.as_bytes())?;
-    let dir = png.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = png.file_name().context("figure path has no file name")?.to_string_lossy();
-    let tmp = dir.join(format!(".{name}.{}.tmp.png", std::process::id()));
-    {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-        figure.draw(&root)?;
-        root.present().map_err(|e| anyhow::anyhow!("png {}: {e:?}", png.display()))?;
-    }
-    std::fs::rename(&tmp, &png).with_context(|| format!("cannot write {}", png.display()))?;
+    write_atomic_by_path(&png, |tmp| {
+        let root = BitMapBackend::new(tmp, size).into_drawing_area();
+        figure.draw(&root).map_err(std::io::Error::other)?;
+        root.present().map_err(|e| std::io::Error::other(format!("png: {e:?}")))
+    })?;
     Ok(Written { svg, png })
 }
 

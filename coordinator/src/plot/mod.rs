@@ -11,9 +11,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use skyisles_model::Model;
+use skyisles_output::{OutputDir, RunResult};
 
 use crate::inputs::{check_solution, input_error};
-use crate::results::{OutputDir, RunResult};
 
 /// Draw the trajectory and time-splitting figure of a run.
 #[derive(Debug, Args)]

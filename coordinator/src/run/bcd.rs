@@ -7,16 +7,17 @@ use std::time::Instant;
 use skyisles_bcd::{BcdError, BcdOptions, solve, v_shape};
 use skyisles_model::Model;
 
+use skyisles_output::{HistoryRecord, OutputDir, RunResult};
+
 use super::config::RunConfig;
 use super::outputs::{self, Summary};
-use crate::results::{HistoryRow, RunResult};
 
-/// Runs BCD and writes the results.
-pub fn run(config: &RunConfig, model: &Model, source: String) -> anyhow::Result<Summary> {
+/// Runs BCD and writes the results into `out`.
+pub fn run(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -> anyhow::Result<Summary> {
     tracing::info!("running the BCD baseline");
     let (result, history) = solve_to_result(model, &config.bcd, source, config.seed)?;
-    outputs::write(&config.out, &result, &history, None, |_| "bcd".to_string())?;
-    Ok(Summary { result, out: config.out.clone(), lost: Vec::new(), all_lost: false })
+    let failure = outputs::write(out, &result, Ok(history), None, |_| "bcd".to_string());
+    Ok(Summary { result, out: config.out.clone(), lost: Vec::new(), all_lost: false, failure })
 }
 
 /// Solves with BCD and turns the outcome into a run result and its history (one row
@@ -27,7 +28,7 @@ pub fn solve_to_result(
     options: &BcdOptions,
     source: String,
     seed: u64,
-) -> anyhow::Result<(RunResult, Vec<HistoryRow>)> {
+) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
     let run_config = serde_json::json!({ "method": "bcd", "bcd": options });
     let started = Instant::now();
     match solve(model, options) {
@@ -40,7 +41,7 @@ pub fn solve_to_result(
             let history = o
                 .history
                 .iter()
-                .map(|r| HistoryRow {
+                .map(|r| HistoryRecord {
                     island: 0,
                     generation: r.iteration as u64,
                     best_mbit: if r.feasible { r.objective_bits * 1e-6 } else { 0.0 },

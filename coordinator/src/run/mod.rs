@@ -11,6 +11,11 @@
 //!
 //! Without `--out`, results go to `runs/<run id>`, the run id being the UTC start time
 //! and the process id (`20261213-123501-4242`).
+//!
+//! Before any work the run claims its output folder (a lock for the run's life; a path
+//! that is not a folder, or a non-empty folder no skyisles run wrote, is refused unless
+//! `--force`) and, for island runs, its run id (a lock per id, so a live run's shared
+//! memory is never taken over): see [`skyisles_output::dir`].
 
 pub mod bcd;
 mod config;
@@ -24,7 +29,12 @@ use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use crate::inputs::ScenarioArgs;
+use skyisles_output::dir::Layout;
+use skyisles_output::lock::LockFile;
+use skyisles_output::{OutputDir, OutputError};
+use skyisles_transport::RunId;
+
+use crate::inputs::{ScenarioArgs, input_error};
 pub(crate) use config::parse_islands;
 use config::{Method, RunConfig};
 
@@ -84,9 +94,14 @@ pub struct RunArgs {
     /// Run seed [default: drawn from the clock, recorded in result.json].
     #[arg(long)]
     seed: Option<u64>,
-    /// Output directory [default: runs/<run id>].
+    /// Output directory [default: runs/<run id>]. It must be empty, new, or an earlier
+    /// skyisles run's (whose files are replaced; files of your own stay).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Write into a non-empty --out folder that no skyisles run wrote: files of the
+    /// names skyisles writes are replaced, nothing else is touched.
+    #[arg(long)]
+    force: bool,
     /// No progress display; print only the output directory.
     #[arg(long)]
     quiet: bool,
@@ -118,8 +133,15 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let config = RunConfig::from_args(&args, model.genome_len())?;
     let source = args.scenario.source();
     let summary = match config.method {
-        Method::Islands => supervise::run(&config, &model, source, display)?,
-        Method::Bcd => bcd::run(&config, &model, source)?,
+        Method::Islands => {
+            let _run_id = claim_run_id(&config.run_id)?;
+            let mut out = claim_out(&config, Layout::Islands, args.force)?;
+            supervise::run(&config, &model, source, display, &mut out)?
+        }
+        Method::Bcd => {
+            let out = claim_out(&config, Layout::Single, args.force)?;
+            bcd::run(&config, &model, source, &out)?
+        }
     };
     if let Err(e) = summary.print(&config) {
         // Every file is written already; only the summary on stdout is missing.
@@ -129,6 +151,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         ));
         return Ok(ExitCode::from(1));
     }
+    summary.report_failure();
     if summary.all_lost {
         crate::output::to_stderr(&format!(
             "error: every island was lost; {} holds the best they reported\n",
@@ -136,4 +159,30 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     Ok(summary.exit_code())
+}
+
+/// The output folder, claimed for this run; a wrong or busy folder is an input error
+/// naming --out.
+fn claim_out(config: &RunConfig, layout: Layout, force: bool) -> anyhow::Result<OutputDir> {
+    OutputDir::claim(&config.out, layout, force).map_err(|e| match e {
+        OutputError::Locked { holder, .. } => input_error(format!(
+            "--out {}: another skyisles run is writing into this folder{}",
+            config.out.display(),
+            holder.map(|p| format!(" (pid {p})")).unwrap_or_default()
+        )),
+        e if e.is_usage() => input_error(format!("--out: {e}")),
+        e => anyhow::Error::new(e).context(format!("--out {}", config.out.display())),
+    })
+}
+
+/// The exclusive use of the run id on this machine, for as long as the run lives.
+fn claim_run_id(id: &str) -> anyhow::Result<LockFile> {
+    let path = RunId::new(id).map_err(|e| input_error(format!("--run-id: {e}")))?.claim_path();
+    LockFile::acquire(&path).map_err(|e| match e {
+        OutputError::Locked { holder, .. } => input_error(format!(
+            "--run-id {id}: a live run has this id{}; give another --run-id (or none)",
+            holder.map(|p| format!(" (pid {p})")).unwrap_or_default()
+        )),
+        e => anyhow::Error::new(e).context(format!("--run-id {id}: cannot claim the id")),
+    })
 }

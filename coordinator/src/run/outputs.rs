@@ -1,15 +1,19 @@
-//! The output directory of `skyisles run` (format: [`crate::results`]) and the summary
-//! printed at the end.
+//! The output folder of `skyisles run` (format: [`skyisles_output::dir`]): the rows
+//! merged from the islands' record files, the final writes, and the summary printed at
+//! the end.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use serde::Serialize;
+use skyisles_output::dir::{Outputs, SOLUTION};
+use skyisles_output::records::HistoryRow;
+use skyisles_output::{
+    HistoryRecord, IslandSummary, MigrationRecord, OutputDir, RunResult, WriteFailure, read_history, read_records,
+};
 use skyisles_worker::WorkerPlan;
-use skyisles_worker::records::{read_history, read_records};
 
 use super::config::RunConfig;
-use crate::results::{HistoryRow, MigrationRow, OutputDir, RunResult};
 
 /// What a run produced, for printing.
 #[derive(Debug, Clone)]
@@ -23,6 +27,8 @@ pub struct Summary {
     /// Every island was lost: the run failed (exit code 1), though its files hold the
     /// best the islands reported.
     pub all_lost: bool,
+    /// The outputs that could not be written, if any.
+    pub failure: Option<WriteFailure>,
 }
 
 /// The machine-readable summary (`--json`).
@@ -39,7 +45,7 @@ struct JsonSummary<'a> {
     wall_time_s: f64,
     interrupted: bool,
     lost_islands: &'a [u32],
-    islands: &'a [crate::results::IslandSummary],
+    islands: &'a [IslandSummary],
 }
 
 impl Summary {
@@ -87,9 +93,21 @@ impl Summary {
         crate::output::to_stdout(&text)
     }
 
-    /// 1 when every island was lost, 130 for an interrupted run, else 0.
+    /// Says on stderr which outputs could not be written (and, when solution.json is
+    /// one of them, prints the best solution there, so that it is not lost).
+    pub fn report_failure(&self) {
+        let Some(failure) = &self.failure else { return };
+        crate::output::to_stderr(&format!("error: {failure}\n"));
+        if failure.lost(SOLUTION) {
+            let json = serde_json::to_string(&self.result.solution).unwrap_or_default();
+            crate::output::to_stderr(&format!("the best solution, which {SOLUTION} should hold: {json}\n"));
+        }
+    }
+
+    /// 1 when outputs could not be written or every island was lost, 130 for an
+    /// interrupted run, else 0.
     pub fn exit_code(&self) -> ExitCode {
-        if self.all_lost {
+        if self.failure.is_some() || self.all_lost {
             ExitCode::from(1)
         } else if self.result.interrupted {
             ExitCode::from(130)
@@ -101,7 +119,7 @@ impl Summary {
 
 /// Merges the islands' history files: every island's generations up to
 /// `up_to_generation` (all when `None`), island by island.
-pub fn history_rows(plan: &WorkerPlan, up_to_generation: Option<u64>) -> anyhow::Result<Vec<HistoryRow>> {
+pub fn history_rows(plan: &WorkerPlan, up_to_generation: Option<u64>) -> anyhow::Result<Vec<HistoryRecord>> {
     let mut rows = Vec::new();
     for island in 0..plan.island_count() {
         for r in read_history(&plan.history_path(island))? {
@@ -116,10 +134,10 @@ pub fn history_rows(plan: &WorkerPlan, up_to_generation: Option<u64>) -> anyhow:
 
 /// Merges the islands' migration files in time order (batches sent at generations up
 /// to `up_to_generation` only, when given).
-pub fn migration_rows(plan: &WorkerPlan, up_to_generation: Option<u64>) -> anyhow::Result<Vec<MigrationRow>> {
+pub fn migration_rows(plan: &WorkerPlan, up_to_generation: Option<u64>) -> anyhow::Result<Vec<MigrationRecord>> {
     let mut rows = Vec::new();
     for island in 0..plan.island_count() {
-        for r in read_records::<MigrationRow>(&plan.migrations_path(island))? {
+        for r in read_records::<MigrationRecord>(&plan.migrations_path(island))? {
             if up_to_generation.is_some_and(|g| r.generation > g) {
                 continue;
             }
@@ -130,18 +148,24 @@ pub fn migration_rows(plan: &WorkerPlan, up_to_generation: Option<u64>) -> anyho
     Ok(rows)
 }
 
-/// Writes every file of the output directory.
+/// Writes every file of the output folder (solution and result first) and returns
+/// what could not be written. Rows that could not be gathered (`Err`) are reported as
+/// their file not written; the best solution is never held back by them.
 pub fn write(
-    out: &Path,
+    out: &OutputDir,
     result: &RunResult,
-    history: &[HistoryRow],
-    migrations: Option<&[MigrationRow]>,
+    history: anyhow::Result<Vec<HistoryRecord>>,
+    migrations: Option<anyhow::Result<Vec<MigrationRecord>>>,
     algorithm_of: impl Fn(u32) -> String,
-) -> anyhow::Result<()> {
-    let dir = OutputDir::create(out)?;
-    dir.write_history(history, algorithm_of)?;
-    if let Some(m) = migrations {
-        dir.write_migrations(m)?;
-    }
-    dir.write_result(result)
+) -> Option<WriteFailure> {
+    let history = history
+        .map(|rows| rows.iter().map(|r| HistoryRow::new(r, &algorithm_of(r.island))).collect::<Vec<_>>())
+        .map_err(|e| format!("{e:#}"));
+    let migrations = migrations.map(|m| m.map_err(|e| format!("{e:#}")));
+    let outputs = Outputs {
+        result,
+        history: history.as_ref().map(Vec::as_slice).map_err(Clone::clone),
+        migrations: migrations.as_ref().map(|m| m.as_ref().map(Vec::as_slice).map_err(Clone::clone)),
+    };
+    out.write(outputs).err()
 }

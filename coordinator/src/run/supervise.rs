@@ -66,7 +66,7 @@ use tokio::signal::unix::{Signal, SignalKind, signal};
 use super::config::RunConfig;
 use super::display::{Display, IslandLine};
 use super::outputs::{self, Summary};
-use crate::results::{IslandSummary, RunResult};
+use skyisles_output::{IslandSummary, OutputDir, RunResult};
 
 /// The loop's period.
 const TICK: Duration = Duration::from_millis(10);
@@ -218,11 +218,17 @@ struct Coordinator<'a> {
     display: Display,
 }
 
-/// Runs the islands and writes the output directory.
-pub fn run(config: &RunConfig, model: &Model, source: String, display: Display) -> anyhow::Result<Summary> {
+/// Runs the islands and writes the output folder `out` (claimed by the caller).
+pub fn run(
+    config: &RunConfig,
+    model: &Model,
+    source: String,
+    display: Display,
+    out: &mut OutputDir,
+) -> anyhow::Result<Summary> {
     let runtime =
         tokio::runtime::Builder::new_current_thread().enable_all().build().context("cannot start the tokio runtime")?;
-    runtime.block_on(supervise(config, model, source, display))
+    runtime.block_on(supervise(config, model, source, display, out))
 }
 
 /// The program the workers run: this very executable, as `skyisles worker` (so that
@@ -261,16 +267,16 @@ fn unix_now_s() -> f64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
 }
 
-async fn supervise(config: &RunConfig, model: &Model, source: String, display: Display) -> anyhow::Result<Summary> {
+async fn supervise(
+    config: &RunConfig,
+    model: &Model,
+    source: String,
+    display: Display,
+    out: &mut OutputDir,
+) -> anyhow::Result<Summary> {
     let started = Instant::now();
     let mut interrupts = Interrupts::new()?;
-    std::fs::create_dir_all(&config.out)
-        .with_context(|| format!("cannot create output directory {}", config.out.display()))?;
     let islands_dir = config.out.join("islands");
-    // A previous run in the same place leaves its island files: start afresh.
-    if islands_dir.exists() {
-        std::fs::remove_dir_all(&islands_dir).with_context(|| format!("cannot clear {}", islands_dir.display()))?;
-    }
     let plan = WorkerPlan {
         run_id: config.run_id.clone(),
         scenario_toml: WorkerPlan::scenario_to_toml(model.scenario()).map_err(|e| anyhow::anyhow!(e))?,
@@ -282,6 +288,8 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
         started_unix_s: unix_now_s(),
         dir: std::path::absolute(&islands_dir).unwrap_or(islands_dir),
     };
+    // Recorded in the manifest first, so the next run here removes exactly these.
+    out.will_write(&plan.files())?;
     let plan_path = plan.write()?;
     let problem = plan.problem().map_err(|e| anyhow::anyhow!(e))?;
     let genome_len = problem.dimension();
@@ -377,7 +385,7 @@ async fn supervise(config: &RunConfig, model: &Model, source: String, display: D
         Ok(false) => tracing::debug!("nodes of the run remain; shared memory left for the next run to clean"),
         Err(e) => tracing::debug!("removing the run's shared memory: {e}"),
     }
-    coordinator.write_outputs(model, source, ending, lost, summaries_source)
+    coordinator.write_outputs(out, model, source, ending, lost, summaries_source)
 }
 
 impl Coordinator<'_> {
@@ -867,6 +875,7 @@ impl Coordinator<'_> {
 
     fn write_outputs(
         self,
+        out: &OutputDir,
         model: &Model,
         source: String,
         ending: Ending,
@@ -921,10 +930,10 @@ impl Coordinator<'_> {
         );
         result.islands = islands;
         result.interrupted = interrupted;
-        let history = outputs::history_rows(&self.plan, up_to)?;
-        let migrations = outputs::migration_rows(&self.plan, up_to)?;
+        let history = outputs::history_rows(&self.plan, up_to);
+        let migrations = outputs::migration_rows(&self.plan, up_to);
         let config = self.config;
-        outputs::write(&config.out, &result, &history, Some(&migrations), |i| config.algorithm_of(i).to_string())?;
+        let failure = outputs::write(out, &result, history, Some(migrations), |i| config.algorithm_of(i).to_string());
         tracing::info!(
             island = best.island,
             mbit = result.delivered_mbit,
@@ -933,6 +942,6 @@ impl Coordinator<'_> {
             result.stop_reason
         );
         let all_lost = matches!(ending, Ending::AllLost);
-        Ok(Summary { result, out: config.out.clone(), lost, all_lost })
+        Ok(Summary { result, out: config.out.clone(), lost, all_lost, failure })
     }
 }

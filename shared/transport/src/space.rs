@@ -54,6 +54,18 @@ impl RunId {
         &self.0
     }
 
+    /// Where the lock a coordinator holds on this id lives for as long as it runs
+    /// (`/dev/shm/skyisles-run-<id>.lock`, beside the run's shared memory, so that it is
+    /// seen by every process that would share that memory). A second run with the id
+    /// of a live one must not start: its clean-up of "stale" shared memory would take
+    /// the live run's. The name does not carry the run's prefix `sky_<id>_`, so it is
+    /// not mistaken for the run's memory.
+    pub fn claim_path(&self) -> std::path::PathBuf {
+        let shm = std::path::Path::new("/dev/shm");
+        let dir = if shm.is_dir() { shm.to_path_buf() } else { std::env::temp_dir() };
+        dir.join(format!("skyisles-run-{}.lock", self.0))
+    }
+
     /// A 64-bit tag (FNV-1a of the id) stamped into every message of the run and checked
     /// on receipt, in addition to the isolation by file prefix.
     pub fn tag(&self) -> u64 {

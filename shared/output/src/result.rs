@@ -1,0 +1,112 @@
+//! `result.json`: what a run found and how, the same for every method (island runs,
+//! single algorithms, BCD), so that `skyisles evaluate`, `skyisles plot` and the
+//! experiment tables read every run the same way.
+
+use serde::{Deserialize, Serialize};
+
+use skyisles_model::{Model, Report, Scenario, Solution};
+
+/// What `result.json` holds.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunResult {
+    /// The program's version.
+    pub version: String,
+    /// `islands`, `bcd`, or a single algorithm's name.
+    pub method: String,
+    /// Where the scenario came from (preset, file, overrides).
+    pub scenario_source: String,
+    /// The scenario, complete.
+    pub scenario: Scenario,
+    /// The run's configuration, as the method defines it.
+    pub run_config: serde_json::Value,
+    /// The run seed.
+    pub seed: u64,
+    /// The best solution found.
+    pub solution: Solution,
+    /// Its exact evaluation.
+    pub report: Report,
+    /// Σ D_d of the best solution [Mbit] (the report's, repeated for tables).
+    pub delivered_mbit: f64,
+    /// Whether the best solution is feasible.
+    pub feasible: bool,
+    /// Why the run stopped, in words.
+    pub stop_reason: String,
+    /// Generations (or outer iterations for BCD) until the stop.
+    pub generations: u64,
+    /// The generation at which the final best was first reached.
+    pub generations_to_best: u64,
+    /// Objective evaluations made (or convex solves for BCD).
+    pub evaluations: u64,
+    /// Wall time of the run [s].
+    pub wall_time_s: f64,
+    /// Per-island summaries (empty for BCD).
+    pub islands: Vec<IslandSummary>,
+    /// Whether the run was interrupted (Ctrl-C / SIGTERM).
+    pub interrupted: bool,
+}
+
+/// The end state of one island.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct IslandSummary {
+    /// Island id.
+    pub id: u32,
+    /// `ga`, `ipso` or `pso`.
+    pub algorithm: String,
+    /// Generations completed.
+    pub generations: u64,
+    /// Evaluations made.
+    pub evaluations: u64,
+    /// Σ D_d of the island's best [Mbit].
+    pub best_mbit: f64,
+    /// Whether its best is feasible.
+    pub best_feasible: bool,
+    /// Migrants accepted.
+    pub migrants_in: u64,
+    /// Migrants sent.
+    pub migrants_out: u64,
+    /// Migrants rejected as malformed.
+    pub migrants_rejected: u64,
+    /// `finished`, `died`, `respawned` …
+    pub status: String,
+}
+
+impl RunResult {
+    /// A result whose report, totals and feasibility come from the exact evaluation of
+    /// `solution` (never from what an algorithm believed about it). The version is the
+    /// workspace's, which every skyisles crate shares.
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluated(
+        model: &Model,
+        method: &str,
+        scenario_source: String,
+        run_config: serde_json::Value,
+        seed: u64,
+        solution: Solution,
+        stop_reason: String,
+        generations: u64,
+        generations_to_best: u64,
+        evaluations: u64,
+        wall_time_s: f64,
+    ) -> Self {
+        let report = model.evaluate(&solution);
+        RunResult {
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            method: method.to_string(),
+            scenario_source,
+            scenario: *model.scenario(),
+            run_config,
+            seed,
+            delivered_mbit: report.delivered_mbit,
+            feasible: report.feasible,
+            solution,
+            report,
+            stop_reason,
+            generations,
+            generations_to_best,
+            evaluations,
+            wall_time_s,
+            islands: Vec::new(),
+            interrupted: false,
+        }
+    }
+}
