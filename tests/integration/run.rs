@@ -4,11 +4,12 @@
 
 use std::collections::BTreeSet;
 use std::path::Path;
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use serde_json::Value;
 use skyisles_tests::{
-    Sandbox, Spawned, dev_full, processes_with, run, run_id, send_signal, shared_memory_of, wait_until,
+    Sandbox, Spawned, dev_full, processes_with, run, run_id, send_signal, shared_memory_of, tree, wait_until,
 };
 
 /// Longest any run of these tests may take.
@@ -951,5 +952,205 @@ fn asynchronous_islands_start_only_when_every_island_has_joined() {
     second.wait(RUN_TIMEOUT).expect_code(0);
     let edges: BTreeSet<(u32, u32)> = migration_edges(&out).into_iter().collect();
     assert_eq!(edges, [(0, 1), (1, 0)].into_iter().collect());
+    assert_clean(&id);
+}
+
+// Output folders: one run at a time per folder and per run id, nothing of the user's
+// removed, a set of outputs that is whole or says it is not, and the best solution
+// written before anything else.
+
+/// Island flags of a run that goes on until it is stopped.
+const ENDLESS: [&str; 8] =
+    ["--islands", "ga:1,ipso:1", "--population", "12", "--max-generations", "1000000", "--stagnation", "0"];
+/// Island flags of a run of a second or so.
+const QUICK: [&str; 8] = ["--islands", "ga:1,ipso:1", "--population", "12", "--max-generations", "60", "--seed", "3"];
+
+fn read_text(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn a_second_run_into_a_live_runs_folder_or_with_its_run_id_is_refused() {
+    let sb = Sandbox::new();
+    let id = run_id("busy");
+    let first = Spawned::start(&mut skyisles_run(&sb, &id, "out", &ENDLESS), sb.path(), "first");
+    let pid = first.pid();
+    let out = sb.path().join("out");
+    assert!(
+        wait_until(RUN_TIMEOUT, || island_generations(&out, 0) > 10 && island_generations(&out, 1) > 10),
+        "the first run never got going"
+    );
+    let other = run_id("busy-other");
+    run(&mut skyisles_run(&sb, &other, "out", &QUICK)).expect_code(2).stderr_has(&[
+        "--out out",
+        "another skyisles run is writing into this folder",
+        &format!("(pid {pid})"),
+    ]);
+    run(&mut skyisles_run(&sb, &id, "elsewhere", &QUICK)).expect_code(2).stderr_has(&[
+        &format!("--run-id {id}"),
+        "a live run has this id",
+        &format!("(pid {pid})"),
+    ]);
+    assert!(!sb.path().join("elsewhere").exists(), "a refused run writes nothing");
+    // The first run was not disturbed: stopped by Ctrl-C, it writes its own results.
+    send_signal(pid, libc::SIGINT);
+    first.wait(RUN_TIMEOUT).expect_code(130);
+    let result = read_json(&out.join("result.json"));
+    assert_eq!(result["interrupted"], true);
+    assert_eq!(result["islands"].as_array().unwrap().len(), 2);
+    let history = read_text(&out.join("history.csv"));
+    assert!(history.lines().skip(1).all(|l| l.starts_with("0,ga,") || l.starts_with("1,ipso,")), "mixed history");
+    assert_clean(&id);
+    assert_clean(&other);
+}
+
+#[test]
+fn a_folder_of_ones_own_is_refused_unless_forced_and_its_files_are_never_removed() {
+    let sb = Sandbox::new();
+    let id = run_id("mine");
+    let mine = sb.path().join("mine");
+    std::fs::create_dir_all(mine.join("islands")).unwrap();
+    sb.write("mine/notes.txt", "my notes");
+    sb.write("mine/islands/data.txt", "my data");
+    let before = tree(&mine);
+    run(&mut skyisles_run(&sb, &id, "mine", &QUICK)).expect_code(2).stderr_has(&[
+        "--out: mine",
+        "not empty",
+        "--force",
+    ]);
+    assert_eq!(tree(&mine), before, "a refused run writes nothing");
+    run(&mut skyisles_run(&sb, &id, "mine", &[&QUICK[..], &["--force"]].concat())).expect_code(0);
+    assert!(mine.join("result.json").is_file() && mine.join("islands/plan.json").is_file());
+    // It holds a finished run now: the next run needs no --force and replaces that
+    // run's files, only those.
+    run(&mut skyisles_run(&sb, &id, "mine", &QUICK)).expect_code(0);
+    assert!(mine.join("islands/island-1/history.csv").is_file());
+    // BCD into the island run's folder: the island run's migrations and island files go.
+    run(sb.skyisles().args(["run", "--algorithm", "bcd", "--out", "mine", "--quiet"])).expect_code(0);
+    assert_eq!(read_json(&mine.join("result.json"))["method"], "bcd");
+    let expected = ["history.csv", "islands", "islands/data.txt", "manifest.json", "notes.txt", "result.json"];
+    assert_eq!(tree(&mine), [&expected[..], &["solution.json"]].concat());
+    assert_eq!(read_text(&mine.join("notes.txt")), "my notes");
+    assert_eq!(read_text(&mine.join("islands/data.txt")), "my data");
+    // Without files of the user's, nothing of the island run is left at all.
+    run(&mut skyisles_run(&sb, &id, "mix", &QUICK)).expect_code(0);
+    run(sb.skyisles().args(["run", "--algorithm", "bcd", "--out", "mix", "--quiet"])).expect_code(0);
+    assert_eq!(tree(&sb.path().join("mix")), ["history.csv", "manifest.json", "result.json", "solution.json"]);
+    assert_clean(&id);
+}
+
+#[test]
+fn a_run_folder_that_was_killed_or_changed_is_recognised_as_incomplete() {
+    let sb = Sandbox::new();
+    let id = run_id("torn");
+    let out = sb.path().join("out");
+    run(&mut skyisles_run(&sb, &id, "out", &QUICK)).expect_code(0);
+    run(sb.skyisles().args(["plot", "out"])).expect_code(0);
+    // A history.csv that is not the one this result.json was written with (what a kill
+    // between the final writes left before).
+    let history = read_text(&out.join("history.csv"));
+    std::fs::write(out.join("history.csv"), format!("{history}0,ga,100000,99,true,NaN,1,1\n")).unwrap();
+    run(sb.skyisles().args(["plot", "out"])).expect_code(2).stderr_has(&["incomplete run output", "history.csv"]);
+    run(sb.skyisles().args(["evaluate", "--solution", "out/solution.json"])).expect_code(0);
+    std::fs::write(out.join("solution.json"), skyisles_tests::straight_solution_json(40, 0.5)).unwrap();
+    run(sb.skyisles().args(["evaluate", "--solution", "out/solution.json"]))
+        .expect_code(2)
+        .stderr_has(&["--solution", "solution.json is not the file the run wrote"]);
+    // Killed mid-run: the earlier run's outputs are not left beside the new run's files.
+    let mut second = Spawned::start(&mut skyisles_run(&sb, &id, "out", &ENDLESS), sb.path(), "second");
+    let plan = out.join("islands/plan.json").to_string_lossy().into_owned();
+    // Its workers run (so it has claimed the folder) and have written generations.
+    assert!(
+        wait_until(RUN_TIMEOUT, || processes_with(&[&plan]).len() == 2 && island_generations(&out, 0) > 10),
+        "the second run never got going"
+    );
+    second.kill9();
+    assert!(wait_until(Duration::from_secs(5), || processes_with(&[&plan]).is_empty()), "workers outlived the kill");
+    for f in ["result.json", "solution.json", "history.csv", "migrations.csv"] {
+        assert!(!out.join(f).exists(), "{f} of the earlier run is still there");
+    }
+    assert_eq!(read_json(&out.join("manifest.json"))["complete"], false);
+    run(sb.skyisles().args(["plot", "out"])).expect_code(2);
+    // The folder is reusable, and whole again (a run long enough to reap the killed
+    // run's dead nodes, as in the killed-coordinator test above).
+    run(&mut skyisles_run(
+        &sb,
+        &id,
+        "out",
+        &["--islands", "ga:1,ipso:1", "--population", "16", "--max-generations", "200"],
+    ))
+    .expect_code(0);
+    run(sb.skyisles().args(["plot", "out"])).expect_code(0);
+    assert_eq!(read_json(&out.join("manifest.json"))["complete"], true);
+    assert_clean(&id);
+}
+
+/// Whether a tmpfs can be mounted in a private mount namespace here (root, util-linux's
+/// unshare, and a kernel and container that allow it).
+fn can_mount_tmpfs(dir: &Path) -> bool {
+    Command::new("unshare")
+        .args(["-m", "--propagation", "private", "sh", "-c", "mount -t tmpfs -o size=64k tmpfs \"$0\""])
+        .arg(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+#[test]
+fn a_full_disk_keeps_the_solution_and_the_result_and_names_what_it_could_not_write() {
+    let sb = Sandbox::new();
+    let disk = sb.path().join("disk");
+    std::fs::create_dir(&disk).unwrap();
+    if !can_mount_tmpfs(&disk) {
+        eprintln!("skipped: no tmpfs can be mounted in a private mount namespace here (needs root and unshare -m)");
+        return;
+    }
+    let id = run_id("full");
+    let copy = sb.path().join("copy");
+    // The island's own files fit in 400 KiB (a 4001-line history of ~240 KiB and its
+    // checkpoint); the run's merged history.csv, as large again, does not fit beside
+    // them. The folder is copied out of the namespace for the checks.
+    let script = r#"mount -t tmpfs -o size=400k tmpfs "$1" || exit 99
+"$2" run --run-id "$3" --out "$1/out" --islands ga:1 --population 12 --max-generations 4000 --stagnation 0 --seed 1 --quiet
+rc=$?
+cp -a "$1/out" "$4" || exit 98
+exit $rc"#;
+    let mut cmd = Command::new("unshare");
+    cmd.args(["-m", "--propagation", "private", "sh", "-c", script, "sh"])
+        .arg(&disk)
+        .arg(skyisles_tests::bin("skyisles"))
+        .arg(&id)
+        .arg(&copy);
+    let done = Spawned::start(&mut cmd, sb.path(), "full").wait(RUN_TIMEOUT).expect_code(1);
+    let done = done.stderr_has(&["could not write", "history.csv (No space left on device"]);
+    assert!(!done.stderr.contains("solution.json (") && !done.stderr.contains("result.json ("), "{}", done.stderr);
+    // The best solution and the result are there, whole, and agree.
+    let result = read_json(&copy.join("result.json"));
+    assert_eq!(result["solution"], read_json(&copy.join("solution.json")));
+    assert_eq!(result["feasible"], true);
+    // No temporary is left behind, and the folder says what is missing.
+    let files = tree(&copy);
+    assert!(files.iter().all(|f| !f.contains(".tmp")), "{files:?}");
+    assert!(!copy.join("history.csv").exists());
+    let manifest = read_json(&copy.join("manifest.json"));
+    assert_eq!(manifest["complete"], false);
+    assert_eq!(manifest["pending"], serde_json::json!(["history.csv"]));
+    run(sb.skyisles().arg("plot").arg(&copy)).expect_code(2).stderr_has(&["incomplete", "history.csv"]);
+    run(sb.skyisles().arg("evaluate").arg("--solution").arg(copy.join("solution.json"))).expect_code(0);
+    assert_clean(&id);
+}
+
+#[test]
+fn an_out_path_that_is_a_file_is_refused_before_any_work() {
+    let sb = Sandbox::new();
+    let file = sb.write("taken", "my file");
+    let done = run(sb.skyisles().args(["run", "--algorithm", "bcd", "--out", "taken"]))
+        .expect_code(2)
+        .stderr_has(&["--out: taken", "is not a folder"]);
+    assert!(!done.stderr.contains("running the BCD baseline") && !done.stdout.contains("best:"), "{}", done.stderr);
+    let id = run_id("file-out");
+    run(&mut skyisles_run(&sb, &id, "taken", &QUICK)).expect_code(2).stderr_has(&["--out: taken", "is not a folder"]);
+    assert_eq!(read_text(&file), "my file");
     assert_clean(&id);
 }

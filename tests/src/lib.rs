@@ -282,6 +282,24 @@ pub fn dev_full() -> Stdio {
     Stdio::from(std::fs::OpenOptions::new().write(true).open("/dev/full").expect("/dev/full"))
 }
 
+/// Every path under `dir`, relative to it, sorted (folders included).
+pub fn tree(dir: &Path) -> Vec<String> {
+    fn walk(root: &Path, dir: &Path, out: &mut Vec<String>) {
+        let Ok(entries) = std::fs::read_dir(dir) else { return };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            out.push(path.strip_prefix(root).expect("under root").to_string_lossy().into_owned());
+            if path.is_dir() {
+                walk(root, &path, out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
+}
+
 /// Polls `condition` every 20 ms until it holds (true) or `timeout` passes (false).
 pub fn wait_until(timeout: std::time::Duration, mut condition: impl FnMut() -> bool) -> bool {
     let deadline = std::time::Instant::now() + timeout;

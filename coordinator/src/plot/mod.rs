@@ -30,7 +30,7 @@ pub fn run(args: PlotArgs) -> anyhow::Result<ExitCode> {
     if !args.dir.join("result.json").is_file() {
         return Err(input_error(format!("{}: no result.json (not a run's output directory)", args.dir.display())));
     }
-    let result = OutputDir::read_result(&args.dir).map_err(|e| input_error(format!("{e:#}")))?;
+    let result = OutputDir::read_result_if_intact(&args.dir).map_err(|e| input_error(format!("{e:#}")))?;
     // The file is input like any other: its solution must fit its scenario, as for
     // `skyisles evaluate`, before anything is drawn from it.
     let file = args.dir.join("result.json").display().to_string();

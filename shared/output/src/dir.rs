@@ -391,22 +391,36 @@ impl OutputDir {
     }
 
     /// Reads `result.json` of a finished run's folder (complete manifest, every output
-    /// as written).
+    /// as written): what a folder skyisles itself manages must be (experiment runs).
     pub fn read_result(dir: &Path) -> Result<RunResult, OutputError> {
         match Manifest::read(dir)? {
-            None => {
-                return Err(OutputError::Incomplete {
-                    path: dir.to_path_buf(),
-                    reason: format!("no {MANIFEST} (not a finished skyisles run)"),
-                });
-            }
-            Some(m) => m.verify(dir)?,
-        }
-        let path = dir.join(RESULT);
-        let text = fs::read_to_string(&path).map_err(OutputError::io(&path))?;
-        serde_json::from_str(&text)
-            .map_err(|e| OutputError::Invalid { path: path.clone(), reason: format!("not a skyisles result: {e}") })
+            None => Err(OutputError::Incomplete {
+                path: dir.to_path_buf(),
+                reason: format!("no {MANIFEST} (not a finished skyisles run)"),
+            }),
+            Some(m) => m.verify(dir),
+        }?;
+        parse_result(dir)
     }
+
+    /// Reads `result.json` of a folder a user points a reader at (`skyisles plot DIR`):
+    /// a folder with a manifest must be complete and as written (a run that was killed,
+    /// failed to write, or was changed since is refused); one without is not a skyisles
+    /// run's (every run writes its manifest before anything else), so its result.json
+    /// is taken as the user's input, to be checked like any other.
+    pub fn read_result_if_intact(dir: &Path) -> Result<RunResult, OutputError> {
+        if let Some(m) = Manifest::read(dir)? {
+            m.verify(dir)?;
+        }
+        parse_result(dir)
+    }
+}
+
+fn parse_result(dir: &Path) -> Result<RunResult, OutputError> {
+    let path = dir.join(RESULT);
+    let text = fs::read_to_string(&path).map_err(OutputError::io(&path))?;
+    serde_json::from_str(&text)
+        .map_err(|e| OutputError::Invalid { path: path.clone(), reason: format!("not a skyisles result: {e}") })
 }
 
 /// The reason of a write error, without the path (the caller names the file).
@@ -505,6 +519,13 @@ mod tests {
         fs::write(dir.join(HISTORY), "changed\n").unwrap();
         let e = OutputDir::read_result(&dir).unwrap_err().to_string();
         assert!(e.contains("history.csv") && e.contains("incomplete"), "{e}");
+        assert!(OutputDir::read_result_if_intact(&dir).is_err());
+        // A result.json in a folder no run wrote is the user's: read as given.
+        let user = root.path().join("user");
+        fs::create_dir(&user).unwrap();
+        fs::copy(dir.join(RESULT), user.join(RESULT)).unwrap();
+        assert!(OutputDir::read_result(&user).is_err());
+        assert_eq!(OutputDir::read_result_if_intact(&user).unwrap().method, "ga");
         // The next run (BCD: no migrations) removes what the earlier one wrote, only that.
         let out = OutputDir::claim(&dir, Layout::Single, false).unwrap();
         assert_eq!(names(&dir), BTreeSet::from([LOCK.into(), MANIFEST.into(), "notes.txt".into()]));
