@@ -130,8 +130,11 @@ pub fn execute(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResu
             run_island(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?
         }
         Method::Bcd => run_bcd(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?,
-        // `skyisles run` claims the folder itself.
-        Method::Hybrid => run_hybrid(spec, dir, exe)?,
+        // `skyisles run` claims the folder itself (beside the config file put there).
+        Method::Hybrid => {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            run_hybrid(spec, dir, exe)?
+        }
     };
     write_json(&dir.join("spec.json"), spec)?;
     Ok(result)

@@ -39,8 +39,17 @@ fn temp_path(path: &Path, keep_extension: bool) -> io::Result<PathBuf> {
     Ok(parent(path).join(tmp))
 }
 
+/// fsync; a file that cannot be synchronized at all (EINVAL: a FIFO, a socket, some
+/// file systems' folders) has nothing to flush.
+fn sync(file: &File) -> io::Result<()> {
+    match file.sync_all() {
+        Err(e) if e.kind() == io::ErrorKind::InvalidInput => Ok(()),
+        other => other,
+    }
+}
+
 fn sync_dir(dir: &Path) -> io::Result<()> {
-    File::open(dir)?.sync_all()
+    sync(&File::open(dir)?)
 }
 
 fn finish(tmp: &Path, path: &Path, result: io::Result<()>) -> Result<(), OutputError> {
@@ -48,7 +57,7 @@ fn finish(tmp: &Path, path: &Path, result: io::Result<()>) -> Result<(), OutputE
     if result.is_err() {
         let _ = fs::remove_file(tmp);
     }
-    result.map_err(|source| OutputError::Write { path: path.to_path_buf(), source })
+    result.map_err(|error| OutputError::Write { path: path.to_path_buf(), error })
 }
 
 /// Writes `bytes` to `path` atomically.
@@ -58,7 +67,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 
 /// Writes `path` atomically with `fill`, which writes the content into the open file.
 pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut File) -> io::Result<()>) -> Result<(), OutputError> {
-    let tmp = temp_path(path, false).map_err(|source| OutputError::Write { path: path.to_path_buf(), source })?;
+    let tmp = temp_path(path, false).map_err(|error| OutputError::Write { path: path.to_path_buf(), error })?;
     write_via(&tmp, path, fill)
 }
 
@@ -71,7 +80,7 @@ pub fn write_atomic_through(path: &Path, tmp: &Path, bytes: &[u8]) -> Result<(),
 fn write_via(tmp: &Path, path: &Path, fill: impl FnOnce(&mut File) -> io::Result<()>) -> Result<(), OutputError> {
     let result = File::create(tmp).and_then(|mut f| {
         fill(&mut f)?;
-        f.sync_all()
+        sync(&f)
     });
     finish(tmp, path, result)
 }
@@ -80,8 +89,8 @@ fn write_via(tmp: &Path, path: &Path, fill: impl FnOnce(&mut File) -> io::Result
 /// path it is given (a temporary with the same extension as `path`, for writers that
 /// pick the format by it).
 pub fn write_atomic_by_path(path: &Path, fill: impl FnOnce(&Path) -> io::Result<()>) -> Result<(), OutputError> {
-    let tmp = temp_path(path, true).map_err(|source| OutputError::Write { path: path.to_path_buf(), source })?;
-    let result = fill(&tmp).and_then(|()| File::open(&tmp)?.sync_all());
+    let tmp = temp_path(path, true).map_err(|error| OutputError::Write { path: path.to_path_buf(), error })?;
+    let result = fill(&tmp).and_then(|()| sync(&File::open(&tmp)?));
     finish(&tmp, path, result)
 }
 

@@ -129,7 +129,7 @@ impl Manifest {
         let text = match fs::read_to_string(&path) {
             Ok(text) => text,
             Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
-            Err(e) => return Err(OutputError::Io { path, source: e }),
+            Err(e) => return Err(OutputError::Io { path, error: e }),
         };
         let invalid = |reason: String| OutputError::Invalid { path: path.clone(), reason };
         let manifest: Manifest =
@@ -228,7 +228,7 @@ fn inspect(dir: &Path, force: bool) -> Result<Option<Manifest>, OutputError> {
     let entries = match fs::read_dir(dir) {
         Ok(entries) => entries,
         Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(OutputError::Io { path: dir.to_path_buf(), source: e }),
+        Err(e) => return Err(OutputError::Io { path: dir.to_path_buf(), error: e }),
     };
     let mut foreign = false;
     for entry in entries {
@@ -273,7 +273,7 @@ fn remove_file(path: &Path) -> Result<(), OutputError> {
     match fs::remove_file(path) {
         Ok(()) => {}
         Err(e) if e.kind() == io::ErrorKind::NotFound => {}
-        Err(e) => return Err(OutputError::Io { path: path.to_path_buf(), source: e }),
+        Err(e) => return Err(OutputError::Io { path: path.to_path_buf(), error: e }),
     }
     remove_temporaries(path).map(drop).map_err(OutputError::io(path))
 }
@@ -287,7 +287,7 @@ impl OutputDir {
             Ok(m) if !m.is_dir() => return Err(OutputError::NotAFolder { path: dir.to_path_buf() }),
             Ok(_) => {}
             Err(e) if e.kind() == io::ErrorKind::NotFound => {}
-            Err(e) => return Err(OutputError::Io { path: dir.to_path_buf(), source: e }),
+            Err(e) => return Err(OutputError::Io { path: dir.to_path_buf(), error: e }),
         }
         // Refuse a foreign folder before writing anything into it.
         inspect(dir, force)?;
@@ -426,7 +426,7 @@ fn parse_result(dir: &Path) -> Result<RunResult, OutputError> {
 /// The reason of a write error, without the path (the caller names the file).
 fn source_of(e: &OutputError) -> String {
     match e {
-        OutputError::Write { source, .. } | OutputError::Io { source, .. } => source.to_string(),
+        OutputError::Write { error, .. } | OutputError::Io { error, .. } => error.to_string(),
         other => other.to_string(),
     }
 }

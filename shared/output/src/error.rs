@@ -6,20 +6,20 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
     /// A file could not be written (the temporary file is already removed).
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}: {error}")]
     Write {
         /// The file.
         path: PathBuf,
         /// What failed.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A file or folder could not be read, created or removed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file or folder.
         path: PathBuf,
         /// What failed.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A value could not be encoded (JSON, CSV).
     #[error("cannot encode {path}: {reason}")]
@@ -79,6 +79,6 @@ impl OutputError {
 
     pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> OutputError {
         let path = path.into();
-        move |source| OutputError::Io { path, source }
+        move |error| OutputError::Io { path, error }
     }
 }
