@@ -148,10 +148,13 @@ pub fn temporary(path: &Path) -> std::path::PathBuf {
     path.with_file_name(name)
 }
 
-/// Writes a checkpoint atomically, through [`temporary`] (skyisles-output's write:
-/// fsync, rename, fsync of the folder; the temporary is removed on failure).
+/// Writes a checkpoint atomically, through [`temporary`] (skyisles-output's write; the
+/// temporary is removed on failure). It is left in the page cache: a checkpoint serves
+/// to respawn a killed worker, is rewritten every half second and checksummed, and an
+/// fsync each time would stall the island.
 pub fn write(path: &Path, owner: Owner<'_>, checkpoint: &Checkpoint) -> anyhow::Result<()> {
-    Ok(skyisles_output::atomic::write_atomic_through(path, &temporary(path), &encode(owner, checkpoint)?)?)
+    use skyisles_output::atomic::{Durability, write_atomic_through};
+    Ok(write_atomic_through(path, &temporary(path), &encode(owner, checkpoint)?, Durability::PageCache)?)
 }
 
 /// The checkpoint at `path`: `Ok(None)` when there is none; an error when it cannot be

@@ -178,11 +178,16 @@ fn claim_out(config: &RunConfig, layout: Layout, force: bool) -> anyhow::Result<
 /// The exclusive use of the run id on this machine, for as long as the run lives.
 fn claim_run_id(id: &str) -> anyhow::Result<LockFile> {
     let path = RunId::new(id).map_err(|e| input_error(format!("--run-id: {e}")))?.claim_path();
-    LockFile::acquire(&path).map_err(|e| match e {
+    let claim = LockFile::acquire(&path).map_err(|e| match e {
         OutputError::Locked { holder, .. } => input_error(format!(
             "--run-id {id}: a live run has this id{}; give another --run-id (or none)",
             holder.map(|p| format!(" (pid {p})")).unwrap_or_default()
         )),
         e => anyhow::Error::new(e).context(format!("--run-id {id}: cannot claim the id")),
-    })
+    })?;
+    // The claims killed runs left (the kernel released their locks, not their files).
+    if let Some(dir) = path.parent() {
+        skyisles_output::lock::remove_unheld(dir, RunId::CLAIM_PREFIX);
+    }
+    Ok(claim)
 }

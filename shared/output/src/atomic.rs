@@ -71,10 +71,28 @@ pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut File) -> io::Result
     write_via(&tmp, path, fill)
 }
 
+/// How far an atomic write goes before it returns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Durability {
+    /// Flushed to disk (file and folder): survives a crash of the machine.
+    Disk,
+    /// Renamed into place, left in the page cache: survives the writer's death (a kill
+    /// -9), not a power loss. For state rewritten every fraction of a second that is
+    /// checked when read back (checkpoints), where an fsync would stall the writer.
+    PageCache,
+}
+
 /// Writes `bytes` to `path` atomically through the temporary `tmp` (a sibling of a
 /// name others look for: a checkpoint under way is seen by its temporary).
-pub fn write_atomic_through(path: &Path, tmp: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    write_via(tmp, path, |f| f.write_all(bytes))
+pub fn write_atomic_through(path: &Path, tmp: &Path, bytes: &[u8], durability: Durability) -> Result<(), OutputError> {
+    if durability == Durability::Disk {
+        return write_via(tmp, path, |f| f.write_all(bytes));
+    }
+    let result = fs::write(tmp, bytes).and_then(|()| fs::rename(tmp, path));
+    if result.is_err() {
+        let _ = fs::remove_file(tmp);
+    }
+    result.map_err(|error| OutputError::Write { path: path.to_path_buf(), error })
 }
 
 fn write_via(tmp: &Path, path: &Path, fill: impl FnOnce(&mut File) -> io::Result<()>) -> Result<(), OutputError> {

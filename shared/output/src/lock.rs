@@ -71,6 +71,25 @@ impl LockFile {
     }
 }
 
+/// Removes the lock files in `dir` named `<prefix>….lock` that no process holds (what
+/// killed holders left behind); returns how many.
+pub fn remove_unheld(dir: &Path, prefix: &str) -> usize {
+    let Ok(entries) = fs::read_dir(dir) else { return 0 };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if !name.starts_with(prefix) || !name.ends_with(".lock") {
+            continue;
+        }
+        let path = entry.path();
+        let Ok(file) = File::open(&path) else { continue };
+        if fs4::FileExt::try_lock(&file).is_ok() && still_named(&file, &path).unwrap_or(false) {
+            removed += usize::from(fs::remove_file(&path).is_ok());
+        }
+    }
+    removed
+}
+
 impl Drop for LockFile {
     fn drop(&mut self) {
         // Removed while still held; closing the file then releases the lock.
@@ -91,8 +110,14 @@ mod tests {
             Err(OutputError::Locked { holder, .. }) => assert_eq!(holder, Some(std::process::id())),
             other => panic!("{other:?}"),
         }
+        assert_eq!(remove_unheld(dir.path(), "x"), 0, "a held lock stays");
         drop(first);
         assert!(!path.exists());
+        // What a killed holder leaves: the file, without the lock.
+        fs::write(dir.path().join("x-dead.lock"), "1\n").unwrap();
+        fs::write(dir.path().join("other.lock"), "1\n").unwrap();
+        assert_eq!(remove_unheld(dir.path(), "x"), 1);
+        assert!(dir.path().join("other.lock").exists());
         let again = LockFile::acquire(&path).unwrap();
         assert_eq!(again.path(), path);
     }

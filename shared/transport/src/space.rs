@@ -63,8 +63,11 @@ impl RunId {
     pub fn claim_path(&self) -> std::path::PathBuf {
         let shm = std::path::Path::new("/dev/shm");
         let dir = if shm.is_dir() { shm.to_path_buf() } else { std::env::temp_dir() };
-        dir.join(format!("skyisles-run-{}.lock", self.0))
+        dir.join(format!("{}{}.lock", Self::CLAIM_PREFIX, self.0))
     }
+
+    /// The start of every claim file's name.
+    pub const CLAIM_PREFIX: &'static str = "skyisles-run-";
 
     /// A 64-bit tag (FNV-1a of the id) stamped into every message of the run and checked
     /// on receipt, in addition to the isolation by file prefix.
