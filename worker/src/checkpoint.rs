@@ -148,16 +148,13 @@ pub fn temporary(path: &Path) -> std::path::PathBuf {
     path.with_file_name(name)
 }
 
-/// Writes a checkpoint atomically (a temporary sibling, then a rename).
+/// Writes a checkpoint atomically, through [`temporary`] (skyisles-output's write; the
+/// temporary is removed on failure). It is left in the page cache: a checkpoint serves
+/// to respawn a killed worker, is rewritten every half second and checksummed, and an
+/// fsync each time would stall the island.
 pub fn write(path: &Path, owner: Owner<'_>, checkpoint: &Checkpoint) -> anyhow::Result<()> {
-    let bytes = encode(owner, checkpoint)?;
-    let tmp = temporary(path);
-    std::fs::write(&tmp, bytes)
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .inspect_err(|_| {
-            let _ = std::fs::remove_file(&tmp);
-        })
-        .with_context(|| format!("cannot write {}", path.display()))
+    use skyisles_output::atomic::{Durability, write_atomic_through};
+    Ok(write_atomic_through(path, &temporary(path), &encode(owner, checkpoint)?, Durability::PageCache)?)
 }
 
 /// The checkpoint at `path`: `Ok(None)` when there is none; an error when it cannot be

@@ -150,28 +150,31 @@ impl WorkerPlan {
         for island in 0..self.island_count() {
             std::fs::create_dir_all(self.island_dir(island)).map_err(io)?;
         }
-        // The plan holds the run's secret: the folder and the file are the user's alone.
-        {
-            use std::os::unix::fs::PermissionsExt;
-            std::fs::set_permissions(&self.dir, std::fs::Permissions::from_mode(0o700)).map_err(io)?;
-        }
-        let text = serde_json::to_string_pretty(self)
-            .map_err(|e| PlanError::Invalid { path: path.clone(), reason: e.to_string() })?;
-        let tmp = self.dir.join(format!(".{}.tmp", Self::FILE));
-        {
-            use std::io::Write;
-            use std::os::unix::fs::OpenOptionsExt;
-            let mut file = std::fs::OpenOptions::new()
-                .write(true)
-                .create(true)
-                .truncate(true)
-                .mode(0o600)
-                .open(&tmp)
-                .map_err(io)?;
-            file.write_all(text.as_bytes()).map_err(io)?;
-        }
-        std::fs::rename(&tmp, &path).map_err(io)?;
+        // The plan holds the run's secret: the folder and the file are the user's alone
+        // (the folder first, so the file is never readable by others on the way).
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&self.dir, std::fs::Permissions::from_mode(0o700)).map_err(io)?;
+        skyisles_output::write_json(&path, self)
+            .map_err(|e| PlanError::Io { path: path.clone(), reason: e.to_string() })?;
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).map_err(io)?;
         Ok(path)
+    }
+
+    /// Every file the run's workers and their coordinator write under
+    /// [`WorkerPlan::dir`]: the plan, and per island its checkpoint, history,
+    /// migrations and log.
+    pub fn files(&self) -> Vec<PathBuf> {
+        let mut files = vec![self.dir.join(Self::FILE)];
+        for island in 0..self.island_count() {
+            files.extend([
+                self.checkpoint_path(island),
+                self.checkpoint_tmp_path(island),
+                self.history_path(island),
+                self.migrations_path(island),
+                self.log_path(island),
+            ]);
+        }
+        files
     }
 
     /// Reads and checks a plan file.
