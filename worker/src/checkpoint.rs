@@ -67,20 +67,22 @@ fn describe(run_id: &str, island: u32, algorithm: &str) -> String {
     format!("island {island} ({algorithm}) of run {run_id}")
 }
 
-/// The file's bytes.
+/// The file's bytes (the body is encoded in place: no second copy of a large state).
 pub fn encode(owner: Owner<'_>, checkpoint: &Checkpoint) -> anyhow::Result<Vec<u8>> {
-    let body = bincode::serde::encode_to_vec(checkpoint, BINCODE).context("encoding the checkpoint")?;
     let run_len = u16::try_from(owner.run_id.len()).context("run id too long for a checkpoint")?;
     let algorithm_len = u8::try_from(owner.algorithm.len()).context("algorithm name too long for a checkpoint")?;
-    let mut out = Vec::with_capacity(body.len() + owner.run_id.len() + 96);
+    let mut out = Vec::with_capacity(checkpoint.island.population.len() + owner.run_id.len() + 256);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&owner.island.to_le_bytes());
     out.extend_from_slice(&run_len.to_le_bytes());
     out.extend_from_slice(owner.run_id.as_bytes());
     out.push(algorithm_len);
     out.extend_from_slice(owner.algorithm.as_bytes());
-    out.extend_from_slice(&(body.len() as u64).to_le_bytes());
-    out.extend_from_slice(&body);
+    let length_at = out.len();
+    out.extend_from_slice(&[0; 8]);
+    let body_len =
+        bincode::serde::encode_into_std_write(checkpoint, &mut out, BINCODE).context("encoding the checkpoint")?;
+    out[length_at..length_at + 8].copy_from_slice(&(body_len as u64).to_le_bytes());
     let sum = Sha256::digest(&out);
     out.extend_from_slice(&sum);
     Ok(out)

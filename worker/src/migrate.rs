@@ -207,7 +207,7 @@ impl Link for IpcLink<'_> {
 
     fn taken(&mut self, batch: &Taken) -> Result<(), LoopError> {
         self.migrations.write(&MigrationRecord {
-            time_s: unix_now_s() - self.plan.started_unix_s,
+            time_s: skyisles_output::stamp::unix_now_s() - self.plan.started_unix_s,
             from: batch.from,
             to: self.id,
             generation: batch.generation,
@@ -217,8 +217,4 @@ impl Link for IpcLink<'_> {
         self.migrations.flush()?;
         Ok(())
     }
-}
-
-fn unix_now_s() -> f64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
 }

@@ -262,10 +262,6 @@ pub(crate) fn die_with_parent(cmd: &mut std::process::Command) {
     }
 }
 
-fn unix_now_s() -> f64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
-}
-
 async fn supervise(
     config: &RunConfig,
     model: &Model,
@@ -285,7 +281,7 @@ async fn supervise(
         seed: config.seed,
         migration: config.migration.clone(),
         max_generations: config.stop.max_generations,
-        started_unix_s: unix_now_s(),
+        started_unix_s: skyisles_output::stamp::unix_now_s(),
         dir: std::path::absolute(&islands_dir).unwrap_or(islands_dir),
     };
     // Recorded in the manifest first, so the next run here removes exactly these.

@@ -1,11 +1,17 @@
 //! UTC time stamps (jiff): the date and time part of generated run ids,
-//! `20261213-123501`.
+//! `20261213-123501`, and the Unix-seconds clock of records.
 
 use jiff::Timestamp;
 
 /// `t` in UTC as `YYYYMMDD-HHMMSS`.
 pub fn utc_stamp(t: Timestamp) -> String {
     t.strftime("%Y%m%d-%H%M%S").to_string()
+}
+
+/// Seconds since the Unix epoch, now (the clock of a run's `started_unix_s` and of
+/// `migrations.csv`'s `time_s`); 0 on a clock set before 1970.
+pub fn unix_now_s() -> f64 {
+    Timestamp::now().as_duration().as_secs_f64().max(0.0)
 }
 
 /// A run id for a run started now by this process: the UTC date and time, and the
