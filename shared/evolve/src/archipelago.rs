@@ -100,8 +100,9 @@ struct BoardState {
     posted: BTreeMap<u64, usize>,
     /// Sync: the epochs decided so far (all epochs below it).
     decided: u64,
-    /// The stop, once decided (sync: with the epoch it takes effect after).
-    stop: Option<(StopReason, u64)>,
+    /// The stop, once decided (sync: at the last decided epoch, so every island stops
+    /// at the start of the next).
+    stop: Option<StopReason>,
     /// Async: the generation the tracker last looked at.
     observed: Option<u64>,
     /// An island failed: everyone leaves.
@@ -131,7 +132,7 @@ impl Board {
                 let total = state.evaluations.iter().sum();
                 let elapsed = self.started.elapsed();
                 if let Some(reason) = state.tracker.observe(generation, best, total, elapsed) {
-                    state.stop = Some((reason, epoch));
+                    state.stop = Some(reason);
                 }
             }
             state.decided = epoch + 1;
@@ -150,7 +151,7 @@ impl Board {
             let best = Self::global_best(&state);
             let total = state.evaluations.iter().sum();
             if let Some(reason) = state.tracker.observe(slowest, best, total, self.started.elapsed()) {
-                state.stop = Some((reason, u64::MAX));
+                state.stop = Some(reason);
                 self.changed.notify_all();
             }
         }
@@ -346,7 +347,7 @@ pub fn evolve(
             migration,
         });
     }
-    let stop = board.lock().stop.take().map(|(reason, _)| reason).expect("the islands end only at the global stop");
+    let stop = board.lock().stop.take().expect("the islands end only at the global stop");
     let winner = (0..n).min_by(|&a, &b| bests[a].total_cmp(&bests[b])).expect("at least one island");
     Ok(ArchipelagoOutcome { best: outcomes[winner].best.clone(), stop, islands: outcomes, elapsed: started.elapsed() })
 }
