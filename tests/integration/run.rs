@@ -463,13 +463,18 @@ fn populations_beyond_the_limits_are_refused_naming_the_flag() {
         ),
     ];
     for (args, fragments) in cases {
-        let done = sb.run_bounded(sb.skyisles().arg("run").args(&args));
-        assert_eq!(done.code, Some(2), "{args:?}: stderr:\n{}", done.stderr);
-        for f in fragments {
-            assert!(done.stderr.contains(f), "{args:?}: stderr lacks {f:?}:\n{}", done.stderr);
-        }
+        expect_refused_run(&sb, &args, &fragments);
     }
     assert!(!sb.path().join("runs").exists(), "a refused run writes nothing");
+}
+
+/// `skyisles run ARGS` under the memory bound exits 2 and says every fragment.
+fn expect_refused_run<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(sb: &Sandbox, args: &[S], fragments: &[&str]) {
+    let done = sb.run_bounded(sb.skyisles().arg("run").args(args));
+    assert_eq!(done.code, Some(2), "{args:?}: stderr:\n{}", done.stderr);
+    for f in fragments {
+        assert!(done.stderr.contains(f), "{args:?}: stderr lacks {f:?}:\n{}", done.stderr);
+    }
 }
 
 /// Generation counts and migration settings at their type's limit are refused like
@@ -486,11 +491,7 @@ fn generation_counts_and_migration_settings_are_bounded() {
         (vec!["--migrants", "2000", "--population", "5000"], vec!["--migrants 2000", "at most 1024 per batch"]),
     ];
     for (args, fragments) in cases {
-        let done = sb.run_bounded(sb.skyisles().arg("run").args(&args));
-        assert_eq!(done.code, Some(2), "{args:?}: stderr:\n{}", done.stderr);
-        for f in fragments {
-            assert!(done.stderr.contains(f), "{args:?}: stderr lacks {f:?}:\n{}", done.stderr);
-        }
+        expect_refused_run(&sb, &args, &fragments);
     }
     assert!(!sb.path().join("runs").exists(), "a refused run writes nothing");
 }
