@@ -202,8 +202,9 @@ struct Coordinator<'a> {
     last_improvement: u64,
     /// Sync: the next completed-epoch count to process.
     next_epoch: u64,
-    /// Sync: the stop epoch, once decided (`u64::MAX` once stopping for another reason).
-    stop_epoch: Option<u64>,
+    /// Sync: no more epochs are processed (the stop was decided at an epoch boundary,
+    /// or the run is stopping for another reason).
+    epochs_closed: bool,
     /// Sync: the criterion met at the stop epoch, for the main loop to act on.
     pending_stop: Option<StopReason>,
     /// Sync: the best is that of the stop epoch; later reports do not change it.
@@ -334,7 +335,7 @@ async fn supervise(
             generation: 0,
             last_improvement: 0,
             next_epoch: 0,
-            stop_epoch: None,
+            epochs_closed: false,
             pending_stop: None,
             frozen: false,
             joined_at: None,
@@ -564,7 +565,7 @@ impl Coordinator<'_> {
 
     /// Synchronous runs: processes every epoch all waited-for islands have reported.
     fn process_epochs(&mut self, control: &mut ControlSender) -> anyhow::Result<()> {
-        while self.stop_epoch.is_none() {
+        while !self.epochs_closed {
             let epoch = self.next_epoch;
             let barrier: Vec<usize> = (0..self.slots.len()).filter(|&i| self.slots[i].in_barrier()).collect();
             if barrier.is_empty() || !barrier.iter().all(|&i| self.slots[i].epochs.contains_key(&epoch)) {
@@ -590,7 +591,7 @@ impl Coordinator<'_> {
             self.next_epoch = epoch + 1;
             if let Some(reason) = decision {
                 tracing::debug!(epoch, generation, %reason, "stop decided at an epoch boundary");
-                self.stop_epoch = Some(epoch);
+                self.epochs_closed = true;
                 self.pending_stop = Some(reason);
                 self.frozen = true;
                 break;
@@ -668,7 +669,7 @@ impl Coordinator<'_> {
     }
 
     fn island_died(&mut self, id: u32, control: &mut ControlSender) -> anyhow::Result<()> {
-        let stopping = self.stop_epoch.is_some() || self.stop_sent;
+        let stopping = self.epochs_closed || self.stop_sent;
         let respawn = self.config.respawn && !stopping;
         let slot = &mut self.slots[id as usize];
         slot.status = Status::Died;
@@ -742,9 +743,7 @@ impl Coordinator<'_> {
         control: &mut ControlSender,
         interrupts: &mut Interrupts,
     ) -> anyhow::Result<()> {
-        if self.stop_epoch.is_none() {
-            self.stop_epoch = Some(u64::MAX);
-        }
+        self.epochs_closed = true;
         self.stop_sent = true;
         control.stop()?;
         let stopped = Instant::now();
