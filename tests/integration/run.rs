@@ -1250,3 +1250,28 @@ fn an_out_path_that_is_a_file_is_refused_before_any_work() {
     assert_eq!(read_text(&file), "my file");
     assert_clean(&id);
 }
+
+/// `--constraints` and `--repair` choose the islands' constraint handling and repair
+/// (over a config file's), and refuse other values naming the flag.
+#[test]
+fn constraint_handling_and_repair_are_flags() {
+    let sb = Sandbox::new();
+    let config = sb.write("paper.toml", "constraints = \"paper\"\nrepair = true\n");
+    let id = run_id("flags");
+    let flags = ["--islands", "ga:1,pso:1", "--population", "8", "--max-generations", "5", "--quiet"];
+    let with = [&flags[..], &["--constraints", "feasibility", "--repair", "off", "--config", "paper.toml"]].concat();
+    run(&mut skyisles_run(&sb, &id, "out", &with)).expect_code(0);
+    let result = read_json(&sb.path().join("out/result.json"));
+    for island in result["run_config"]["islands"].as_array().unwrap() {
+        assert_eq!(island["constraints"], "feasibility", "{island}");
+        assert_eq!(island["repair"], false, "{island}");
+    }
+    run(&mut skyisles_run(&sb, &id, "file", &[&flags[..], &["--config", config.to_str().unwrap()]].concat()))
+        .expect_code(0);
+    let result = read_json(&sb.path().join("file/result.json"));
+    assert_eq!(result["run_config"]["islands"][0]["constraints"], "paper");
+    for (flag, value) in [("--constraints", "deb"), ("--repair", "yes")] {
+        run(sb.skyisles().args(["run", flag, value])).expect_code(2).stderr_has(&[flag, value]);
+    }
+    assert_clean(&id);
+}

@@ -226,8 +226,13 @@ impl RunConfig {
             pso.population = p;
         }
         let base = IslandConfig::default();
-        let constraints = file.constraints.unwrap_or(base.constraints);
-        let repair = file.repair.unwrap_or(base.repair);
+        // The flags override the file; clap has checked their values.
+        let constraints = match args.constraints.as_deref() {
+            Some("feasibility") => ConstraintHandling::Feasibility,
+            Some(_) => ConstraintHandling::Paper,
+            None => file.constraints.unwrap_or(base.constraints),
+        };
+        let repair = args.repair.as_deref().map_or(file.repair.unwrap_or(base.repair), |r| r == "on");
         let mut islands = Vec::with_capacity(names.len());
         for name in &names {
             let algorithm = match *name {

@@ -55,8 +55,17 @@ pub struct RunArgs {
     /// Population (swarm size) of every island [default: 100, or the config file's].
     #[arg(long, value_name = "N")]
     population: Option<usize>,
+    /// How infeasible solutions rank: `paper` (the seed's fitness of −1 for any
+    /// infeasible plan) or `feasibility` (Deb's rules) [default: paper, or the config
+    /// file's].
+    #[arg(long, value_name = "HANDLING", value_parser = ["paper", "feasibility"])]
+    constraints: Option<String>,
+    /// The speed repair of every new genome, `on` or `off` [default: on, or the config
+    /// file's].
+    #[arg(long, value_name = "ON|OFF", value_parser = ["on", "off"])]
+    repair: Option<String>,
     /// Run config file (TOML): [ga], [ipso], [pso], [init], [bcd] sections and
-    /// `constraints`/`repair` for what flags do not cover.
+    /// `constraints`/`repair` (the flags override them).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// ring, bi-ring, full, star, none, or edges like 0-1,1-2 [default: ring].
