@@ -1275,3 +1275,26 @@ fn constraint_handling_and_repair_are_flags() {
     }
     assert_clean(&id);
 }
+
+/// The default run finds a feasible plan at 30 dBW, where the seed's handling finds
+/// none. With this short budget (1500 generations) it reaches about two thirds of BCD's
+/// value (25.0–25.5 against 37.40 Mbit measured); the stated margin is 60 %.
+#[test]
+fn a_default_run_at_30_dbw_is_feasible_and_near_bcd() {
+    let sb = Sandbox::new();
+    let power = ["--set", "power.p_wpt_w=30 dBW"];
+    let summary = |done: skyisles_tests::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
+    let bcd = summary(
+        run(sb.skyisles().args(["run", "--algorithm", "bcd", "--json", "--out", "bcd"]).args(power)).expect_code(0),
+    );
+    let id = run_id("default30");
+    let flags = [&power[..], &["--max-generations", "1500", "--seed", "1", "--json"]].concat();
+    let islands = summary(run(&mut skyisles_run(&sb, &id, "islands", &flags)).expect_code(0));
+    assert_eq!(islands["feasible"], true, "{islands}");
+    let (ours, theirs) = (islands["delivered_mbit"].as_f64().unwrap(), bcd["delivered_mbit"].as_f64().unwrap());
+    assert!(ours >= 0.6 * theirs, "{ours} Mbit against BCD's {theirs}");
+    let paper = [&flags[..], &["--constraints", "paper"]].concat();
+    let seeds = summary(run(&mut skyisles_run(&sb, &id, "paper", &paper)).expect_code(0));
+    assert_eq!(seeds["feasible"], false, "the seed's handling finds nothing here: {seeds}");
+    assert_clean(&id);
+}

@@ -5,7 +5,7 @@
 //! The run config file (`--config FILE`, TOML) holds what flags do not cover:
 //!
 //! ```toml
-//! constraints = "paper"      # or "feasibility" (Deb's rules)
+//! constraints = "feasibility"  # default (Deb's rules), or "paper" (the seed's)
 //! repair = true              # the speed repair of every new genome
 //! [ga]                       # GaConfig: population, elite, crossover_rate, mutation_rate, mutation_u
 //! [ipso]                     # IpsoConfig: population, c1, c2, w_max, w_min, horizon, mutation_rate, …
@@ -230,7 +230,9 @@ impl RunConfig {
         let constraints = match args.constraints.as_deref() {
             Some("feasibility") => ConstraintHandling::Feasibility,
             Some(_) => ConstraintHandling::Paper,
-            None => file.constraints.unwrap_or(base.constraints),
+            // Deb's rules by default: measured as good as the seed's handling at 40 dBW
+            // and the only one that finds feasible plans at 30–34 dBW (README).
+            None => file.constraints.unwrap_or(ConstraintHandling::Feasibility),
         };
         let repair = args.repair.as_deref().map_or(file.repair.unwrap_or(base.repair), |r| r == "on");
         let mut islands = Vec::with_capacity(names.len());

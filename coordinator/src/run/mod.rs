@@ -55,9 +55,9 @@ pub struct RunArgs {
     /// Population (swarm size) of every island [default: 100, or the config file's].
     #[arg(long, value_name = "N")]
     population: Option<usize>,
-    /// How infeasible solutions rank: `paper` (the seed's fitness of −1 for any
-    /// infeasible plan) or `feasibility` (Deb's rules) [default: paper, or the config
-    /// file's].
+    /// How infeasible solutions rank: `feasibility` (Deb's rules) or `paper` (the
+    /// seed's fitness of −1 for any infeasible plan) [default: feasibility, or the
+    /// config file's].
     #[arg(long, value_name = "HANDLING", value_parser = ["paper", "feasibility"])]
     constraints: Option<String>,
     /// The speed repair of every new genome, `on` or `off` [default: on, or the config
