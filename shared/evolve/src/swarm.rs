@@ -29,6 +29,10 @@
 //! as the seed). A bound of 0.1 keeps IPSO's early, high-inertia swarm near the
 //! feasible set; the crate README records what it measured at 30, 34 and 40 dBW.
 //!
+//! Velocities that decay below the smallest normal float are set to zero, in the
+//! algorithm itself (deterministic and portable, unlike the CPU's flush-to-zero mode):
+//! a converged swarm otherwise spends much of its time on subnormal arithmetic.
+//!
 //! Migration: an immigrant that replaces a particle becomes its position and its
 //! personal best, and the particle's velocity is reset to zero (v_0 = 0, as for a
 //! new particle): the old velocity pointed away from a point it no longer holds.
@@ -368,7 +372,10 @@ impl Population for Swarm {
                 let r1: f64 = rng.random();
                 let r2: f64 = rng.random();
                 let next = w * *v + params.c1 * r1 * (pbest - *x) + params.c2 * r2 * (gbest - *x);
-                *v = next.clamp(-vmax, vmax);
+                // A velocity that has decayed below the normal range is zero: subnormal
+                // arithmetic is slow on every CPU, and the step it makes is nothing.
+                let next = next.clamp(-vmax, vmax);
+                *v = if next.abs() < f64::MIN_POSITIVE { 0.0 } else { next };
                 *x += *v;
             }
             ctx.adjust(problem, &mut p.position);
@@ -450,6 +457,24 @@ mod tests {
         let mid = 0.9 - 0.8 * (1234.0f64 / 6000.0).sqrt();
         assert_eq!(w.at(1234), mid);
         assert_eq!(PsoConfig::default().params().inertia.at(5000), 0.7298);
+    }
+
+    #[test]
+    fn a_converged_swarm_holds_no_subnormal_velocities() {
+        use crate::benchmarks::{Benchmark, TestFunction};
+        use crate::island::{Island, IslandConfig};
+        use crate::registry::AlgorithmConfig;
+        let p = Benchmark::new(TestFunction::Sphere, 4);
+        let mut config = AlgorithmConfig::by_name("pso").unwrap();
+        config.set_population(10);
+        let mut island = Island::new(&p, IslandConfig::with_algorithm(config), 3, 0).unwrap();
+        for _ in 0..4000 {
+            island.step(&p);
+        }
+        let swarm = island.population().as_any().downcast_ref::<Swarm>().unwrap();
+        let velocities = || swarm.state.particles.iter().flat_map(|q| q.velocity.iter());
+        assert!(velocities().all(|v| *v == 0.0 || v.abs() >= f64::MIN_POSITIVE));
+        assert!(velocities().any(|v| *v == 0.0), "the swarm has converged");
     }
 
     #[test]
