@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use skyisles_evolve::{IslandConfig, MAX_GENERATIONS, UavInit, UavProblem, check_population_genes};
+use skyisles_evolve::{IslandConfig, MAX_GENERATIONS, Split, UavInit, UavProblem, check_population_genes};
 use skyisles_model::{Model, Scenario};
 use skyisles_transport::{MAX_ISLANDS, RunId, Sizing, TransportError};
 use thiserror::Error;
@@ -51,6 +51,9 @@ pub struct WorkerPlan {
     pub scenario_toml: String,
     /// Heuristic initialization of the UAV problem.
     pub init: UavInit,
+    /// How the islands choose the time splits.
+    #[serde(default)]
+    pub split: Split,
     /// Every island's configuration; island `i` runs `islands[i]`.
     pub islands: Vec<IslandConfig>,
     /// The run seed; island `i` draws from the stream (seed, i).
@@ -87,7 +90,7 @@ impl WorkerPlan {
     /// The optimization problem every island of the run solves.
     pub fn problem(&self) -> Result<UavProblem, String> {
         let model = Model::new(&self.scenario()?).map_err(|e| format!("scenario: {e:?}"))?;
-        Ok(UavProblem::from_model(model, self.init))
+        Ok(UavProblem::from_model(model, self.init).with_split(self.split))
     }
 
     /// Islands `island` sends to.

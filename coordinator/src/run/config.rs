@@ -7,6 +7,7 @@
 //! ```toml
 //! constraints = "feasibility"  # default (Deb's rules), or "paper" (the seed's)
 //! repair = true              # the speed repair of every new genome
+//! split = "genome"           # or "exact": each new trajectory's optimal δ (docs/model.md §13)
 //! [ga]                       # GaConfig: population, elite, crossover_rate, mutation_rate, mutation_u
 //! [ipso]                     # IpsoConfig: population, c1, c2, w_max, w_min, horizon, mutation_rate, …
 //! [pso]                      # PsoConfig: population, c1, c2, inertia, velocity_limit
@@ -29,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{
     AlgorithmConfig, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS, MAX_TIME_LIMIT,
-    PsoConfig, Replacement, Selection, StopCriteria, Topology, UavInit, check_population_genes,
+    PsoConfig, Replacement, Selection, Split, StopCriteria, Topology, UavInit, check_population_genes,
 };
 use skyisles_transport::{MAX_ISLANDS, MAX_MIGRANTS_PER_BATCH, RunId};
 use skyisles_worker::Migration;
@@ -58,6 +59,8 @@ pub struct RunConfig {
     pub islands: Vec<IslandConfig>,
     /// Heuristic initialization.
     pub init: UavInit,
+    /// How the islands choose the time splits.
+    pub split: Split,
     /// How the islands exchange migrants.
     pub migration: Migration,
     /// Global stop criteria (target in the objective's units, −Mbit).
@@ -70,6 +73,8 @@ pub struct RunConfig {
     pub out: PathBuf,
     /// Restart dead islands from their checkpoints.
     pub respawn: bool,
+    /// Polish the islands' best with BCD before reporting it.
+    pub polish: bool,
     /// Wait for workers started by hand instead of starting them.
     pub external_workers: bool,
     /// How long an island's worker may take to send its first report (from its start,
@@ -91,6 +96,7 @@ pub struct RunConfig {
 struct ConfigFile {
     constraints: Option<ConstraintHandling>,
     repair: Option<bool>,
+    split: Option<Split>,
     ga: Option<toml::Table>,
     ipso: Option<toml::Table>,
     pso: Option<toml::Table>,
@@ -235,6 +241,15 @@ impl RunConfig {
             None => file.constraints.unwrap_or(ConstraintHandling::Feasibility),
         };
         let repair = args.repair.as_deref().map_or(file.repair.unwrap_or(base.repair), |r| r == "on");
+        let split = match args.split.as_deref() {
+            Some(s) => s.parse::<Split>().map_err(input_error)?,
+            None => file.split.unwrap_or_default(),
+        };
+        if split == Split::Exact && !repair {
+            return Err(input_error(
+                "--split exact: the exact split is written by the repair; it needs --repair on (and `repair = true`)",
+            ));
+        }
         let mut islands = Vec::with_capacity(names.len());
         for name in &names {
             let algorithm = match *name {
@@ -321,6 +336,7 @@ impl RunConfig {
             island_spec,
             islands,
             init: file.init.unwrap_or_default(),
+            split,
             migration: Migration {
                 topology,
                 interval: migration_interval,
@@ -334,6 +350,7 @@ impl RunConfig {
             run_id,
             out,
             respawn: args.respawn,
+            polish: !args.no_polish,
             external_workers: args.external_workers,
             join_timeout,
             bcd,

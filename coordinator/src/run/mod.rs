@@ -21,6 +21,7 @@ pub mod bcd;
 mod config;
 mod display;
 mod outputs;
+mod polish;
 mod supervise;
 
 pub(crate) use supervise::die_with_parent;
@@ -64,8 +65,13 @@ pub struct RunArgs {
     /// file's].
     #[arg(long, value_name = "ON|OFF", value_parser = ["on", "off"])]
     repair: Option<String>,
+    /// How the islands choose the time splits δ: `genome` (evolved as genes, the seed's
+    /// encoding) or `exact` (each new trajectory's optimal δ, written into its genes;
+    /// needs the repair on) [default: genome, or the config file's].
+    #[arg(long, value_name = "SPLIT", value_parser = ["genome", "exact"])]
+    split: Option<String>,
     /// Run config file (TOML): [ga], [ipso], [pso], [init], [bcd] sections and
-    /// `constraints`/`repair` (the flags override them).
+    /// `constraints`/`repair`/`split` (the flags override them).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// ring, bi-ring, full, star, none, or edges like 0-1,1-2 [default: ring].
@@ -120,6 +126,11 @@ pub struct RunArgs {
     /// Restart a worker that dies from its island's last checkpoint.
     #[arg(long)]
     respawn: bool,
+    /// Report the islands' best as they found it, without the final polish (BCD's
+    /// convex blocks from that plan; the result is the polished plan only when it is
+    /// better).
+    #[arg(long)]
+    no_polish: bool,
     /// Run id naming the run's shared memory [default: UTC time and process id].
     #[arg(long, value_name = "ID")]
     run_id: Option<String>,

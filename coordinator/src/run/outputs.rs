@@ -85,6 +85,19 @@ impl Summary {
                 r.evaluations,
                 r.wall_time_s
             );
+            if let Some(p) = &r.polish {
+                let islands =
+                    if p.islands_feasible { format!("{:.6} Mbit", p.islands_mbit) } else { "infeasible".into() };
+                let _ = match (&p.note, p.applied) {
+                    (_, true) => writeln!(
+                        text,
+                        "polish: islands' best {islands} → {:.6} Mbit ({:.2} s)",
+                        r.delivered_mbit, p.wall_time_s
+                    ),
+                    (Some(note), false) => writeln!(text, "polish: not applied ({note}); islands' best {islands}"),
+                    (None, false) => writeln!(text, "polish: not applied; islands' best {islands}"),
+                };
+            }
             if !self.lost.is_empty() {
                 let _ = writeln!(text, "lost islands: {:?}", self.lost);
             }

@@ -278,6 +278,7 @@ async fn supervise(
         secret: skyisles_transport::RunSecret::generate()?,
         scenario_toml: WorkerPlan::scenario_to_toml(model.scenario()).map_err(|e| anyhow::anyhow!(e))?,
         init: config.init,
+        split: config.split,
         islands: config.islands.clone(),
         seed: config.seed,
         migration: config.migration.clone(),
@@ -916,13 +917,21 @@ impl Coordinator<'_> {
             self.slots.iter().filter_map(|s| s.final_report.as_ref().or(s.last.as_ref())).map(|p| p.evaluations).sum()
         };
         let run_config = serde_json::to_value(self.config).context("serializing the run config")?;
+        // An interrupted run reports at once what the islands have.
+        let (solution, polished) = if self.config.polish && !interrupted {
+            let (solution, summary) = super::polish::polish(model, model.decode(&best.genome), &self.config.bcd);
+            tracing::info!(applied = summary.applied, seconds = summary.wall_time_s, "final polish");
+            (solution, Some(summary))
+        } else {
+            (model.decode(&best.genome), None)
+        };
         let mut result = RunResult::evaluated(
             model,
             "islands",
             source,
             run_config,
             self.config.seed,
-            model.decode(&best.genome),
+            solution,
             stop_reason,
             self.generation,
             best.generation,
@@ -931,6 +940,7 @@ impl Coordinator<'_> {
         );
         result.islands = islands;
         result.interrupted = interrupted;
+        result.polish = polished;
         let history = outputs::history_rows(&self.plan, up_to);
         let migrations = outputs::migration_rows(&self.plan, up_to);
         let config = self.config;

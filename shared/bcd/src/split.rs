@@ -121,8 +121,13 @@ impl SplitLp {
     /// Solves the LP for `goal` with relative margin `margin`; the ratios, clamped to
     /// [0, 1]. `None` when the bits goal has no feasible point (or the solver fails).
     pub fn solve(&self, goal: Goal, margin: f64) -> Option<Vec<f64>> {
+        self.solve_to(goal, margin, Conic::DEFAULT_TOLERANCE)
+    }
+
+    /// [`SplitLp::solve`] with the solver's feasibility and gap tolerance `tolerance`.
+    pub fn solve_to(&self, goal: Goal, margin: f64, tolerance: f64) -> Option<Vec<f64>> {
         let n = self.bits_d.len();
-        let mut c = Conic::default();
+        let mut c = Conic::with_tolerance(tolerance);
         let delta: Vec<usize> = (0..n).map(|_| c.var()).collect();
         let theta = match goal {
             Goal::Bits => {
@@ -363,5 +368,100 @@ mod tests {
         let lp = SplitLp::new(&m, &w);
         assert!(lp.solve(Goal::Bits, 1e-9).is_none());
         assert!(lp.solve(Goal::Feasibility, 0.0).is_some());
+    }
+
+    /// The model's exact split (`skyisles_model::split`, a bounded simplex method) against
+    /// clarabel's interior-point optimum of the same LP, on 1000 random trajectories and
+    /// scenarios: feasible and infeasible ones, both energy forms, every constraint
+    /// binding somewhere.
+    #[test]
+    fn exact_split_equals_clarabel_on_random_trajectories() {
+        use rand::{Rng, SeedableRng};
+        use skyisles_model::SplitStatus;
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(20261215);
+        let mut seen = std::collections::BTreeMap::<String, usize>::new();
+        for case in 0..1000 {
+            let dbw = rng.random_range(26.0..46.0);
+            let demand = 10f64.powf(rng.random_range(5.5..8.0));
+            let cache = rng.random_range(0.0..0.6);
+            let form = if case % 4 == 3 { "causal" } else { "total" };
+            let flight = [10.0, 20.0, 30.0][case % 3];
+            // Every fourth case a weak GBS and a strong cache transmitter, so that the
+            // relay row binds too.
+            let (p_s, p_u) = if case % 4 == 1 {
+                (10f64.powf(rng.random_range(-6.0..-3.0)), 10f64.powf(rng.random_range(-2.0..0.5)))
+            } else {
+                (0.0398107, 5e-3)
+            };
+            let m = scenario(&[
+                &format!("power.p_s_w={p_s}"),
+                &format!("power.p_u_w={p_u}"),
+                &format!("power.p_wpt_w=\"{dbw} dBW\""),
+                &format!("link.demand_bits={demand}"),
+                &format!("link.cache_fraction={cache}"),
+                &format!("link.energy=\"{form}\""),
+                &format!("time.flight_s={flight}"),
+            ]);
+            // The straight path with noise of a random spread, half of them repaired to
+            // the speed limit.
+            let spread = rng.random_range(0.0..0.3);
+            let mut genome = m.straight_genome(0.5);
+            for g in &mut genome {
+                *g = (*g + spread * (rng.random::<f64>() - 0.5)).clamp(0.0, 1.0);
+            }
+            if case % 2 == 0 {
+                m.repair_genome(&mut genome);
+            }
+            let w = m.decode(&genome).waypoints;
+            let terms = m.split_terms(&w);
+            let mut delta = vec![0.5; m.slots()];
+            let status = terms.solve(&mut delta);
+            *seen.entry(format!("{status:?}")).or_default() += 1;
+
+            let lp = SplitLp::new(&m, &w);
+            let clarabel = |lp: &SplitLp| {
+                lp.solve_to(Goal::Bits, 0.0, 1e-12).map(|x| x.iter().zip(&lp.bits_d).map(|(d, b)| d * b).sum::<f64>())
+            };
+            match status {
+                SplitStatus::Optimal | SplitStatus::DemandUnmet => {
+                    let ours = terms.delivered(&delta);
+                    // Without the demand row the LP is feasible; its optimum is ours.
+                    let reference = clarabel(&SplitLp { demand: 0.0, ..lp.clone() })
+                        .unwrap_or_else(|| panic!("case {case}: clarabel found no optimum"));
+                    let scale = reference.abs().max(1.0);
+                    assert!(
+                        (ours - reference).abs() <= 1e-9 * scale,
+                        "case {case} ({status:?}): exact {ours} vs clarabel {reference} ({:e} relative)",
+                        (ours - reference) / scale
+                    );
+                    // Feasible when it says so, by the model's own check (the speed slack
+                    // aside: a random path may be too fast, which no δ changes).
+                    let r = m.evaluate(&Solution { waypoints: w.clone(), delta: delta.clone() });
+                    let met = |s: f64, sc: f64| s >= -skyisles_model::FEASIBILITY_TOLERANCE * sc;
+                    assert!(met(r.slack.relay, r.slack_scale.relay), "case {case}: relay {:?}", r.slack);
+                    assert!(met(r.slack.energy, r.slack_scale.energy), "case {case}: energy {:?}", r.slack);
+                    assert_eq!(
+                        met(r.slack.demand, r.slack_scale.demand),
+                        status == SplitStatus::Optimal,
+                        "case {case}: demand {:?}",
+                        r.slack
+                    );
+                    // Away from the demand's edge clarabel agrees whether it is met.
+                    if (ours - lp.demand).abs() > 1e-6 * lp.bit_scale {
+                        assert_eq!(clarabel(&lp).is_some(), status == SplitStatus::Optimal, "case {case}");
+                    }
+                }
+                SplitStatus::EnergyUnmet => {
+                    assert!(delta.iter().all(|&d| d == 0.5), "case {case}: δ written");
+                    assert!(lp.solve_to(Goal::Bits, 0.0, 1e-12).is_none(), "case {case}: clarabel found a point");
+                    assert!(lp.net0.iter().sum::<f64>() < 0.0 || lp.form == EnergyForm::Causal, "case {case}");
+                }
+                SplitStatus::Unsolved => panic!("case {case}: the simplex method hit its bound"),
+            }
+        }
+        // Every outcome occurred.
+        for status in ["Optimal", "DemandUnmet", "EnergyUnmet"] {
+            assert!(seen.get(status).copied().unwrap_or(0) >= 20, "too few {status}: {seen:?}");
+        }
     }
 }

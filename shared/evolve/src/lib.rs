@@ -72,4 +72,4 @@ pub use problem::{ConstraintHandling, Evaluation, Individual, Problem, Score};
 pub use registry::AlgorithmConfig;
 pub use stop::{StopCriteria, StopReason, StopTracker};
 pub use swarm::{Inertia, IpsoConfig, PsoConfig, Swarm};
-pub use uav::{UavInit, UavProblem, v_shape_solution};
+pub use uav::{Split, UavInit, UavProblem, v_shape_solution};

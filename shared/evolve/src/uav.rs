@@ -5,7 +5,8 @@
 //! - violation and feasibility: the model's [`Fitness::violation`] and
 //!   [`Fitness::feasible`];
 //! - seed fitness (for `paper` handling): the model's [`Fitness::paper`];
-//! - repair: the model's speed repair of the trajectory;
+//! - repair: the model's speed repair of the trajectory, then (with [`Split::Exact`])
+//!   the exact time split of the repaired trajectory written into the δ genes;
 //! - initialization: the seed's heuristic, every gene drawn from N(υ_mean, σ_υ²)
 //!   around the straight start-to-end path with constant δ, clamped to `[0, 1]`;
 //!   optionally ([`UavInit`]) a per-member mean δ from a range and a share of the
@@ -89,11 +90,36 @@ impl UavInit {
     }
 }
 
+/// How the islands choose the time splits δ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Split {
+    /// δ are genes like the waypoints, evolved by the algorithm (the seed's encoding).
+    #[default]
+    Genome,
+    /// After the repair, every new genome's δ genes are replaced by the exact optimum
+    /// for its trajectory (docs/model.md §13; Lamarckian: the genome keeps them), so the
+    /// search is over trajectories.
+    Exact,
+}
+
+impl std::str::FromStr for Split {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "genome" => Ok(Split::Genome),
+            "exact" => Ok(Split::Exact),
+            other => Err(format!("unknown split {other:?} (expected genome or exact)")),
+        }
+    }
+}
+
 /// The UAV problem of a scenario.
 #[derive(Debug, Clone)]
 pub struct UavProblem {
     model: Model,
     init: UavInit,
+    split: Split,
     /// υ_mean: the straight path's genome.
     straight: Vec<f64>,
     /// The V-shaped path's genome (its δ genes are overwritten per member).
@@ -117,7 +143,18 @@ impl UavProblem {
         let noise = Normal::new(0.0, sigma(init.sigma)).expect("a non-negative finite σ");
         let v_noise =
             Normal::new(0.0, sigma(init.v_shape_sigma.unwrap_or(init.sigma))).expect("a non-negative finite σ");
-        Self { model, init, straight, v_shape, noise, v_noise }
+        Self { model, init, split: Split::Genome, straight, v_shape, noise, v_noise }
+    }
+
+    /// The same problem with the time splits chosen by `split`.
+    pub fn with_split(mut self, split: Split) -> Self {
+        self.split = split;
+        self
+    }
+
+    /// How the time splits are chosen.
+    pub fn split(&self) -> Split {
+        self.split
     }
 
     /// The model evaluated.
@@ -169,6 +206,10 @@ impl Problem for UavProblem {
 
     fn repair(&self, genome: &mut [f64]) {
         self.model.repair_genome(genome);
+        if self.split == Split::Exact {
+            // A trajectory no δ makes energy-feasible keeps its genes.
+            self.model.split_genome(genome);
+        }
     }
 
     fn initial(&self, rng: &mut dyn RngCore) -> Vec<f64> {
@@ -270,6 +311,28 @@ mod tests {
         p.model().repair_genome(&mut expected);
         p.repair(&mut g);
         assert_eq!(g, expected);
+    }
+
+    #[test]
+    fn exact_split_repairs_then_writes_the_best_delta() {
+        let mut scenario = Scenario::default();
+        scenario.power.p_wpt_w = 10f64.powf(3.4); // 34 dBW
+        let p = UavProblem::new(&scenario).unwrap().with_split(Split::Exact);
+        let mut rng = Pcg64::seed_from_u64(4);
+        let mut g: Vec<f64> = p
+            .straight_genome()
+            .iter()
+            .map(|m| (m + 0.05 * rand::Rng::random::<f64>(&mut rng)).clamp(0.0, 1.0))
+            .collect();
+        let mut expected = g.clone();
+        p.model().repair_genome(&mut expected);
+        let before = p.evaluate(&expected);
+        p.model().split_genome(&mut expected);
+        p.repair(&mut g);
+        assert_eq!(g, expected);
+        let after = p.evaluate(&g);
+        assert!(after.feasible, "{after:?}");
+        assert!(!before.feasible || after.objective <= before.objective, "{before:?} → {after:?}");
     }
 
     #[test]

@@ -1,7 +1,8 @@
-//! One evaluation of the fitness (the algorithms' hot path) at N = 40 and N = 140.
+//! One evaluation of the fitness (the algorithms' hot path) at N = 40 and N = 140, and
+//! one exact split.
 #![allow(missing_docs)] // criterion's macros generate undocumented items
 
-use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, BenchmarkId, Criterion, criterion_group, criterion_main};
 use skyisles_model::{Model, Scenario, ScenarioBuilder};
 use std::hint::black_box;
 
@@ -23,6 +24,26 @@ fn fitness(c: &mut Criterion) {
         });
         group.bench_with_input(BenchmarkId::new("report N", n), &solution, |bench, s| {
             bench.iter(|| model.evaluate(black_box(s)))
+        });
+        // The exact split of the genome's trajectory (coefficients and simplex), written
+        // into a copy of its δ genes.
+        group.bench_with_input(BenchmarkId::new("split N", n), &genome, |bench, g| {
+            bench.iter_batched_ref(|| g.clone(), |g| model.split_genome(black_box(g)), BatchSize::SmallInput)
+        });
+    }
+    group.finish();
+    // The split where the relay row binds too (a weak GBS, a strong cache transmitter),
+    // so the simplex method runs rather than the greedy rule alone.
+    let mut group = c.benchmark_group("split-relay-binds");
+    for flight_s in [20.0, 70.0] {
+        let mut b = ScenarioBuilder::new(Scenario::default());
+        for set in [format!("time.flight_s={flight_s}"), "power.p_s_w=1e-5".into(), "power.p_u_w=1.0".into()] {
+            b.set(&set).unwrap();
+        }
+        let model = Model::new(&b.build().unwrap()).unwrap();
+        let genome: Vec<f64> = (0..model.genome_len()).map(|i| 0.5 + 0.4 * ((i as f64) * 0.37).sin()).collect();
+        group.bench_with_input(BenchmarkId::new("N", model.slots()), &genome, |bench, g| {
+            bench.iter_batched_ref(|| g.clone(), |g| model.split_genome(black_box(g)), BatchSize::SmallInput)
         });
     }
     group.finish();

@@ -21,6 +21,7 @@ pub mod propulsion;
 pub mod repair;
 pub mod scenario;
 pub mod solution;
+pub mod split;
 pub mod units;
 
 pub use diagnose::Impossibility;
@@ -28,3 +29,4 @@ pub use model::{FEASIBILITY_TOLERANCE, Fitness, Model, Report, Slacks, Slot, Slo
 pub use propulsion::RotorPower;
 pub use scenario::{Doppler, EnergyForm, Lambda1, PRESETS, Scenario, ScenarioBuilder, ScenarioError, ScenarioErrors};
 pub use solution::{Solution, SolutionError};
+pub use split::{SplitStatus, SplitTerms};

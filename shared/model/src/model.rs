@@ -432,7 +432,7 @@ impl Model {
             rate_d: bits_d_full / self.slot_s,
             bits_u: delta * bits_u_full,
             bits_d: delta * bits_d_full,
-            e_harvest: self.harvest * (1.0 - delta) * gain_su,
+            e_harvest: self.harvest_with(gain_su, delta),
             e_fly: self.fly * self.rotor.power(speed),
             e_back: delta * self.e_back,
             e_cache: delta * self.e_cache,
@@ -440,9 +440,37 @@ impl Model {
         (slot, outside)
     }
 
+    /// E_h^i (M18) from the path gain d_su^{−α} and δ_i.
+    #[inline(always)]
+    fn harvest_with(&self, gain_su: f64, delta: f64) -> f64 {
+        self.harvest * (1.0 - delta) * gain_su
+    }
+
+    /// Slot i at δ = 1 and its harvest E_h^i at δ = 0, with the batch's fast forms where
+    /// they apply, as [`Model::fitness`] computes them (for [`crate::split`]).
+    #[inline(always)]
+    pub(crate) fn slot_extremes(&self, from: [f64; 2], to: [f64; 2]) -> (Slot, f64) {
+        let (mut s, outside) =
+            self.slot_with(from, to, 1.0, bessel::j0_series, |snr| self.bits_per_rate * fastmath::ln(1.0 + snr));
+        if outside {
+            s = self.slot(from, to, 1.0);
+        }
+        (s, self.harvest_with(self.path_gain(self.dist_sq(from, self.gbs)), 0.0))
+    }
+
+    /// τξ, the relay slack at δ = 0 [bit].
+    pub(crate) fn relay_base(&self) -> f64 {
+        self.relay_base
+    }
+
+    /// ξ [bit].
+    pub(crate) fn demand(&self) -> f64 {
+        self.demand
+    }
+
     /// Waypoint `j` (0 = γ_I, N = γ_F) of a genome.
     #[inline(always)]
-    fn genome_waypoint(&self, genome: &[f64], j: usize) -> [f64; 2] {
+    pub(crate) fn genome_waypoint(&self, genome: &[f64], j: usize) -> [f64; 2] {
         if j == 0 {
             self.start
         } else if j == self.n {

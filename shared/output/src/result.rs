@@ -43,6 +43,29 @@ pub struct RunResult {
     pub islands: Vec<IslandSummary>,
     /// Whether the run was interrupted (Ctrl-C / SIGTERM).
     pub interrupted: bool,
+    /// The local polish of the islands' best (islands runs; absent for BCD and older
+    /// results).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polish: Option<PolishSummary>,
+}
+
+/// What the final polish (BCD from the islands' best) did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolishSummary {
+    /// Σ D_d of the islands' best before the polish [Mbit] (0 when infeasible).
+    pub islands_mbit: f64,
+    /// Whether the islands' best was feasible.
+    pub islands_feasible: bool,
+    /// Whether the polished solution replaced it (feasible, and better or newly
+    /// feasible); otherwise the result is the islands' best.
+    pub applied: bool,
+    /// Outer BCD iterations of the polish.
+    pub iterations: u64,
+    /// Wall time of the polish [s].
+    pub wall_time_s: f64,
+    /// Why it was not applied, when it was not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
 /// The end state of one island.
@@ -107,6 +130,7 @@ impl RunResult {
             wall_time_s,
             islands: Vec::new(),
             interrupted: false,
+            polish: None,
         }
     }
 }

@@ -1,0 +1,106 @@
+//! The final polish of an islands run: BCD's convex blocks (`skyisles_bcd::polish`,
+//! the exact time split and the SCA trajectory step) started from the islands' best.
+//! The islands find the basin; the convex method climbs to its top. The result is the
+//! polished plan only when it is feasible and at least as good, so a polish never makes
+//! a run's answer worse.
+
+use std::time::Instant;
+
+use skyisles_bcd::BcdOptions;
+use skyisles_model::{Model, Solution};
+use skyisles_output::result::PolishSummary;
+
+/// The better of `best` and its polish, and what the polish did.
+pub fn polish(model: &Model, best: Solution, options: &BcdOptions) -> (Solution, PolishSummary) {
+    let before = model.fitness_of(&best);
+    let started = Instant::now();
+    let outcome = skyisles_bcd::polish(model, &best, options);
+    let mut summary = PolishSummary {
+        islands_mbit: if before.feasible { before.delivered_bits * 1e-6 } else { 0.0 },
+        islands_feasible: before.feasible,
+        applied: false,
+        iterations: 0,
+        wall_time_s: 0.0,
+        note: None,
+    };
+    let solution = match outcome {
+        Ok(o) => {
+            summary.iterations = (o.feasibility_iterations + o.iterations) as u64;
+            let better = o.report.feasible && (!before.feasible || o.report.delivered_bits >= before.delivered_bits);
+            if better {
+                summary.applied = true;
+                o.solution
+            } else {
+                summary.note = Some(format!(
+                    "the polished plan ({:.6} Mbit, {}) is not better",
+                    o.report.delivered_mbit,
+                    if o.report.feasible { "feasible" } else { "infeasible" }
+                ));
+                best
+            }
+        }
+        Err(e) => {
+            summary.note = Some(e.to_string());
+            best
+        }
+    };
+    summary.wall_time_s = started.elapsed().as_secs_f64();
+    (solution, summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use skyisles_model::{Scenario, ScenarioBuilder};
+
+    fn model(sets: &[&str]) -> Model {
+        let mut b = ScenarioBuilder::new(Scenario::default());
+        for s in sets {
+            b.set(s).unwrap();
+        }
+        Model::new(&b.build().unwrap()).unwrap()
+    }
+
+    #[test]
+    fn a_feasible_plan_only_gets_better() {
+        let m = model(&[]);
+        let start = m.straight_solution(0.5);
+        let before = m.fitness_of(&start);
+        let (after, summary) = polish(&m, start, &BcdOptions::default());
+        let after = m.fitness_of(&after);
+        assert!(summary.applied && after.feasible, "{summary:?}");
+        assert!(
+            after.delivered_bits > before.delivered_bits * 1.01,
+            "{} → {}",
+            before.delivered_bits,
+            after.delivered_bits
+        );
+        assert_eq!(summary.islands_mbit, before.delivered_bits * 1e-6);
+    }
+
+    #[test]
+    fn an_infeasible_plan_is_made_feasible() {
+        // At 30 dBW no straight path is feasible; the polish's feasibility phase fixes it.
+        let m = model(&["power.p_wpt_w=\"30 dBW\""]);
+        let start = m.straight_solution(0.5);
+        assert!(!m.fitness_of(&start).feasible);
+        let (after, summary) = polish(&m, start, &BcdOptions::default());
+        assert!(m.fitness_of(&after).feasible && summary.applied && !summary.islands_feasible, "{summary:?}");
+    }
+
+    #[test]
+    fn a_polish_that_cannot_help_keeps_the_plan() {
+        // One outer iteration from a plan BCD has already converged on cannot beat it by
+        // much, and whatever it returns is never worse.
+        let m = model(&[]);
+        let options = BcdOptions { multi_start: false, ..BcdOptions::default() };
+        let optimum = skyisles_bcd::solve(&m, &options).unwrap().solution;
+        let value = m.fitness_of(&optimum).delivered_bits;
+        let (after, summary) = polish(&m, optimum.clone(), &BcdOptions { max_iterations: 1, ..options });
+        assert!(m.fitness_of(&after).delivered_bits >= value, "{summary:?}");
+        if !summary.applied {
+            assert_eq!(after, optimum);
+            assert!(summary.note.is_some());
+        }
+    }
+}

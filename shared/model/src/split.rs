@@ -1,0 +1,557 @@
+//! The exact time split: for a fixed trajectory, the ratios δ that deliver the most bits
+//! (docs/model.md §13).
+//!
+//! With the waypoints fixed, every step, speed, ζ_i and rate is fixed, and each slot's
+//! bits and energy are affine in its δ_i (M17, M18, M25): with a_i = D_d^i(1),
+//! u_i = D_u^i(1), h_i = E_h^i(0), f_i = E_fly^i and c_i = E_back^i(1) + E_cach^i(1),
+//!
+//! ```text
+//! maximize   Σ a_i δ_i
+//! subject to Σ (a_i − u_i) δ_i ≤ τξ                         relay (M28)
+//!            Σ_{i ∈ P} (h_i + c_i) δ_i ≤ Σ_{i ∈ P} (h_i − f_i) energy (M30: P = all slots;
+//!                                                           M31: every prefix 1..n)
+//!            0 ≤ δ_i ≤ 1
+//! ```
+//!
+//! and the demand (M29), Σ a_i δ_i ≥ ξ, holds for some δ exactly when it holds at the
+//! optimum, so it is checked there instead of being a row. The coefficients are the
+//! model's own per-slot values ([`Model::split_terms`]), so no formula is written here.
+//!
+//! Every energy weight h_i + c_i is ≥ 0 and τξ ≥ 0, so δ = 0 minimizes every row: the
+//! program is feasible exactly when the energy rows hold at δ = 0, and then δ = 0 is a
+//! feasible vertex. [`SplitTerms::solve`] starts there and runs the primal simplex method
+//! with bounded variables (Dantzig's pricing, Bland's rule once pivots stall, so it
+//! cannot cycle) on m = 2 rows (total energy) or N + 1 (causal), with a dense basis
+//! inverse. At the end the basic values are recomputed from the basis by Gaussian
+//! elimination, so the product-form updates leave no drift. Each pivot costs O(m N);
+//! with two rows a split of N = 40 slots takes a few microseconds, against milliseconds
+//! for an interior-point solver.
+//!
+//! The rows are scaled by the model's slack scales (ξ for the bits, Σ E_con at δ = 1 for
+//! the energy), so the tolerances below are relative ones.
+
+use crate::model::{FEASIBILITY_TOLERANCE, Model};
+use crate::scenario::EnergyForm;
+
+/// A reduced cost counts as improving above this (scaled units).
+const COST_TOLERANCE: f64 = 1e-12;
+/// A basic variable limits a step only through a pivot entry above this.
+const PIVOT_TOLERANCE: f64 = 1e-11;
+
+/// The linear program of one trajectory's split: the model's per-slot coefficients.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SplitTerms {
+    /// a_i = D_d^i at δ_i = 1 \[bit\].
+    pub bits_d: Vec<f64>,
+    /// u_i = D_u^i at δ_i = 1 \[bit\].
+    pub bits_u: Vec<f64>,
+    /// h_i = E_h^i at δ_i = 0 \[J\].
+    pub harvest: Vec<f64>,
+    /// f_i = E_fly^i \[J\].
+    pub fly: Vec<f64>,
+    /// c_i = E_back^i + E_cach^i at δ_i = 1 \[J\] (the same in every slot).
+    pub circuit: f64,
+    /// τξ \[bit\].
+    pub relay_base: f64,
+    /// ξ \[bit\].
+    pub demand: f64,
+    /// The total (M30) or causal (M31) energy constraint.
+    pub energy: EnergyForm,
+}
+
+/// What [`SplitTerms::solve`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SplitStatus {
+    /// The δ written is optimal and meets every constraint.
+    Optimal,
+    /// The δ written is optimal for the relay and energy rows but delivers less than the
+    /// demand ξ: no δ meets the demand on this trajectory (the δ written misses it by the
+    /// least).
+    DemandUnmet,
+    /// The energy constraint fails even at δ = 0: no δ is feasible on this trajectory.
+    /// Nothing was written.
+    EnergyUnmet,
+    /// The simplex method hit its iteration bound (never seen; a guard). Nothing was
+    /// written.
+    Unsolved,
+}
+
+impl SplitStatus {
+    /// Whether a δ was written.
+    pub fn wrote(self) -> bool {
+        matches!(self, SplitStatus::Optimal | SplitStatus::DemandUnmet)
+    }
+}
+
+impl SplitTerms {
+    /// Number of slots N.
+    pub fn slots(&self) -> usize {
+        self.bits_d.len()
+    }
+
+    /// The bits Σ a_i δ_i a split delivers \[bit\].
+    pub fn delivered(&self, delta: &[f64]) -> f64 {
+        self.bits_d.iter().zip(delta).map(|(a, d)| a * d).sum()
+    }
+
+    /// The best split, written into `delta` (length N) unless the status says otherwise.
+    pub fn solve(&self, delta: &mut [f64]) -> SplitStatus {
+        let n = self.slots();
+        assert_eq!(delta.len(), n, "one ratio per slot");
+        let bit_scale = self.demand.max(1.0);
+        let energy_scale = self.fly.iter().map(|f| f + self.circuit).sum::<f64>().max(f64::MIN_POSITIVE);
+        let rows = match self.energy {
+            EnergyForm::Total => 2,
+            EnergyForm::Causal => n + 1,
+        };
+        let mut a = vec![0.0; rows * n];
+        let mut b = vec![0.0; rows];
+        b[0] = self.relay_base / bit_scale;
+        for (ai, (d, u)) in a[..n].iter_mut().zip(self.bits_d.iter().zip(&self.bits_u)) {
+            *ai = (d - u) / bit_scale;
+        }
+        // The energy rows: one total, or every prefix.
+        let mut prefix = 0.0;
+        for i in 0..n {
+            prefix += (self.harvest[i] - self.fly[i]) / energy_scale;
+            let weight = (self.harvest[i] + self.circuit) / energy_scale;
+            match self.energy {
+                EnergyForm::Total => a[n + i] = weight,
+                EnergyForm::Causal => {
+                    for r in (i + 1)..=n {
+                        a[r * n + i] = weight;
+                    }
+                    b[i + 1] = prefix;
+                }
+            }
+        }
+        if self.energy == EnergyForm::Total {
+            b[1] = prefix;
+        }
+        // δ = 0 is where every energy row is loosest; within the model's tolerance it
+        // counts as met (and then the row is held at its bound).
+        for row in &mut b[1..] {
+            // NaN counts as unmet.
+            if row.is_nan() || *row < -FEASIBILITY_TOLERANCE {
+                return SplitStatus::EnergyUnmet;
+            }
+            *row = row.max(0.0);
+        }
+        // With the total form, the energy row alone is a fractional knapsack; when its
+        // greedy optimum also meets the relay row, it is the optimum of the whole program
+        // (a relaxation's optimum that is feasible). Otherwise the simplex method decides.
+        let greedy = self.energy == EnergyForm::Total && {
+            energy_knapsack(&self.bits_d, &a[n..], b[1], delta);
+            (0..n).map(|i| a[i] * delta[i]).sum::<f64>() <= b[0]
+        };
+        let c: Vec<f64> = self.bits_d.iter().map(|a| a / bit_scale).collect();
+        if !greedy && !bounded_simplex(&Lp { rows, cols: n, a: &a, b: &b, c: &c }, delta) {
+            return SplitStatus::Unsolved;
+        }
+        if self.delivered(delta) - self.demand >= -FEASIBILITY_TOLERANCE * bit_scale {
+            SplitStatus::Optimal
+        } else {
+            SplitStatus::DemandUnmet
+        }
+    }
+}
+
+impl Model {
+    /// The split program's coefficients along `waypoints` (N + 1 of them).
+    pub fn split_terms(&self, waypoints: &[[f64; 2]]) -> SplitTerms {
+        assert_eq!(waypoints.len(), self.slots() + 1, "N + 1 waypoints");
+        self.split_terms_with(|j| waypoints[j])
+    }
+
+    /// The best split of `waypoints`: the ratios (δ = 0 when the status wrote none) and
+    /// the status.
+    pub fn best_split(&self, waypoints: &[[f64; 2]]) -> (Vec<f64>, SplitStatus) {
+        let mut delta = vec![0.0; self.slots()];
+        let status = self.split_terms(waypoints).solve(&mut delta);
+        (delta, status)
+    }
+
+    /// Replaces the δ genes of a genome (see [`crate::genome`]) by the best split of its
+    /// trajectory, when the status says one was written.
+    pub fn split_genome(&self, genome: &mut [f64]) -> SplitStatus {
+        assert_eq!(genome.len(), self.genome_len(), "a genome of 3N − 2 genes");
+        let terms = self.split_terms_with(|j| self.genome_waypoint(genome, j));
+        let m = self.slots() - 1;
+        let status = terms.solve(&mut genome[2 * m..]);
+        // A genome's genes stay in [0, 1] exactly.
+        for g in &mut genome[2 * m..] {
+            *g = g.clamp(0.0, 1.0);
+        }
+        status
+    }
+}
+
+impl Model {
+    /// The coefficients along the waypoints `waypoint(0..=N)`.
+    fn split_terms_with(&self, waypoint: impl Fn(usize) -> [f64; 2]) -> SplitTerms {
+        let n = self.slots();
+        let mut t = SplitTerms {
+            bits_d: Vec::with_capacity(n),
+            bits_u: Vec::with_capacity(n),
+            harvest: Vec::with_capacity(n),
+            fly: Vec::with_capacity(n),
+            circuit: 0.0,
+            relay_base: self.relay_base(),
+            demand: self.demand(),
+            energy: self.scenario().link.energy,
+        };
+        let mut from = waypoint(0);
+        for i in 0..n {
+            let to = waypoint(i + 1);
+            let (s, harvest) = self.slot_extremes(from, to);
+            t.bits_d.push(s.bits_d);
+            t.bits_u.push(s.bits_u);
+            t.fly.push(s.e_fly);
+            t.harvest.push(harvest);
+            t.circuit = s.e_back + s.e_cache;
+            from = to;
+        }
+        t
+    }
+}
+
+/// `maximize value·x subject to weight·x ≤ budget, 0 ≤ x ≤ 1` with `weight ≥ 0` and
+/// `budget ≥ 0`: the items by value per weight, each taken whole while the budget lasts,
+/// the first that does not fit in part (Dantzig's greedy rule, optimal for one row).
+fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64]) {
+    let mut order: Vec<usize> = (0..value.len()).collect();
+    // Weightless items first (their ratio is infinite), then by falling ratio.
+    order.sort_unstable_by(|&i, &k| (value[k] * weight[i]).total_cmp(&(value[i] * weight[k])));
+    let mut left = budget;
+    for i in order {
+        x[i] = if weight[i] <= left {
+            1.0
+        } else if left > 0.0 {
+            left / weight[i]
+        } else {
+            0.0
+        };
+        left = (left - x[i] * weight[i]).max(0.0);
+    }
+}
+
+/// `maximize c·x subject to A x ≤ b, 0 ≤ x ≤ 1`, with `b ≥ 0` (so x = 0 is feasible).
+struct Lp<'a> {
+    rows: usize,
+    cols: usize,
+    /// Row-major, `rows × cols`.
+    a: &'a [f64],
+    b: &'a [f64],
+    c: &'a [f64],
+}
+
+/// Where a nonbasic variable sits, or that it is basic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum At {
+    Lower,
+    Upper,
+    Basic,
+}
+
+/// The primal simplex method with bounded variables on `lp`, from the slack basis at
+/// x = 0. Variables `0..cols` are the x (bounds [0, 1]), `cols..cols + rows` the slacks
+/// (bounds [0, ∞)). Writes the optimal x; false if the iteration bound was reached.
+fn bounded_simplex(lp: &Lp<'_>, x: &mut [f64]) -> bool {
+    let (m, n) = (lp.rows, lp.cols);
+    let total = n + m;
+    let upper = |j: usize| if j < n { 1.0 } else { f64::INFINITY };
+    let cost = |j: usize| if j < n { lp.c[j] } else { 0.0 };
+    let mut state = vec![At::Lower; total];
+    let mut basis: Vec<usize> = (n..total).collect();
+    for s in &mut state[n..] {
+        *s = At::Basic;
+    }
+    let mut value = lp.b.to_vec();
+    let mut inverse = vec![0.0; m * m];
+    for r in 0..m {
+        inverse[r * m + r] = 1.0;
+    }
+    let (mut dual, mut alpha) = (vec![0.0; m], vec![0.0; m]);
+    let mut reduced = vec![0.0; total];
+    let mut candidates: Vec<usize> = Vec::with_capacity(total);
+    let mut bland = false;
+    let mut stalled = 0;
+    let mut moves = 0;
+    let limit = 50 * total;
+    let mut optimal = false;
+    'price: while moves < limit {
+        // Duals y = c_B B⁻¹ and the reduced costs of the nonbasic variables.
+        for (k, y) in dual.iter_mut().enumerate() {
+            *y = (0..m).map(|r| cost(basis[r]) * inverse[r * m + k]).sum();
+        }
+        candidates.clear();
+        for j in 0..total {
+            if state[j] == At::Basic {
+                continue;
+            }
+            reduced[j] =
+                if j < n { lp.c[j] - (0..m).map(|r| dual[r] * lp.a[r * n + j]).sum::<f64>() } else { -dual[j - n] };
+            if gain(state[j], reduced[j]) > COST_TOLERANCE {
+                candidates.push(j);
+            }
+        }
+        if candidates.is_empty() {
+            optimal = true;
+            break;
+        }
+        // Dantzig's order (the largest gain first), or Bland's (the lowest index). A bound
+        // flip changes no dual, so the next candidate is tried without pricing again.
+        if !bland {
+            candidates.sort_unstable_by(|&i, &k| gain(state[k], reduced[k]).total_cmp(&gain(state[i], reduced[i])));
+        }
+        for &j in &candidates {
+            moves += 1;
+            // The basic variables move by −t·sign·B⁻¹A_j as x_j moves by t·sign.
+            for (r, al) in alpha.iter_mut().enumerate() {
+                *al = if j < n {
+                    (0..m).map(|k| inverse[r * m + k] * lp.a[k * n + j]).sum()
+                } else {
+                    inverse[r * m + (j - n)]
+                };
+            }
+            let sign = if state[j] == At::Lower { 1.0 } else { -1.0 };
+            // Ratio test; the entering variable's own bound first (a bound flip).
+            let mut step = upper(j);
+            let mut leave: Option<usize> = None;
+            for r in 0..m {
+                let g = sign * alpha[r];
+                let limit = if g > PIVOT_TOLERANCE {
+                    value[r].max(0.0) / g
+                } else if g < -PIVOT_TOLERANCE && upper(basis[r]).is_finite() {
+                    (upper(basis[r]) - value[r]).max(0.0) / -g
+                } else {
+                    continue;
+                };
+                let better = limit < step || (bland && limit == step && leave.is_some_and(|l| basis[r] < basis[l]));
+                if better {
+                    step = limit;
+                    leave = Some(r);
+                }
+            }
+            if !step.is_finite() {
+                // Unbounded, impossible with every x bounded; a guard.
+                return false;
+            }
+            for r in 0..m {
+                value[r] -= sign * step * alpha[r];
+            }
+            let Some(r) = leave else {
+                state[j] = if state[j] == At::Lower { At::Upper } else { At::Lower };
+                continue;
+            };
+            let out = basis[r];
+            state[out] = if sign * alpha[r] > 0.0 { At::Lower } else { At::Upper };
+            value[r] = if sign > 0.0 { step } else { upper(j) - step };
+            basis[r] = j;
+            state[j] = At::Basic;
+            let pivot = alpha[r];
+            for k in 0..m {
+                inverse[r * m + k] /= pivot;
+            }
+            for i in (0..m).filter(|&i| i != r) {
+                let f = alpha[i];
+                if f != 0.0 {
+                    for k in 0..m {
+                        inverse[i * m + k] -= f * inverse[r * m + k];
+                    }
+                }
+            }
+            if step == 0.0 {
+                stalled += 1;
+                bland |= stalled > m + 2;
+            } else {
+                stalled = 0;
+            }
+            continue 'price;
+        }
+        // Every candidate flipped: price again.
+    }
+    if !optimal {
+        return false;
+    }
+    // x from the final basis: nonbasic x at their bounds, basic ones solved afresh from
+    // B x_B = b − Σ_nonbasic A_j x_j.
+    for (j, xj) in x.iter_mut().enumerate() {
+        *xj = if state[j] == At::Upper { 1.0 } else { 0.0 };
+    }
+    let column = |j: usize, k: usize| {
+        if j < n {
+            lp.a[k * n + j]
+        } else if j - n == k {
+            1.0
+        } else {
+            0.0
+        }
+    };
+    let mut system = vec![0.0; m * (m + 1)];
+    for k in 0..m {
+        let rhs = lp.b[k] - (0..n).filter(|&j| state[j] == At::Upper).map(|j| lp.a[k * n + j]).sum::<f64>();
+        for (r, &v) in basis.iter().enumerate() {
+            system[k * (m + 1) + r] = column(v, k);
+        }
+        system[k * (m + 1) + m] = rhs;
+    }
+    match gauss_solve(&mut system, m) {
+        Some(solved) => {
+            for (r, &v) in basis.iter().enumerate() {
+                if v < n {
+                    x[v] = solved[r].clamp(0.0, 1.0);
+                }
+            }
+        }
+        // A singular basis cannot come out of the pivots above (each pivot entry is
+        // above the tolerance); keep the updated values if it ever does.
+        None => {
+            for (r, &v) in basis.iter().enumerate() {
+                if v < n {
+                    x[v] = value[r].clamp(0.0, 1.0);
+                }
+            }
+        }
+    }
+    true
+}
+
+/// How much the objective gains per unit move of a nonbasic variable at `at` with
+/// reduced cost `reduced` (up from its lower bound, down from its upper one).
+fn gain(at: At, reduced: f64) -> f64 {
+    if at == At::Lower { reduced } else { -reduced }
+}
+
+/// Solves the `m × m` system stored row-major with its right side as column `m`, by
+/// Gaussian elimination with partial pivoting; `None` if singular.
+fn gauss_solve(s: &mut [f64], m: usize) -> Option<Vec<f64>> {
+    let w = m + 1;
+    for col in 0..m {
+        let p = (col..m).max_by(|&i, &k| s[i * w + col].abs().total_cmp(&s[k * w + col].abs()))?;
+        if s[p * w + col] == 0.0 {
+            return None;
+        }
+        if p != col {
+            for k in 0..w {
+                s.swap(p * w + k, col * w + k);
+            }
+        }
+        for r in (col + 1)..m {
+            let f = s[r * w + col] / s[col * w + col];
+            if f != 0.0 {
+                for k in col..w {
+                    s[r * w + k] -= f * s[col * w + k];
+                }
+            }
+        }
+    }
+    let mut out = vec![0.0; m];
+    for r in (0..m).rev() {
+        let tail: f64 = ((r + 1)..m).map(|k| s[r * w + k] * out[k]).sum();
+        out[r] = (s[r * w + m] - tail) / s[r * w + r];
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Scenario, ScenarioBuilder, Solution};
+
+    fn model(sets: &[&str]) -> Model {
+        let mut b = ScenarioBuilder::new(Scenario::default());
+        for s in sets {
+            b.set(s).unwrap();
+        }
+        Model::new(&b.build().unwrap()).unwrap()
+    }
+
+    /// The split's value and feasibility as the model's exact check sees them.
+    fn checked(m: &Model, w: &[[f64; 2]], delta: &[f64]) -> (f64, bool) {
+        let f = m.fitness_of(&Solution { waypoints: w.to_vec(), delta: delta.to_vec() });
+        (f.delivered_bits, f.feasible)
+    }
+
+    #[test]
+    fn straight_path_at_40_dbw_is_feasible_and_beats_constant_splits() {
+        let m = model(&[]);
+        let w = m.straight_solution(0.5).waypoints;
+        let (delta, status) = m.best_split(&w);
+        assert_eq!(status, SplitStatus::Optimal);
+        let (best, feasible) = checked(&m, &w, &delta);
+        assert!(feasible, "{delta:?}");
+        for k in 0..=100 {
+            let (v, ok) = checked(&m, &w, &vec![k as f64 / 100.0; m.slots()]);
+            assert!(!ok || v <= best * (1.0 + 1e-12), "constant δ {k}%: {v} > {best}");
+        }
+    }
+
+    #[test]
+    fn energy_only_is_the_greedy_knapsack() {
+        // Demand and relay slack, energy binding: slots by bits per joule of δ.
+        let m = model(&["link.demand_bits=1e3", "power.p_wpt_w=\"30 dBW\""]);
+        let w = m.straight_solution(0.5).waypoints;
+        let t = m.split_terms(&w);
+        let (delta, status) = m.best_split(&w);
+        assert_eq!(status, SplitStatus::Optimal);
+        let n = t.slots();
+        let weight: Vec<f64> = (0..n).map(|i| t.harvest[i] + t.circuit).collect();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| (t.bits_d[b] / weight[b]).total_cmp(&(t.bits_d[a] / weight[a])));
+        let mut budget: f64 = (0..n).map(|i| t.harvest[i] - t.fly[i]).sum();
+        let mut greedy = 0.0;
+        for i in order {
+            let take = (budget / weight[i]).clamp(0.0, 1.0);
+            greedy += take * t.bits_d[i];
+            budget -= take * weight[i];
+        }
+        let got = t.delivered(&delta);
+        assert!((got - greedy).abs() <= 1e-12 * greedy, "simplex {got} vs greedy {greedy}");
+        assert!(delta.iter().filter(|&&d| d > 0.0 && d < 1.0).count() <= 1, "{delta:?}");
+    }
+
+    #[test]
+    fn impossible_energy_and_demand_are_reported() {
+        let m = model(&["power.p_wpt_w=\"10 dBW\""]);
+        let w = m.straight_solution(0.5).waypoints;
+        let mut delta = vec![0.25; m.slots()];
+        assert_eq!(m.split_terms(&w).solve(&mut delta), SplitStatus::EnergyUnmet);
+        assert!(delta.iter().all(|&d| d == 0.25), "written although unmet: {delta:?}");
+        let m = model(&["link.demand_bits=1e9"]);
+        let (delta, status) = m.best_split(&w);
+        assert_eq!(status, SplitStatus::DemandUnmet);
+        let r = m.evaluate(&Solution { waypoints: w, delta });
+        let met = |s: f64, scale: f64| s >= -FEASIBILITY_TOLERANCE * scale;
+        assert!(!r.feasible, "{:?}", r.slack);
+        assert!(met(r.slack.relay, r.slack_scale.relay) && met(r.slack.energy, r.slack_scale.energy), "{:?}", r.slack);
+    }
+
+    #[test]
+    fn genome_split_writes_the_delta_genes_only() {
+        let m = model(&["power.p_wpt_w=\"34 dBW\""]);
+        let mut g = m.straight_genome(0.9);
+        let before = g.clone();
+        assert_eq!(m.split_genome(&mut g), SplitStatus::Optimal);
+        let k = 2 * (m.slots() - 1);
+        assert_eq!(g[..k], before[..k]);
+        assert_ne!(g[k..], before[k..]);
+        assert!(m.fitness(&g).feasible);
+        let (delta, _) = m.best_split(&m.decode(&g).waypoints);
+        assert_eq!(g[k..], delta[..]);
+    }
+
+    #[test]
+    fn causal_energy_never_runs_dry() {
+        let m = model(&["link.energy=\"causal\"", "power.p_wpt_w=\"34 dBW\""]);
+        let w = m.straight_solution(0.5).waypoints;
+        let (delta, status) = m.best_split(&w);
+        assert_eq!(status, SplitStatus::Optimal);
+        let r = m.evaluate(&Solution { waypoints: w.clone(), delta: delta.clone() });
+        assert!(r.feasible, "{:?}", r.slack);
+        // The causal optimum is at most the total one (one row is the sum of the others).
+        let total = model(&["power.p_wpt_w=\"34 dBW\""]);
+        let (td, _) = total.best_split(&w);
+        assert!(r.delivered_bits <= total.split_terms(&w).delivered(&td) * (1.0 + 1e-12));
+    }
+}
