@@ -1260,8 +1260,12 @@ fn constraint_handling_and_repair_are_flags() {
     let id = run_id("flags");
     let flags = ["--islands", "ga:1,pso:1", "--population", "8", "--max-generations", "5", "--quiet"];
     let with = [&flags[..], &["--constraints", "feasibility", "--repair", "off", "--config", "paper.toml"]].concat();
+    // The default exact split is written by the repair: without it, say so.
+    run(&mut skyisles_run(&sb, &id, "out", &with)).expect_code(2).stderr_has(&["--repair off", "--split genome"]);
+    let with = [&with[..], &["--split", "genome"]].concat();
     run(&mut skyisles_run(&sb, &id, "out", &with)).expect_code(0);
     let result = read_json(&sb.path().join("out/result.json"));
+    assert_eq!(result["run_config"]["split"], "genome");
     for island in result["run_config"]["islands"].as_array().unwrap() {
         assert_eq!(island["constraints"], "feasibility", "{island}");
         assert_eq!(island["repair"], false, "{island}");
@@ -1270,15 +1274,18 @@ fn constraint_handling_and_repair_are_flags() {
         .expect_code(0);
     let result = read_json(&sb.path().join("file/result.json"));
     assert_eq!(result["run_config"]["islands"][0]["constraints"], "paper");
-    for (flag, value) in [("--constraints", "deb"), ("--repair", "yes")] {
+    assert_eq!(result["run_config"]["split"], "exact", "the default split");
+    for (flag, value) in [("--constraints", "deb"), ("--repair", "yes"), ("--split", "lp")] {
         run(sb.skyisles().args(["run", flag, value])).expect_code(2).stderr_has(&[flag, value]);
     }
     assert_clean(&id);
 }
 
-/// The default run finds a feasible plan at 30 dBW, where the seed's handling finds
-/// none. With this short budget (1500 generations) it reaches about two thirds of BCD's
-/// value (25.0–25.5 against 37.40 Mbit measured); the stated margin is 60 %.
+/// The default run finds a feasible plan at 30 dBW, where the seed's handling (without
+/// the final polish, which would repair it) finds none. With this short budget (300
+/// generations) the islands' best, polished, is within 0.5 % of BCD's value; the islands
+/// alone (`--no-polish`) reach two thirds of it (24.56 against 37.40 Mbit measured; the
+/// stated margin is 50 %).
 #[test]
 fn a_default_run_at_30_dbw_is_feasible_and_near_bcd() {
     let sb = Sandbox::new();
@@ -1288,12 +1295,22 @@ fn a_default_run_at_30_dbw_is_feasible_and_near_bcd() {
         run(sb.skyisles().args(["run", "--algorithm", "bcd", "--json", "--out", "bcd"]).args(power)).expect_code(0),
     );
     let id = run_id("default30");
-    let flags = [&power[..], &["--max-generations", "1500", "--seed", "1", "--json"]].concat();
+    let flags = [&power[..], &["--max-generations", "300", "--seed", "1", "--json"]].concat();
     let islands = summary(run(&mut skyisles_run(&sb, &id, "islands", &flags)).expect_code(0));
     assert_eq!(islands["feasible"], true, "{islands}");
     let (ours, theirs) = (islands["delivered_mbit"].as_f64().unwrap(), bcd["delivered_mbit"].as_f64().unwrap());
-    assert!(ours >= 0.6 * theirs, "{ours} Mbit against BCD's {theirs}");
-    let paper = [&flags[..], &["--constraints", "paper"]].concat();
+    assert!(ours >= 0.995 * theirs, "{ours} Mbit against BCD's {theirs}");
+    let result = read_json(&sb.path().join("islands/result.json"));
+    let polish = &result["polish"];
+    assert_eq!(polish["applied"], true, "{polish}");
+    assert!(polish["islands_mbit"].as_f64().unwrap() <= ours, "the polish made it worse: {polish}");
+    let raw = [&flags[..], &["--no-polish"]].concat();
+    let alone = summary(run(&mut skyisles_run(&sb, &id, "alone", &raw)).expect_code(0));
+    let alone_mbit = alone["delivered_mbit"].as_f64().unwrap();
+    assert!(alone["feasible"] == true && alone_mbit >= 0.5 * theirs, "{alone_mbit} against BCD's {theirs}");
+    assert!(alone_mbit <= ours, "the polished run ({ours}) is below the islands alone ({alone_mbit})");
+    assert!(read_json(&sb.path().join("alone/result.json")).get("polish").is_none());
+    let paper = [&raw[..], &["--constraints", "paper", "--split", "genome"]].concat();
     let seeds = summary(run(&mut skyisles_run(&sb, &id, "paper", &paper)).expect_code(0));
     assert_eq!(seeds["feasible"], false, "the seed's handling finds nothing here: {seeds}");
     assert_clean(&id);

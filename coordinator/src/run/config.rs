@@ -7,7 +7,7 @@
 //! ```toml
 //! constraints = "feasibility"  # default (Deb's rules), or "paper" (the seed's)
 //! repair = true              # the speed repair of every new genome
-//! split = "genome"           # or "exact": each new trajectory's optimal δ (docs/model.md §13)
+//! split = "exact"            # default: each new trajectory's optimal δ (docs/model.md §13), or "genome"
 //! [ga]                       # GaConfig: population, elite, crossover_rate, mutation_rate, mutation_u
 //! [ipso]                     # IpsoConfig: population, c1, c2, w_max, w_min, horizon, mutation_rate, …
 //! [pso]                      # PsoConfig: population, c1, c2, inertia, velocity_limit
@@ -243,11 +243,14 @@ impl RunConfig {
         let repair = args.repair.as_deref().map_or(file.repair.unwrap_or(base.repair), |r| r == "on");
         let split = match args.split.as_deref() {
             Some(s) => s.parse::<Split>().map_err(input_error)?,
-            None => file.split.unwrap_or_default(),
+            // The exact split by default: measured far ahead of evolved δ genes at every
+            // power tried (README).
+            None => file.split.unwrap_or(Split::Exact),
         };
         if split == Split::Exact && !repair {
             return Err(input_error(
-                "--split exact: the exact split is written by the repair; it needs --repair on (and `repair = true`)",
+                "--repair off: the exact split (the default, --split exact) is written by the repair; \
+                 use --split genome with --repair off",
             ));
         }
         let mut islands = Vec::with_capacity(names.len());

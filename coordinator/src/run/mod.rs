@@ -65,9 +65,9 @@ pub struct RunArgs {
     /// file's].
     #[arg(long, value_name = "ON|OFF", value_parser = ["on", "off"])]
     repair: Option<String>,
-    /// How the islands choose the time splits δ: `genome` (evolved as genes, the seed's
-    /// encoding) or `exact` (each new trajectory's optimal δ, written into its genes;
-    /// needs the repair on) [default: genome, or the config file's].
+    /// How the islands choose the time splits δ: `exact` (each new trajectory's optimal
+    /// δ, written into its genes; needs the repair on) or `genome` (evolved as genes, the
+    /// seed's encoding) [default: exact, or the config file's].
     #[arg(long, value_name = "SPLIT", value_parser = ["genome", "exact"])]
     split: Option<String>,
     /// Run config file (TOML): [ga], [ipso], [pso], [init], [bcd] sections and
