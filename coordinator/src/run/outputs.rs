@@ -91,8 +91,11 @@ impl Summary {
                 let _ = match (&p.note, p.applied) {
                     (_, true) => writeln!(
                         text,
-                        "polish: islands' best {islands} → {:.6} Mbit ({:.2} s)",
-                        r.delivered_mbit, p.wall_time_s
+                        "polish: islands' best {islands} → {:.6} Mbit ({} plan{} polished, {:.2} s)",
+                        r.delivered_mbit,
+                        p.starts,
+                        if p.starts == 1 { "" } else { "s" },
+                        p.wall_time_s
                     ),
                     (Some(note), false) => writeln!(text, "polish: not applied ({note}); islands' best {islands}"),
                     (None, false) => writeln!(text, "polish: not applied; islands' best {islands}"),

@@ -1,5 +1,6 @@
 //! The final polish of an islands run: BCD's convex blocks (`skyisles_bcd::polish`,
-//! the exact time split and the SCA trajectory step) started from the islands' best.
+//! the exact time split and the SCA trajectory step) started from the islands' best
+//! and from each island's own best (islands that settled in other basins).
 //! The islands find the basin; the convex method climbs to its top. The result is the
 //! polished plan only when it is feasible and at least as good, so a polish never makes
 //! a run's answer worse.
@@ -10,40 +11,58 @@ use skyisles_bcd::BcdOptions;
 use skyisles_model::{Model, Solution};
 use skyisles_output::result::PolishSummary;
 
-/// The better of `best` and its polish, and what the polish did.
-pub fn polish(model: &Model, best: Solution, options: &BcdOptions) -> (Solution, PolishSummary) {
+/// The best of `best` and the polishes of `best` and of every other start in `others`
+/// (the islands' own bests; duplicates are polished once), and what the polish did.
+/// Ties keep the earlier start, so the result does not depend on timing.
+pub fn polish(model: &Model, best: Solution, others: &[Solution], options: &BcdOptions) -> (Solution, PolishSummary) {
     let before = model.fitness_of(&best);
     let started = Instant::now();
-    let outcome = skyisles_bcd::polish(model, &best, options);
     let mut summary = PolishSummary {
         islands_mbit: if before.feasible { before.delivered_bits * 1e-6 } else { 0.0 },
         islands_feasible: before.feasible,
         applied: false,
+        starts: 0,
         iterations: 0,
         wall_time_s: 0.0,
         note: None,
     };
-    let solution = match outcome {
-        Ok(o) => {
-            summary.iterations = (o.feasibility_iterations + o.iterations) as u64;
-            let better = o.report.feasible && (!before.feasible || o.report.delivered_bits >= before.delivered_bits);
-            if better {
-                summary.applied = true;
-                o.solution
-            } else {
-                summary.note = Some(format!(
-                    "the polished plan ({:.6} Mbit, {}) is not better",
-                    o.report.delivered_mbit,
-                    if o.report.feasible { "feasible" } else { "infeasible" }
-                ));
-                best
-            }
+    let mut starts: Vec<&Solution> = vec![&best];
+    for other in others {
+        if !starts.contains(&other) {
+            starts.push(other);
         }
-        Err(e) => {
-            summary.note = Some(e.to_string());
+    }
+    let mut winner: Option<(Solution, f64)> = None;
+    let mut notes = Vec::new();
+    for start in starts {
+        summary.starts += 1;
+        match skyisles_bcd::polish(model, start, options) {
+            Ok(o) => {
+                summary.iterations += (o.feasibility_iterations + o.iterations) as u64;
+                let bits = o.report.delivered_bits;
+                if !o.report.feasible {
+                    notes.push(format!("a polished plan is infeasible ({:.6} Mbit)", o.report.delivered_mbit));
+                } else if winner.as_ref().is_none_or(|(_, b)| bits > *b) {
+                    winner = Some((o.solution, bits));
+                }
+            }
+            Err(e) => notes.push(e.to_string()),
+        }
+    }
+    let solution = match winner {
+        Some((solution, bits)) if !before.feasible || bits >= before.delivered_bits => {
+            summary.applied = true;
+            solution
+        }
+        Some((_, bits)) => {
+            notes.push(format!("the best polished plan ({:.6} Mbit) is not better", bits * 1e-6));
             best
         }
+        None => best,
     };
+    if !summary.applied {
+        summary.note = Some(notes.join("; "));
+    }
     summary.wall_time_s = started.elapsed().as_secs_f64();
     (solution, summary)
 }
@@ -66,7 +85,7 @@ mod tests {
         let m = model(&[]);
         let start = m.straight_solution(0.5);
         let before = m.fitness_of(&start);
-        let (after, summary) = polish(&m, start, &BcdOptions::default());
+        let (after, summary) = polish(&m, start, &[], &BcdOptions::default());
         let after = m.fitness_of(&after);
         assert!(summary.applied && after.feasible, "{summary:?}");
         assert!(
@@ -84,7 +103,7 @@ mod tests {
         let m = model(&["power.p_wpt_w=\"30 dBW\""]);
         let start = m.straight_solution(0.5);
         assert!(!m.fitness_of(&start).feasible);
-        let (after, summary) = polish(&m, start, &BcdOptions::default());
+        let (after, summary) = polish(&m, start, &[], &BcdOptions::default());
         assert!(m.fitness_of(&after).feasible && summary.applied && !summary.islands_feasible, "{summary:?}");
     }
 
@@ -96,11 +115,26 @@ mod tests {
         let options = BcdOptions { multi_start: false, ..BcdOptions::default() };
         let optimum = skyisles_bcd::solve(&m, &options).unwrap().solution;
         let value = m.fitness_of(&optimum).delivered_bits;
-        let (after, summary) = polish(&m, optimum.clone(), &BcdOptions { max_iterations: 1, ..options });
+        let (after, summary) = polish(&m, optimum.clone(), &[], &BcdOptions { max_iterations: 1, ..options });
         assert!(m.fitness_of(&after).delivered_bits >= value, "{summary:?}");
         if !summary.applied {
             assert_eq!(after, optimum);
             assert!(summary.note.is_some());
         }
+    }
+
+    #[test]
+    fn every_start_is_polished_once_and_the_best_wins() {
+        // The straight path and the V: two basins; the result is at least as good as the
+        // better of their single polishes.
+        let m = model(&[]);
+        let options = BcdOptions::default();
+        let straight = m.straight_solution(0.5);
+        let v = skyisles_bcd::v_shape(&m, 0.5);
+        let single = |s: &Solution| m.fitness_of(&polish(&m, s.clone(), &[], &options).0).delivered_bits;
+        let (both, summary) = polish(&m, straight.clone(), &[v.clone(), straight.clone(), v.clone()], &options);
+        assert_eq!(summary.starts, 2, "duplicates are polished once: {summary:?}");
+        let value = m.fitness_of(&both).delivered_bits;
+        assert!(value >= single(&straight).max(single(&v)), "{value}");
     }
 }

@@ -844,15 +844,21 @@ impl Coordinator<'_> {
         self.display.update(header, &lines);
     }
 
+    /// The report an island's summary is made of: in a synchronous run the one at the
+    /// stop epoch (what it did after is not part of the result), else its last.
+    fn island_report<'s>(&self, s: &'s Slot) -> Option<&'s Progress> {
+        if self.config.migration.sync && !s.detached {
+            s.at_stop.as_ref().or(s.final_report.as_ref()).or(s.last.as_ref())
+        } else {
+            s.final_report.as_ref().or(s.last.as_ref())
+        }
+    }
+
     fn island_summaries(&self) -> Vec<IslandSummary> {
         self.slots
             .iter()
             .map(|s| {
-                let report = if self.config.migration.sync && !s.detached {
-                    s.at_stop.as_ref().or(s.final_report.as_ref()).or(s.last.as_ref())
-                } else {
-                    s.final_report.as_ref().or(s.last.as_ref())
-                };
+                let report = self.island_report(s);
                 let status = match (s.status, s.respawns) {
                     (Status::Died, _) if !s.joined => "never joined".to_string(),
                     (Status::Died, _) => "died".to_string(),
@@ -919,7 +925,16 @@ impl Coordinator<'_> {
         let run_config = serde_json::to_value(self.config).context("serializing the run config")?;
         // An interrupted run reports at once what the islands have.
         let (solution, polished) = if self.config.polish && !interrupted {
-            let (solution, summary) = super::polish::polish(model, model.decode(&best.genome), &self.config.bcd);
+            // Each island's own best too, as the summaries choose its report.
+            let others: Vec<_> = self
+                .slots
+                .iter()
+                .filter_map(|s| self.island_report(s))
+                .map(|p| model.decode(&p.best_genome))
+                .filter(|s| model.check_solution(s).is_ok())
+                .collect();
+            let (solution, summary) =
+                super::polish::polish(model, model.decode(&best.genome), &others, &self.config.bcd);
             tracing::info!(applied = summary.applied, seconds = summary.wall_time_s, "final polish");
             (solution, Some(summary))
         } else {

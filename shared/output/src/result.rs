@@ -59,7 +59,10 @@ pub struct PolishSummary {
     /// Whether the polished solution replaced it (feasible, and better or newly
     /// feasible); otherwise the result is the islands' best.
     pub applied: bool,
-    /// Outer BCD iterations of the polish.
+    /// Plans polished: the global best and each island's own best, once each.
+    #[serde(default)]
+    pub starts: u64,
+    /// Outer BCD iterations of the polish (all starts).
     pub iterations: u64,
     /// Wall time of the polish [s].
     pub wall_time_s: f64,
