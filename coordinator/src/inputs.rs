@@ -115,3 +115,158 @@ pub fn read_solution(path: &Path, model: &Model) -> anyhow::Result<Solution> {
 pub fn check_solution(model: &Model, solution: &Solution, source: &str) -> anyhow::Result<()> {
     model.check_solution(solution).map_err(|e| input_error(format!("{source}: {e}")))
 }
+
+/// How the genes of a genome line are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum GeneFormat {
+    /// Decimal numbers (`0.25`, `1e-3`).
+    Decimal,
+    /// The 16 hexadecimal digits of the number's IEEE-754 bits (`f64::to_bits`, most
+    /// significant first: `3fd0000000000000` is 0.25), exact and cheap to write.
+    Bits,
+}
+
+impl GeneFormat {
+    /// Writes one gene in this format.
+    pub fn write(self, out: &mut String, value: f64) {
+        use std::fmt::Write;
+        // `{:?}` prints the shortest decimal that reads back as the same f64.
+        let _ = match self {
+            GeneFormat::Decimal => write!(out, "{value:?}"),
+            GeneFormat::Bits => write!(out, "{:016x}", value.to_bits()),
+        };
+    }
+
+    fn parse(self, word: &str) -> Option<f64> {
+        match self {
+            GeneFormat::Decimal => word.parse().ok(),
+            GeneFormat::Bits if word.len() == 16 && word.bytes().all(|b| b.is_ascii_hexdigit()) => {
+                u64::from_str_radix(word, 16).ok().map(f64::from_bits)
+            }
+            GeneFormat::Bits => None,
+        }
+    }
+}
+
+/// Reads genomes one line at a time (`skyisles evaluate --genomes`): each line holds
+/// exactly `len` whitespace-separated finite numbers in [0, 1], written in `format`.
+/// The buffers are reused, and a line is read only up to a bound (so a stream without
+/// newlines cannot exhaust memory).
+pub struct GenomeLine {
+    len: usize,
+    format: GeneFormat,
+    max_bytes: usize,
+    bytes: Vec<u8>,
+    genome: Vec<f64>,
+}
+
+impl GenomeLine {
+    /// A reader of genomes of `len` values.
+    pub fn new(len: usize, format: GeneFormat) -> Self {
+        GenomeLine { len, format, max_bytes: 64 * len + 1024, bytes: Vec::new(), genome: Vec::with_capacity(len) }
+    }
+
+    /// The next line's genome, `None` at the end of the input; an error says what is
+    /// wrong with the line (the caller adds where it is).
+    pub fn next(&mut self, input: &mut impl std::io::BufRead) -> Result<Option<&mut [f64]>, String> {
+        use std::io::{BufRead, Read};
+        self.bytes.clear();
+        let limit = self.max_bytes as u64 + 1;
+        let read = input.take(limit).read_until(b'\n', &mut self.bytes).map_err(|e| format!("cannot read: {e}"))?;
+        if read == 0 {
+            return Ok(None);
+        }
+        if self.bytes.last() != Some(&b'\n') && self.bytes.len() > self.max_bytes {
+            return Err(format!("longer than {} bytes (the bound for {} values)", self.max_bytes, self.len));
+        }
+        let text = std::str::from_utf8(&self.bytes).map_err(|_| "is not UTF-8 text".to_string())?;
+        self.genome.clear();
+        for (index, word) in text.split_whitespace().enumerate() {
+            if index >= self.len {
+                break;
+            }
+            let value = self.format.parse(word).ok_or_else(|| match self.format {
+                GeneFormat::Decimal => format!("gene g_{index}: `{word}` is not a number"),
+                GeneFormat::Bits => format!("gene g_{index}: `{word}` is not 16 hexadecimal digits"),
+            })?;
+            if !(0.0..=1.0).contains(&value) {
+                return Err(format!("gene g_{index}: {value} lies outside [0, 1]"));
+            }
+            self.genome.push(value);
+        }
+        let found = text.split_whitespace().count();
+        if found != self.len {
+            return Err(format!("expected {} values (3N − 2), found {found}", self.len));
+        }
+        Ok(Some(&mut self.genome))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{GeneFormat, GenomeLine};
+
+    fn read_all(len: usize, text: &str) -> Vec<Result<Vec<f64>, String>> {
+        read_as(len, GeneFormat::Decimal, text)
+    }
+
+    fn read_as(len: usize, format: GeneFormat, text: &str) -> Vec<Result<Vec<f64>, String>> {
+        let mut reader = GenomeLine::new(len, format);
+        let mut input = text.as_bytes();
+        let mut out = Vec::new();
+        loop {
+            match reader.next(&mut input) {
+                Ok(Some(g)) => out.push(Ok(g.to_vec())),
+                Ok(None) => return out,
+                Err(e) => {
+                    out.push(Err(e));
+                    return out;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn genome_lines_are_read_exactly_and_the_last_may_lack_a_newline() {
+        let got = read_all(3, "0 0.5 1\n  0.25\t1e-3 0.125 \r\n0.1 0.2 0.3");
+        assert_eq!(got, vec![Ok(vec![0.0, 0.5, 1.0]), Ok(vec![0.25, 1e-3, 0.125]), Ok(vec![0.1, 0.2, 0.3])]);
+        assert!(read_all(3, "").is_empty());
+    }
+
+    #[test]
+    fn bad_genome_lines_say_why() {
+        let last = |len, text| read_all(len, text).pop().unwrap().unwrap_err();
+        assert_eq!(last(3, "0 0.5\n"), "expected 3 values (3N − 2), found 2");
+        assert_eq!(last(3, "0 0.5 1 1\n"), "expected 3 values (3N − 2), found 4");
+        assert_eq!(last(3, "\n"), "expected 3 values (3N − 2), found 0");
+        assert_eq!(last(3, "0 x 1\n"), "gene g_1: `x` is not a number");
+        assert_eq!(last(3, "0 0.5 1.5\n"), "gene g_2: 1.5 lies outside [0, 1]");
+        assert_eq!(last(3, "0 NaN 1\n"), "gene g_1: NaN lies outside [0, 1]");
+        assert_eq!(last(3, "0 -inf 1\n"), "gene g_1: -inf lies outside [0, 1]");
+        assert_eq!(last(1, &"0".repeat(5000)), "longer than 1088 bytes (the bound for 1 values)");
+        let mut bytes = b"0 1 ".to_vec();
+        bytes.push(0xff);
+        let mut reader = GenomeLine::new(3, GeneFormat::Decimal);
+        assert_eq!(reader.next(&mut bytes.as_slice()).unwrap_err(), "is not UTF-8 text");
+    }
+
+    #[test]
+    fn bits_genes_are_exact_and_checked() {
+        let values = [0.25, 1.0 / 3.0, 0.0, 1.0, 5e-324];
+        let mut line = String::new();
+        for v in values {
+            GeneFormat::Bits.write(&mut line, v);
+            line.push(' ');
+        }
+        assert!(line.starts_with("3fd0000000000000 3fd5555555555555 "), "{line}");
+        assert_eq!(read_as(5, GeneFormat::Bits, &line), vec![Ok(values.to_vec())]);
+        let last = |text| read_as(2, GeneFormat::Bits, text).pop().unwrap().unwrap_err();
+        assert_eq!(last("3fd0000000000000 0.5\n"), "gene g_1: `0.5` is not 16 hexadecimal digits");
+        assert_eq!(
+            last("3fd0000000000000 +fd000000000000\n"),
+            "gene g_1: `+fd000000000000` is not 16 hexadecimal digits"
+        );
+        assert_eq!(last("3fd0000000000000 3ff0000000000001\n"), "gene g_1: 1.0000000000000002 lies outside [0, 1]");
+        assert_eq!(last("3fd0000000000000 7ff8000000000000\n"), "gene g_1: NaN lies outside [0, 1]");
+    }
+}

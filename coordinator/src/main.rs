@@ -30,7 +30,7 @@ enum Command {
     /// Print or check a scenario.
     #[command(subcommand)]
     Scenario(commands::scenario::ScenarioCommand),
-    /// Evaluate a solution file against a scenario.
+    /// Evaluate a solution file, or genomes read line by line, against a scenario.
     Evaluate(commands::evaluate::EvaluateArgs),
     /// Optimize a scenario: GA/IPSO/PSO islands in worker processes, or the BCD baseline.
     Run(Box<run::RunArgs>),

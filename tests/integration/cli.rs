@@ -229,3 +229,171 @@ fn plot_checks_the_solution_against_the_scenario_as_evaluate_does() {
     run(sb.skyisles().arg("plot").arg(&dir)).expect_code(0);
     assert!(dir.join("trajectory.svg").is_file());
 }
+
+/// Runs `skyisles evaluate --genomes - <args>` in `sb` with `input` on stdin.
+fn evaluate_genomes(sb: &Sandbox, args: &[&str], input: &str) -> skyisles_tests::Finished {
+    use std::io::Write;
+    let mut child = sb
+        .skyisles()
+        .args(["evaluate", "--genomes", "-"])
+        .args(args)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    child.stdin.take().expect("stdin").write_all(input.as_bytes()).expect("write genomes");
+    let out = child.wait_with_output().expect("wait");
+    let f = skyisles_tests::Finished {
+        code: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    };
+    assert!(!f.stderr.contains("panicked"), "the program panicked:\n{}", f.stderr);
+    f
+}
+
+/// The scenario's `--genome-info`: (N, genome length, straight genome).
+fn genome_info(sb: &Sandbox, set: &[&str]) -> (u64, u64, Vec<f64>) {
+    let info = run(sb.skyisles().args(["evaluate", "--genome-info"]).args(set)).expect_code(0);
+    let v: serde_json::Value = serde_json::from_str(&info.stdout).expect("one line of JSON");
+    let straight =
+        v["straight_genome"].as_array().expect("straight_genome").iter().map(|g| g.as_f64().unwrap()).collect();
+    (v["slots"].as_u64().unwrap(), v["genome_len"].as_u64().unwrap(), straight)
+}
+
+fn genome_line(g: &[f64]) -> String {
+    let words: Vec<String> = g.iter().map(|v| format!("{v:?}")).collect();
+    words.join(" ") + "\n"
+}
+
+/// One answer line: (Mbit, violation, feasible, the rest).
+fn answer(line: &str) -> (f64, f64, bool, Vec<f64>) {
+    let words: Vec<&str> = line.split_whitespace().collect();
+    assert!(words.len() >= 3, "answer {line:?}");
+    let feasible = match words[2] {
+        "0" => false,
+        "1" => true,
+        other => panic!("feasible is {other:?} in {line:?}"),
+    };
+    let num = |w: &str| w.parse::<f64>().unwrap_or_else(|_| panic!("{w:?} in {line:?}"));
+    (num(words[0]), num(words[1]), feasible, words[3..].iter().map(|w| num(w)).collect())
+}
+
+/// With N = 32 (T = 16 s) every test genome is dyadic, so the solution files below
+/// decode to exactly the same waypoints as the genomes and the answers must agree to
+/// the bit with `evaluate --solution`: the batch mode is the islands' fitness.
+#[test]
+fn evaluate_genomes_answers_each_line_as_evaluate_solution_does() {
+    let sb = Sandbox::new();
+    let set = ["--set", "time.flight_s=16"];
+    let (n, len, straight) = genome_info(&sb, &set);
+    assert_eq!((n, len), (32, 94));
+    let m = 31;
+    let xs: Vec<f64> = (1..=m).map(|j| j as f64 / 32.0).collect();
+    assert_eq!(straight, [xs.clone(), vec![1.0; m], vec![0.5; 32]].concat(), "the model's straight genome");
+    let low = [xs.clone(), vec![0.25; m], vec![0.25; 32]].concat();
+    let zigzag = [xs.clone(), (0..m).map(|j| (j % 2) as f64).collect(), vec![0.75; 32]].concat();
+    let genomes = [straight, low, zigzag];
+    let input: String = genomes.iter().map(|g| genome_line(g)).collect();
+    let done = evaluate_genomes(&sb, &set, &input).expect_code(0);
+    let lines: Vec<&str> = done.stdout.lines().collect();
+    assert_eq!(lines.len(), 3, "{}", done.stdout);
+    // The same genomes as IEEE-754 bit patterns get the same answers.
+    let bits: String = genomes
+        .iter()
+        .map(|g| g.iter().map(|v| format!("{:016x}", v.to_bits())).collect::<Vec<_>>().join(" ") + "\n")
+        .collect();
+    let as_bits = evaluate_genomes(&sb, &[&set[..], &["--gene-format", "bits"]].concat(), &bits).expect_code(0);
+    assert_eq!(as_bits.stdout, done.stdout);
+    for (k, (g, line)) in genomes.iter().zip(&lines).enumerate() {
+        let (mbit, violation, feasible, rest) = answer(line);
+        assert!(rest.is_empty(), "{line}");
+        let mut waypoints = vec![[0.0, 10.0]];
+        waypoints.extend((0..m).map(|j| [20.0 * g[j], 10.0 * g[m + j]]));
+        waypoints.push([20.0, 10.0]);
+        let sol = serde_json::json!({ "waypoints": waypoints, "delta": g[2 * m..].to_vec() }).to_string();
+        let file = sb.write(&format!("genome-{k}.json"), &sol);
+        let json =
+            run(sb.skyisles().args(["evaluate", "--json"]).args(set).arg("--solution").arg(&file)).expect_code(0);
+        // The report's numbers are read as text with Rust's correctly rounded parser:
+        // serde_json's default float parsing may land one ulp off.
+        let field = |key: &str| -> String {
+            let from = json.stdout.find(&format!("\n  \"{key}\": ")).unwrap_or_else(|| panic!("{key} in report"));
+            let text = &json.stdout[from + key.len() + 7..];
+            text[..text.find([',', '\n']).unwrap()].to_string()
+        };
+        assert_eq!(mbit.to_bits(), field("delivered_mbit").parse::<f64>().unwrap().to_bits(), "genome {k}: Mbit");
+        assert_eq!(violation.to_bits(), field("violation").parse::<f64>().unwrap().to_bits(), "genome {k}: violation");
+        assert_eq!(feasible.to_string(), field("feasible"), "genome {k}: feasible");
+    }
+    // The three differ, and the answers show it: a feasible straight path, a zigzag
+    // that breaks the speed limit.
+    let (straight_mbit, _, straight_ok, _) = answer(lines[0]);
+    let (_, zigzag_violation, zigzag_ok, _) = answer(lines[2]);
+    assert!(straight_ok && straight_mbit > 20.0, "{}", lines[0]);
+    assert!(!zigzag_ok && zigzag_violation > 0.0, "{}", lines[2]);
+    assert_ne!(lines[0], lines[1]);
+}
+
+#[test]
+fn evaluate_genomes_repair_prints_the_repaired_genome() {
+    let sb = Sandbox::new();
+    let (n, len, straight) = genome_info(&sb, &[]);
+    let m = n as usize - 1;
+    let mut zigzag = straight.clone();
+    for j in 0..m {
+        zigzag[m + j] = (j % 2) as f64;
+    }
+    let input = genome_line(&straight) + &genome_line(&zigzag);
+    let repaired = evaluate_genomes(&sb, &["--repair"], &input).expect_code(0);
+    let lines: Vec<&str> = repaired.stdout.lines().collect();
+    assert_eq!(lines.len(), 2, "{}", repaired.stdout);
+    let (_, _, _, kept) = answer(lines[0]);
+    assert_eq!(kept, straight, "a path within the speed limit is kept bit for bit");
+    let (mbit, violation, feasible, fixed) = answer(lines[1]);
+    assert_eq!(fixed.len(), len as usize);
+    assert_ne!(fixed, zigzag);
+    let plain = evaluate_genomes(&sb, &[], &(genome_line(&zigzag) + &genome_line(&fixed))).expect_code(0);
+    let plain: Vec<&str> = plain.stdout.lines().collect();
+    let (_, zigzag_violation, _, _) = answer(plain[0]);
+    assert!(violation < zigzag_violation, "the repair removes the speed violation: {violation} vs {zigzag_violation}");
+    // The repaired genome, printed and read back, evaluates to the same answer, and
+    // repairing it again changes nothing.
+    let (mbit2, violation2, feasible2, _) = answer(plain[1]);
+    assert_eq!((mbit.to_bits(), violation.to_bits(), feasible), (mbit2.to_bits(), violation2.to_bits(), feasible2));
+    let again = evaluate_genomes(&sb, &["--repair"], &genome_line(&fixed)).expect_code(0);
+    assert_eq!(again.stdout.trim_end(), lines[1]);
+}
+
+#[test]
+fn evaluate_genomes_refuses_a_bad_line_naming_it() {
+    let sb = Sandbox::new();
+    let (_, len, straight) = genome_info(&sb, &[]);
+    let good = genome_line(&straight);
+    let mut words: Vec<String> = straight.iter().map(|v| v.to_string()).collect();
+    words[4] = "abc".into();
+    let not_a_number = words.join(" ") + "\n";
+    words[4] = "1.5".into();
+    let outside = words.join(" ") + "\n";
+    let cases = [
+        (good.clone() + "0.5 0.5 0.5\n" + &good, "line 2: expected 118 values (3N − 2), found 3"),
+        (good.clone() + &good + &good.replace('\n', " 0.5\n"), "line 3: expected 118 values (3N − 2), found 119"),
+        (good.clone() + "\n", "line 2: expected 118 values (3N − 2), found 0"),
+        (not_a_number, "line 1: gene g_4: `abc` is not a number"),
+        (good.clone() + &outside, "line 2: gene g_4: 1.5 lies outside [0, 1]"),
+    ];
+    for (input, reason) in cases {
+        let bad_line: usize = reason[5..reason.find(':').unwrap()].parse().unwrap();
+        let done = evaluate_genomes(&sb, &[], &input).expect_code(2).stderr_has(&["--genomes stdin", reason]);
+        assert_eq!(done.stdout.lines().count(), bad_line - 1, "the lines before the bad one are answered");
+    }
+    assert_eq!(len, 118);
+    // The end of the input ends the batch: nothing in, nothing out, exit 0.
+    let empty = evaluate_genomes(&sb, &[], "").expect_code(0);
+    assert!(empty.stdout.is_empty());
+    // A missing file is named.
+    run(sb.skyisles().args(["evaluate", "--genomes", "nowhere.txt"]))
+        .expect_code(2)
+        .stderr_has(&["--genomes nowhere.txt: cannot read"]);
+}
