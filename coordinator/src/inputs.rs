@@ -140,13 +140,35 @@ impl GeneFormat {
     fn parse(self, word: &str) -> Option<f64> {
         match self {
             GeneFormat::Decimal => word.parse().ok(),
-            GeneFormat::Bits if word.len() == 16 && word.bytes().all(|b| b.is_ascii_hexdigit()) => {
-                u64::from_str_radix(word, 16).ok().map(f64::from_bits)
+            GeneFormat::Bits => {
+                let digits: &[u8; 16] = word.as_bytes().try_into().ok()?;
+                let (mut bits, mut bad) = (0u64, 0u8);
+                for &b in digits {
+                    let digit = HEX_DIGIT[usize::from(b)];
+                    bad |= digit;
+                    bits = bits << 4 | u64::from(digit & 0xf);
+                }
+                (bad & 0x80 == 0).then(|| f64::from_bits(bits))
             }
-            GeneFormat::Bits => None,
         }
     }
 }
+
+/// The value of each byte as a hexadecimal digit, 0xff for the bytes that are not one.
+const HEX_DIGIT: [u8; 256] = {
+    let mut table = [0xff; 256];
+    let mut b = 0;
+    while b < 256 {
+        table[b] = match b as u8 {
+            c @ b'0'..=b'9' => c - b'0',
+            c @ b'a'..=b'f' => c - b'a' + 10,
+            c @ b'A'..=b'F' => c - b'A' + 10,
+            _ => 0xff,
+        };
+        b += 1;
+    }
+    table
+};
 
 /// Reads genomes one line at a time (`skyisles evaluate --genomes`): each line holds
 /// exactly `len` whitespace-separated finite numbers in [0, 1], written in `format`.
@@ -181,10 +203,9 @@ impl GenomeLine {
         }
         let text = std::str::from_utf8(&self.bytes).map_err(|_| "is not UTF-8 text".to_string())?;
         self.genome.clear();
-        for (index, word) in text.split_whitespace().enumerate() {
-            if index >= self.len {
-                break;
-            }
+        // Words are separated by ASCII whitespace (spaces, tabs, a final CR).
+        let mut words = text.split_ascii_whitespace();
+        for (index, word) in words.by_ref().take(self.len).enumerate() {
             let value = self.format.parse(word).ok_or_else(|| match self.format {
                 GeneFormat::Decimal => format!("gene g_{index}: `{word}` is not a number"),
                 GeneFormat::Bits => format!("gene g_{index}: `{word}` is not 16 hexadecimal digits"),
@@ -194,7 +215,7 @@ impl GenomeLine {
             }
             self.genome.push(value);
         }
-        let found = text.split_whitespace().count();
+        let found = self.genome.len() + words.count();
         if found != self.len {
             return Err(format!("expected {} values (3N − 2), found {found}", self.len));
         }
@@ -260,8 +281,14 @@ mod tests {
         }
         assert!(line.starts_with("3fd0000000000000 3fd5555555555555 "), "{line}");
         assert_eq!(read_as(5, GeneFormat::Bits, &line), vec![Ok(values.to_vec())]);
+        assert_eq!(read_as(1, GeneFormat::Bits, "3FD0000000000000"), vec![Ok(vec![0.25])]);
         let last = |text| read_as(2, GeneFormat::Bits, text).pop().unwrap().unwrap_err();
         assert_eq!(last("3fd0000000000000 0.5\n"), "gene g_1: `0.5` is not 16 hexadecimal digits");
+        assert_eq!(
+            last("3fd0000000000000 3fd000000000000g\n"),
+            "gene g_1: `3fd000000000000g` is not 16 hexadecimal digits"
+        );
+        assert_eq!(last("3fd00000000000000 0\n"), "gene g_0: `3fd00000000000000` is not 16 hexadecimal digits");
         assert_eq!(
             last("3fd0000000000000 +fd000000000000\n"),
             "gene g_1: `+fd000000000000` is not 16 hexadecimal digits"
