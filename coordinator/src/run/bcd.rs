@@ -59,7 +59,7 @@ pub fn solve_to_result(
                 run_config,
                 seed,
                 o.solution,
-                format!("{:?}", o.stop_reason).to_lowercase(),
+                o.stop_reason.to_string(),
                 generations,
                 to_best,
                 solves,

@@ -142,6 +142,16 @@ pub enum StopReason {
     IterationLimit,
 }
 
+impl std::fmt::Display for StopReason {
+    /// In the words of the islands' stop reasons (`result.json`'s `stop_reason`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Converged => "converged: an outer iteration improved by less than the tolerance",
+            Self::IterationLimit => "maximum of outer iterations reached",
+        })
+    }
+}
+
 /// Which part of the run an iteration belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
