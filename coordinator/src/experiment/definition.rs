@@ -49,11 +49,20 @@ pub enum Method {
     Pso,
     /// Tran's block coordinate descent baseline, in-process.
     Bcd,
-    /// The island model: `skyisles run` with worker processes (not in the seed).
+    /// The seed's algorithms as islands: `skyisles run` with worker processes, δ as
+    /// genes, no polish (not in the seed).
     Hybrid,
+    /// `skyisles run`'s default island model: the exact split, Deb's rules and the final
+    /// polish (not in the seed).
+    Islands,
 }
 
 impl Method {
+    /// Whether the method is a `skyisles run` with worker processes.
+    pub fn is_run(self) -> bool {
+        matches!(self, Method::Hybrid | Method::Islands)
+    }
+
     /// The seeds the method runs with, of a profile's `seeds` (BCD is deterministic:
     /// one run).
     pub fn seeds(self, seeds: u64) -> std::ops::Range<u64> {
@@ -61,7 +70,7 @@ impl Method {
     }
 
     /// Every method, in the order tables and legends list them.
-    pub const ALL: [Method; 5] = [Method::Ga, Method::Ipso, Method::Pso, Method::Bcd, Method::Hybrid];
+    pub const ALL: [Method; 6] = [Method::Ga, Method::Ipso, Method::Pso, Method::Bcd, Method::Hybrid, Method::Islands];
 
     /// The short name used in files.
     pub fn name(self) -> &'static str {
@@ -71,6 +80,7 @@ impl Method {
             Method::Pso => "pso",
             Method::Bcd => "bcd",
             Method::Hybrid => "hybrid",
+            Method::Islands => "islands",
         }
     }
 
@@ -82,6 +92,7 @@ impl Method {
             Method::Pso => "PSO",
             Method::Bcd => "BCD",
             Method::Hybrid => "Islands (GA+IPSO)",
+            Method::Islands => "Islands (default)",
         }
     }
 }

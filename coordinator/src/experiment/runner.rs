@@ -79,8 +79,9 @@ impl RunSpec {
                 generations: p.generations,
                 stagnation: p.stagnation,
                 population: p.population,
-                constraints: Some(p.constraints),
-                islands: if method == Method::Hybrid { p.islands.clone() } else { String::new() },
+                // The default island model ranks by its own (Deb's) rules.
+                constraints: (method != Method::Islands).then_some(p.constraints),
+                islands: if method.is_run() { p.islands.clone() } else { String::new() },
             },
         }
     }
@@ -102,7 +103,7 @@ impl RunSpec {
 
     /// Cores the run holds while it runs, at most `cores`.
     pub fn cores(&self, cores: usize) -> usize {
-        let own = if self.method == Method::Hybrid { super::definition::hybrid_cores(&self.islands) } else { 1 };
+        let own = if self.method.is_run() { super::definition::hybrid_cores(&self.islands) } else { 1 };
         own.clamp(1, cores.max(1))
     }
 }
@@ -131,7 +132,7 @@ pub fn execute(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResu
         }
         Method::Bcd => run_bcd(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?,
         // `skyisles run` claims the folder itself (beside the config file put there).
-        Method::Hybrid => {
+        Method::Hybrid | Method::Islands => {
             std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
             run_hybrid(spec, dir, exe)?
         }
@@ -204,8 +205,16 @@ fn run_bcd(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<Ru
 /// `run-config.toml`, kept in the run's directory.
 fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResult> {
     let config = dir.join("run-config.toml");
-    let constraints = constraints_name(spec.constraints.unwrap_or_default());
-    skyisles_output::write_atomic(&config, format!("constraints = \"{constraints}\"\n").as_bytes())?;
+    // `hybrid` is the seed's algorithms as islands (δ as genes, no polish); `islands` is
+    // `skyisles run`'s default model.
+    let text = match spec.constraints {
+        Some(c) if spec.method == Method::Hybrid => {
+            format!("constraints = \"{}\"\nsplit = \"genome\"\n", constraints_name(c))
+        }
+        Some(c) => format!("constraints = \"{}\"\n", constraints_name(c)),
+        None => String::new(),
+    };
+    skyisles_output::write_atomic(&config, text.as_bytes())?;
     let mut cmd = Command::new(exe);
     cmd.arg("run")
         .args(["--islands", &spec.islands])
@@ -221,6 +230,9 @@ fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResul
         .args(["--stagnation", &spec.stagnation.to_string()])
         .args(["--population", &spec.population.to_string()])
         .args(["--preset", &spec.preset]);
+    if spec.method == Method::Hybrid {
+        cmd.arg("--no-polish");
+    }
     for a in &spec.set {
         cmd.args(["--set", a]);
     }
