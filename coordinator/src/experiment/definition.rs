@@ -34,7 +34,7 @@ pub const MAX_SEEDS: u64 = 1000;
 pub const MAX_RUNS: u64 = 100_000;
 
 /// Runs to do beyond which `skyisles experiment` refuses to start without `--yes`
-/// (the shipped `all.toml` has 902 at `--profile full`, about 35 minutes on 2 cores).
+/// (the shipped `all.toml` has 1122 at `--profile full`).
 pub const CONFIRM_RUNS: usize = 2000;
 
 /// One method of a comparison.
