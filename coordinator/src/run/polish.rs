@@ -70,14 +70,9 @@ pub fn polish(model: &Model, best: Solution, others: &[Solution], options: &BcdO
 #[cfg(test)]
 mod tests {
     use super::*;
-    use skyisles_model::{Scenario, ScenarioBuilder};
 
     fn model(sets: &[&str]) -> Model {
-        let mut b = ScenarioBuilder::new(Scenario::default());
-        for s in sets {
-            b.set(s).unwrap();
-        }
-        Model::new(&b.build().unwrap()).unwrap()
+        Model::seed_with(sets).unwrap()
     }
 
     #[test]

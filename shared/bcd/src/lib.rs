@@ -428,14 +428,9 @@ fn run(model: &Model, mut sol: Solution, o: &BcdOptions) -> Result<BcdOutcome, B
 #[cfg(test)]
 mod tests {
     use super::*;
-    use skyisles_model::{Scenario, ScenarioBuilder};
 
     fn model(sets: &[&str]) -> Model {
-        let mut b = ScenarioBuilder::new(Scenario::default());
-        for s in sets {
-            b.set(s).unwrap();
-        }
-        Model::new(&b.build().unwrap()).unwrap()
+        Model::seed_with(sets).unwrap()
     }
 
     fn check_run(o: &BcdOutcome, m: &Model) {

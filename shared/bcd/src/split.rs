@@ -179,14 +179,9 @@ pub(crate) fn best_split(model: &Model, waypoints: &[[f64; 2]], margin: f64) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use skyisles_model::{Scenario, ScenarioBuilder};
 
     fn scenario(sets: &[&str]) -> Model {
-        let mut b = ScenarioBuilder::new(Scenario::default());
-        for s in sets {
-            b.set(s).unwrap();
-        }
-        Model::new(&b.build().unwrap()).unwrap()
+        Model::seed_with(sets).unwrap()
     }
 
     /// N = 4 one-second slots along a path that passes near the GBS and the user, demand

@@ -320,6 +320,16 @@ impl Model {
         })
     }
 
+    /// The `seed` preset with `--set`-style assignments (`power.p_wpt_w="30 dBW"`)
+    /// layered over it, as the command line reads them.
+    pub fn seed_with(sets: &[&str]) -> Result<Model, ScenarioErrors> {
+        let mut builder = crate::ScenarioBuilder::new(Scenario::default());
+        for s in sets {
+            builder.set(s)?;
+        }
+        Model::new(&builder.build()?)
+    }
+
     /// The scenario this model evaluates.
     pub fn scenario(&self) -> &Scenario {
         &self.scenario

@@ -457,14 +457,10 @@ fn gauss_solve(s: &mut [f64], m: usize) -> Option<Vec<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Scenario, ScenarioBuilder, Solution};
+    use crate::Solution;
 
     fn model(sets: &[&str]) -> Model {
-        let mut b = ScenarioBuilder::new(Scenario::default());
-        for s in sets {
-            b.set(s).unwrap();
-        }
-        Model::new(&b.build().unwrap()).unwrap()
+        Model::seed_with(sets).unwrap()
     }
 
     /// The split's value and feasibility as the model's exact check sees them.
