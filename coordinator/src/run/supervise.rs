@@ -54,7 +54,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use skyisles_evolve::{ConstraintHandling, Evaluation, Problem, Score, StopReason, StopTracker, UavProblem};
-use skyisles_model::Model;
+use skyisles_model::{Model, Solution};
 use skyisles_transport::{
     ControlSender, ControlState, EPOCH_WINDOW, Endpoint, PeerState, Progress, ProgressReceiver, Received, Role, Signals,
 };
@@ -65,6 +65,7 @@ use tokio::signal::unix::{Signal, SignalKind, signal};
 use super::config::RunConfig;
 use super::display::{Display, IslandLine};
 use super::outputs::{self, Summary};
+use skyisles_output::result::PolishSummary;
 use skyisles_output::{IslandSummary, OutputDir, RunResult};
 
 /// The loop's period.
@@ -228,7 +229,10 @@ pub fn run(
 ) -> anyhow::Result<Summary> {
     let runtime =
         tokio::runtime::Builder::new_current_thread().enable_all().build().context("cannot start the tokio runtime")?;
-    runtime.block_on(supervise(config, model, source, display, out))
+    let summary = runtime.block_on(supervise(config, model, source, display, out));
+    // A polish abandoned on a signal may still be running: do not wait for it.
+    runtime.shutdown_background();
+    summary
 }
 
 /// The program the workers run: this very executable, as `skyisles worker` (so that
@@ -389,7 +393,8 @@ async fn supervise(
         Ok(false) => tracing::debug!("nodes of the run remain; shared memory left for the next run to clean"),
         Err(e) => tracing::debug!("removing the run's shared memory: {e}"),
     }
-    coordinator.write_outputs(out, model, source, ending, lost, summaries_source)
+    let (ending, polished) = coordinator.final_polish(model, ending, &mut interrupts).await;
+    coordinator.write_outputs(out, model, source, ending, polished, lost, summaries_source)
 }
 
 impl Coordinator<'_> {
@@ -881,12 +886,56 @@ impl Coordinator<'_> {
             .collect()
     }
 
+    /// The final polish (see [`super::polish`]) of the islands' best, on a blocking
+    /// thread so that a signal still ends the run at once: then the islands' best is
+    /// reported as the run's, interrupted. None when the run was interrupted already or
+    /// `--no-polish` was given.
+    async fn final_polish(
+        &self,
+        model: &Model,
+        ending: Ending,
+        interrupts: &mut Interrupts,
+    ) -> (Ending, Option<(Solution, PolishSummary)>) {
+        let Some(best) = self.best.as_ref().filter(|_| self.config.polish && !matches!(ending, Ending::Interrupted))
+        else {
+            return (ending, None);
+        };
+        // Each island's own best too, as the summaries choose its report.
+        let others: Vec<Solution> = self
+            .slots
+            .iter()
+            .filter_map(|s| self.island_report(s))
+            .map(|p| model.decode(&p.best_genome))
+            .filter(|s| model.check_solution(s).is_ok())
+            .collect();
+        let (start, model, options) = (model.decode(&best.genome), model.clone(), self.config.bcd);
+        let task = tokio::task::spawn_blocking(move || super::polish::polish(&model, start, &others, &options));
+        tokio::select! {
+            done = task => match done {
+                Ok((solution, summary)) => {
+                    tracing::info!(applied = summary.applied, seconds = summary.wall_time_s, "final polish");
+                    (ending, Some((solution, summary)))
+                }
+                Err(e) => {
+                    tracing::warn!("the final polish failed ({e}); the islands' best is reported");
+                    (ending, None)
+                }
+            },
+            signal = interrupts.recv() => {
+                tracing::warn!("{signal}: the final polish is abandoned; the islands' best is reported");
+                (Ending::Interrupted, None)
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn write_outputs(
         self,
         out: &OutputDir,
         model: &Model,
         source: String,
         ending: Ending,
+        polished: Option<(Solution, PolishSummary)>,
         lost: Vec<u32>,
         islands: Vec<IslandSummary>,
     ) -> anyhow::Result<Summary> {
@@ -923,22 +972,9 @@ impl Coordinator<'_> {
             self.slots.iter().filter_map(|s| s.final_report.as_ref().or(s.last.as_ref())).map(|p| p.evaluations).sum()
         };
         let run_config = serde_json::to_value(self.config).context("serializing the run config")?;
-        // An interrupted run reports at once what the islands have.
-        let (solution, polished) = if self.config.polish && !interrupted {
-            // Each island's own best too, as the summaries choose its report.
-            let others: Vec<_> = self
-                .slots
-                .iter()
-                .filter_map(|s| self.island_report(s))
-                .map(|p| model.decode(&p.best_genome))
-                .filter(|s| model.check_solution(s).is_ok())
-                .collect();
-            let (solution, summary) =
-                super::polish::polish(model, model.decode(&best.genome), &others, &self.config.bcd);
-            tracing::info!(applied = summary.applied, seconds = summary.wall_time_s, "final polish");
-            (solution, Some(summary))
-        } else {
-            (model.decode(&best.genome), None)
+        let (solution, polished) = match polished {
+            Some((solution, summary)) => (solution, Some(summary)),
+            None => (model.decode(&best.genome), None),
         };
         let mut result = RunResult::evaluated(
             model,
