@@ -716,7 +716,12 @@ impl Coordinator<'_> {
     /// Applies the stop criteria; `Some` ends the main loop.
     fn decide(&mut self) -> Option<Ending> {
         if let Some(reason) = self.pending_stop.clone() {
-            return Some(Ending::Criterion(reason));
+            // The generation budget is every island's own: an island outside the
+            // barrier (respawned, so behind) runs to it too before the run stops.
+            let budget = matches!(reason, StopReason::MaxGenerations { .. });
+            if !(budget && self.detached_behind()) {
+                return Some(Ending::Criterion(reason));
+            }
         }
         // The time limit counts from the coordinator's start: it covers the wait for
         // workers that are slow to join (or never do).
@@ -739,6 +744,14 @@ impl Coordinator<'_> {
         self.best.as_ref()?;
         let (generation, score, evaluations) = (self.generation, self.score(), self.evaluations());
         self.tracker.observe(generation, score, evaluations, Duration::ZERO).map(Ending::Criterion)
+    }
+
+    /// Whether a live island outside the barrier has not yet reached the generation budget.
+    fn detached_behind(&self) -> bool {
+        let budget = self.config.stop.max_generations;
+        self.slots
+            .iter()
+            .any(|s| s.detached && s.active() && s.last.as_ref().is_none_or(|p| p.generation < budget))
     }
 
     /// Tells every worker to stop, gathers the final reports, waits for the exits.
