@@ -47,13 +47,14 @@
 //! asynchronously and stays out of the barrier. A run whose every island was lost
 //! ends with exit code 1 (its results still hold the best any island reported).
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use skyisles_evolve::{ConstraintHandling, Evaluation, Problem, Score, StopReason, StopTracker, UavProblem};
+use skyisles_evolve::{
+    Contender, ConstraintHandling, Evaluation, Membership, Problem, Report, Score, StopReason, Tally, UavProblem,
+};
 use skyisles_model::{Model, Solution};
 use skyisles_transport::{
     ControlSender, ControlState, EPOCH_WINDOW, Endpoint, PeerState, Progress, ProgressReceiver, Received, Role, Signals,
@@ -115,12 +116,6 @@ struct Slot {
     pid: Option<u32>,
     last: Option<Progress>,
     final_report: Option<Progress>,
-    /// Synchronous runs: the island's report of the stop epoch.
-    at_stop: Option<Progress>,
-    /// Synchronous runs: reports by completed epochs, not yet processed.
-    epochs: BTreeMap<u64, Progress>,
-    /// Synchronous runs: nobody waits for this island (it was respawned).
-    detached: bool,
     respawns: u32,
     /// Since when the island's current worker was started (or waited for).
     since: Instant,
@@ -136,22 +131,27 @@ struct Slot {
 
 impl Slot {
     /// Reports, and is waited for in synchronous runs.
-    fn in_barrier(&self) -> bool {
-        !self.detached && matches!(self.status, Status::Starting | Status::Running)
-    }
-
     fn active(&self) -> bool {
         matches!(self.status, Status::Starting | Status::Running)
     }
 }
 
-/// The best solution the coordinator has been sent.
+/// A report as the tally ranks it: by the exact evaluation of its best genome, in
+/// Deb's order.
 #[derive(Debug, Clone)]
-struct Best {
-    genome: Vec<f64>,
+struct Candidate {
+    progress: Progress,
     evaluation: Evaluation,
-    island: u32,
-    generation: u64,
+}
+
+impl Contender for Candidate {
+    fn score(&self) -> Score {
+        ConstraintHandling::Feasibility.score(&self.evaluation)
+    }
+
+    fn beats(&self, other: &Self) -> bool {
+        ConstraintHandling::Feasibility.better(&self.evaluation, &other.evaluation)
+    }
 }
 
 /// How the loop ended.
@@ -196,20 +196,8 @@ struct Coordinator<'a> {
     problem: UavProblem,
     worker_bin: PathBuf,
     slots: Vec<Slot>,
-    best: Option<Best>,
-    tracker: StopTracker,
-    /// Async: generation of the slowest live island; sync: of the last processed epoch.
-    generation: u64,
-    last_improvement: u64,
-    /// Sync: the next completed-epoch count to process.
-    next_epoch: u64,
-    /// Sync: no more epochs are processed (the stop was decided at an epoch boundary,
-    /// or the run is stopping for another reason).
-    epochs_closed: bool,
-    /// Sync: the criterion met at the stop epoch, for the main loop to act on.
-    pending_stop: Option<StopReason>,
-    /// Sync: the best is that of the stop epoch; later reports do not change it.
-    frozen: bool,
+    /// The reports, the global best and the stop decision.
+    tally: Tally<Candidate>,
     /// When every island had joined or been lost (the generation criteria apply from then).
     joined_at: Option<Instant>,
     /// The coordinator's start (the clock of --time-limit and of external joins).
@@ -324,9 +312,6 @@ async fn supervise(
                     pid: None,
                     last: None,
                     final_report: None,
-                    at_stop: None,
-                    epochs: BTreeMap::new(),
-                    detached: false,
                     respawns: 0,
                     since: started,
                     joined: false,
@@ -335,14 +320,7 @@ async fn supervise(
                     respawn_pending: false,
                 })
                 .collect(),
-            best: None,
-            tracker: StopTracker::new(criteria),
-            generation: 0,
-            last_improvement: 0,
-            next_epoch: 0,
-            epochs_closed: false,
-            pending_stop: None,
-            frozen: false,
+            tally: Tally::new(n as usize, criteria, config.migration.sync),
             joined_at: None,
             started,
             stop_sent: false,
@@ -465,7 +443,7 @@ impl Coordinator<'_> {
             if self.slots.iter().all(|s| !s.active() && !s.respawn_pending) {
                 return Ok(Ending::AllLost);
             }
-            if let Some(ending) = self.decide() {
+            if let Some(ending) = self.decide(control)? {
                 return Ok(ending);
             }
         }
@@ -523,14 +501,14 @@ impl Coordinator<'_> {
                 );
                 self.island_died(id, control)?;
             }
-            let slot = &mut self.slots[id as usize];
-            let synchronous = self.config.migration.sync && !slot.detached;
-            if synchronous && !report.final_report {
-                slot.epochs.insert(report.epoch, report);
-            } else if !synchronous && !self.frozen {
-                let generation = self.generation;
-                self.consider(&report, generation);
-            }
+            let evaluation = self.problem.evaluate(&report.best_genome);
+            self.tally.post(Report {
+                island: id as usize,
+                epoch: (!report.final_report).then_some(report.epoch),
+                generation: report.generation,
+                evaluations: report.evaluations,
+                best: Candidate { progress: report, evaluation },
+            });
         }
         if self.joined_at.is_none() && self.slots.iter().all(|s| s.last.is_some() || s.status == Status::Died) {
             self.joined_at = Some(Instant::now());
@@ -540,69 +518,6 @@ impl Coordinator<'_> {
                 // sent before every neighbour is there to receive them.
                 control.continue_to(u64::MAX)?;
             }
-        }
-        if self.config.migration.sync {
-            self.process_epochs(control)?;
-        }
-        Ok(())
-    }
-
-    /// Takes `report`'s best if it beats the global best (exact evaluation, Deb's order).
-    fn consider(&mut self, report: &Progress, generation: u64) {
-        let evaluation = self.problem.evaluate(&report.best_genome);
-        let better =
-            self.best.as_ref().is_none_or(|b| ConstraintHandling::Feasibility.better(&evaluation, &b.evaluation));
-        if better {
-            self.best =
-                Some(Best { genome: report.best_genome.clone(), evaluation, island: report.island, generation });
-            self.last_improvement = generation;
-        }
-    }
-
-    fn score(&self) -> Score {
-        self.best.as_ref().map_or(Score { infeasible: true, value: f64::INFINITY }, |b| {
-            ConstraintHandling::Feasibility.score(&b.evaluation)
-        })
-    }
-
-    fn evaluations(&self) -> u64 {
-        self.slots.iter().filter_map(|s| s.last.as_ref()).map(|p| p.evaluations).sum()
-    }
-
-    /// Synchronous runs: processes every epoch all waited-for islands have reported.
-    fn process_epochs(&mut self, control: &mut ControlSender) -> anyhow::Result<()> {
-        while !self.epochs_closed {
-            let epoch = self.next_epoch;
-            let barrier: Vec<usize> = (0..self.slots.len()).filter(|&i| self.slots[i].in_barrier()).collect();
-            if barrier.is_empty() || !barrier.iter().all(|&i| self.slots[i].epochs.contains_key(&epoch)) {
-                break;
-            }
-            let reports: Vec<Progress> =
-                barrier.iter().filter_map(|&i| self.slots[i].epochs.get(&epoch).cloned()).collect();
-            let generation = reports.iter().map(|r| r.generation).max().unwrap_or(0);
-            self.generation = generation;
-            for r in &reports {
-                self.consider(r, generation);
-            }
-            let evaluations: u64 = reports.iter().map(|r| r.evaluations).sum();
-            let score = self.score();
-            let decision = self.tracker.observe(generation, score, evaluations, Duration::ZERO);
-            for &i in &barrier {
-                let slot = &mut self.slots[i];
-                if decision.is_some() {
-                    slot.at_stop = slot.epochs.get(&epoch).cloned();
-                }
-                slot.epochs = slot.epochs.split_off(&(epoch + 1));
-            }
-            self.next_epoch = epoch + 1;
-            if let Some(reason) = decision {
-                tracing::debug!(epoch, generation, %reason, "stop decided at an epoch boundary");
-                self.epochs_closed = true;
-                self.pending_stop = Some(reason);
-                self.frozen = true;
-                break;
-            }
-            control.continue_to(self.next_epoch + EPOCH_WINDOW - 1)?;
         }
         Ok(())
     }
@@ -675,12 +590,12 @@ impl Coordinator<'_> {
     }
 
     fn island_died(&mut self, id: u32, control: &mut ControlSender) -> anyhow::Result<()> {
-        let stopping = self.epochs_closed || self.stop_sent;
+        let stopping = self.tally.stopping() || self.stop_sent;
         let respawn = self.config.respawn && !stopping;
         let slot = &mut self.slots[id as usize];
         slot.status = Status::Died;
-        slot.epochs.clear();
         // Nobody waits for it any more (a respawned island stays out of the barrier).
+        self.tally.lose(id as usize);
         control.set_dead(id, true)?;
         if respawn && slot.respawns < MAX_RESPAWNS {
             if slot.child.is_some() {
@@ -692,9 +607,6 @@ impl Coordinator<'_> {
                 self.respawn(id, control)?;
             }
         }
-        if self.config.migration.sync {
-            self.process_epochs(control)?;
-        }
         Ok(())
     }
 
@@ -702,7 +614,7 @@ impl Coordinator<'_> {
     fn respawn(&mut self, id: u32, control: &mut ControlSender) -> anyhow::Result<()> {
         let slot = &mut self.slots[id as usize];
         slot.respawns += 1;
-        slot.detached = true;
+        self.tally.detach(id as usize);
         tracing::warn!(island = id, attempt = slot.respawns, "respawning island {id} from its checkpoint");
         // The old worker's final report may have been acknowledged: the new one must
         // wait for an acknowledgement of its own.
@@ -713,45 +625,25 @@ impl Coordinator<'_> {
         self.spawn(id, true)
     }
 
-    /// Applies the stop criteria; `Some` ends the main loop.
-    fn decide(&mut self) -> Option<Ending> {
-        if let Some(reason) = self.pending_stop.clone() {
-            // The generation budget is every island's own: an island outside the
-            // barrier (respawned, so behind) runs to it too before the run stops.
-            let budget = matches!(reason, StopReason::MaxGenerations { .. });
-            if !(budget && self.detached_behind()) {
-                return Some(Ending::Criterion(reason));
-            }
+    /// Applies the stop criteria; `Some` ends the main loop. Synchronous runs let the
+    /// islands run up to [`EPOCH_WINDOW`] epochs past the last decided one, once the
+    /// first (every island's start: all its ports exist) is decided.
+    fn decide(&mut self, control: &mut ControlSender) -> anyhow::Result<Option<Ending>> {
+        let due = self.tally.decide(Duration::ZERO);
+        if self.config.migration.sync && !self.tally.stopping() && self.tally.next_epoch() > 0 {
+            control.continue_to(self.tally.next_epoch() + EPOCH_WINDOW - 1)?;
+        }
+        if let Some(reason) = due {
+            return Ok(Some(Ending::Criterion(reason)));
         }
         // The time limit counts from the coordinator's start: it covers the wait for
         // workers that are slow to join (or never do).
         if let Some(limit) = self.config.stop.time_limit
             && self.started.elapsed() >= limit
         {
-            return Some(Ending::Criterion(StopReason::TimeLimit { elapsed_s: self.started.elapsed().as_secs_f64() }));
+            return Ok(Some(Ending::Criterion(StopReason::TimeLimit { elapsed_s: self.started.elapsed().as_secs_f64() })));
         }
-        self.joined_at?;
-        let synchronous = self.config.migration.sync && self.slots.iter().any(|s| s.in_barrier());
-        if synchronous {
-            return None;
-        }
-        // Asynchronous: the slowest live island's generation, never decreasing.
-        let slowest =
-            self.slots.iter().filter(|s| s.active()).filter_map(|s| s.last.as_ref().map(|p| p.generation)).min();
-        if let Some(g) = slowest {
-            self.generation = self.generation.max(g);
-        }
-        self.best.as_ref()?;
-        let (generation, score, evaluations) = (self.generation, self.score(), self.evaluations());
-        self.tracker.observe(generation, score, evaluations, Duration::ZERO).map(Ending::Criterion)
-    }
-
-    /// Whether a live island outside the barrier has not yet reached the generation budget.
-    fn detached_behind(&self) -> bool {
-        let budget = self.config.stop.max_generations;
-        self.slots
-            .iter()
-            .any(|s| s.detached && s.active() && s.last.as_ref().is_none_or(|p| p.generation < budget))
+        Ok(None)
     }
 
     /// Tells every worker to stop, gathers the final reports, waits for the exits.
@@ -762,7 +654,7 @@ impl Coordinator<'_> {
         control: &mut ControlSender,
         interrupts: &mut Interrupts,
     ) -> anyhow::Result<()> {
-        self.epochs_closed = true;
+        self.tally.close();
         self.stop_sent = true;
         control.stop()?;
         let stopped = Instant::now();
@@ -828,7 +720,7 @@ impl Coordinator<'_> {
     }
 
     fn draw(&self) {
-        let best = self.best.as_ref().map(|b| (UavProblem::delivered_mbit(&b.evaluation), b.evaluation.feasible));
+        let best = self.tally.leader().map(|l| &l.best.evaluation).map(|e| (UavProblem::delivered_mbit(e), e.feasible));
         let best = match best {
             Some((m, true)) => format!("{m:.6} Mbit"),
             Some((_, false)) => "infeasible".to_string(),
@@ -837,9 +729,9 @@ impl Coordinator<'_> {
         let stop = &self.config.stop;
         let header = format!(
             "best {best} | generation {}/{} | stagnation {}/{} | {:.1} s",
-            self.generation,
+            self.tally.generation(),
             stop.max_generations,
-            self.generation.saturating_sub(self.last_improvement),
+            self.tally.generation().saturating_sub(self.tally.leader().map_or(0, |l| l.generation)),
             stop.stagnation,
             self.started.elapsed().as_secs_f64()
         );
@@ -864,9 +756,11 @@ impl Coordinator<'_> {
 
     /// The report an island's summary is made of: in a synchronous run the one at the
     /// stop epoch (what it did after is not part of the result), else its last.
-    fn island_report<'s>(&self, s: &'s Slot) -> Option<&'s Progress> {
-        if self.config.migration.sync && !s.detached {
-            s.at_stop.as_ref().or(s.final_report.as_ref()).or(s.last.as_ref())
+    fn island_report<'s>(&'s self, s: &'s Slot) -> Option<&'s Progress> {
+        let waited = self.tally.membership(s.id as usize) != Some(Membership::Detached);
+        if self.config.migration.sync && waited {
+            let at_stop = self.tally.at_stop(s.id as usize).map(|r| &r.best.progress);
+            at_stop.or(s.final_report.as_ref()).or(s.last.as_ref())
         } else {
             s.final_report.as_ref().or(s.last.as_ref())
         }
@@ -909,7 +803,7 @@ impl Coordinator<'_> {
         ending: Ending,
         interrupts: &mut Interrupts,
     ) -> (Ending, Option<(Solution, PolishSummary)>) {
-        let Some(best) = self.best.as_ref().filter(|_| self.config.polish && !matches!(ending, Ending::Interrupted))
+        let Some(best) = self.tally.leader().filter(|_| self.config.polish && !matches!(ending, Ending::Interrupted))
         else {
             return (ending, None);
         };
@@ -921,7 +815,7 @@ impl Coordinator<'_> {
             .map(|p| model.decode(&p.best_genome))
             .filter(|s| model.check_solution(s).is_ok())
             .collect();
-        let (start, model, options) = (model.decode(&best.genome), model.clone(), self.config.bcd);
+        let (start, model, options) = (model.decode(&best.best.progress.best_genome), model.clone(), self.config.bcd);
         let task = tokio::task::spawn_blocking(move || super::polish::polish(&model, start, &others, &options));
         tokio::select! {
             done = task => match done {
@@ -952,7 +846,7 @@ impl Coordinator<'_> {
         lost: Vec<u32>,
         islands: Vec<IslandSummary>,
     ) -> anyhow::Result<Summary> {
-        let Some(best) = self.best.clone() else {
+        let Some(best) = self.tally.leader().cloned() else {
             let never: Vec<String> = self.slots.iter().filter(|s| !s.joined).map(|s| s.id.to_string()).collect();
             if !never.is_empty() {
                 let waited = self.started.elapsed().as_secs_f64();
@@ -978,7 +872,7 @@ impl Coordinator<'_> {
         // of the result.
         let deterministic = self.config.migration.sync
             && matches!(ending, Ending::Criterion(ref r) if !matches!(r, StopReason::TimeLimit { .. }));
-        let up_to = deterministic.then_some(self.generation);
+        let up_to = deterministic.then_some(self.tally.generation());
         let evaluations = if deterministic {
             islands.iter().map(|i| i.evaluations).sum()
         } else {
@@ -987,7 +881,7 @@ impl Coordinator<'_> {
         let run_config = serde_json::to_value(self.config).context("serializing the run config")?;
         let (solution, polished) = match polished {
             Some((solution, summary)) => (solution, Some(summary)),
-            None => (model.decode(&best.genome), None),
+            None => (model.decode(&best.best.progress.best_genome), None),
         };
         let mut result = RunResult::evaluated(
             model,
@@ -997,7 +891,7 @@ impl Coordinator<'_> {
             self.config.seed,
             solution,
             stop_reason,
-            self.generation,
+            self.tally.generation(),
             best.generation,
             evaluations,
             self.started.elapsed().as_secs_f64(),

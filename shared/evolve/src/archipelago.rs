@@ -1,7 +1,8 @@
 //! An archipelago in one process: one thread per island, each island on its own
 //! [`Executor`] with the [`EpochMigrator`] over a [`ChannelLink`], migrants carried by
 //! channels along the topology's edges, and one board where the islands post their
-//! bests and the global stop is decided. The same migration settings ([`Migration`]) and the same loop as
+//! bests and the global stop is decided (the [`Tally`] the coordinator of worker
+//! processes decides with). The same migration settings ([`Migration`]) and the same loop as
 //! the multi-process run, so it serves as a library and as the test bed of the
 //! migration protocol.
 //!
@@ -11,9 +12,8 @@
 //! global best of that epoch, and every island stops at that same epoch. Asynchronous
 //! migration never waits for a neighbour; the stop criteria follow the slowest island.
 
-use std::collections::BTreeMap;
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use crate::algorithm::ConfigError;
@@ -22,7 +22,8 @@ use crate::executor::{Ending, Executor, Gate, LoopError, MigrationStatus, Observ
 use crate::island::{Island, IslandConfig, Migrant};
 use crate::migration::Migration;
 use crate::problem::{Individual, Problem, Score};
-use crate::stop::{StopCriteria, StopReason, StopTracker};
+use crate::stop::{StopCriteria, StopReason};
+use crate::tally::{Report, Tally};
 
 /// How long a blocked island waits before it looks whether the run failed.
 const POLL: Duration = Duration::from_millis(50);
@@ -86,25 +87,13 @@ pub enum ArchipelagoError {
 #[derive(Debug)]
 struct Board {
     state: Mutex<BoardState>,
-    changed: Condvar,
     started: Instant,
 }
 
 #[derive(Debug)]
 struct BoardState {
-    tracker: StopTracker,
-    /// Per island: generations done and the score of its best.
-    islands: Vec<(u64, Score)>,
-    evaluations: Vec<u64>,
-    /// Sync: per epoch, the islands that have posted it.
-    posted: BTreeMap<u64, usize>,
-    /// Sync: the epochs decided so far (all epochs below it).
-    decided: u64,
-    /// The stop, once decided (sync: at the last decided epoch, so every island stops
-    /// at the start of the next).
-    stop: Option<StopReason>,
-    /// Async: the generation the tracker last looked at.
-    observed: Option<u64>,
+    /// The islands' bests by epoch (synchronous) or generation, and the stop decision.
+    tally: Tally<Score>,
     /// An island failed: everyone leaves.
     failed: bool,
 }
@@ -114,52 +103,16 @@ impl Board {
         self.state.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 
-    fn global_best(state: &BoardState) -> Score {
-        state.islands.iter().map(|(_, s)| *s).min_by(Score::total_cmp).expect("at least one island")
-    }
-
-    /// Sync: island `id` has finished `epoch` at `generation`.
-    fn post_epoch(&self, id: usize, epoch: u64, generation: u64, best: Score, evaluations: u64) {
+    /// An island's progress: at the end of each epoch (synchronous) or generation.
+    /// Islands that wait look at the board again within [`POLL`].
+    fn post(&self, report: Report<Score>) {
         let mut state = self.lock();
-        state.islands[id] = (generation, best);
-        state.evaluations[id] = evaluations;
-        let count = state.posted.entry(epoch).or_insert(0);
-        *count += 1;
-        if *count == state.islands.len() {
-            state.posted.remove(&epoch);
-            if state.stop.is_none() {
-                let best = Self::global_best(&state);
-                let total = state.evaluations.iter().sum();
-                let elapsed = self.started.elapsed();
-                if let Some(reason) = state.tracker.observe(generation, best, total, elapsed) {
-                    state.stop = Some(reason);
-                }
-            }
-            state.decided = epoch + 1;
-            self.changed.notify_all();
-        }
-    }
-
-    /// Async: island `id` is at `generation`.
-    fn post_generation(&self, id: usize, generation: u64, best: Score, evaluations: u64) {
-        let mut state = self.lock();
-        state.islands[id] = (generation, best);
-        state.evaluations[id] = evaluations;
-        let slowest = state.islands.iter().map(|(g, _)| *g).min().unwrap_or(0);
-        if state.stop.is_none() && state.observed.is_none_or(|o| slowest > o) {
-            state.observed = Some(slowest);
-            let best = Self::global_best(&state);
-            let total = state.evaluations.iter().sum();
-            if let Some(reason) = state.tracker.observe(slowest, best, total, self.started.elapsed()) {
-                state.stop = Some(reason);
-                self.changed.notify_all();
-            }
-        }
+        state.tally.post(report);
+        state.tally.decide(self.started.elapsed());
     }
 
     fn fail(&self) {
         self.lock().failed = true;
-        self.changed.notify_all();
     }
 }
 
@@ -213,13 +166,13 @@ impl Link for ChannelLink {
         let state = self.board.lock();
         let halt = if state.failed {
             Some(Gate::Leave)
-        } else if state.stop.is_some() {
+        } else if state.tally.stop().is_some() {
             Some(Gate::Stop)
         } else {
             None
         };
         // Epoch e may start once epochs 0 … e − 1 are decided.
-        Ok(Control { halt, epoch_limit: if self.sync { state.decided + 1 } else { u64::MAX } })
+        Ok(Control { halt, epoch_limit: if self.sync { state.tally.next_epoch() + 1 } else { u64::MAX } })
     }
 
     fn wait(&mut self, timeout: Duration) -> Result<(), LoopError> {
@@ -248,12 +201,14 @@ struct BoardReporter {
 impl Observer for BoardReporter {
     fn migrated(&mut self, view: &View<'_>) -> Result<(), LoopError> {
         let island = view.island;
-        if !self.sync {
-            self.board.post_generation(self.id, island.generation(), island.best_score(), island.evaluations());
-        } else if view.migration.epoch_completed {
-            let epoch = view.migration.epoch - 1;
-            self.board.post_epoch(self.id, epoch, island.generation(), island.best_score(), island.evaluations());
-        }
+        let epoch = match self.sync {
+            false => None,
+            true if view.migration.epoch_completed => Some(view.migration.epoch - 1),
+            true => return Ok(()),
+        };
+        let generation = island.generation();
+        let evaluations = island.evaluations();
+        self.board.post(Report { island: self.id, epoch, generation, evaluations, best: island.best_score() });
         Ok(())
     }
 }
@@ -280,17 +235,7 @@ pub fn evolve(
         .collect::<Result<_, _>>()?;
     let started = Instant::now();
     let board = Arc::new(Board {
-        state: Mutex::new(BoardState {
-            tracker: StopTracker::new(config.stop.clone()),
-            islands: islands.iter().map(|i| (0, i.best_score())).collect(),
-            evaluations: islands.iter().map(Island::evaluations).collect(),
-            posted: BTreeMap::new(),
-            decided: 0,
-            stop: None,
-            observed: None,
-            failed: false,
-        }),
-        changed: Condvar::new(),
+        state: Mutex::new(BoardState { tally: Tally::new(n, config.stop.clone(), migration.sync), failed: false }),
         started,
     });
     let (senders, inboxes): (Vec<Sender<Arrival>>, Vec<Receiver<Arrival>>) = (0..n).map(|_| mpsc::channel()).unzip();
@@ -347,7 +292,7 @@ pub fn evolve(
             migration,
         });
     }
-    let stop = board.lock().stop.take().expect("the islands end only at the global stop");
+    let stop = board.lock().tally.stop().cloned().expect("the islands end only at the global stop");
     let winner = (0..n).min_by(|&a, &b| bests[a].total_cmp(&bests[b])).expect("at least one island");
     Ok(ArchipelagoOutcome { best: outcomes[winner].best.clone(), stop, islands: outcomes, elapsed: started.elapsed() })
 }

@@ -56,6 +56,7 @@ pub mod problem;
 pub mod registry;
 pub mod stop;
 pub mod swarm;
+pub mod tally;
 pub mod uav;
 
 pub use algorithm::{Algorithm, ConfigError, Population, StepContext};
@@ -72,4 +73,5 @@ pub use problem::{ConstraintHandling, Evaluation, Individual, Problem, Score};
 pub use registry::AlgorithmConfig;
 pub use stop::{StopCriteria, StopReason, StopTracker};
 pub use swarm::{Inertia, IpsoConfig, PsoConfig, Swarm};
+pub use tally::{Contender, Leader, Membership, Report, Tally};
 pub use uav::{Split, UavInit, UavProblem, v_shape_solution};
