@@ -12,14 +12,15 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use skyisles_evolve::{
-    Ending, EpochMigrator, Executor, Island, LoopError, MigrationStatus, Observer, Problem, Score, UavProblem, View,
+    Ending, EpochMigrator, Executor, Island, LoopError, MigrationStatus, Observer, Problem, Score, Taken, UavProblem,
+    View,
 };
+use skyisles_transport::{FINAL_ACK_TIMEOUT, FinalAck, IpcLink, Ports};
 use skyisles_transport::{Endpoint, Progress, ProgressSender, Role};
 
 use crate::WorkerPlan;
 use crate::checkpoint::{self, Checkpoint, Owner};
-use crate::migrate::IpcLink;
-use skyisles_output::{HistoryRecord, RecordWriter};
+use skyisles_output::{HistoryRecord, MigrationRecord, RecordWriter};
 
 /// Why the worker ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -89,7 +90,28 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     // migrates asynchronously from now on, and the coordinator no longer has anyone
     // wait for it.
     let sync = plan.migration.sync && !resume;
-    let link = IpcLink::open(plan, id, endpoint, genome_len, sync, status.epoch, join_timeout)?;
+    let ports = Ports {
+        island: id,
+        targets: plan.targets(id),
+        sources: plan.sources(id),
+        genome_len,
+        sync_from: sync.then_some(status.epoch),
+        join_timeout,
+    };
+    let mut migrations = RecordWriter::append(&plan.migrations_path(id)).context("migrations file")?;
+    let started_unix_s = plan.started_unix_s;
+    let record = move |batch: &Taken| -> Result<(), LoopError> {
+        migrations.write(&MigrationRecord {
+            time_s: skyisles_output::stamp::unix_now_s() - started_unix_s,
+            from: batch.from,
+            to: id,
+            generation: batch.generation,
+            objective: batch.objective,
+            accepted: batch.accepted as u32,
+        })?;
+        Ok(migrations.flush()?)
+    };
+    let link = IpcLink::open(endpoint, ports, Box::new(record))?;
     let mut migrator = EpochMigrator::new(link, plan.migration.clone(), sync, plan.max_generations, status);
     let mut history = HistoryFile {
         id,
@@ -117,8 +139,16 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     match finished.ending {
         Ending::Abandoned => Ok(Exit::CoordinatorGone),
         Ending::Requested | Ending::Criteria(_) => {
-            let held = migrator.link().await_final_ack(finished.island.generation())?;
-            Ok(if held { Exit::Stopped } else { Exit::CoordinatorGone })
+            match migrator.link().await_final_ack()? {
+                FinalAck::Held => {
+                    tracing::info!(island = id, generation = finished.island.generation(), "stopped");
+                    Ok(Exit::Stopped)
+                }
+                FinalAck::CoordinatorGone => Ok(Exit::CoordinatorGone),
+                FinalAck::TimedOut => {
+                    anyhow::bail!("the coordinator did not acknowledge the final report within {FINAL_ACK_TIMEOUT:?}")
+                }
+            }
         }
     }
 }

@@ -10,7 +10,6 @@
 pub mod checkpoint;
 pub mod cli;
 pub mod island;
-pub mod migrate;
 pub mod plan;
 
 pub use plan::{Migration, PlanError, WorkerPlan};

@@ -52,7 +52,8 @@
 //!   starts epoch `e + 1`; otherwise it sleeps on its [`WakeListener`] (≤ 100 ms) and
 //!   checks [`Endpoint::coordinator_status`] every few hundred ms. Before waiting it
 //!   sends a [`Progress`] whose `epoch` is the number of epochs it completed (`e + 1`).
-//!   The coordinator starts with `epoch_limit = EPOCH_WINDOW` and then calls
+//!   The coordinator starts with `epoch_limit = 0` (no island starts before every
+//!   island's first report says its ports exist) and then calls
 //!   [`ControlSender::continue_to`]`(min over live islands of Progress::epoch +
 //!   EPOCH_WINDOW)` — never more. That bounds how far any island runs ahead of its
 //!   slowest neighbour, so the migrant buffers (k × ([`EPOCH_WINDOW`] + 2) per
@@ -85,6 +86,7 @@
 mod endpoint;
 mod epoch;
 mod error;
+mod link;
 mod liveness;
 mod message;
 mod services;
@@ -94,6 +96,7 @@ pub mod wire;
 pub use endpoint::*;
 pub use epoch::*;
 pub use error::{RejectReason, TransportError};
+pub use link::{FINAL_ACK_TIMEOUT, FinalAck, IpcLink, Ports, Recorder};
 pub use liveness::*;
 pub use message::*;
 pub use services::PROGRESS_BUFFER;
