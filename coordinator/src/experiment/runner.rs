@@ -181,7 +181,7 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
         run_config,
         spec.seed,
         model.decode(&outcome.best.genome),
-        outcome.stop.message(),
+        outcome.stop.to_string(),
         outcome.generations,
         to_best,
         outcome.evaluations,

@@ -29,7 +29,7 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{
-    AlgorithmConfig, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS, MAX_TIME_LIMIT,
+    AlgorithmConfig, AlgorithmName, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS, MAX_TIME_LIMIT,
     PsoConfig, Replacement, Selection, Split, StopCriteria, Topology, UavInit, check_population_genes,
 };
 use skyisles_transport::{MAX_ISLANDS, MAX_MIGRANTS_PER_BATCH, RunId};
@@ -117,7 +117,7 @@ pub fn default_island_spec() -> String {
 /// The counts are added up first: more than [`MAX_ISLANDS`] islands (the size of the
 /// shared-memory services, see `skyisles_transport::Sizing`) is refused before any list
 /// is built.
-pub(crate) fn parse_islands(spec: &str) -> anyhow::Result<Vec<&'static str>> {
+pub(crate) fn parse_islands(spec: &str) -> anyhow::Result<Vec<AlgorithmName>> {
     let bad = |reason: String| input_error(format!("--islands {spec:?}: {reason}"));
     let too_many = |islands: String| {
         bad(format!("{islands} islands; a run has at most {MAX_ISLANDS} (the size of its shared-memory services)"))
@@ -130,8 +130,7 @@ pub(crate) fn parse_islands(spec: &str) -> anyhow::Result<Vec<&'static str>> {
             Some((n, c)) => (n.trim(), c.trim()),
             None => (part, "1"),
         };
-        let algorithm = AlgorithmConfig::by_name(name)
-            .ok_or_else(|| bad(format!("unknown algorithm {name:?} (expected ga, ipso or pso, as ALGORITHM:COUNT)")))?;
+        let algorithm: AlgorithmName = name.parse().map_err(|e| bad(format!("{e}, as ALGORITHM:COUNT")))?;
         let whole = !count.is_empty() && count.bytes().all(|b| b.is_ascii_digit());
         let count = match count.parse::<u64>() {
             Ok(c) if c >= 1 => c,
@@ -143,7 +142,7 @@ pub(crate) fn parse_islands(spec: &str) -> anyhow::Result<Vec<&'static str>> {
         if total > u64::from(MAX_ISLANDS) {
             return Err(too_many(total.to_string()));
         }
-        parts.push((algorithm.name(), count as usize));
+        parts.push((algorithm, count as usize));
     }
     Ok(parts.into_iter().flat_map(|(name, count)| std::iter::repeat_n(name, count)).collect())
 }
@@ -219,17 +218,20 @@ impl RunConfig {
         let stop = StopCriteria { max_generations, stagnation, target, time_limit, ..defaults };
 
         let island_spec = args.islands.clone().unwrap_or_else(default_island_spec);
-        let names = parse_islands(&island_spec)?;
-        let mut ga: GaConfig = section(&file_name, "ga", &file.ga)?;
-        let mut ipso: IpsoConfig = section(&file_name, "ipso", &file.ipso)?;
-        let mut pso: PsoConfig = section(&file_name, "pso", &file.pso)?;
-        if !file.ipso.as_ref().is_some_and(|t| t.contains_key("horizon")) {
-            ipso.horizon = max_generations;
-        }
-        if let Some(p) = args.population {
-            ga.set_population(p);
-            ipso.population = p;
-            pso.population = p;
+        let kinds = parse_islands(&island_spec)?;
+        let ga: GaConfig = section(&file_name, "ga", &file.ga)?;
+        let ipso: IpsoConfig = section(&file_name, "ipso", &file.ipso)?;
+        let pso: PsoConfig = section(&file_name, "pso", &file.pso)?;
+        // The horizon of the seed's t/T runs over the generation budget unless the file says.
+        let horizon_set = file.ipso.as_ref().is_some_and(|t| t.contains_key("horizon"));
+        let mut configured = [AlgorithmConfig::Ga(ga), AlgorithmConfig::Ipso(ipso), AlgorithmConfig::Pso(pso)];
+        for algorithm in &mut configured {
+            if !horizon_set {
+                algorithm.set_horizon(max_generations);
+            }
+            if let Some(p) = args.population {
+                algorithm.set_population(p);
+            }
         }
         let base = IslandConfig::default();
         // The flags override the file; clap has checked their values.
@@ -253,13 +255,9 @@ impl RunConfig {
                  use --split genome with --repair off",
             ));
         }
-        let mut islands = Vec::with_capacity(names.len());
-        for name in &names {
-            let algorithm = match *name {
-                "ga" => AlgorithmConfig::Ga(ga.clone()),
-                "ipso" => AlgorithmConfig::Ipso(ipso.clone()),
-                _ => AlgorithmConfig::Pso(pso.clone()),
-            };
+        let mut islands = Vec::with_capacity(kinds.len());
+        for kind in kinds {
+            let algorithm = configured.iter().find(|c| c.kind() == kind).expect("every built-in algorithm").clone();
             let population_field = format!("{}.population", algorithm.name());
             algorithm
                 .validate()
@@ -362,9 +360,9 @@ impl RunConfig {
         })
     }
 
-    /// Each island's algorithm name.
+    /// Each island's algorithm name (`?` for an island the run does not have).
     pub fn algorithm_of(&self, island: u32) -> &'static str {
-        self.islands.get(island as usize).map(|c| c.algorithm.name()).unwrap_or("?")
+        self.islands.get(island as usize).map_or("?", |c| c.algorithm.name())
     }
 }
 
@@ -374,8 +372,9 @@ mod tests {
 
     #[test]
     fn island_specs_parse_in_order_and_bad_ones_name_the_flag() {
-        assert_eq!(parse_islands("ga:2,ipso:1").unwrap(), vec!["ga", "ga", "ipso"]);
-        assert_eq!(parse_islands("pso").unwrap(), vec!["pso"]);
+        use AlgorithmName::{Ga, Ipso, Pso};
+        assert_eq!(parse_islands("ga:2,ipso:1").unwrap(), vec![Ga, Ga, Ipso]);
+        assert_eq!(parse_islands("pso").unwrap(), vec![Pso]);
         let e = parse_islands("de:2").unwrap_err().to_string();
         assert!(e.contains("--islands") && e.contains("unknown algorithm"), "{e}");
         assert!(parse_islands("ga:0").is_err());

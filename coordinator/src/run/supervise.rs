@@ -503,7 +503,7 @@ impl Coordinator<'_> {
             }
             let evaluation = self.problem.evaluate(&report.best_genome);
             self.tally.post(Report {
-                island: id as usize,
+                island: id,
                 epoch: (!report.final_report).then_some(report.epoch),
                 generation: report.generation,
                 evaluations: report.evaluations,
@@ -595,7 +595,7 @@ impl Coordinator<'_> {
         let slot = &mut self.slots[id as usize];
         slot.status = Status::Died;
         // Nobody waits for it any more (a respawned island stays out of the barrier).
-        self.tally.lose(id as usize);
+        self.tally.lose(id);
         control.set_dead(id, true)?;
         if respawn && slot.respawns < MAX_RESPAWNS {
             if slot.child.is_some() {
@@ -614,7 +614,7 @@ impl Coordinator<'_> {
     fn respawn(&mut self, id: u32, control: &mut ControlSender) -> anyhow::Result<()> {
         let slot = &mut self.slots[id as usize];
         slot.respawns += 1;
-        self.tally.detach(id as usize);
+        self.tally.detach(id);
         tracing::warn!(island = id, attempt = slot.respawns, "respawning island {id} from its checkpoint");
         // The old worker's final report may have been acknowledged: the new one must
         // wait for an acknowledgement of its own.
@@ -757,9 +757,9 @@ impl Coordinator<'_> {
     /// The report an island's summary is made of: in a synchronous run the one at the
     /// stop epoch (what it did after is not part of the result), else its last.
     fn island_report<'s>(&'s self, s: &'s Slot) -> Option<&'s Progress> {
-        let waited = self.tally.membership(s.id as usize) != Some(Membership::Detached);
+        let waited = self.tally.membership(s.id) != Some(Membership::Detached);
         if self.config.migration.sync && waited {
-            let at_stop = self.tally.at_stop(s.id as usize).map(|r| &r.best.progress);
+            let at_stop = self.tally.at_stop(s.id).map(|r| &r.best.progress);
             at_stop.or(s.final_report.as_ref()).or(s.last.as_ref())
         } else {
             s.final_report.as_ref().or(s.last.as_ref())

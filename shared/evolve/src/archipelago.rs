@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 use crate::algorithm::ConfigError;
 use crate::exchange::{Arrival, Control, EpochMigrator, Link};
 use crate::executor::{Ending, Executor, Gate, LoopError, MigrationStatus, Observer, View};
-use crate::island::{Island, IslandConfig, Migrant};
+use crate::island::{Island, IslandConfig, IslandId, Migrant};
 use crate::migration::Migration;
 use crate::problem::{Individual, Problem, Score};
 use crate::stop::{StopCriteria, StopReason};
@@ -77,7 +77,7 @@ pub enum ArchipelagoError {
     #[error("island {island} failed: {reason}")]
     Island {
         /// The island.
-        island: usize,
+        island: IslandId,
         /// What happened.
         reason: String,
     },
@@ -120,10 +120,10 @@ impl Board {
 /// the shared board as the control.
 #[derive(Debug)]
 pub struct ChannelLink {
-    id: usize,
+    id: IslandId,
     sync: bool,
     targets: Vec<Sender<Arrival>>,
-    sources: Vec<u32>,
+    sources: Vec<IslandId>,
     inbox: Receiver<Arrival>,
     stash: Vec<Arrival>,
     board: Arc<Board>,
@@ -138,7 +138,7 @@ impl Link for ChannelLink {
         let genomes: Vec<Vec<f64>> = emigrants.iter().map(|m| m.genome.clone()).collect();
         for tx in &self.targets {
             // A neighbour that has ended drops its inbox; nothing waits for the batch.
-            let _ = tx.send(Arrival { from: self.id as u32, epoch, generation, genomes: genomes.clone() });
+            let _ = tx.send(Arrival { from: self.id, epoch, generation, genomes: genomes.clone() });
         }
         Ok(())
     }
@@ -193,7 +193,7 @@ impl Link for ChannelLink {
 /// generation (asynchronous).
 #[derive(Debug)]
 struct BoardReporter {
-    id: usize,
+    id: IslandId,
     sync: bool,
     board: Arc<Board>,
 }
@@ -222,6 +222,8 @@ pub fn evolve(
     if n == 0 {
         return Err(ConfigError::new("islands", "at least one island is needed").into());
     }
+    // Every island id fits (below: `as IslandId` cannot truncate).
+    IslandId::try_from(n).map_err(|_| ConfigError::new("islands", format!("{n}: too many islands")))?;
     let migration = &config.migration;
     migration.topology.validate(n).map_err(|e| ConfigError::new("migration.topology", e.to_string()))?;
     if migration.interval == 0 {
@@ -244,7 +246,7 @@ pub fn evolve(
         .into_iter()
         .enumerate()
         .map(|(id, inbox)| ChannelLink {
-            id,
+            id: id as IslandId,
             sync: migration.sync,
             targets: migration.topology.targets(id, n).into_iter().map(|t| senders[t].clone()).collect(),
             sources: migration.topology.sources(id, n).into_iter().map(|s| s as u32).collect(),
@@ -268,7 +270,7 @@ pub fn evolve(
                     max_generations,
                     MigrationStatus::default(),
                 );
-                let reporter = BoardReporter { id, sync: migration.sync, board: Arc::clone(&board) };
+                let reporter = BoardReporter { id: id as IslandId, sync: migration.sync, board: Arc::clone(&board) };
                 scope.spawn(move || {
                     let result = Executor::new(problem, island).migrate_with(migrator).observe(reporter).run();
                     if !matches!(&result, Ok(f) if f.ending == Ending::Requested) {
@@ -283,7 +285,7 @@ pub fn evolve(
     let mut outcomes = Vec::with_capacity(n);
     let mut bests = Vec::with_capacity(n);
     for (id, result) in finished.into_iter().enumerate() {
-        let (island, migration) = result.map_err(|reason| ArchipelagoError::Island { island: id, reason })?;
+        let (island, migration) = result.map_err(|reason| ArchipelagoError::Island { island: id as IslandId, reason })?;
         bests.push(island.best_score());
         outcomes.push(IslandOutcome {
             best: island.best().clone(),

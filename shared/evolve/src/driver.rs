@@ -32,7 +32,7 @@ pub struct GenerationRecord {
 }
 
 /// What a run produced.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Outcome {
     /// The best solution found and its evaluation.
     pub best: Individual,
@@ -45,7 +45,6 @@ pub struct Outcome {
     /// Evaluations made.
     pub evaluations: u64,
     /// Wall time of the whole run, initialization included.
-    #[serde(with = "secs")]
     pub elapsed: Duration,
 }
 
@@ -123,20 +122,6 @@ pub fn record(island: &Island) -> GenerationRecord {
     }
 }
 
-/// Serializes a duration as seconds.
-mod secs {
-    use std::time::Duration;
-
-    use serde::{Deserialize, Deserializer, Serializer};
-
-    pub fn serialize<S: Serializer>(d: &Duration, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_f64(d.as_secs_f64())
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Duration, D::Error> {
-        Duration::try_from_secs_f64(f64::deserialize(d)?).map_err(serde::de::Error::custom)
-    }
-}
 
 #[cfg(test)]
 mod tests {

@@ -14,7 +14,7 @@
 use std::time::Duration;
 
 use crate::executor::{Gate, LoopError, MigrationStatus, Migrator};
-use crate::island::{Island, Migrant};
+use crate::island::{Island, IslandId, Migrant};
 use crate::migration::Migration;
 use crate::problem::{Individual, Problem};
 
@@ -25,7 +25,7 @@ pub const IDLE_WAIT: Duration = Duration::from_millis(50);
 #[derive(Debug, Clone, PartialEq)]
 pub struct Arrival {
     /// The sending island.
-    pub from: u32,
+    pub from: IslandId,
     /// The sender's epoch.
     pub epoch: u64,
     /// The sender's generation when it sent.
@@ -38,7 +38,7 @@ pub struct Arrival {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Taken {
     /// The sending island.
-    pub from: u32,
+    pub from: IslandId,
     /// The sender's generation when it sent.
     pub generation: u64,
     /// The best objective of the batch, as the receiver evaluated it.

@@ -102,6 +102,10 @@ pub struct IslandSnapshot {
     pub evaluations: u64,
 }
 
+/// The number of an island in its run (0, 1, …), everywhere an island is named: in
+/// migrants' origins, reports, plans, files and on the wire.
+pub type IslandId = u32;
+
 /// An island of the archipelago.
 #[derive(Debug)]
 pub struct Island {

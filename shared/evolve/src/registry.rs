@@ -4,8 +4,10 @@
 //! and its parameters (`{"ipso": {"population": 50}}`, `[algorithm.ipso]` in TOML,
 //! externally tagged so that bincode carries it too). Everything else reaches the
 //! algorithm through the [`Algorithm`] trait ([`AlgorithmConfig::algorithm`]); adding
-//! an algorithm is one variant and one line in each of the three tables below.
+//! a built-in algorithm is one variant of each enum and one line in each `match` below.
 
+use std::fmt;
+use std::str::FromStr;
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
@@ -26,17 +28,74 @@ pub enum AlgorithmConfig {
     Pso(PsoConfig),
 }
 
-/// The names [`AlgorithmConfig::by_name`] knows, in the order help texts list them.
-pub const NAMES: &[&str] = &["ga", "ipso", "pso"];
+/// The name of a built-in algorithm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlgorithmName {
+    /// `ga`: the seed's GA.
+    Ga,
+    /// `ipso`: the seed's improved PSO.
+    Ipso,
+    /// `pso`: the PSO baseline.
+    Pso,
+}
+
+impl AlgorithmName {
+    /// Every built-in algorithm, in the order help texts list them.
+    pub const ALL: [AlgorithmName; 3] = [Self::Ga, Self::Ipso, Self::Pso];
+
+    /// The short name: `ga`, `ipso` or `pso`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Ga => "ga",
+            Self::Ipso => "ipso",
+            Self::Pso => "pso",
+        }
+    }
+
+    /// The algorithm with its default parameters.
+    pub fn defaults(self) -> AlgorithmConfig {
+        match self {
+            Self::Ga => AlgorithmConfig::Ga(GaConfig::default()),
+            Self::Ipso => AlgorithmConfig::Ipso(IpsoConfig::default()),
+            Self::Pso => AlgorithmConfig::Pso(PsoConfig::default()),
+        }
+    }
+}
+
+impl fmt::Display for AlgorithmName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A name that is not a built-in algorithm's.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown algorithm {0:?} (expected ga, ipso or pso)")]
+pub struct UnknownAlgorithm(pub String);
+
+impl FromStr for AlgorithmName {
+    type Err = UnknownAlgorithm;
+
+    /// Case and surrounding spaces are ignored.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let name = s.trim().to_ascii_lowercase();
+        Self::ALL.into_iter().find(|a| a.as_str() == name).ok_or_else(|| UnknownAlgorithm(s.to_string()))
+    }
+}
 
 impl AlgorithmConfig {
     /// The algorithm with its defaults, by short name (case and spaces ignored).
     pub fn by_name(name: &str) -> Option<Self> {
-        match name.trim().to_ascii_lowercase().as_str() {
-            "ga" => Some(Self::Ga(GaConfig::default())),
-            "ipso" => Some(Self::Ipso(IpsoConfig::default())),
-            "pso" => Some(Self::Pso(PsoConfig::default())),
-            _ => None,
+        name.parse::<AlgorithmName>().ok().map(AlgorithmName::defaults)
+    }
+
+    /// Which built-in algorithm this is.
+    pub fn kind(&self) -> AlgorithmName {
+        match self {
+            Self::Ga(_) => AlgorithmName::Ga,
+            Self::Ipso(_) => AlgorithmName::Ipso,
+            Self::Pso(_) => AlgorithmName::Pso,
         }
     }
 
@@ -111,13 +170,19 @@ mod tests {
 
     #[test]
     fn every_listed_name_is_known_and_names_itself() {
-        for name in NAMES {
-            let config = AlgorithmConfig::by_name(name).unwrap();
-            assert_eq!(config.name(), *name);
-            assert_eq!(config.to_shared().name(), *name);
+        for kind in AlgorithmName::ALL {
+            let config = kind.defaults();
+            assert_eq!(config.kind(), kind);
+            assert_eq!(config.name(), kind.as_str());
+            assert_eq!(config.to_shared().name(), kind.as_str());
+            assert_eq!(kind.to_string().parse::<AlgorithmName>(), Ok(kind));
+            let json = serde_json::to_string(&kind).unwrap();
+            assert_eq!(json, format!("\"{kind}\""));
             config.validate().unwrap();
         }
-        assert_eq!(AlgorithmConfig::by_name(" IPSO ").map(|c| c.name()), Some("ipso"));
+        assert_eq!(AlgorithmConfig::by_name(" IPSO ").map(|c| c.kind()), Some(AlgorithmName::Ipso));
+        let unknown = "de".parse::<AlgorithmName>().unwrap_err();
+        assert_eq!(unknown.to_string(), "unknown algorithm \"de\" (expected ga, ipso or pso)");
         assert!(AlgorithmConfig::by_name("de").is_none());
     }
 }

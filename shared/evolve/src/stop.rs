@@ -48,9 +48,9 @@ impl Default for StopCriteria {
     }
 }
 
-/// Why a run stopped. Externally tagged, so bincode can carry it too.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+/// Why a run stopped. Its one written form is its [`Display`](fmt::Display) sentence
+/// (`result.json`'s `stop_reason`, the experiments' `runs.csv`).
+#[derive(Debug, Clone, PartialEq)]
 pub enum StopReason {
     /// The best reached the target.
     Target {
@@ -83,13 +83,6 @@ pub enum StopReason {
         /// The generation of the last improvement.
         last_improvement: u64,
     },
-}
-
-impl StopReason {
-    /// A sentence for a person.
-    pub fn message(&self) -> String {
-        self.to_string()
-    }
 }
 
 impl fmt::Display for StopReason {
@@ -259,7 +252,7 @@ mod tests {
         let mut t = StopTracker::new(StopCriteria { time_limit: Some(Duration::from_secs(2)), ..Default::default() });
         assert_eq!(t.observe(0, 1.0, 0, Duration::from_millis(1999)), None);
         let r = t.observe(1, 1.0, 0, Duration::from_secs(2)).unwrap();
-        assert!(r.message().contains("time limit"), "{r}");
+        assert!(r.to_string().contains("time limit"), "{r}");
     }
 
     #[test]
@@ -277,21 +270,13 @@ mod tests {
     }
 
     #[test]
-    fn criteria_and_reasons_serialize() {
+    fn criteria_serialize() {
         let c = StopCriteria { time_limit: Some(Duration::from_millis(1500)), ..Default::default() };
         let json = serde_json::to_string(&c).unwrap();
         assert!(json.contains("\"time_limit\":1.5"), "{json}");
         assert_eq!(serde_json::from_str::<StopCriteria>(&json).unwrap(), c);
         assert_eq!(serde_json::from_str::<StopCriteria>("{}").unwrap(), StopCriteria::default());
-        let r = StopReason::MaxGenerations { generations: 6000 };
-        let back: StopReason = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
-        assert_eq!(back, r);
         let config = bincode::config::standard();
-        for value in [r, StopReason::Stagnation { generations: 200, last_improvement: 3 }] {
-            let bytes = bincode::serde::encode_to_vec(&value, config).unwrap();
-            let back: StopReason = bincode::serde::decode_from_slice(&bytes, config).unwrap().0;
-            assert_eq!(back, value);
-        }
         let bytes = bincode::serde::encode_to_vec(&c, config).unwrap();
         assert_eq!(bincode::serde::decode_from_slice::<StopCriteria, _>(&bytes, config).unwrap().0, c);
     }

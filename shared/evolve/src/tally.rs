@@ -20,6 +20,7 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
+use crate::island::IslandId;
 use crate::problem::Score;
 use crate::stop::{StopCriteria, StopReason, StopTracker};
 
@@ -44,7 +45,7 @@ impl Contender for Score {
 #[derive(Debug, Clone)]
 pub struct Report<T> {
     /// The island.
-    pub island: usize,
+    pub island: IslandId,
     /// Synchronous runs: the epoch this report completes. `None` for every other report
     /// (asynchronous reports, final reports).
     pub epoch: Option<u64>,
@@ -60,7 +61,7 @@ pub struct Report<T> {
 #[derive(Debug, Clone)]
 pub struct Leader<T> {
     /// It came from this island …
-    pub island: usize,
+    pub island: IslandId,
     /// … and was taken at this run generation.
     pub generation: u64,
     /// The best.
@@ -132,7 +133,7 @@ impl<T: Contender> Tally<T> {
     /// its result); every other report counts at once, unless the best is frozen.
     /// Reports of unknown islands are ignored.
     pub fn post(&mut self, report: Report<T>) {
-        let Some(member) = self.members.get_mut(report.island) else { return };
+        let Some(member) = self.members.get_mut(report.island as usize) else { return };
         member.last = Some((report.generation, report.evaluations));
         if self.sync && member.membership != Membership::Detached {
             if let (Membership::Waited, Some(epoch)) = (member.membership, report.epoch) {
@@ -145,16 +146,16 @@ impl<T: Contender> Tally<T> {
     }
 
     /// Island `island` is lost: nobody waits for it and its queued reports are dropped.
-    pub fn lose(&mut self, island: usize) {
-        if let Some(m) = self.members.get_mut(island) {
+    pub fn lose(&mut self, island: IslandId) {
+        if let Some(m) = self.members.get_mut(island as usize) {
             m.membership = Membership::Gone;
             m.epochs.clear();
         }
     }
 
     /// Island `island` is back (respawned): it reports asynchronously from now on.
-    pub fn detach(&mut self, island: usize) {
-        if let Some(m) = self.members.get_mut(island) {
+    pub fn detach(&mut self, island: IslandId) {
+        if let Some(m) = self.members.get_mut(island as usize) {
             m.membership = Membership::Detached;
             m.epochs.clear();
         }
@@ -210,7 +211,7 @@ impl<T: Contender> Tally<T> {
             if let Some(reason) = self.tracker.observe(generation, score, evaluations, elapsed) {
                 for r in reports {
                     let island = r.island;
-                    self.members[island].at_stop = Some(r);
+                    self.members[island as usize].at_stop = Some(r);
                 }
                 self.stop = Some(reason);
                 self.frozen = true;
@@ -230,7 +231,7 @@ impl<T: Contender> Tally<T> {
         self.stop = self.tracker.observe(self.generation, self.score(), evaluations, elapsed);
     }
 
-    fn consider(&mut self, island: usize, best: T, generation: u64) {
+    fn consider(&mut self, island: IslandId, best: T, generation: u64) {
         if self.leader.as_ref().is_none_or(|l| best.beats(&l.best)) {
             self.leader = Some(Leader { island, generation, best });
         }
@@ -281,13 +282,13 @@ impl<T: Contender> Tally<T> {
     }
 
     /// Synchronous runs: island `island`'s report of the stop epoch.
-    pub fn at_stop(&self, island: usize) -> Option<&Report<T>> {
-        self.members.get(island)?.at_stop.as_ref()
+    pub fn at_stop(&self, island: IslandId) -> Option<&Report<T>> {
+        self.members.get(island as usize)?.at_stop.as_ref()
     }
 
     /// Island `island`'s part in the run.
-    pub fn membership(&self, island: usize) -> Option<Membership> {
-        self.members.get(island).map(|m| m.membership)
+    pub fn membership(&self, island: IslandId) -> Option<Membership> {
+        self.members.get(island as usize).map(|m| m.membership)
     }
 }
 
@@ -299,11 +300,11 @@ mod tests {
         StopCriteria { max_generations, stagnation, ..Default::default() }
     }
 
-    fn epoch(island: usize, epoch: u64, generation: u64, value: f64) -> Report<Score> {
+    fn epoch(island: IslandId, epoch: u64, generation: u64, value: f64) -> Report<Score> {
         Report { island, epoch: Some(epoch), generation, evaluations: 10 * generation, best: Score::feasible(value) }
     }
 
-    fn any(island: usize, generation: u64, value: f64) -> Report<Score> {
+    fn any(island: IslandId, generation: u64, value: f64) -> Report<Score> {
         Report { epoch: None, ..epoch(island, 0, generation, value) }
     }
 

@@ -7,7 +7,7 @@
 
 use std::time::{Duration, Instant};
 
-use skyisles_evolve::{Arrival, Control, Gate, Individual, Link, LoopError, Taken};
+use skyisles_evolve::{Arrival, Control, Gate, Individual, IslandId, Link, LoopError, Taken};
 
 use crate::{
     ControlReceiver, CoordinatorStatus, Emigrant, Endpoint, EpochInbox, MigrantReceiver, MigrantSender, Received,
@@ -28,11 +28,11 @@ pub type Recorder = Box<dyn FnMut(&Taken) -> Result<(), LoopError>>;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Ports {
     /// The island.
-    pub island: u32,
+    pub island: IslandId,
     /// Its out-neighbours.
-    pub targets: Vec<u32>,
+    pub targets: Vec<IslandId>,
     /// Its in-neighbours.
-    pub sources: Vec<u32>,
+    pub sources: Vec<IslandId>,
     /// Genes per migrant.
     pub genome_len: usize,
     /// Synchronous migration from this epoch on (the epoch inbox); `None` for
@@ -60,7 +60,7 @@ enum Input {
 
 /// An island's link over the run's shared memory.
 pub struct IpcLink {
-    id: u32,
+    id: IslandId,
     endpoint: Endpoint,
     wake: WakeListener,
     control: ControlReceiver,
