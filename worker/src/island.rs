@@ -15,8 +15,8 @@ use skyisles_evolve::{
     Ending, EpochMigrator, Executor, Island, LoopError, MigrationStatus, Observer, Problem, Score, Taken, UavProblem,
     View,
 };
-use skyisles_transport::{FINAL_ACK_TIMEOUT, FinalAck, IpcLink, Ports};
 use skyisles_transport::{Endpoint, Progress, ProgressSender, Role};
+use skyisles_transport::{FINAL_ACK_TIMEOUT, FinalAck, IpcLink, Ports};
 
 use crate::WorkerPlan;
 use crate::checkpoint::{self, Checkpoint, Owner};
@@ -138,18 +138,16 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     }
     match finished.ending {
         Ending::Abandoned => Ok(Exit::CoordinatorGone),
-        Ending::Requested | Ending::Criteria(_) => {
-            match migrator.link().await_final_ack()? {
-                FinalAck::Held => {
-                    tracing::info!(island = id, generation = finished.island.generation(), "stopped");
-                    Ok(Exit::Stopped)
-                }
-                FinalAck::CoordinatorGone => Ok(Exit::CoordinatorGone),
-                FinalAck::TimedOut => {
-                    anyhow::bail!("the coordinator did not acknowledge the final report within {FINAL_ACK_TIMEOUT:?}")
-                }
+        Ending::Requested | Ending::Criteria(_) => match migrator.link().await_final_ack()? {
+            FinalAck::Held => {
+                tracing::info!(island = id, generation = finished.island.generation(), "stopped");
+                Ok(Exit::Stopped)
             }
-        }
+            FinalAck::CoordinatorGone => Ok(Exit::CoordinatorGone),
+            FinalAck::TimedOut => {
+                anyhow::bail!("the coordinator did not acknowledge the final report within {FINAL_ACK_TIMEOUT:?}")
+            }
+        },
     }
 }
 

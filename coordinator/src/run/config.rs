@@ -29,8 +29,8 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{
-    AlgorithmConfig, AlgorithmName, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS, MAX_TIME_LIMIT,
-    PsoConfig, Replacement, Selection, Split, StopCriteria, Topology, UavInit, check_population_genes,
+    AlgorithmConfig, AlgorithmName, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS,
+    MAX_TIME_LIMIT, PsoConfig, Replacement, Selection, Split, StopCriteria, Topology, UavInit, check_population_genes,
 };
 use skyisles_transport::{MAX_ISLANDS, MAX_MIGRANTS_PER_BATCH, RunId};
 use skyisles_worker::Migration;
@@ -184,125 +184,11 @@ impl RunConfig {
         };
         let file_name = args.config.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
 
-        let defaults = StopCriteria::default();
-        let max_generations = args.max_generations.unwrap_or(defaults.max_generations);
-        if !(1..=MAX_GENERATIONS).contains(&max_generations) {
-            return Err(input_error(format!(
-                "--max-generations {max_generations}: must be between 1 and {MAX_GENERATIONS}"
-            )));
-        }
-        let stagnation = args.stagnation.unwrap_or(defaults.stagnation);
-        if stagnation > MAX_GENERATIONS {
-            return Err(input_error(format!(
-                "--stagnation {stagnation}: must be at most {MAX_GENERATIONS} generations (0 disables it)"
-            )));
-        }
-        let time_limit = match args.time_limit {
-            None => None,
-            // A checked conversion: `Duration::from_secs_f64` panics beyond u64 seconds.
-            Some(s) => match Duration::try_from_secs_f64(s) {
-                Ok(d) if !d.is_zero() && d <= MAX_TIME_LIMIT => Some(d),
-                _ => {
-                    return Err(input_error(format!(
-                        "--time-limit {s}: must be a positive number of seconds, at most {} (365 days)",
-                        MAX_TIME_LIMIT.as_secs()
-                    )));
-                }
-            },
-        };
-        let target = match args.target {
-            None => None,
-            Some(t) if t.is_finite() => Some(-t),
-            Some(t) => return Err(input_error(format!("--target {t}: must be a number of Mbit"))),
-        };
-        let stop = StopCriteria { max_generations, stagnation, target, time_limit, ..defaults };
+        let stop = stop_criteria(args)?;
 
         let island_spec = args.islands.clone().unwrap_or_else(default_island_spec);
-        let kinds = parse_islands(&island_spec)?;
-        let ga: GaConfig = section(&file_name, "ga", &file.ga)?;
-        let ipso: IpsoConfig = section(&file_name, "ipso", &file.ipso)?;
-        let pso: PsoConfig = section(&file_name, "pso", &file.pso)?;
-        // The horizon of the seed's t/T runs over the generation budget unless the file says.
-        let horizon_set = file.ipso.as_ref().is_some_and(|t| t.contains_key("horizon"));
-        let mut configured = [AlgorithmConfig::Ga(ga), AlgorithmConfig::Ipso(ipso), AlgorithmConfig::Pso(pso)];
-        for algorithm in &mut configured {
-            if !horizon_set {
-                algorithm.set_horizon(max_generations);
-            }
-            if let Some(p) = args.population {
-                algorithm.set_population(p);
-            }
-        }
-        let base = IslandConfig::default();
-        // The flags override the file; clap has checked their values.
-        let constraints = match args.constraints.as_deref() {
-            Some("feasibility") => ConstraintHandling::Feasibility,
-            Some(_) => ConstraintHandling::Paper,
-            // Deb's rules by default: measured as good as the seed's handling at 40 dBW
-            // and the only one that finds feasible plans at 30–34 dBW (README).
-            None => file.constraints.unwrap_or(ConstraintHandling::Feasibility),
-        };
-        let repair = args.repair.as_deref().map_or(file.repair.unwrap_or(base.repair), |r| r == "on");
-        let split = match args.split.as_deref() {
-            Some(s) => s.parse::<Split>().map_err(input_error)?,
-            // The exact split by default: measured far ahead of evolved δ genes at every
-            // power tried (README).
-            None => file.split.unwrap_or(Split::Exact),
-        };
-        if split == Split::Exact && !repair {
-            return Err(input_error(
-                "--repair off: the exact split (the default, --split exact) is written by the repair; \
-                 use --split genome with --repair off",
-            ));
-        }
-        let mut islands = Vec::with_capacity(kinds.len());
-        for kind in kinds {
-            let algorithm = configured.iter().find(|c| c.kind() == kind).expect("every built-in algorithm").clone();
-            let population_field = format!("{}.population", algorithm.name());
-            algorithm
-                .validate()
-                .and_then(|()| check_population_genes(&population_field, algorithm.population(), genome_len))
-                .map_err(|e| {
-                    let source = if args.population.is_some() && e.field.ends_with(".population") {
-                        format!("--population {}", args.population.unwrap_or_default())
-                    } else if args.config.is_some() {
-                        format!("--config {file_name}")
-                    } else {
-                        "defaults".to_string()
-                    };
-                    input_error(format!("{source}: {}: {}", e.field, e.reason))
-                })?;
-            islands.push(IslandConfig { algorithm, constraints, repair });
-        }
-        let smallest = islands.iter().map(|c| c.algorithm.population()).min().unwrap_or(1);
-
-        let topology: Topology =
-            args.topology.as_deref().unwrap_or("ring").parse().map_err(|e| input_error(format!("--topology: {e}")))?;
-        topology.validate(islands.len()).map_err(|e| input_error(format!("--topology: {e}")))?;
-        let migration_interval = args.migration_interval.unwrap_or(10);
-        if migration_interval == 0 {
-            return Err(input_error(
-                "--migration-interval 0: must be at least 1 generation (use --topology none for no migration)",
-            ));
-        }
-        if migration_interval > MAX_GENERATIONS {
-            return Err(input_error(format!(
-                "--migration-interval {migration_interval}: must be at most {MAX_GENERATIONS} generations \
-                 (use --topology none for no migration)"
-            )));
-        }
-        let migrants = args.migrants.unwrap_or(2);
-        let most = (smallest as u32).min(MAX_MIGRANTS_PER_BATCH);
-        if !(1..=most).contains(&migrants) {
-            return Err(input_error(format!(
-                "--migrants {migrants}: must be between 1 and {most} (the smallest island's population, \
-                 and at most {MAX_MIGRANTS_PER_BATCH} per batch)"
-            )));
-        }
-        let selection: Selection =
-            args.select.as_deref().unwrap_or("best").parse().map_err(|e| input_error(format!("--select: {e}")))?;
-        let replacement: Replacement =
-            args.replace.as_deref().unwrap_or("fair").parse().map_err(|e| input_error(format!("--replace: {e}")))?;
+        let (islands, split) = island_configs(args, &file, &file_name, stop.max_generations, &island_spec, genome_len)?;
+        let migration = migration(args, &islands)?;
 
         let run_id = args.run_id.clone().unwrap_or_else(generated_run_id);
         RunId::new(&run_id).map_err(|e| input_error(format!("--run-id: {e}")))?;
@@ -311,7 +197,7 @@ impl RunConfig {
             std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
                 & ((1 << 53) - 1)
         });
-        if args.sync && time_limit.is_some() && !args.quiet {
+        if args.sync && stop.time_limit.is_some() && !args.quiet {
             tracing::warn!(
                 "--time-limit makes a --sync run depend on timing: the result is reproducible only when another criterion stops it first"
             );
@@ -338,14 +224,7 @@ impl RunConfig {
             islands,
             init: file.init.unwrap_or_default(),
             split,
-            migration: Migration {
-                topology,
-                interval: migration_interval,
-                migrants,
-                selection,
-                replacement,
-                sync: args.sync,
-            },
+            migration,
             stop,
             seed,
             run_id,
@@ -364,6 +243,147 @@ impl RunConfig {
     pub fn algorithm_of(&self, island: u32) -> &'static str {
         self.islands.get(island as usize).map_or("?", |c| c.algorithm.name())
     }
+}
+
+/// The stop criteria of `--max-generations`, `--stagnation`, `--time-limit` and `--target`.
+fn stop_criteria(args: &RunArgs) -> anyhow::Result<StopCriteria> {
+    let defaults = StopCriteria::default();
+    let max_generations = args.max_generations.unwrap_or(defaults.max_generations);
+    if !(1..=MAX_GENERATIONS).contains(&max_generations) {
+        return Err(input_error(format!(
+            "--max-generations {max_generations}: must be between 1 and {MAX_GENERATIONS}"
+        )));
+    }
+    let stagnation = args.stagnation.unwrap_or(defaults.stagnation);
+    if stagnation > MAX_GENERATIONS {
+        return Err(input_error(format!(
+            "--stagnation {stagnation}: must be at most {MAX_GENERATIONS} generations (0 disables it)"
+        )));
+    }
+    let time_limit = match args.time_limit {
+        None => None,
+        // A checked conversion: `Duration::from_secs_f64` panics beyond u64 seconds.
+        Some(s) => match Duration::try_from_secs_f64(s) {
+            Ok(d) if !d.is_zero() && d <= MAX_TIME_LIMIT => Some(d),
+            _ => {
+                return Err(input_error(format!(
+                    "--time-limit {s}: must be a positive number of seconds, at most {} (365 days)",
+                    MAX_TIME_LIMIT.as_secs()
+                )));
+            }
+        },
+    };
+    let target = match args.target {
+        None => None,
+        Some(t) if t.is_finite() => Some(-t),
+        Some(t) => return Err(input_error(format!("--target {t}: must be a number of Mbit"))),
+    };
+    Ok(StopCriteria { max_generations, stagnation, target, time_limit, ..defaults })
+}
+
+/// The islands of `island_spec` with their parameters (the file's sections, then the
+/// flags) and the way they split time.
+fn island_configs(
+    args: &RunArgs,
+    file: &ConfigFile,
+    file_name: &str,
+    max_generations: u64,
+    island_spec: &str,
+    genome_len: usize,
+) -> anyhow::Result<(Vec<IslandConfig>, Split)> {
+    let kinds = parse_islands(island_spec)?;
+    let ga: GaConfig = section(file_name, "ga", &file.ga)?;
+    let ipso: IpsoConfig = section(file_name, "ipso", &file.ipso)?;
+    let pso: PsoConfig = section(file_name, "pso", &file.pso)?;
+    // The horizon of the seed's t/T runs over the generation budget unless the file says.
+    let horizon_set = file.ipso.as_ref().is_some_and(|t| t.contains_key("horizon"));
+    let mut configured = [AlgorithmConfig::Ga(ga), AlgorithmConfig::Ipso(ipso), AlgorithmConfig::Pso(pso)];
+    for algorithm in &mut configured {
+        if !horizon_set {
+            algorithm.set_horizon(max_generations);
+        }
+        if let Some(p) = args.population {
+            algorithm.set_population(p);
+        }
+    }
+    let base = IslandConfig::default();
+    // The flags override the file; clap has checked their values.
+    let constraints = match args.constraints.as_deref() {
+        Some("feasibility") => ConstraintHandling::Feasibility,
+        Some(_) => ConstraintHandling::Paper,
+        // Deb's rules by default: measured as good as the seed's handling at 40 dBW
+        // and the only one that finds feasible plans at 30–34 dBW (README).
+        None => file.constraints.unwrap_or(ConstraintHandling::Feasibility),
+    };
+    let repair = args.repair.as_deref().map_or(file.repair.unwrap_or(base.repair), |r| r == "on");
+    let split = match args.split.as_deref() {
+        Some(s) => s.parse::<Split>().map_err(input_error)?,
+        // The exact split by default: measured far ahead of evolved δ genes at every
+        // power tried (README).
+        None => file.split.unwrap_or(Split::Exact),
+    };
+    if split == Split::Exact && !repair {
+        return Err(input_error(
+            "--repair off: the exact split (the default, --split exact) is written by the repair; \
+             use --split genome with --repair off",
+        ));
+    }
+    let mut islands = Vec::with_capacity(kinds.len());
+    for kind in kinds {
+        let algorithm = configured.iter().find(|c| c.kind() == kind).expect("every built-in algorithm").clone();
+        let population_field = format!("{}.population", algorithm.name());
+        algorithm
+            .validate()
+            .and_then(|()| check_population_genes(&population_field, algorithm.population(), genome_len))
+            .map_err(|e| {
+                let source = if args.population.is_some() && e.field.ends_with(".population") {
+                    format!("--population {}", args.population.unwrap_or_default())
+                } else if args.config.is_some() {
+                    format!("--config {file_name}")
+                } else {
+                    "defaults".to_string()
+                };
+                input_error(format!("{source}: {}: {}", e.field, e.reason))
+            })?;
+        islands.push(IslandConfig { algorithm, constraints, repair });
+    }
+    Ok((islands, split))
+}
+
+/// The migration settings of `--topology`, `--migration-interval`, `--migrants`,
+/// `--select`, `--replace` and `--sync` for `islands`.
+fn migration(args: &RunArgs, islands: &[IslandConfig]) -> anyhow::Result<Migration> {
+    let smallest = islands.iter().map(|c| c.algorithm.population()).min().unwrap_or(1);
+
+    let topology: Topology =
+        args.topology.as_deref().unwrap_or("ring").parse().map_err(|e| input_error(format!("--topology: {e}")))?;
+    topology.validate(islands.len()).map_err(|e| input_error(format!("--topology: {e}")))?;
+    let migration_interval = args.migration_interval.unwrap_or(10);
+    if migration_interval == 0 {
+        return Err(input_error(
+            "--migration-interval 0: must be at least 1 generation (use --topology none for no migration)",
+        ));
+    }
+    if migration_interval > MAX_GENERATIONS {
+        return Err(input_error(format!(
+            "--migration-interval {migration_interval}: must be at most {MAX_GENERATIONS} generations \
+             (use --topology none for no migration)"
+        )));
+    }
+    let migrants = args.migrants.unwrap_or(2);
+    let most = (smallest as u32).min(MAX_MIGRANTS_PER_BATCH);
+    if !(1..=most).contains(&migrants) {
+        return Err(input_error(format!(
+            "--migrants {migrants}: must be between 1 and {most} (the smallest island's population, \
+             and at most {MAX_MIGRANTS_PER_BATCH} per batch)"
+        )));
+    }
+    let selection: Selection =
+        args.select.as_deref().unwrap_or("best").parse().map_err(|e| input_error(format!("--select: {e}")))?;
+    let replacement: Replacement =
+        args.replace.as_deref().unwrap_or("fair").parse().map_err(|e| input_error(format!("--replace: {e}")))?;
+
+    Ok(Migration { topology, interval: migration_interval, migrants, selection, replacement, sync: args.sync })
 }
 
 #[cfg(test)]

@@ -53,7 +53,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use skyisles_evolve::{
-    Contender, ConstraintHandling, Evaluation, Membership, Problem, Report, Score, StopReason, Tally, UavProblem,
+    ConstraintHandling, Contender, Evaluation, Membership, Problem, Report, Score, StopReason, Tally, UavProblem,
 };
 use skyisles_model::{Model, Solution};
 use skyisles_transport::{
@@ -641,7 +641,9 @@ impl Coordinator<'_> {
         if let Some(limit) = self.config.stop.time_limit
             && self.started.elapsed() >= limit
         {
-            return Ok(Some(Ending::Criterion(StopReason::TimeLimit { elapsed_s: self.started.elapsed().as_secs_f64() })));
+            return Ok(Some(Ending::Criterion(StopReason::TimeLimit {
+                elapsed_s: self.started.elapsed().as_secs_f64(),
+            })));
         }
         Ok(None)
     }

@@ -285,7 +285,8 @@ pub fn evolve(
     let mut outcomes = Vec::with_capacity(n);
     let mut bests = Vec::with_capacity(n);
     for (id, result) in finished.into_iter().enumerate() {
-        let (island, migration) = result.map_err(|reason| ArchipelagoError::Island { island: id as IslandId, reason })?;
+        let (island, migration) =
+            result.map_err(|reason| ArchipelagoError::Island { island: id as IslandId, reason })?;
         bests.push(island.best_score());
         outcomes.push(IslandOutcome {
             best: island.best().clone(),

@@ -122,7 +122,6 @@ pub fn record(island: &Island) -> GenerationRecord {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -240,9 +240,7 @@ impl<T: Contender> Tally<T> {
     /// Whether a detached island has not yet reached the generation budget.
     fn detached_behind(&self) -> bool {
         let budget = self.tracker.criteria().max_generations;
-        self.members
-            .iter()
-            .any(|m| m.membership == Membership::Detached && m.last.is_none_or(|(g, _)| g < budget))
+        self.members.iter().any(|m| m.membership == Membership::Detached && m.last.is_none_or(|(g, _)| g < budget))
     }
 
     /// The global best's score (infinitely infeasible before any report).
