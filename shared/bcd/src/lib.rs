@@ -303,34 +303,85 @@ fn split_block(model: &Model, sol: &mut Solution, goal: Goal, margin: f64) {
     }
 }
 
-fn run(model: &Model, mut sol: Solution, o: &BcdOptions) -> Result<BcdOutcome, BcdError> {
-    let started = Instant::now();
-    let g = &model.scenario().geometry;
-    let diagonal =
-        ((g.area_x[1] - g.area_x[0]).powi(2) + (g.area_y[1] - g.area_y[0]).powi(2)).sqrt().max(o.min_trust_radius_m);
-    let mut radius = o.trust_radius_m.min(diagonal);
-    let block = |goal| BlockSettings {
-        goal,
-        max_steps: o.sca_steps,
-        min_radius: o.min_trust_radius_m,
-        max_radius: diagonal,
-        margin: 0.1 * o.margin,
-        tolerance: o.tolerance,
-        joint: o.joint_delta && goal == Goal::Bits,
-        rescore: (o.lp_rescore && goal == Goal::Bits).then_some(o.margin),
-    };
-    let mut history = Vec::new();
-    let (mut lp_total, mut sca_total) = (0.0, 0.0);
-    let record = |history: &mut Vec<IterationRecord>,
-                  phase,
-                  sol: &Solution,
-                  lp: f64,
-                  sca: f64,
-                  st: trajectory::BlockStats,
-                  r: f64| {
-        let f = model.fitness_of(sol);
-        history.push(IterationRecord {
-            iteration: history.len(),
+fn run(model: &Model, start: Solution, options: &BcdOptions) -> Result<BcdOutcome, BcdError> {
+    let mut bcd = Bcd::init(model, start, options)?;
+    while bcd.step().is_none() {}
+    Ok(bcd.finish())
+}
+
+/// A BCD run as a state machine, in the shape of the islands' algorithms (argmin's
+/// `Solver`): [`Bcd::init`] takes a start (through the feasibility phase if it is
+/// infeasible), then each [`Bcd::step`] is one outer iteration (the time-splitting
+/// block, then the trajectory block) until the stop criterion is met. [`solve`] and
+/// [`polish`] are loops over it.
+#[derive(Debug)]
+pub struct Bcd<'m> {
+    model: &'m Model,
+    options: BcdOptions,
+    solution: Solution,
+    /// The trust radius of the trajectory block \[m\], and its largest value.
+    radius: f64,
+    diagonal: f64,
+    history: Vec<IterationRecord>,
+    lp_time_s: f64,
+    sca_time_s: f64,
+    feasibility_iterations: usize,
+    iterations: usize,
+    /// Σ D_d after the last iteration \[bit\].
+    previous: f64,
+    stop: Option<StopReason>,
+    started: Instant,
+}
+
+impl<'m> Bcd<'m> {
+    /// Starts from `start`; an infeasible start goes through the feasibility phase
+    /// first (an error if no feasible point is found).
+    pub fn init(model: &'m Model, start: Solution, options: &BcdOptions) -> Result<Self, BcdError> {
+        let g = &model.scenario().geometry;
+        let diagonal = ((g.area_x[1] - g.area_x[0]).powi(2) + (g.area_y[1] - g.area_y[0]).powi(2))
+            .sqrt()
+            .max(options.min_trust_radius_m);
+        let mut bcd = Bcd {
+            model,
+            options: *options,
+            solution: start,
+            radius: options.trust_radius_m.min(diagonal),
+            diagonal,
+            history: Vec::new(),
+            lp_time_s: 0.0,
+            sca_time_s: 0.0,
+            feasibility_iterations: 0,
+            iterations: 0,
+            previous: 0.0,
+            stop: None,
+            started: Instant::now(),
+        };
+        bcd.record(Phase::Start, 0.0, 0.0, Default::default());
+        bcd.make_feasible()?;
+        bcd.previous = model.fitness_of(&bcd.solution).delivered_bits;
+        Ok(bcd)
+    }
+
+    /// The trajectory block's settings for `goal`.
+    fn block(&self, goal: Goal) -> BlockSettings {
+        let o = &self.options;
+        BlockSettings {
+            goal,
+            max_steps: o.sca_steps,
+            min_radius: o.min_trust_radius_m,
+            max_radius: self.diagonal,
+            margin: 0.1 * o.margin,
+            tolerance: o.tolerance,
+            joint: o.joint_delta && goal == Goal::Bits,
+            rescore: (o.lp_rescore && goal == Goal::Bits).then_some(o.margin),
+        }
+    }
+
+    /// Appends the current solution to the history.
+    fn record(&mut self, phase: Phase, lp: f64, sca: f64, st: trajectory::BlockStats) -> skyisles_model::Fitness {
+        let f = self.model.fitness_of(&self.solution);
+        self.history.push(IterationRecord {
+            iteration: self.history.len(),
             phase,
             objective_bits: f.delivered_bits,
             feasible: f.feasible,
@@ -339,90 +390,118 @@ fn run(model: &Model, mut sol: Solution, o: &BcdOptions) -> Result<BcdOutcome, B
             sca_time_s: sca,
             sca_accepted: st.accepted,
             sca_rejected: st.rejected,
-            trust_radius_m: r,
+            trust_radius_m: self.radius,
         });
+        self.lp_time_s += lp;
+        self.sca_time_s += sca;
         f
-    };
-    record(&mut history, Phase::Start, &sol, 0.0, 0.0, Default::default(), radius);
-
-    let mut rounds = 0;
-    while !model.fitness_of(&sol).feasible {
-        if rounds == o.feasibility_iterations {
-            let f = model.fitness_of(&sol);
-            return Err(BcdError::Infeasible {
-                rounds,
-                violation: f.violation,
-                diagnosis: model.diagnose().iter().map(|d| d.to_string()).collect(),
-            });
-        }
-        rounds += 1;
-        let t = Instant::now();
-        split_block(model, &mut sol, Goal::Feasibility, o.margin);
-        let lp = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let st = if model.fitness_of(&sol).feasible {
-            Default::default()
-        } else {
-            sca_block(model, &mut sol, &mut radius, &block(Goal::Feasibility))
-        };
-        let sca = t.elapsed().as_secs_f64();
-        lp_total += lp;
-        sca_total += sca;
-        let f = record(&mut history, Phase::Feasibility, &sol, lp, sca, st, radius);
-        tracing::debug!(round = rounds, violation = f.violation, "bcd feasibility round");
-        if !f.feasible && st.accepted == 0 && radius < o.min_trust_radius_m {
-            // Neither block can reduce the violation any further.
-            radius = o.trust_radius_m.min(diagonal);
-        }
     }
 
-    let mut stop = StopReason::IterationLimit;
-    let mut iterations = 0;
-    let mut previous = model.fitness_of(&sol).delivered_bits;
-    for _ in 0..o.max_iterations {
-        iterations += 1;
+    /// The feasibility phase: maximizes the smallest normalized slack in both blocks.
+    fn make_feasible(&mut self) -> Result<(), BcdError> {
+        let (model, o) = (self.model, self.options);
+        while !model.fitness_of(&self.solution).feasible {
+            let rounds = self.feasibility_iterations;
+            if rounds == o.feasibility_iterations {
+                let f = model.fitness_of(&self.solution);
+                return Err(BcdError::Infeasible {
+                    rounds,
+                    violation: f.violation,
+                    diagnosis: model.diagnose().iter().map(|d| d.to_string()).collect(),
+                });
+            }
+            self.feasibility_iterations += 1;
+            let t = Instant::now();
+            split_block(model, &mut self.solution, Goal::Feasibility, o.margin);
+            let lp = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let st = if model.fitness_of(&self.solution).feasible {
+                Default::default()
+            } else {
+                let block = self.block(Goal::Feasibility);
+                sca_block(model, &mut self.solution, &mut self.radius, &block)
+            };
+            let sca = t.elapsed().as_secs_f64();
+            let f = self.record(Phase::Feasibility, lp, sca, st);
+            tracing::debug!(round = rounds + 1, violation = f.violation, "bcd feasibility round");
+            if !f.feasible && st.accepted == 0 && self.radius < o.min_trust_radius_m {
+                // Neither block can reduce the violation any further.
+                self.radius = o.trust_radius_m.min(self.diagonal);
+            }
+        }
+        Ok(())
+    }
+
+    /// One outer iteration; the stop reason once the run is over (further calls do
+    /// nothing and return it again).
+    pub fn step(&mut self) -> Option<StopReason> {
+        if self.stop.is_some() {
+            return self.stop;
+        }
+        let (model, o) = (self.model, self.options);
+        if self.iterations == o.max_iterations {
+            self.stop = Some(StopReason::IterationLimit);
+            return self.stop;
+        }
+        self.iterations += 1;
         let t = Instant::now();
-        split_block(model, &mut sol, Goal::Bits, o.margin);
+        split_block(model, &mut self.solution, Goal::Bits, o.margin);
         let lp = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        if radius < o.min_trust_radius_m {
+        if self.radius < o.min_trust_radius_m {
             // A new δ changes the surrogate: give the trajectory block room again.
-            radius = o.min_trust_radius_m * 1e3;
+            self.radius = o.min_trust_radius_m * 1e3;
         }
-        let st = sca_block(model, &mut sol, &mut radius, &block(Goal::Bits));
+        let block = self.block(Goal::Bits);
+        let st = sca_block(model, &mut self.solution, &mut self.radius, &block);
         let sca = t.elapsed().as_secs_f64();
-        lp_total += lp;
-        sca_total += sca;
-        let f = record(&mut history, Phase::Optimize, &sol, lp, sca, st, radius);
-        debug_assert!(f.feasible && f.delivered_bits >= previous);
+        let f = self.record(Phase::Optimize, lp, sca, st);
+        debug_assert!(f.feasible && f.delivered_bits >= self.previous);
         tracing::debug!(
-            iteration = iterations,
+            iteration = self.iterations,
             mbit = f.delivered_bits * 1e-6,
-            radius,
+            radius = self.radius,
             accepted = st.accepted,
             "bcd iteration"
         );
-        let gain = (f.delivered_bits - previous) / previous.abs().max(1.0);
-        previous = f.delivered_bits;
+        let gain = (f.delivered_bits - self.previous) / self.previous.abs().max(1.0);
+        self.previous = f.delivered_bits;
         if gain < o.tolerance {
-            stop = StopReason::Converged;
-            break;
+            self.stop = Some(StopReason::Converged);
+        } else if self.iterations == o.max_iterations {
+            self.stop = Some(StopReason::IterationLimit);
+        }
+        self.stop
+    }
+
+    /// The current solution (feasible).
+    pub fn solution(&self) -> &Solution {
+        &self.solution
+    }
+
+    /// Outer iterations done.
+    pub fn iterations(&self) -> usize {
+        self.iterations
+    }
+
+    /// The outcome so far (the stop reason of a run cut short is the iteration limit).
+    pub fn finish(self) -> BcdOutcome {
+        let report = self.model.evaluate(&self.solution);
+        let stop = self.stop.unwrap_or(StopReason::IterationLimit);
+        tracing::info!(mbit = report.delivered_mbit, iterations = self.iterations, ?stop, "bcd finished");
+        BcdOutcome {
+            solution: self.solution,
+            report,
+            iterations: self.iterations,
+            feasibility_iterations: self.feasibility_iterations,
+            history: self.history,
+            lp_time_s: self.lp_time_s,
+            sca_time_s: self.sca_time_s,
+            wall_time_s: self.started.elapsed().as_secs_f64(),
+            stop_reason: stop,
+            start_index: 0,
         }
     }
-    let report = model.evaluate(&sol);
-    tracing::info!(mbit = report.delivered_mbit, iterations, ?stop, "bcd finished");
-    Ok(BcdOutcome {
-        solution: sol,
-        report,
-        iterations,
-        feasibility_iterations: rounds,
-        history,
-        lp_time_s: lp_total,
-        sca_time_s: sca_total,
-        wall_time_s: started.elapsed().as_secs_f64(),
-        stop_reason: stop,
-        start_index: 0,
-    })
 }
 
 #[cfg(test)]
