@@ -22,8 +22,7 @@
 //!   ([`start`]), and keeps the better result; from Tran's V alone, BCD ends in a path
 //!   that reaches the user first and doubles back to harvest.
 //!
-//! On the `seed` preset (T = 20 s) this reaches 73.05 Mbit at 40 dBW and 37.40 at
-//! 30 dBW, against 71.29 and 34.35 for the plain scheme (best known: 73.1 and 37.4).
+//! [`BcdOptions::tran`] is the plain scheme, Tran's as published (all three off).
 //!
 //! Every accepted change keeps the true problem feasible and never decreases the
 //! objective. Each start is run as it comes; Tran's is a V-shaped path through the
@@ -104,6 +103,14 @@ impl Default for BcdOptions {
 }
 
 impl BcdOptions {
+    /// Tran et al.'s scheme as published: from the V-shaped start alone, the exact δ LP
+    /// and the SCA trajectory block with δ fixed, alternated until an outer iteration
+    /// improves by less than `tolerance` (no joint δ step, no LP re-scoring of SCA
+    /// candidates, no second start). Every other setting is the default's.
+    pub fn tran() -> Self {
+        BcdOptions { joint_delta: false, lp_rescore: false, multi_start: false, ..BcdOptions::default() }
+    }
+
     /// Checks every field; the first problem found.
     pub fn validate(&self) -> Result<(), BcdError> {
         let bad = |field: &'static str, reason: String| Err(BcdError::Option { field, reason });
@@ -462,6 +469,26 @@ mod tests {
             let start = o.history[0].objective_bits;
             assert!(o.report.delivered_bits > start, "no progress from the start");
         }
+    }
+
+    /// Tran's scheme as published ([`BcdOptions::tran`]) on the `seed` preset, against
+    /// the values measured for it (71.288 Mbit at 40 dBW, 34.254 at 30 dBW, December
+    /// 2026) within a stated margin of 1 %, and below our BCD's on the same scenario.
+    #[test]
+    fn tran_scheme_reproduces_its_measured_values_and_stays_below_ours() {
+        for (sets, measured) in [(&[][..], 71.288), (&["power.p_wpt_w=\"30 dBW\""][..], 34.254)] {
+            let m = model(sets);
+            let tran = solve(&m, &BcdOptions::tran()).unwrap();
+            check_run(&tran, &m);
+            assert_eq!((tran.start_index, tran.stop_reason), (0, StopReason::Converged));
+            let mbit = tran.report.delivered_mbit;
+            assert!((mbit - measured).abs() <= 0.01 * measured, "{sets:?}: {mbit:.3} Mbit, measured {measured}");
+            let ours = solve(&m, &BcdOptions::default()).unwrap().report.delivered_mbit;
+            assert!(mbit < ours, "{sets:?}: Tran's {mbit:.3} Mbit is not below ours {ours:.3}");
+        }
+        let t = BcdOptions::tran();
+        assert!(!t.joint_delta && !t.lp_rescore && !t.multi_start);
+        assert_eq!(BcdOptions { joint_delta: true, lp_rescore: true, multi_start: true, ..t }, BcdOptions::default());
     }
 
     #[test]
