@@ -71,5 +71,8 @@ pub use migration::{Migration, PolicyParseError, Replacement, ReplacementPlan, S
 pub use problem::{ConstraintHandling, Evaluation, Individual, Problem, Score};
 pub use registry::AlgorithmConfig;
 pub use stop::{StopCriteria, StopReason, StopTracker};
-pub use swarm::{Inertia, IpsoConfig, PsoConfig, Swarm};
+pub use swarm::{
+    AtBound, Inertia, InitialVelocity, IpsoConfig, MutationTarget, Neighbourhood, PersonalBest, PsoConfig, Swarm,
+    VelocityForm,
+};
 pub use uav::{Split, UavInit, UavProblem, v_shape_solution};

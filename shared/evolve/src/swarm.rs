@@ -1,33 +1,54 @@
 //! Particle swarms: the seed's improved PSO (IPSO, Algorithm 2 of arXiv
-//! 2504.20425) and the standard global-best PSO it is compared against
-//! (J. Kennedy, R. Eberhart, "Particle swarm optimization", ICNN 1995,
-//! doi 10.1109/ICNN.1995.488968, with Shi and Eberhart's inertia weight).
+//! 2504.20425) and the standard PSO it is compared against.
 //!
-//! One generation, for every particle: v ← w v + c1 r1 (pbest − x) + c2 r2 (gbest − x)
-//! with r1, r2 ~ U(0, 1) per gene; x ← x + v kept in `[0, 1]` (plus the optional
-//! repair); evaluate; update the personal best. Then the global best is updated
-//! (synchronously, once per generation). IPSO then mutates: each gene of each
-//! position receives N(0, σ²) with probability `mutation_rate`, clamped to `[0, 1]`.
-//! A mutated position is the point the particle moves from next generation; it is
-//! not evaluated on its own, so mutation costs no evaluation.
+//! One generation, for every particle: v ← χ (w v + c1 r1 (pbest − x) + c2 r2 (lbest − x))
+//! with r1, r2 ~ U(0, 1) per gene, each component of v bounded by the velocity limit;
+//! x ← x + v kept in `[0, 1]` (plus the optional repair); evaluate; update the
+//! personal best. lbest is the best personal best the particle's neighbourhood held at
+//! the start of the generation (synchronous update): the whole swarm's (`global`, the
+//! gbest PSO) or that of its ring neighbours. IPSO then mutates (below).
 //!
-//! IPSO's inertia is w = w_max − (w_max − w_min)(t/T)^0.5 with t the island's
-//! generation count and T the configured `horizon` (set it to the run's maximum
-//! generations); past T it stays at w_min. PSO keeps w constant. The seed's t/T runs
-//! over the generation budget, so T should equal the run's maximum generations:
+//! **IPSO** (the seed's Algorithm 2): χ = 1, the inertia w = w_max − (w_max −
+//! w_min)(t/T)^0.5 with t the island's generation count and T the configured `horizon`
+//! (set it to the run's maximum generations; past T it stays at w_min), the global
+//! neighbourhood, v_0 = 0, and a Gaussian mutation after the global-best update: each
+//! gene with probability `mutation_rate` receives N(0, σ²), clamped to `[0, 1]`. The
+//! seed's t/T runs over the generation budget, so T should equal the run's maximum
+//! generations:
 //! [`IslandConfig::with_generation_budget`](crate::IslandConfig::with_generation_budget)
 //! sets it, and the driver [`run`](crate::run) does so itself when `horizon` is left
 //! at [`IpsoConfig::DEFAULT_HORIZON`] (6000, the seed's budget, so a default run is
 //! unchanged). An island built directly with [`Island::new`](crate::Island::new) uses
 //! the horizon it is given.
 //!
-//! Readings of the seed: "N(0, 0.1)" is taken as a standard deviation of 0.1 in
-//! normalized units; "some genes" as each gene with probability 0.1. The PSO
-//! baseline's constant inertia is Clerc's 0.7298 (also pygmo's default).
+//! Readings of Algorithm 2, each an option of [`IpsoConfig`] (docs/model.md §7 R16,
+//! R18): "N(0, 0.1)" is a standard deviation of 0.1 in normalized units; "some genes"
+//! each gene with probability 0.1; the mutation applies to the particles' positions
+//! (`mutation = "position"`: the mutated position is the point the particle moves from
+//! next generation, not evaluated on its own, so it costs no evaluation) or to a copy of
+//! the global best that is evaluated and replaces the worst particle's position when
+//! not worse (`"global-best"`); the personal best moves to a position that is strictly
+//! better (`personal_best = "improving"`) or also to one that is as good
+//! (`"not-worse"`, pagmo2's rule: under the seed's fitness every infeasible plan scores
+//! −1, so there the personal best follows the particle); the velocity bound
+//! `velocity_limit` (none in the seed); and the initial velocity (`v_0 = 0` as the seed,
+//! or uniform in ±`velocity_limit`).
 //!
-//! Option beyond the seed: `velocity_limit` bounds |v| per gene (off by default,
-//! as the seed). A bound of 0.1 keeps IPSO's early, high-inertia swarm near the
-//! feasible set; the crate README records what it measured at 30, 34 and 40 dBW.
+//! **PSO** (the baseline, docs/model.md §7 R7): the standard PSO as the literature
+//! runs it. Defaults: Clerc and Kennedy's constriction form (M. Clerc, J. Kennedy,
+//! "The particle swarm — explosion, stability, and convergence in a multidimensional
+//! complex space", IEEE TEC 6(1), 2002, doi 10.1109/4235.985692) with χ = 0.7298 and
+//! c1 = c2 = 2.05 (φ = 4.1), each velocity component bounded by half the gene's range
+//! (0.5 of `[0, 1]`), and an lbest ring of two neighbours on each side (J. Kennedy,
+//! R. Mendes, "Population structure and particle swarm performance", CEC 2002,
+//! doi 10.1109/CEC.2002.1004493; D. Bratton, J. Kennedy, "Defining a standard for
+//! particle swarm optimization", SIS 2007, doi 10.1109/SIS.2007.368035). These are
+//! pagmo2's `pso` defaults (variant 5, `omega` 0.7298, `eta1` = `eta2` = 2.05,
+//! `max_vel` 0.5, `neighb_type` 2, `neighb_param` 4), the peer of `deploy/peers/`.
+//! [`PsoConfig::seed_baseline`] is the earlier baseline: the inertia form (J. Kennedy,
+//! R. Eberhart, "Particle swarm optimization", ICNN 1995, doi
+//! 10.1109/ICNN.1995.488968, with Shi and Eberhart's inertia weight) with constant
+//! w = 0.7298, c1 = c2 = 1.5, unbounded velocities and the global best.
 //!
 //! Velocities that decay below the smallest normal float are set to zero, in the
 //! algorithm itself (deterministic and portable, unlike the CPU's flush-to-zero mode):
@@ -70,8 +91,15 @@ pub struct IpsoConfig {
     pub mutation_rate: f64,
     /// Standard deviation of the mutation, in normalized units.
     pub mutation_sigma: f64,
-    /// Optional bound on |v| per gene; `None` leaves velocities unbounded, as the seed.
+    /// What the mutation applies to.
+    pub mutation: MutationTarget,
+    /// When a particle's personal best moves to its new position.
+    pub personal_best: PersonalBest,
+    /// Optional bound on |v| per gene; `None` (or `inf` in a file) leaves velocities
+    /// unbounded, as the seed.
     pub velocity_limit: Option<f64>,
+    /// The particles' velocities at the start.
+    pub initial_velocity: InitialVelocity,
 }
 
 impl Default for IpsoConfig {
@@ -85,30 +113,166 @@ impl Default for IpsoConfig {
             horizon: Self::DEFAULT_HORIZON,
             mutation_rate: 0.1,
             mutation_sigma: 0.1,
+            mutation: MutationTarget::Position,
+            personal_best: PersonalBest::Improving,
             velocity_limit: None,
+            initial_velocity: InitialVelocity::Zero,
         }
     }
 }
 
-/// Parameters of the baseline PSO (docs/model.md §7 R7).
+/// What IPSO's Gaussian mutation applies to, after the global-best update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MutationTarget {
+    /// Every particle's position, gene by gene; the mutated position is where the
+    /// particle moves from next generation (not evaluated on its own).
+    #[default]
+    Position,
+    /// A copy of the global best, gene by gene (at least one gene), evaluated; it
+    /// replaces the position of the particle whose current point is worst when it is
+    /// not worse than that point, and becomes the global best when it is better. One
+    /// evaluation per generation.
+    GlobalBest,
+}
+
+/// When a particle's personal best moves to the position it has just evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PersonalBest {
+    /// Only to a strictly better position.
+    #[default]
+    Improving,
+    /// Also to an equally good one (pagmo2's `<=`). Under the seed's fitness every
+    /// infeasible plan scores −1, so a particle that has seen nothing feasible keeps
+    /// its current position as its best and the swarm keeps moving.
+    NotWorse,
+}
+
+impl PersonalBest {
+    /// Whether a personal best at `best` moves to a position evaluated as `new`.
+    pub fn moves(self, handling: ConstraintHandling, new: &Evaluation, best: &Evaluation) -> bool {
+        match self {
+            Self::Improving => handling.better(new, best),
+            Self::NotWorse => handling.compare(new, best) != std::cmp::Ordering::Greater,
+        }
+    }
+}
+
+/// The particles' velocities at the start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InitialVelocity {
+    /// v_0 = 0 (the seed).
+    #[default]
+    Zero,
+    /// Each component uniform in ±`velocity_limit` (±1 without a finite limit), as
+    /// pagmo2.
+    Uniform,
+}
+
+/// The velocity update's form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocityForm {
+    /// Clerc and Kennedy's constriction: v ← χ (v + c1 r1 (p − x) + c2 r2 (l − x)).
+    #[default]
+    Constriction,
+    /// Shi and Eberhart's inertia weight: v ← w v + c1 r1 (p − x) + c2 r2 (l − x).
+    Inertia,
+}
+
+/// What happens to a velocity component whose step leaves `[0, 1]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AtBound {
+    /// The position is clamped to the bound and the component set to zero, as pagmo2
+    /// (the particle does not keep pushing against the wall).
+    #[default]
+    Stop,
+    /// The position is clamped to the bound; the velocity is kept (the seed's "positions
+    /// kept in [0, 1]").
+    Clamp,
+}
+
+/// Whose best a particle follows besides its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Neighbourhood {
+    /// The best of the `ring_radius` particles on each side of it in a ring (itself
+    /// not counted, as pagmo2's lbest).
+    #[default]
+    Ring,
+    /// The best of the whole swarm (gbest).
+    Global,
+}
+
+/// Parameters of the PSO baseline (docs/model.md §7 R7): the standard PSO, with
+/// pagmo2's defaults (see the module docs for the sources).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PsoConfig {
     /// Swarm size S.
     pub population: usize,
-    /// Cognitive coefficient c1.
-    pub c1: f64,
-    /// Social coefficient c2.
-    pub c2: f64,
-    /// Constant inertia w.
+    /// Constriction (χ) or inertia (w) form of the velocity update.
+    pub form: VelocityForm,
+    /// The constriction factor χ (form `constriction`).
+    pub chi: f64,
+    /// The constant inertia w (form `inertia`).
     pub inertia: f64,
-    /// Optional bound on |v| per gene.
+    /// Cognitive coefficient c1 (φ1 in the constriction form).
+    pub c1: f64,
+    /// Social coefficient c2 (φ2 in the constriction form).
+    pub c2: f64,
+    /// Optional bound on |v| per gene, as a fraction of the gene's range `[0, 1]`;
+    /// `inf` in a file (or `None`) leaves velocities unbounded.
     pub velocity_limit: Option<f64>,
+    /// Global best or lbest ring.
+    pub neighbourhood: Neighbourhood,
+    /// Ring neighbours on each side (neighbourhood `ring`).
+    pub ring_radius: usize,
+    /// A velocity component whose step leaves `[0, 1]`: stopped or kept.
+    pub at_bound: AtBound,
+    /// When a particle's personal best moves to its new position.
+    pub personal_best: PersonalBest,
+    /// The particles' velocities at the start.
+    pub initial_velocity: InitialVelocity,
 }
 
 impl Default for PsoConfig {
     fn default() -> Self {
-        Self { population: 100, c1: 1.5, c2: 1.5, inertia: 0.7298, velocity_limit: None }
+        Self {
+            population: 100,
+            form: VelocityForm::Constriction,
+            chi: 0.7298,
+            inertia: 0.7298,
+            c1: 2.05,
+            c2: 2.05,
+            velocity_limit: Some(0.5),
+            neighbourhood: Neighbourhood::Ring,
+            ring_radius: 2,
+            at_bound: AtBound::Stop,
+            personal_best: PersonalBest::NotWorse,
+            initial_velocity: InitialVelocity::Uniform,
+        }
+    }
+}
+
+impl PsoConfig {
+    /// The earlier baseline: gbest PSO in the inertia form, constant w = 0.7298,
+    /// c1 = c2 = 1.5 (the seed's IPSO coefficients), unbounded velocities, v_0 = 0.
+    pub fn seed_baseline() -> Self {
+        Self {
+            form: VelocityForm::Inertia,
+            c1: 1.5,
+            c2: 1.5,
+            velocity_limit: None,
+            neighbourhood: Neighbourhood::Global,
+            at_bound: AtBound::Clamp,
+            personal_best: PersonalBest::Improving,
+            initial_velocity: InitialVelocity::Zero,
+            ..Self::default()
+        }
     }
 }
 
@@ -141,15 +305,30 @@ impl Inertia {
     }
 }
 
+/// IPSO's mutation: rate, σ and target.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Mutation {
+    pub rate: f64,
+    pub sigma: f64,
+    pub target: MutationTarget,
+}
+
 /// What a swarm generation needs, whichever variant configured it.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct SwarmParams {
     pub population: usize,
+    /// χ of the constriction form; 1 for the inertia form.
+    pub chi: f64,
     pub c1: f64,
     pub c2: f64,
     pub inertia: Inertia,
-    pub mutation: Option<(f64, f64)>,
+    pub mutation: Option<Mutation>,
     pub velocity_limit: Option<f64>,
+    /// `None`: the global best; `Some(k)`: the ring of k neighbours on each side.
+    pub ring_radius: Option<usize>,
+    pub at_bound: AtBound,
+    pub personal_best: PersonalBest,
+    pub initial_velocity: InitialVelocity,
 }
 
 impl IpsoConfig {
@@ -162,11 +341,16 @@ impl IpsoConfig {
     pub(crate) fn params(&self) -> SwarmParams {
         SwarmParams {
             population: self.population,
+            chi: 1.0,
             c1: self.c1,
             c2: self.c2,
             inertia: Inertia::SqrtDecay { max: self.w_max, min: self.w_min, horizon: self.horizon },
-            mutation: Some((self.mutation_rate, self.mutation_sigma)),
+            mutation: Some(Mutation { rate: self.mutation_rate, sigma: self.mutation_sigma, target: self.mutation }),
             velocity_limit: self.velocity_limit,
+            ring_radius: None,
+            at_bound: AtBound::Clamp,
+            personal_best: self.personal_best,
+            initial_velocity: self.initial_velocity,
         }
     }
 
@@ -186,13 +370,22 @@ impl IpsoConfig {
 
 impl PsoConfig {
     pub(crate) fn params(&self) -> SwarmParams {
+        let (chi, inertia) = match self.form {
+            VelocityForm::Constriction => (self.chi, 1.0),
+            VelocityForm::Inertia => (1.0, self.inertia),
+        };
         SwarmParams {
             population: self.population,
+            chi,
             c1: self.c1,
             c2: self.c2,
-            inertia: Inertia::Constant(self.inertia),
+            inertia: Inertia::Constant(inertia),
             mutation: None,
             velocity_limit: self.velocity_limit,
+            ring_radius: (self.neighbourhood == Neighbourhood::Ring).then_some(self.ring_radius),
+            at_bound: self.at_bound,
+            personal_best: self.personal_best,
+            initial_velocity: self.initial_velocity,
         }
     }
 
@@ -200,6 +393,9 @@ impl PsoConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         if !self.inertia.is_finite() {
             return Err(ConfigError::new("pso.inertia", "must be finite"));
+        }
+        if !(self.chi.is_finite() && self.chi > 0.0 && self.chi <= 1.0) {
+            return Err(ConfigError::new("pso.chi", "must be in (0, 1]"));
         }
         self.params().validate("pso")
     }
@@ -278,9 +474,12 @@ impl SwarmParams {
             return Err(ConfigError::new(field("c1/c2"), "must be finite and non-negative"));
         }
         if let Some(v) = self.velocity_limit
-            && !(v.is_finite() && v > 0.0)
+            && !(v > 0.0)
         {
-            return Err(ConfigError::new(field("velocity_limit"), "must be a positive number"));
+            return Err(ConfigError::new(field("velocity_limit"), "must be a positive number (inf: unbounded)"));
+        }
+        if self.ring_radius == Some(0) {
+            return Err(ConfigError::new(field("ring_radius"), "must be at least 1"));
         }
         Ok(())
     }
@@ -314,16 +513,25 @@ pub struct Swarm {
     params: SwarmParams,
     /// Particles and global best (what is saved).
     pub state: SwarmState,
+    /// Scratch, not saved (recomputed every generation): the personal bests of each
+    /// particle's ring guide, one genome after the other; empty for the global best.
+    guides: Vec<f64>,
 }
 
 impl Swarm {
-    /// A swarm of heuristic starts with zero velocities.
+    /// A swarm of heuristic starts with zero (or uniform) velocities.
     fn init(params: SwarmParams, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> Self {
         let d = problem.dimension();
+        let vmax = params.velocity_limit.filter(|v| v.is_finite()).unwrap_or(1.0);
         let particles: Vec<Particle> = (0..params.population)
             .map(|_| {
                 let best = ctx.start(problem, rng);
-                Particle { position: best.genome.clone(), velocity: vec![0.0; d], current: best.evaluation, best }
+                // Nothing is drawn for v_0 = 0, so the seed's stream is unchanged.
+                let velocity = match params.initial_velocity {
+                    InitialVelocity::Zero => vec![0.0; d],
+                    InitialVelocity::Uniform => (0..d).map(|_| vmax * (2.0 * rng.random::<f64>() - 1.0)).collect(),
+                };
+                Particle { position: best.genome.clone(), velocity, current: best.evaluation, best }
             })
             .collect();
         let global = particles
@@ -332,7 +540,7 @@ impl Swarm {
             .min_by(|a, b| ctx.handling.compare(&a.evaluation, &b.evaluation))
             .expect("a swarm has at least two particles")
             .clone();
-        Self { params, state: SwarmState { particles, global } }
+        Self { params, state: SwarmState { particles, global }, guides: Vec::new() }
     }
 
     fn restore(name: &str, params: SwarmParams, saved: &[u8]) -> Result<Self, ConfigError> {
@@ -341,7 +549,78 @@ impl Swarm {
             let reason = format!("{} particles, not {}", state.particles.len(), params.population);
             return Err(ConfigError::new(format!("{name}.state"), reason));
         }
-        Ok(Self { params, state })
+        Ok(Self { params, state, guides: Vec::new() })
+    }
+
+    /// For every particle, the personal best it follows: the best among its ring
+    /// neighbours' (`ring_radius` on each side, itself not counted; the first of
+    /// equals), copied into `guides`. Nothing for the global best.
+    fn ring_guides(&mut self, handling: ConstraintHandling) {
+        self.guides.clear();
+        let Some(k) = self.params.ring_radius else { return };
+        let particles = &self.state.particles;
+        let n = particles.len();
+        for i in 0..n {
+            let mut guide: Option<usize> = None;
+            for j in 1..=k.min(n) {
+                for q in [(i + j) % n, (i + n - j % n) % n] {
+                    if q != i
+                        && guide.is_none_or(|g| {
+                            handling.better(&particles[q].best.evaluation, &particles[g].best.evaluation)
+                        })
+                    {
+                        guide = Some(q);
+                    }
+                }
+            }
+            self.guides.extend_from_slice(&particles[guide.unwrap_or(i)].best.genome);
+        }
+    }
+
+    /// IPSO's mutation of the global best ([`MutationTarget::GlobalBest`]): a mutated,
+    /// adjusted and evaluated copy takes the place of the worst current point when not
+    /// worse than it (zero velocity, personal best by the usual rule), and of the global
+    /// best when better.
+    fn mutate_global(
+        &mut self,
+        problem: &dyn Problem,
+        ctx: &StepContext,
+        rng: &mut dyn RngCore,
+        rate: f64,
+        noise: &Normal<f64>,
+    ) {
+        let mut genome = self.state.global.genome.clone();
+        let mut mutated = false;
+        for g in genome.iter_mut() {
+            if rng.random::<f64>() < rate {
+                *g += noise.sample(rng);
+                mutated = true;
+            }
+        }
+        if !mutated && !genome.is_empty() {
+            let i = rng.random_range(0..genome.len());
+            genome[i] += noise.sample(rng);
+        }
+        ctx.adjust(problem, &mut genome);
+        let evaluation = problem.evaluate(&genome);
+        let handling = ctx.handling;
+        let particles = &mut self.state.particles;
+        let worst = (0..particles.len())
+            .max_by(|&a, &b| handling.compare(&particles[a].current, &particles[b].current))
+            .expect("a swarm is never empty");
+        let p = &mut particles[worst];
+        if handling.compare(&evaluation, &p.current) != std::cmp::Ordering::Greater {
+            p.position.clone_from(&genome);
+            p.velocity.fill(0.0);
+            p.current = evaluation;
+            if self.params.personal_best.moves(handling, &evaluation, &p.best.evaluation) {
+                p.best.genome.clone_from(&genome);
+                p.best.evaluation = evaluation;
+            }
+        }
+        if handling.better(&evaluation, &self.state.global.evaluation) {
+            self.state.global = Individual { genome, evaluation };
+        }
     }
 
     fn update_global(&mut self, handling: ConstraintHandling) {
@@ -364,40 +643,58 @@ impl Population for Swarm {
         let params = self.params;
         let w = params.inertia.at(ctx.generation);
         let vmax = params.velocity_limit.unwrap_or(f64::INFINITY);
+        self.ring_guides(ctx.handling);
         let state = &mut self.state;
-        let gbest = &state.global.genome;
-        for p in &mut state.particles {
-            let genes = p.position.iter_mut().zip(p.velocity.iter_mut()).zip(&p.best.genome).zip(gbest);
-            for (((x, v), pbest), gbest) in genes {
+        let d = state.global.genome.len();
+        let mut evaluations = 0;
+        for (i, p) in state.particles.iter_mut().enumerate() {
+            // The neighbourhood's best as it stood at the start of the generation.
+            let lbest = self.guides.get(i * d..(i + 1) * d).unwrap_or(&state.global.genome);
+            let genes = p.position.iter_mut().zip(p.velocity.iter_mut()).zip(&p.best.genome).zip(lbest);
+            for (((x, v), pbest), lbest) in genes {
                 let r1: f64 = rng.random();
                 let r2: f64 = rng.random();
-                let next = w * *v + params.c1 * r1 * (pbest - *x) + params.c2 * r2 * (gbest - *x);
+                let next = w * *v + params.c1 * r1 * (pbest - *x) + params.c2 * r2 * (lbest - *x);
+                let next = if params.chi == 1.0 { next } else { params.chi * next };
                 // A velocity that has decayed below the normal range is zero: subnormal
                 // arithmetic is slow on every CPU, and the step it makes is nothing.
                 let next = next.clamp(-vmax, vmax);
                 *v = if next.abs() < f64::MIN_POSITIVE { 0.0 } else { next };
                 *x += *v;
+                if params.at_bound == AtBound::Stop && !(0.0..=1.0).contains(x) {
+                    *x = x.clamp(0.0, 1.0);
+                    *v = 0.0;
+                }
             }
             ctx.adjust(problem, &mut p.position);
             p.current = problem.evaluate(&p.position);
-            if ctx.handling.better(&p.current, &p.best.evaluation) {
+            evaluations += 1;
+            if params.personal_best.moves(ctx.handling, &p.current, &p.best.evaluation) {
                 p.best.genome.clone_from(&p.position);
                 p.best.evaluation = p.current;
             }
         }
         self.update_global(ctx.handling);
-        if let Some((rate, sigma)) = params.mutation {
-            let noise = Normal::new(0.0, sigma).expect("validated mutation_sigma");
-            for p in &mut self.state.particles {
-                for g in p.position.iter_mut() {
-                    if rng.random::<f64>() < rate {
-                        *g += noise.sample(rng);
+        if let Some(m) = params.mutation {
+            let noise = Normal::new(0.0, m.sigma).expect("validated mutation_sigma");
+            match m.target {
+                MutationTarget::Position => {
+                    for p in &mut self.state.particles {
+                        for g in p.position.iter_mut() {
+                            if rng.random::<f64>() < m.rate {
+                                *g += noise.sample(rng);
+                            }
+                        }
+                        clamp_unit(&mut p.position);
                     }
                 }
-                clamp_unit(&mut p.position);
+                MutationTarget::GlobalBest => {
+                    self.mutate_global(problem, ctx, rng, m.rate, &noise);
+                    evaluations += 1;
+                }
             }
         }
-        self.state.particles.len() as u64
+        evaluations
     }
 
     fn best(&self, _handling: ConstraintHandling) -> &Individual {
@@ -444,6 +741,8 @@ impl Population for Swarm {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
+    use rand_pcg::Pcg64;
 
     #[test]
     fn inertia_schedule_matches_the_formula() {
@@ -456,7 +755,153 @@ mod tests {
         assert!((w.at(2 * t) - 0.1).abs() < 1e-15);
         let mid = 0.9 - 0.8 * (1234.0f64 / 6000.0).sqrt();
         assert_eq!(w.at(1234), mid);
-        assert_eq!(PsoConfig::default().params().inertia.at(5000), 0.7298);
+        // The PSO's constant inertia, or χ of its constriction form.
+        assert_eq!(PsoConfig::seed_baseline().params().inertia.at(5000), 0.7298);
+        let constriction = PsoConfig::default().params();
+        assert_eq!((constriction.chi, constriction.inertia.at(5000)), (0.7298, 1.0));
+    }
+
+    /// A swarm of `n` particles on the 4-d sphere, its personal bests `values` apart.
+    fn sphere_swarm(config: PsoConfig, n: usize) -> (crate::benchmarks::Benchmark, Swarm) {
+        use crate::benchmarks::{Benchmark, TestFunction};
+        let p = Benchmark::new(TestFunction::Sphere, 4);
+        let ctx = StepContext { handling: ConstraintHandling::Paper, repair: false, generation: 0 };
+        let mut rng = Pcg64::seed_from_u64(5);
+        let swarm = Swarm::init(PsoConfig { population: n, ..config }.params(), &p, &ctx, &mut rng);
+        (p, swarm)
+    }
+
+    #[test]
+    fn ring_guides_are_the_best_of_the_neighbours_on_each_side() {
+        let (p, mut swarm) = sphere_swarm(PsoConfig { ring_radius: 2, ..PsoConfig::default() }, 8);
+        // Personal bests with objective i for particle i, except particle 5, the best.
+        for (i, q) in swarm.state.particles.iter_mut().enumerate() {
+            q.best.genome = vec![0.1 * i as f64; 4];
+            q.best.evaluation = Evaluation::unconstrained(if i == 5 { -1.0 } else { i as f64 });
+        }
+        swarm.ring_guides(ConstraintHandling::Paper);
+        let guide = |i: usize| swarm.guides[i * 4] / 0.1;
+        // 0 sees 6, 7, 1, 2 → 1; 1 sees 7, 0, 2, 3 → 0; 3 sees 1, 2, 4, 5 → 5; 5 sees
+        // 3, 4, 6, 7 (not itself) → 3.
+        let expected = [1.0, 0.0, 0.0, 5.0, 5.0, 3.0, 5.0, 5.0];
+        for (i, e) in expected.iter().enumerate() {
+            assert!((guide(i) - e).abs() < 1e-9, "particle {i} follows {}", guide(i));
+        }
+        // The global neighbourhood has no ring guides: every particle follows the swarm's best.
+        let (_, mut global) =
+            sphere_swarm(PsoConfig { neighbourhood: Neighbourhood::Global, ..PsoConfig::default() }, 8);
+        global.ring_guides(ConstraintHandling::Paper);
+        assert!(global.guides.is_empty());
+        // A radius beyond the swarm is the whole ring but the particle itself.
+        let (_, mut wide) = sphere_swarm(PsoConfig { ring_radius: 50, ..PsoConfig::default() }, 3);
+        wide.ring_guides(ConstraintHandling::Paper);
+        assert_eq!(wide.guides.len(), 3 * p.dimension());
+    }
+
+    #[test]
+    fn velocities_stay_within_the_limit_and_stop_at_the_bounds() {
+        use crate::benchmarks::{Benchmark, TestFunction};
+        let p = Benchmark::new(TestFunction::Sphere, 6);
+        for (at_bound, limit) in [(AtBound::Stop, 0.2), (AtBound::Clamp, 0.05)] {
+            let config = PsoConfig { population: 12, velocity_limit: Some(limit), at_bound, ..PsoConfig::default() };
+            let ctx = StepContext { handling: ConstraintHandling::Paper, repair: false, generation: 0 };
+            let mut rng = Pcg64::seed_from_u64(9);
+            let mut swarm = Swarm::init(config.params(), &p, &ctx, &mut rng);
+            // Uniform initial velocities fill ±limit.
+            let v0: Vec<f64> = swarm.state.particles.iter().flat_map(|q| q.velocity.clone()).collect();
+            assert!(v0.iter().all(|v| v.abs() <= limit) && v0.iter().any(|v| v.abs() > 0.5 * limit));
+            for _ in 0..30 {
+                swarm.step(&p, &ctx, &mut rng);
+                for q in &swarm.state.particles {
+                    for (x, v) in q.position.iter().zip(&q.velocity) {
+                        assert!(v.abs() <= limit, "{at_bound:?}: |v| = {v}");
+                        assert!((0.0..=1.0).contains(x));
+                        if at_bound == AtBound::Stop && (*x == 0.0 || *x == 1.0) {
+                            assert_eq!(*v, 0.0, "a particle at a bound keeps no velocity");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Under the seed's fitness every infeasible point scores −1: with `not-worse` the
+    /// personal best follows the particle across such points, with `improving` it stays.
+    #[test]
+    fn the_personal_best_rule_decides_ties() {
+        struct Flat;
+        impl Problem for Flat {
+            fn dimension(&self) -> usize {
+                3
+            }
+            fn evaluate(&self, _: &[f64]) -> Evaluation {
+                Evaluation { objective: 0.0, violation: 1.0, feasible: false, fitness: -1.0 }
+            }
+        }
+        let ctx = StepContext { handling: ConstraintHandling::Paper, repair: false, generation: 0 };
+        for (rule, follows) in [(PersonalBest::Improving, false), (PersonalBest::NotWorse, true)] {
+            let config = IpsoConfig { population: 6, personal_best: rule, ..IpsoConfig::default() };
+            let mut rng = Pcg64::seed_from_u64(2);
+            let mut swarm = Swarm::init(config.params(), &Flat, &ctx, &mut rng);
+            let start: Vec<Vec<f64>> = swarm.state.particles.iter().map(|q| q.best.genome.clone()).collect();
+            for _ in 0..5 {
+                swarm.step(&Flat, &ctx, &mut rng);
+            }
+            let moved = swarm.state.particles.iter().zip(&start).filter(|(q, s)| &q.best.genome != *s).count();
+            assert_eq!(moved > 0, follows, "{rule:?}: {moved} personal bests moved");
+        }
+        let e = |f: f64| Evaluation::unconstrained(f);
+        assert!(PersonalBest::NotWorse.moves(ConstraintHandling::Paper, &e(1.0), &e(1.0)));
+        assert!(!PersonalBest::Improving.moves(ConstraintHandling::Paper, &e(1.0), &e(1.0)));
+        assert!(!PersonalBest::NotWorse.moves(ConstraintHandling::Paper, &e(2.0), &e(1.0)));
+    }
+
+    /// The global-best mutation costs one evaluation per generation, keeps the global
+    /// best monotone, and never lets the mutated point replace a better current point.
+    #[test]
+    fn the_global_best_mutation_is_evaluated_and_never_loses() {
+        use crate::benchmarks::{Benchmark, TestFunction};
+        let p = Benchmark::new(TestFunction::Rastrigin, 5);
+        let ctx = StepContext { handling: ConstraintHandling::Paper, repair: false, generation: 0 };
+        let config = IpsoConfig { population: 10, mutation: MutationTarget::GlobalBest, ..IpsoConfig::default() };
+        let mut rng = Pcg64::seed_from_u64(4);
+        let mut swarm = Swarm::init(config.params(), &p, &ctx, &mut rng);
+        let mut last = swarm.state.global.evaluation.objective;
+        for g in 0..200 {
+            let ctx = StepContext { generation: g, ..ctx };
+            assert_eq!(swarm.step(&p, &ctx, &mut rng), 11);
+            let now = swarm.state.global.evaluation.objective;
+            assert!(now <= last);
+            assert_eq!(p.evaluate(&swarm.state.global.genome).objective, now);
+            last = now;
+        }
+        // Positions mutation (the default) evaluates nothing extra.
+        let mut swarm =
+            Swarm::init(IpsoConfig { population: 10, ..IpsoConfig::default() }.params(), &p, &ctx, &mut rng);
+        assert_eq!(swarm.step(&p, &ctx, &mut rng), 10);
+    }
+
+    #[test]
+    fn options_read_in_kebab_case_and_the_seed_baseline_is_the_earlier_pso() {
+        let c: IpsoConfig = serde_json::from_str(
+            r#"{"mutation": "global-best", "personal_best": "not-worse", "initial_velocity": "uniform"}"#,
+        )
+        .unwrap();
+        assert_eq!(
+            (c.mutation, c.personal_best, c.initial_velocity),
+            (MutationTarget::GlobalBest, PersonalBest::NotWorse, InitialVelocity::Uniform)
+        );
+        assert!(serde_json::from_str::<IpsoConfig>(r#"{"mutation": "everything"}"#).is_err());
+        let p: PsoConfig =
+            serde_json::from_str(r#"{"form": "inertia", "neighbourhood": "global", "at_bound": "clamp"}"#).unwrap();
+        assert_eq!(
+            (p.form, p.neighbourhood, p.at_bound),
+            (VelocityForm::Inertia, Neighbourhood::Global, AtBound::Clamp)
+        );
+        let old = PsoConfig::seed_baseline();
+        assert_eq!((old.c1, old.c2, old.velocity_limit, old.form), (1.5, 1.5, None, VelocityForm::Inertia));
+        let d = PsoConfig::default();
+        assert_eq!((d.chi, d.c1, d.c2, d.velocity_limit, d.ring_radius), (0.7298, 2.05, 2.05, Some(0.5), 2));
     }
 
     #[test]
@@ -485,6 +930,17 @@ mod tests {
         assert_eq!(bad.validate().unwrap_err().field, "pso.population");
         let bad = PsoConfig { velocity_limit: Some(-1.0), ..Default::default() };
         assert_eq!(bad.validate().unwrap_err().field, "pso.velocity_limit");
+        let bad = IpsoConfig { velocity_limit: Some(f64::NAN), ..Default::default() };
+        assert_eq!(bad.validate().unwrap_err().field, "ipso.velocity_limit");
+        let bad = PsoConfig { ring_radius: 0, ..Default::default() };
+        assert_eq!(bad.validate().unwrap_err().field, "pso.ring_radius");
+        let bad = PsoConfig { chi: 1.5, ..Default::default() };
+        assert_eq!(bad.validate().unwrap_err().field, "pso.chi");
+        // Unbounded is allowed (`inf` in a file), and a global swarm ignores the radius.
+        assert!(PsoConfig { velocity_limit: Some(f64::INFINITY), ..Default::default() }.validate().is_ok());
+        assert!(
+            PsoConfig { ring_radius: 0, neighbourhood: Neighbourhood::Global, ..Default::default() }.validate().is_ok()
+        );
         assert!(IpsoConfig::default().validate().is_ok());
     }
 }
