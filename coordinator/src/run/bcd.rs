@@ -1,6 +1,7 @@
-//! `skyisles run --algorithm bcd`: the BCD baseline (shared/bcd), in process, writing
-//! the same output directory as an island run (history.csv: one row per outer
-//! iteration; no migrations.csv).
+//! `skyisles run --algorithm bcd|bcd-tran`: the BCD baseline (shared/bcd), ours or
+//! Tran's as published ([`BcdOptions::tran`] under the run config's `[bcd]` keys), in
+//! process, writing the same output directory as an island run (history.csv: one row
+//! per outer iteration; no migrations.csv).
 
 use std::time::Instant;
 
@@ -12,11 +13,18 @@ use skyisles_output::{HistoryRecord, OutputDir, RunResult};
 use super::config::RunConfig;
 use super::outputs::{self, Summary};
 
-/// Runs BCD and writes the results into `out`.
-pub fn run(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -> anyhow::Result<Summary> {
-    tracing::info!("running the BCD baseline");
-    let (result, history) = solve_to_result(model, &config.bcd, source, config.seed)?;
-    let failure = outputs::write(out, &result, Ok(history), None, |_| "bcd".to_string());
+/// Runs BCD and writes the results into `out`; `method` names it in the result (`bcd`
+/// or `bcd-tran`).
+pub fn run(
+    config: &RunConfig,
+    model: &Model,
+    method: &'static str,
+    source: String,
+    out: &OutputDir,
+) -> anyhow::Result<Summary> {
+    tracing::info!("running the BCD baseline ({method})");
+    let (result, history) = solve_to_result(model, &config.bcd, method, source, config.seed)?;
+    let failure = outputs::write(out, &result, Ok(history), None, |_| method.to_string());
     Ok(Summary { result, out: config.out.clone(), lost: Vec::new(), all_lost: false, failure })
 }
 
@@ -26,10 +34,11 @@ pub fn run(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -
 pub fn solve_to_result(
     model: &Model,
     options: &BcdOptions,
+    method: &str,
     source: String,
     seed: u64,
 ) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
-    let run_config = serde_json::json!({ "method": "bcd", "bcd": options });
+    let run_config = serde_json::json!({ "method": method, "bcd": options });
     let started = Instant::now();
     match solve(model, options) {
         Ok(o) => {
@@ -54,7 +63,7 @@ pub fn solve_to_result(
             let generations = o.history.last().map_or(0, |r| r.iteration as u64);
             let result = RunResult::evaluated(
                 model,
-                "bcd",
+                method,
                 source,
                 run_config,
                 seed,
@@ -72,7 +81,7 @@ pub fn solve_to_result(
             tracing::warn!("BCD found no feasible point: {reason}");
             let result = RunResult::evaluated(
                 model,
-                "bcd",
+                method,
                 source,
                 run_config,
                 seed,

@@ -10,9 +10,9 @@
 //! split = "exact"            # default: each new trajectory's optimal δ (docs/model.md §13), or "genome"
 //! [ga]                       # GaConfig: population, elite, crossover_rate, mutation_rate, mutation_u
 //! [ipso]                     # IpsoConfig: population, c1, c2, w_max, w_min, horizon, mutation_rate, …
-//! [pso]                      # PsoConfig: population, c1, c2, inertia, velocity_limit
+//! [pso]                      # PsoConfig: population, form, chi, inertia, c1, c2, velocity_limit, neighbourhood, …
 //! [init]                     # UavInit: sigma, delta
-//! [bcd]                      # BcdOptions (for --algorithm bcd)
+//! [bcd]                      # BcdOptions (for --algorithm bcd; over Tran's for bcd-tran)
 //! ```
 //!
 //! `--population` overrides every section's population; IPSO's inertia `horizon`
@@ -44,8 +44,21 @@ use crate::inputs::{input_error, read_text};
 pub enum Method {
     /// GA/IPSO/PSO islands in worker processes.
     Islands,
-    /// The BCD baseline, in process.
+    /// The BCD baseline, in process (ours: joint δ step, LP re-scoring, two starts).
     Bcd,
+    /// Tran et al.'s BCD as published ([`BcdOptions::tran`]), in process.
+    BcdTran,
+}
+
+impl Method {
+    /// The name in `--algorithm` and in `result.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Islands => "islands",
+            Method::Bcd => "bcd",
+            Method::BcdTran => "bcd-tran",
+        }
+    }
 }
 
 /// Everything a run needs, checked.
@@ -161,6 +174,19 @@ fn section<T: serde::de::DeserializeOwned + Default>(
     }
 }
 
+/// A section read over `base`: the keys the file names replace `base`'s values.
+fn section_over<T: serde::de::DeserializeOwned + Serialize>(
+    file: &str,
+    name: &str,
+    table: &Option<toml::Table>,
+    base: T,
+) -> anyhow::Result<T> {
+    let Some(t) = table else { return Ok(base) };
+    let mut merged = toml::Table::try_from(&base).map_err(|e| input_error(format!("[{name}]: {e}")))?;
+    merged.extend(t.clone());
+    toml::Value::Table(merged).try_into().map_err(|e| input_error(format!("--config {file}: [{name}]: {e}")))
+}
+
 /// A generated run id: UTC date and time, and the process id.
 fn generated_run_id() -> String {
     skyisles_output::stamp::generated_run_id()
@@ -173,7 +199,8 @@ impl RunConfig {
         let method = match args.algorithm.as_deref().unwrap_or("islands") {
             "islands" => Method::Islands,
             "bcd" => Method::Bcd,
-            other => return Err(input_error(format!("--algorithm {other:?}: expected islands or bcd"))),
+            "bcd-tran" => Method::BcdTran,
+            other => return Err(input_error(format!("--algorithm {other:?}: expected islands, bcd or bcd-tran"))),
         };
 
         let file = match &args.config {
@@ -332,7 +359,11 @@ impl RunConfig {
                 )));
             }
         };
-        let bcd: BcdOptions = section(&file_name, "bcd", &file.bcd)?;
+        // `bcd-tran` starts from Tran's settings; the file's keys apply over them.
+        let bcd: BcdOptions = match method {
+            Method::BcdTran => section_over(&file_name, "bcd", &file.bcd, BcdOptions::tran())?,
+            _ => section(&file_name, "bcd", &file.bcd)?,
+        };
         bcd.validate().map_err(|e| input_error(format!("--config {file_name}: [bcd]: {e}")))?;
         Ok(RunConfig {
             method,

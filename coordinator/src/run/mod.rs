@@ -7,7 +7,7 @@
 //! - [`display`]: the live progress display on a terminal;
 //! - [`outputs`]: the output directory (result.json, solution.json, history.csv,
 //!   migrations.csv) from what the coordinator and the workers recorded;
-//! - [`bcd`]: `--algorithm bcd`, in process, writing the same files.
+//! - [`bcd`]: `--algorithm bcd` and `bcd-tran`, in process, writing the same files.
 //!
 //! Without `--out`, results go to `runs/<run id>`, the run id being the UTC start time
 //! and the process id (`20261213-123501-4242`).
@@ -46,7 +46,8 @@ use config::{Method, RunConfig};
 pub struct RunArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// `islands` (default) or `bcd` (the convex baseline, in process).
+    /// `islands` (default), `bcd` (the convex baseline, in process) or `bcd-tran`
+    /// (Tran et al.'s BCD as published: V-shaped start, δ fixed in the SCA step).
     #[arg(long, value_name = "METHOD")]
     algorithm: Option<String>,
     /// Islands as ALGORITHM:COUNT,… with algorithms ga, ipso, pso [default: one per
@@ -158,9 +159,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
             let mut out = claim_out(&config, Layout::Islands, args.force)?;
             supervise::run(&config, &model, source, display, &mut out)?
         }
-        Method::Bcd => {
+        Method::Bcd | Method::BcdTran => {
             let out = claim_out(&config, Layout::Single, args.force)?;
-            bcd::run(&config, &model, source, &out)?
+            bcd::run(&config, &model, config.method.name(), source, &out)?
         }
     };
     if let Err(e) = summary.print(&config) {
