@@ -474,7 +474,7 @@ impl SwarmParams {
             return Err(ConfigError::new(field("c1/c2"), "must be finite and non-negative"));
         }
         if let Some(v) = self.velocity_limit
-            && !(v > 0.0)
+            && (v.is_nan() || v <= 0.0)
         {
             return Err(ConfigError::new(field("velocity_limit"), "must be a positive number (inf: unbounded)"));
         }
