@@ -1,6 +1,15 @@
 //! Checking the seed's claims against our summaries. Each claim of an experiment file
 //! names a check (definition.rs, [`Check`]); the verdict and the numbers behind it are
 //! computed here from the summary table, never written by hand.
+//!
+//! A comparison of means (`greater`) agrees or disagrees only when every pair it
+//! compares differs by more than the pair's combined 95 % CI half-width
+//! (√(h_a² + h_b²)); when a pair that decides the verdict lies within it, the verdict
+//! is "within the CIs": more seeds may go either way.
+//!
+//! The seed's BCD is Tran's as published, so the claims name `bcd-tran`; a claim that
+//! does is also checked with our `bcd` in its place when the experiment runs it, and the
+//! report states both verdicts.
 
 use super::definition::{Check, Claim, Direction, Experiment, Method, Metric, Points};
 use super::stats::linear_fit;
@@ -14,6 +23,8 @@ pub enum Status {
     Agrees,
     /// They do not.
     Disagrees,
+    /// The means lean one way, but by less than the 95 % confidence intervals.
+    WithinCi,
     /// There are no numbers to check it with (a method was not run or failed).
     NotTested,
 }
@@ -24,6 +35,7 @@ impl Status {
         match self {
             Status::Agrees => "agrees",
             Status::Disagrees => "disagrees",
+            Status::WithinCi => "within the CIs",
             Status::NotTested => "not tested",
         }
     }
@@ -38,6 +50,9 @@ pub struct Verdict {
     pub status: Status,
     /// The numbers behind it.
     pub evidence: String,
+    /// For a claim naming Tran's BCD (`bcd-tran`) in an experiment that also runs ours
+    /// (`bcd`): the outcome and numbers with ours in its place.
+    pub against_ours: Option<(Status, String)>,
 }
 
 /// The best run of each point and method (for trajectory checks).
@@ -45,9 +60,22 @@ pub type BestRuns = Vec<(usize, Method, RunResult)>;
 
 /// Checks one claim.
 pub fn check(experiment: &Experiment, claim: &Claim, table: &SummaryTable, best: &BestRuns) -> Verdict {
+    let (status, evidence) = outcome(experiment, claim, &claim.check, table, best);
+    let against_ours = (claim.check.methods().contains(&Method::BcdTran) && experiment.methods.contains(&Method::Bcd))
+        .then(|| outcome(experiment, claim, &claim.check.replacing(Method::BcdTran, Method::Bcd), table, best));
+    Verdict { text: claim.text.clone(), status, evidence, against_ours }
+}
+
+fn outcome(
+    experiment: &Experiment,
+    claim: &Claim,
+    check: &Check,
+    table: &SummaryTable,
+    best: &BestRuns,
+) -> (Status, String) {
     let plot = experiment.plot(claim.plot.as_deref());
     let metric = plot.metric;
-    let (status, evidence) = match &claim.check {
+    match check {
         Check::Trend { methods, direction, linear } => trend(experiment, table, metric, methods, *direction, *linear),
         Check::Greater { a, b, points } => greater(experiment, table, metric, a, b, *points),
         Check::Highest { method, among } => {
@@ -55,8 +83,7 @@ pub fn check(experiment: &Experiment, claim: &Claim, table: &SummaryTable, best:
             highest(experiment, table, metric, *method, &among)
         }
         Check::TransmitsNearUser { methods } => transmits_near_user(experiment, best, methods),
-    };
-    Verdict { text: claim.text.clone(), status, evidence }
+    }
 }
 
 fn fmt(v: f64) -> String {
@@ -160,7 +187,7 @@ fn greater(
     };
     let mut parts = Vec::new();
     let mut missing = Vec::new();
-    let mut all_ok = true;
+    let (mut clearly_wrong, mut unclear) = (false, false);
     let mut tested = 0;
     for &x in a {
         for &y in b {
@@ -168,8 +195,9 @@ fn greater(
                 (Some((ma, ca)), Some((mb, cb))) => {
                     tested += 1;
                     let ok = ma > mb;
-                    all_ok &= ok;
                     let clear = (ma - mb).abs() > (ca * ca + cb * cb).sqrt();
+                    clearly_wrong |= !ok && clear;
+                    unclear |= !clear;
                     parts.push(format!(
                         "{} {} {} {} {}{}",
                         x.label(),
@@ -194,12 +222,16 @@ fn greater(
     if !missing.is_empty() {
         evidence.push_str(&format!("; no results for {}", missing.join(", ")));
     }
+    // One clear counter-example decides; otherwise any pair within its CIs leaves the
+    // claim open.
     let status = if tested == 0 {
         Status::NotTested
-    } else if all_ok {
-        Status::Agrees
-    } else {
+    } else if clearly_wrong {
         Status::Disagrees
+    } else if unclear {
+        Status::WithinCi
+    } else {
+        Status::Agrees
     };
     (status, evidence)
 }
@@ -288,7 +320,7 @@ mod tests {
 
     const FILE: &str = r#"
 id = "t"
-methods = ["ga", "ipso", "bcd"]
+methods = ["ga", "ipso", "bcd", "bcd-tran"]
 [sweep]
 key = "power.p_wpt_w"
 unit = "dBW"
@@ -327,6 +359,11 @@ text = "pso below ga"
 check = "greater"
 a = ["ga"]
 b = ["pso"]
+[[claim]]
+text = "ga above bcd"
+check = "greater"
+a = ["ga"]
+b = ["bcd-tran"]
 "#;
 
     fn experiment() -> Experiment {
@@ -342,11 +379,16 @@ b = ["pso"]
     }
 
     fn rows(means: &[(Method, [f64; 3])]) -> Vec<RunRow> {
+        rows_spread(means, 0.5)
+    }
+
+    /// Two seeds per point, `spread` below and above the mean: with two runs the 95 %
+    /// CI half-width is t_{0.975, 1} × spread = 12.7 × spread.
+    fn rows_spread(means: &[(Method, [f64; 3])], spread: f64) -> Vec<RunRow> {
         let mut out = Vec::new();
         for &(method, m) in means {
             for (point, &v) in m.iter().enumerate() {
-                // Two seeds, ±0.5 around the mean.
-                for (seed, d) in [(0, -0.5), (1, 0.5)] {
+                for (seed, d) in [(0, -spread), (1, spread)] {
                     out.push(RunRow {
                         point,
                         x: 30.0 + 5.0 * point as f64,
@@ -366,9 +408,9 @@ b = ["pso"]
         out
     }
 
-    fn verdicts(means: &[(Method, [f64; 3])]) -> Vec<Status> {
+    fn verdicts(means: &[(Method, [f64; 3])], spread: f64) -> Vec<Status> {
         let e = experiment();
-        let table = SummaryTable::of(&rows(means));
+        let table = SummaryTable::of(&rows_spread(means, spread));
         e.claims.iter().map(|c| check(&e, c, &table, &Vec::new()).status).collect()
     }
 
@@ -376,12 +418,44 @@ b = ["pso"]
     fn verdicts_follow_the_numbers() {
         use Status::*;
         // GA 10, 20, 30 (linear); IPSO 12, 18, 25: IPSO ahead at 30 dBW, GA at 40 dBW,
-        // GA highest at 2 of 3 points; no PSO runs.
-        let v = verdicts(&[(Method::Ga, [10.0, 20.0, 30.0]), (Method::Ipso, [12.0, 18.0, 25.0])]);
-        assert_eq!(v, [Agrees, Agrees, Agrees, Agrees, NotTested]);
+        // GA highest at 2 of 3 points; no PSO or BCD runs. Spread 0.05: CIs of ±0.64.
+        let v = verdicts(&[(Method::Ga, [10.0, 20.0, 30.0]), (Method::Ipso, [12.0, 18.0, 25.0])], 0.05);
+        assert_eq!(v, [Agrees, Agrees, Agrees, Agrees, NotTested, NotTested]);
         // The opposite ordering, and a non-monotone IPSO.
-        let v = verdicts(&[(Method::Ga, [12.0, 20.0, 24.0]), (Method::Ipso, [10.0, 30.0, 25.0])]);
-        assert_eq!(v, [Disagrees, Disagrees, Disagrees, Disagrees, NotTested]);
+        let v = verdicts(&[(Method::Ga, [12.0, 20.0, 24.0]), (Method::Ipso, [10.0, 30.0, 25.0])], 0.05);
+        assert_eq!(v, [Disagrees, Disagrees, Disagrees, Disagrees, NotTested, NotTested]);
+        // The first means with spread 0.5 (CIs of ±6.4): the differences of 2 and 5 lie
+        // within them, so the comparisons are open; the trend and the ranking are not
+        // comparisons of intervals and stay as they were.
+        let v = verdicts(&[(Method::Ga, [10.0, 20.0, 30.0]), (Method::Ipso, [12.0, 18.0, 25.0])], 0.5);
+        assert_eq!(v, [Agrees, WithinCi, WithinCi, Agrees, NotTested, NotTested]);
+        // A clear counter-example decides even beside a pair within its CIs.
+        let v = verdicts(
+            &[(Method::Ga, [10.0, 20.0, 30.0]), (Method::Ipso, [12.0, 18.0, 25.0]), (Method::BcdTran, [50.0; 3])],
+            0.5,
+        );
+        assert_eq!(v[5], Disagrees);
+    }
+
+    #[test]
+    fn a_claim_naming_tran_s_bcd_is_also_judged_against_ours() {
+        let e = experiment();
+        let table = SummaryTable::of(&rows_spread(
+            &[(Method::Ga, [10.0, 20.0, 30.0]), (Method::BcdTran, [5.0; 3]), (Method::Bcd, [40.0; 3])],
+            0.05,
+        ));
+        let v = check(&e, &e.claims[5], &table, &Vec::new());
+        assert_eq!(v.status, Status::Agrees, "{}", v.evidence);
+        assert!(v.evidence.contains("BCD (Tran) 5.000"), "{}", v.evidence);
+        let (ours, evidence) = v.against_ours.clone().expect("the experiment runs our BCD too");
+        assert_eq!(ours, Status::Disagrees, "{evidence}");
+        assert!(evidence.contains("GA 20.000 ≤ BCD (ours) 40.000"), "{evidence}");
+        // A claim that names neither has no second verdict.
+        assert!(check(&e, &e.claims[1], &table, &Vec::new()).against_ours.is_none());
+        // The report states both.
+        let text = crate::experiment::report::section(&e, &table, &[], &[v], 0);
+        assert!(text.contains("- **agrees** — ga above bcd: GA 20.000 > BCD (Tran) 5.000"), "{text}");
+        assert!(text.contains("Against our BCD (`bcd`) in its place: **disagrees** — GA 20.000 ≤ BCD (ours) 40.000"));
     }
 
     #[test]

@@ -34,12 +34,12 @@ pub const MAX_SEEDS: u64 = 1000;
 pub const MAX_RUNS: u64 = 100_000;
 
 /// Runs to do beyond which `skyisles experiment` refuses to start without `--yes`
-/// (the shipped `all.toml` has 1122 at `--profile full`).
+/// (the shipped `all.toml` has 1144 at `--profile full`).
 pub const CONFIRM_RUNS: usize = 2000;
 
 /// One method of a comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Deserialize, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// The seed's GA, one island in-process.
     Ga,
@@ -47,8 +47,12 @@ pub enum Method {
     Ipso,
     /// The global-best PSO baseline, one island in-process.
     Pso,
-    /// Tran's block coordinate descent baseline, in-process.
+    /// Our block coordinate descent (Tran's blocks with the joint δ step, LP re-scoring
+    /// and a second start), in-process.
     Bcd,
+    /// Tran et al.'s block coordinate descent as published (V-shaped start, exact δ LP
+    /// alternating with the SCA trajectory block, their stopping rule), in-process.
+    BcdTran,
     /// The seed's algorithms as islands: `skyisles run` with worker processes, δ as
     /// genes, no polish (not in the seed).
     Hybrid,
@@ -63,14 +67,21 @@ impl Method {
         matches!(self, Method::Hybrid | Method::Islands)
     }
 
+    /// Whether the method is one of the BCDs.
+    pub fn is_bcd(self) -> bool {
+        matches!(self, Method::Bcd | Method::BcdTran)
+    }
+
     /// The seeds the method runs with, of a profile's `seeds` (BCD is deterministic:
     /// one run).
     pub fn seeds(self, seeds: u64) -> std::ops::Range<u64> {
-        if self == Method::Bcd { 0..1 } else { 0..seeds }
+        if self.is_bcd() { 0..1 } else { 0..seeds }
     }
 
-    /// Every method, in the order tables and legends list them.
-    pub const ALL: [Method; 6] = [Method::Ga, Method::Ipso, Method::Pso, Method::Bcd, Method::Hybrid, Method::Islands];
+    /// Every method; a method's place here is its colour in the figures (Tran's BCD
+    /// last, so that the other methods keep theirs).
+    pub const ALL: [Method; 7] =
+        [Method::Ga, Method::Ipso, Method::Pso, Method::Bcd, Method::Hybrid, Method::Islands, Method::BcdTran];
 
     /// The short name used in files.
     pub fn name(self) -> &'static str {
@@ -79,6 +90,7 @@ impl Method {
             Method::Ipso => "ipso",
             Method::Pso => "pso",
             Method::Bcd => "bcd",
+            Method::BcdTran => "bcd-tran",
             Method::Hybrid => "hybrid",
             Method::Islands => "islands",
         }
@@ -90,7 +102,8 @@ impl Method {
             Method::Ga => "GA",
             Method::Ipso => "IPSO",
             Method::Pso => "PSO",
-            Method::Bcd => "BCD",
+            Method::Bcd => "BCD (ours)",
+            Method::BcdTran => "BCD (Tran)",
             Method::Hybrid => "Islands (GA+IPSO)",
             Method::Islands => "Islands (default)",
         }
@@ -117,6 +130,19 @@ impl Metric {
             Metric::DeliveredMbit => "Delivered data Σ D_d [Mbit]",
             Metric::WallTimeS => "Computation time [s]",
             Metric::MbitPerGeneration => "Delivered data per generation to converge [Mbit]",
+        }
+    }
+
+    /// How a run's value is computed, as the report states it.
+    pub fn definition(self) -> &'static str {
+        match self {
+            Metric::DeliveredMbit => "Σ D_d of the run's best plan; an infeasible plan delivers 0",
+            Metric::WallTimeS => "the run's wall time, measured while the pool runs other runs beside it",
+            Metric::MbitPerGeneration => {
+                "the seed's Fig. 4b: the achievable rate (the delivered Mbit of the run's best plan, 0 when \
+                 infeasible) divided by the generations needed to converge, the generation at which the run \
+                 first reached its final best (BCD: outer iterations; at least 1)"
+            }
         }
     }
 
@@ -297,6 +323,31 @@ pub enum Check {
     },
 }
 
+impl Check {
+    /// Every method the check names.
+    pub fn methods(&self) -> Vec<Method> {
+        match self {
+            Check::Trend { methods, .. } | Check::TransmitsNearUser { methods } => methods.clone(),
+            Check::Greater { a, b, .. } => a.iter().chain(b).copied().collect(),
+            Check::Highest { method, among } => std::iter::once(*method).chain(among.iter().copied()).collect(),
+        }
+    }
+
+    /// The same check with `from` replaced by `to` wherever it is named.
+    pub fn replacing(&self, from: Method, to: Method) -> Check {
+        let swap = |m: &Method| if *m == from { to } else { *m };
+        let all = |v: &[Method]| v.iter().map(swap).collect::<Vec<_>>();
+        match self {
+            Check::Trend { methods, direction, linear } => {
+                Check::Trend { methods: all(methods), direction: *direction, linear: *linear }
+            }
+            Check::Greater { a, b, points } => Check::Greater { a: all(a), b: all(b), points: *points },
+            Check::Highest { method, among } => Check::Highest { method: swap(method), among: all(among) },
+            Check::TransmitsNearUser { methods } => Check::TransmitsNearUser { methods: all(methods) },
+        }
+    }
+}
+
 /// A statement of the seed to check. (No `deny_unknown_fields` here: serde does not
 /// support it with `flatten`; [`Check`] rejects unknown fields instead.)
 #[derive(Debug, Clone, Deserialize)]
@@ -450,7 +501,7 @@ fn check(file: &Path, f: ExperimentFile, profile_name: &str) -> anyhow::Result<E
         return Err(at(format!("sweep.values: {} points; at most {MAX_POINTS}", sweep.values.len())));
     }
     if f.methods.is_empty() {
-        return Err(at("methods: name at least one of ga, ipso, pso, bcd, hybrid".into()));
+        return Err(at("methods: name at least one of ga, ipso, pso, bcd, bcd-tran, hybrid, islands".into()));
     }
     let profile = f.profile.get(profile_name).cloned().ok_or_else(|| {
         let known: Vec<&str> = f.profile.keys().map(String::as_str).collect();

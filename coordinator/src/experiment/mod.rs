@@ -102,7 +102,10 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
                     let spec = RunSpec::new(e, point, method, seed);
                     let key = spec.key();
                     let label = format!("{} {} {} seed {seed}", e.id, e.sweep.point_label(x), method.name());
-                    all.entry(key.clone()).or_insert(Task { dir: runs_dir.join(&key), spec, label });
+                    all.entry(key.clone()).or_insert_with(|| {
+                        let work = spec.work();
+                        Task { dir: runs_dir.join(&key), spec, label, work }
+                    });
                 }
             }
         }
@@ -131,19 +134,25 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     }
     if !args.no_run && !todo.is_empty() {
         let exe = std::env::current_exe().context("cannot locate the skyisles binary")?;
+        // The bar and its ETA count work (RunSpec::work), not runs: a BCD run or a
+        // short island run is a small part of an experiment with long ones.
+        let work: u64 = todo.iter().map(|t| t.work).sum();
+        let runs = todo.len();
         let bar = if args.quiet {
             ProgressBar::hidden()
         } else {
-            ProgressBar::with_draw_target(Some(todo.len() as u64), ProgressDrawTarget::stderr())
+            ProgressBar::with_draw_target(Some(work.max(1)), ProgressDrawTarget::stderr())
         };
         bar.set_style(
-            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} runs, {eta} left {wide_msg}")
+            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {percent}% of the work, {eta} left, {wide_msg}")
                 .expect("a valid template")
                 .progress_chars("=> "),
         );
         let quiet = args.quiet;
+        let finished = std::sync::atomic::AtomicUsize::new(0);
         let done = runner::run_all(todo, cores, &exe, |d| {
-            bar.inc(1);
+            bar.inc(d.task.work);
+            let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             let line = match &d.result {
                 Ok(r) => format!(
                     "{}: {:.2} Mbit{} in {:.1} s",
@@ -154,9 +163,9 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
                 ),
                 Err(e) => format!("{}: FAILED: {e:#}", d.task.label),
             };
-            bar.set_message(d.task.label.clone());
+            bar.set_message(format!("{n}/{runs} runs: {}", d.task.label));
             if bar.is_hidden() && !quiet {
-                crate::output::to_stderr(&format!("[{}/{}] {line}\n", bar.position(), bar.length().unwrap_or(0)));
+                crate::output::to_stderr(&format!("[{n}/{runs}] {line}\n"));
             } else if d.result.is_err() {
                 bar.println(line);
             }

@@ -52,8 +52,9 @@ pub fn section(
     for metric in metrics {
         let _ = writeln!(
             s,
-            "{} — mean ± 95 % CI half-width (Student t), [min, max], feasible runs / runs:\n",
-            metric.axis_label()
+            "{} ({}) — mean ± 95 % CI half-width (Student t), [min, max], feasible runs / runs:\n",
+            metric.axis_label(),
+            metric.definition()
         );
         let _ = write!(s, "| {} |", experiment.sweep.label);
         for m in &experiment.methods {
@@ -73,7 +74,11 @@ pub fn section(
     if !verdicts.is_empty() {
         let _ = writeln!(s, "Claims of the seed:\n");
         for v in verdicts {
-            let _ = writeln!(s, "- **{}** — {}: {}", v.status.word(), v.text, v.evidence);
+            let _ = write!(s, "- **{}** — {}: {}", v.status.word(), v.text, v.evidence);
+            if let Some((status, evidence)) = &v.against_ours {
+                let _ = write!(s, ". Against our BCD (`bcd`) in its place: **{}** — {}", status.word(), evidence);
+            }
+            let _ = writeln!(s);
         }
         let _ = writeln!(s);
     }

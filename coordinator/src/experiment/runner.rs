@@ -4,8 +4,9 @@
 //! worker threads that never holds more cores than the machine has.
 //!
 //! - ga, ipso, pso: one island in-process through the evolve driver (one core);
-//! - bcd: in-process through skyisles-bcd (one core). BCD is deterministic, so it runs
-//!   once per point (seed 0) rather than once per seed;
+//! - bcd, bcd-tran: in-process through skyisles-bcd (one core), with our options or
+//!   Tran's ([`BcdOptions::tran`]). BCD is deterministic, so it runs once per point
+//!   (seed 0) rather than once per seed;
 //! - hybrid: the island runtime itself, `skyisles run --islands …` as a child process
 //!   with its own worker processes; it holds one core per island.
 //!
@@ -21,7 +22,10 @@ use std::process::Command;
 use std::sync::{Condvar, Mutex};
 
 use skyisles_bcd::BcdOptions;
-use skyisles_evolve::{AlgorithmConfig, ConstraintHandling, IslandConfig, StopCriteria, UavInit, UavProblem};
+use skyisles_evolve::{
+    AlgorithmConfig, ConstraintHandling, IpsoConfig, IslandConfig, MutationTarget, PersonalBest, StopCriteria, UavInit,
+    UavProblem,
+};
 use skyisles_model::{Model, Scenario, ScenarioBuilder};
 
 use super::definition::{Experiment, Method};
@@ -51,6 +55,23 @@ pub struct RunSpec {
     pub constraints: Option<ConstraintHandling>,
     /// The hybrid's islands (empty otherwise).
     pub islands: String,
+    /// The revision of the methods' settings ([`METHODS_REVISION`]); a run stored under
+    /// another (or none, 0) is run again.
+    #[serde(default)]
+    pub revision: u32,
+}
+
+/// The revision of what the methods run, beyond the spec's fields: 1 is the standard
+/// PSO (constriction, velocity bound, lbest ring) and the experiments' IPSO reading
+/// ([`experiment_ipso`]).
+pub const METHODS_REVISION: u32 = 1;
+
+/// The experiments' IPSO: the seed's Algorithm 2 with the readings that reproduce its
+/// low-power result under its own fitness (docs/model.md §7 R18): the Gaussian
+/// mutation applies to an evaluated copy of the global best, and a personal best moves
+/// to a position that is not worse.
+pub fn experiment_ipso() -> IpsoConfig {
+    IpsoConfig { mutation: MutationTarget::GlobalBest, personal_best: PersonalBest::NotWorse, ..IpsoConfig::default() }
 }
 
 impl RunSpec {
@@ -60,7 +81,7 @@ impl RunSpec {
         let preset = experiment.scenario.preset.clone().unwrap_or_else(|| "seed".to_string());
         let set = experiment.assignments(point);
         match method {
-            Method::Bcd => RunSpec {
+            Method::Bcd | Method::BcdTran => RunSpec {
                 method,
                 preset,
                 set,
@@ -70,6 +91,7 @@ impl RunSpec {
                 population: 0,
                 constraints: None,
                 islands: String::new(),
+                revision: METHODS_REVISION,
             },
             _ => RunSpec {
                 method,
@@ -82,6 +104,7 @@ impl RunSpec {
                 // The default island model ranks by its own (Deb's) rules.
                 constraints: (method != Method::Islands).then_some(p.constraints),
                 islands: if method.is_run() { p.islands.clone() } else { String::new() },
+                revision: METHODS_REVISION,
             },
         }
     }
@@ -101,12 +124,41 @@ impl RunSpec {
         builder.build().map_err(|e| anyhow::anyhow!("{e}"))
     }
 
+    /// The run's expected work, for the experiment's progress and ETA, in evaluations
+    /// of one slot: an evaluation of an N-slot genome costs N. An island run counts its
+    /// budget, generations × population × islands (an upper bound: stagnation may stop
+    /// it early). A BCD run counts [`BCD_EXPECTED_ITERATIONS`] outer iterations per
+    /// start (Tran's one start, our two), each worth [`BCD_ITERATION_EVALUATIONS`]
+    /// evaluations.
+    pub fn work(&self) -> u64 {
+        let slots = self.scenario().map_or(1, |s| s.slots()).max(1) as u64;
+        let evaluations = match self.method {
+            Method::Bcd => 2 * BCD_EXPECTED_ITERATIONS * BCD_ITERATION_EVALUATIONS,
+            Method::BcdTran => BCD_EXPECTED_ITERATIONS * BCD_ITERATION_EVALUATIONS,
+            _ => {
+                let islands =
+                    if self.method.is_run() { super::definition::hybrid_cores(&self.islands) as u64 } else { 1 };
+                self.generations.saturating_mul(self.population as u64).saturating_mul(islands)
+            }
+        };
+        evaluations.saturating_mul(slots).max(1)
+    }
+
     /// Cores the run holds while it runs, at most `cores`.
     pub fn cores(&self, cores: usize) -> usize {
         let own = if self.method.is_run() { super::definition::hybrid_cores(&self.islands) } else { 1 };
         own.clamp(1, cores.max(1))
     }
 }
+
+/// Outer iterations a BCD start is expected to take, for [`RunSpec::work`] (measured on
+/// the `seed` preset at T = 20–70 s: 2–5, and a few feasibility rounds at low power).
+pub const BCD_EXPECTED_ITERATIONS: u64 = 5;
+
+/// One BCD outer iteration (an LP and an SCA block) in evaluations of a genome of the
+/// same N, for [`RunSpec::work`] (measured: about 0.2 s at N = 40 and 0.6 s at N = 140,
+/// the time of some 25000 evaluations at either N).
+pub const BCD_ITERATION_EVALUATIONS: u64 = 25_000;
 
 /// FNV-1a, 64 bits: a stable hash for directory names (std's hasher may change).
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -130,7 +182,7 @@ pub fn execute(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResu
         Method::Ga | Method::Ipso | Method::Pso => {
             run_island(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?
         }
-        Method::Bcd => run_bcd(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?,
+        Method::Bcd | Method::BcdTran => run_bcd(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?,
         // `skyisles run` claims the folder itself (beside the config file put there).
         Method::Hybrid | Method::Islands => {
             std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -144,7 +196,10 @@ pub fn execute(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResu
 /// One island of GA, IPSO or PSO, in this thread.
 fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<RunResult> {
     let model = Model::new(&spec.scenario()?).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut algorithm = AlgorithmConfig::by_name(spec.method.name()).context("an island method")?;
+    let mut algorithm = match spec.method {
+        Method::Ipso => AlgorithmConfig::Ipso(experiment_ipso()),
+        _ => AlgorithmConfig::by_name(spec.method.name()).context("an island method")?,
+    };
     algorithm.set_population(spec.population);
     // The inertia schedule spans the generation budget, as the seed's t/T.
     algorithm.set_horizon(spec.generations);
@@ -191,11 +246,13 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
     Ok(result)
 }
 
-/// Tran's BCD, in this thread (see [`crate::run::bcd::solve_to_result`]).
+/// Our BCD or Tran's, in this thread (see [`crate::run::bcd::solve_to_result`]).
 fn run_bcd(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<RunResult> {
     let model = Model::new(&spec.scenario()?).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let (result, history) = crate::run::bcd::solve_to_result(&model, &BcdOptions::default(), source, 0)?;
-    let history: Vec<HistoryRow> = history.iter().map(|r| HistoryRow::new(r, "bcd")).collect();
+    let options = if spec.method == Method::BcdTran { BcdOptions::tran() } else { BcdOptions::default() };
+    let name = spec.method.name();
+    let (result, history) = crate::run::bcd::solve_to_result(&model, &options, name, source, 0)?;
+    let history: Vec<HistoryRow> = history.iter().map(|r| HistoryRow::new(r, name)).collect();
     out.write(Outputs { result: &result, history: Ok(history.as_slice()), migrations: None })?;
     Ok(result)
 }
@@ -209,7 +266,13 @@ fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResul
     // `skyisles run`'s default model.
     let text = match spec.constraints {
         Some(c) if spec.method == Method::Hybrid => {
-            format!("constraints = \"{}\"\nsplit = \"genome\"\n", constraints_name(c))
+            let ipso = experiment_ipso();
+            format!(
+                "constraints = \"{}\"\nsplit = \"genome\"\n[ipso]\nmutation = \"{}\"\npersonal_best = \"{}\"\n",
+                constraints_name(c),
+                kebab(&ipso.mutation),
+                kebab(&ipso.personal_best)
+            )
         }
         Some(c) => format!("constraints = \"{}\"\n", constraints_name(c)),
         None => String::new(),
@@ -249,6 +312,11 @@ fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResul
     Ok(OutputDir::read_result(dir)?)
 }
 
+/// The serde name of a unit enum value (its kebab-case name), for the run config file.
+fn kebab<T: Serialize>(value: &T) -> String {
+    serde_json::to_value(value).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+}
+
 /// The serde name of a constraint handling, for flags.
 fn constraints_name(c: ConstraintHandling) -> &'static str {
     match c {
@@ -266,6 +334,8 @@ pub struct Task {
     pub dir: PathBuf,
     /// A short description for progress lines.
     pub label: String,
+    /// Its expected work ([`RunSpec::work`]).
+    pub work: u64,
 }
 
 /// What became of a task.
@@ -343,7 +413,38 @@ mod tests {
             population: 8,
             constraints: Some(ConstraintHandling::Feasibility),
             islands: String::new(),
+            revision: METHODS_REVISION,
         }
+    }
+
+    #[test]
+    fn work_counts_the_budget_and_the_slots() {
+        let island = spec(Method::Ga);
+        // 10 generations × 8 members × N = 40 slots.
+        assert_eq!(island.work(), 10 * 8 * 40);
+        let mut long = island.clone();
+        long.set.push("time.flight_s=70".into());
+        assert_eq!(long.work(), 10 * 8 * 140);
+        let mut hybrid = spec(Method::Hybrid);
+        hybrid.islands = "ga:2,ipso:1".into();
+        assert_eq!(hybrid.work(), 3 * island.work());
+        let tran = spec(Method::BcdTran).work();
+        assert_eq!(tran, BCD_EXPECTED_ITERATIONS * BCD_ITERATION_EVALUATIONS * 40);
+        assert_eq!(spec(Method::Bcd).work(), 2 * tran, "our BCD runs two starts");
+    }
+
+    #[test]
+    fn a_spec_of_another_revision_is_run_again() {
+        let dir = tempfile_dir();
+        let s = spec(Method::Ga);
+        execute(&s, &dir, Path::new("unused")).unwrap();
+        assert!(is_finished(&dir, &s));
+        // A spec.json written before the revision existed has none: 0.
+        let mut old: serde_json::Value = serde_json::to_value(&s).unwrap();
+        old.as_object_mut().unwrap().remove("revision");
+        std::fs::write(dir.join("spec.json"), old.to_string()).unwrap();
+        assert!(!is_finished(&dir, &s));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -384,7 +485,7 @@ mod tests {
             let mut s = spec(Method::Ga);
             s.seed = seed;
             s.generations = 2;
-            tasks.push(Task { dir: dir.join(s.key()), spec: s, label: String::new() });
+            tasks.push(Task { dir: dir.join(s.key()), work: s.work(), spec: s, label: String::new() });
         }
         let count = std::sync::atomic::AtomicUsize::new(0);
         let done = run_all(tasks, 2, Path::new("unused"), |d| {

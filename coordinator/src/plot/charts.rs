@@ -83,13 +83,14 @@ pub struct Series {
 
 /// The colour of a series' style.
 pub fn palette(i: usize) -> RGBColor {
-    const COLORS: [RGBColor; 6] = [
+    const COLORS: [RGBColor; 7] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),
         RGBColor(44, 160, 44),
         RGBColor(40, 40, 40),
         RGBColor(148, 103, 189),
         RGBColor(255, 127, 14),
+        RGBColor(140, 86, 75),
     ];
     COLORS[i % COLORS.len()]
 }
