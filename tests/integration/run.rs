@@ -371,7 +371,7 @@ fn bad_flags_and_config_exit_2_naming_the_flag() {
         (vec!["--time-limit=-1".into()], vec!["--time-limit", "positive"]),
         (vec!["--max-generations".into(), "0".into()], vec!["--max-generations"]),
         (vec!["--run-id".into(), "a_b".into()], vec!["--run-id", "a_b"]),
-        (vec!["--algorithm".into(), "de".into()], vec!["--algorithm", "islands or bcd"]),
+        (vec!["--algorithm".into(), "de".into()], vec!["--algorithm", "islands, bcd or bcd-tran"]),
         (vec!["--migrants".into(), "two".into()], vec!["--migrants", "invalid"]),
         (vec!["--config".into(), bad_rate.display().to_string()], vec!["--config", "ga.mutation_rate", "probability"]),
         (vec!["--config".into(), unknown.display().to_string()], vec!["--config", "gaa"]),
@@ -1314,4 +1314,34 @@ fn a_default_run_at_30_dbw_is_feasible_and_near_bcd() {
     let seeds = summary(run(&mut skyisles_run(&sb, &id, "paper", &paper)).expect_code(0));
     assert_eq!(seeds["feasible"], false, "the seed's handling finds nothing here: {seeds}");
     assert_clean(&id);
+}
+
+/// `--algorithm bcd-tran` is Tran's BCD as published: its result names it, is feasible
+/// and delivers less than our BCD on the same scenario (71.29 against 73.05 Mbit at
+/// 40 dBW measured); a `[bcd]` key of the run config applies over Tran's settings.
+#[test]
+fn bcd_tran_is_tran_s_scheme_below_ours() {
+    let sb = Sandbox::new();
+    let summary = |done: skyisles_tests::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
+    let ours =
+        summary(run(sb.skyisles().args(["run", "--algorithm", "bcd", "--json", "--out", "ours"])).expect_code(0));
+    let tran =
+        summary(run(sb.skyisles().args(["run", "--algorithm", "bcd-tran", "--json", "--out", "tran"])).expect_code(0));
+    let result = read_json(&sb.path().join("tran/result.json"));
+    assert_eq!(result["method"], "bcd-tran");
+    assert_eq!(result["run_config"]["bcd"]["joint_delta"], false, "{}", result["run_config"]);
+    assert_eq!(result["run_config"]["bcd"]["multi_start"], false);
+    assert_eq!(tran["feasible"], true, "{tran}");
+    let (t, o) = (tran["delivered_mbit"].as_f64().unwrap(), ours["delivered_mbit"].as_f64().unwrap());
+    assert!(t < o, "Tran's {t} Mbit is not below ours {o}");
+    // A [bcd] key applies over Tran's settings: with the joint step back on it is ours
+    // from the V alone (a different value from Tran's).
+    let config = sb.write("joint.toml", "[bcd]\njoint_delta = true\n");
+    run(sb.skyisles().args(["run", "--algorithm", "bcd-tran", "--quiet", "--out", "joint", "--config"]).arg(&config))
+        .expect_code(0);
+    let joint = read_json(&sb.path().join("joint/result.json"));
+    assert_eq!(
+        (&joint["run_config"]["bcd"]["joint_delta"], &joint["run_config"]["bcd"]["multi_start"]),
+        (&serde_json::json!(true), &serde_json::json!(false))
+    );
 }
