@@ -74,6 +74,9 @@ pub use migration::{Migration, PolicyParseError, Replacement, ReplacementPlan, S
 pub use problem::{ConstraintHandling, Evaluation, Individual, Problem, Score};
 pub use registry::{AlgorithmConfig, AlgorithmName, UnknownAlgorithm};
 pub use stop::{StopCriteria, StopReason, StopTracker};
-pub use swarm::{Inertia, IpsoConfig, PsoConfig, Swarm};
+pub use swarm::{
+    AtBound, Inertia, InitialVelocity, IpsoConfig, MutationTarget, Neighbourhood, PersonalBest, PsoConfig, Swarm,
+    VelocityForm,
+};
 pub use tally::{Contender, Leader, Membership, Report, Tally};
 pub use uav::{Split, UavInit, UavProblem, v_shape_solution};
