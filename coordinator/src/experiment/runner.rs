@@ -31,7 +31,7 @@ use skyisles_model::{Model, Scenario, ScenarioBuilder};
 use super::definition::{Experiment, Method};
 use skyisles_output::dir::{Layout, Outputs};
 use skyisles_output::records::HistoryRow;
-use skyisles_output::{HistoryRecord, OutputDir, RunResult, write_json};
+use skyisles_output::{HistoryRecord, OutputDir, RunFacts, RunResult, write_json};
 
 /// Everything that determines a run's result.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -231,16 +231,18 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
     let run_config = serde_json::json!({ "island": config, "stop": stop, "init": UavInit::default() });
     let result = RunResult::evaluated(
         &model,
-        spec.method.name(),
-        source,
-        run_config,
-        spec.seed,
         model.decode(&outcome.best.genome),
-        outcome.stop.to_string(),
-        outcome.generations,
-        to_best,
-        outcome.evaluations,
-        outcome.elapsed.as_secs_f64(),
+        RunFacts {
+            method: spec.method.name(),
+            scenario_source: source,
+            run_config,
+            seed: spec.seed,
+            stop_reason: outcome.stop.to_string(),
+            generations: outcome.generations,
+            generations_to_best: to_best,
+            evaluations: outcome.evaluations,
+            wall_time_s: outcome.elapsed.as_secs_f64(),
+        },
     );
     out.write(Outputs { result: &result, history: Ok(history.as_slice()), migrations: None })?;
     Ok(result)

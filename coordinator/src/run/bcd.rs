@@ -8,7 +8,7 @@ use std::time::Instant;
 use skyisles_bcd::{BcdError, BcdOptions, solve, v_shape};
 use skyisles_model::Model;
 
-use skyisles_output::{HistoryRecord, OutputDir, RunResult};
+use skyisles_output::{HistoryRecord, OutputDir, RunFacts, RunResult};
 
 use super::config::RunConfig;
 use super::outputs::{self, Summary};
@@ -63,16 +63,18 @@ pub fn solve_to_result(
             let generations = o.history.last().map_or(0, |r| r.iteration as u64);
             let result = RunResult::evaluated(
                 model,
-                method,
-                source,
-                run_config,
-                seed,
                 o.solution,
-                o.stop_reason.to_string(),
-                generations,
-                to_best,
-                solves,
-                o.wall_time_s,
+                RunFacts {
+                    method,
+                    scenario_source: source,
+                    run_config,
+                    seed,
+                    stop_reason: o.stop_reason.to_string(),
+                    generations,
+                    generations_to_best: to_best,
+                    evaluations: solves,
+                    wall_time_s: o.wall_time_s,
+                },
             );
             Ok((result, history))
         }
@@ -81,16 +83,18 @@ pub fn solve_to_result(
             tracing::warn!("BCD found no feasible point: {reason}");
             let result = RunResult::evaluated(
                 model,
-                method,
-                source,
-                run_config,
-                seed,
                 v_shape(model, options.start_delta),
-                reason,
-                rounds as u64,
-                rounds as u64,
-                rounds as u64,
-                started.elapsed().as_secs_f64(),
+                RunFacts {
+                    method,
+                    scenario_source: source,
+                    run_config,
+                    seed,
+                    stop_reason: reason,
+                    generations: rounds as u64,
+                    generations_to_best: rounds as u64,
+                    evaluations: rounds as u64,
+                    wall_time_s: started.elapsed().as_secs_f64(),
+                },
             );
             Ok((result, Vec::new()))
         }

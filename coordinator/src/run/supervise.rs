@@ -67,7 +67,7 @@ use super::config::RunConfig;
 use super::display::{Display, IslandLine};
 use super::outputs::{self, Summary};
 use skyisles_output::result::PolishSummary;
-use skyisles_output::{IslandSummary, OutputDir, RunResult};
+use skyisles_output::{IslandSummary, OutputDir, RunFacts, RunResult};
 
 /// The loop's period.
 const TICK: Duration = Duration::from_millis(10);
@@ -887,16 +887,18 @@ impl Coordinator<'_> {
         };
         let mut result = RunResult::evaluated(
             model,
-            "islands",
-            source,
-            run_config,
-            self.config.seed,
             solution,
-            stop_reason,
-            self.tally.generation(),
-            best.generation,
-            evaluations,
-            self.started.elapsed().as_secs_f64(),
+            RunFacts {
+                method: "islands",
+                scenario_source: source,
+                run_config,
+                seed: self.config.seed,
+                stop_reason,
+                generations: self.tally.generation(),
+                generations_to_best: best.generation,
+                evaluations,
+                wall_time_s: self.started.elapsed().as_secs_f64(),
+            },
         );
         result.islands = islands;
         result.interrupted = interrupted;

@@ -455,6 +455,7 @@ pub fn check_file(path: &Path) -> Result<(), OutputError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::RunFacts;
     use skyisles_model::{Model, Scenario};
 
     fn result() -> RunResult {
@@ -462,16 +463,18 @@ mod tests {
         let solution = model.straight_solution(0.5);
         RunResult::evaluated(
             &model,
-            "ga",
-            "test".into(),
-            serde_json::json!({}),
-            1,
             solution,
-            "done".into(),
-            1,
-            1,
-            1,
-            0.1,
+            RunFacts {
+                method: "ga",
+                scenario_source: "test".into(),
+                run_config: serde_json::json!({}),
+                seed: 1,
+                stop_reason: "done".into(),
+                generations: 1,
+                generations_to_best: 1,
+                evaluations: 1,
+                wall_time_s: 0.1,
+            },
         )
     }
 

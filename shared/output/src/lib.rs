@@ -28,4 +28,4 @@ pub use atomic::{write_atomic, write_atomic_by_path, write_json};
 pub use dir::{Manifest, OutputDir, WriteFailure};
 pub use error::OutputError;
 pub use records::{HistoryRecord, MigrationRecord, RecordWriter, read_history, read_records};
-pub use result::{IslandSummary, RunResult};
+pub use result::{IslandSummary, RunFacts, RunResult};

@@ -96,41 +96,51 @@ pub struct IslandSummary {
     pub status: String,
 }
 
+/// How a run went, as [`RunResult::evaluated`] records it.
+#[derive(Debug, Clone)]
+pub struct RunFacts<'a> {
+    /// `islands`, `bcd`, or a single algorithm's name.
+    pub method: &'a str,
+    /// Where the scenario came from.
+    pub scenario_source: String,
+    /// The run's configuration.
+    pub run_config: serde_json::Value,
+    /// The run seed.
+    pub seed: u64,
+    /// Why it stopped, in words.
+    pub stop_reason: String,
+    /// Generations (outer iterations) until the stop.
+    pub generations: u64,
+    /// The generation at which the final best was first reached.
+    pub generations_to_best: u64,
+    /// Evaluations (convex solves) made.
+    pub evaluations: u64,
+    /// Wall time \[s\].
+    pub wall_time_s: f64,
+}
+
 impl RunResult {
     /// A result whose report, totals and feasibility come from the exact evaluation of
     /// `solution` (never from what an algorithm believed about it). The version is the
     /// workspace's, which every skyisles crate shares.
-    #[allow(clippy::too_many_arguments)]
-    pub fn evaluated(
-        model: &Model,
-        method: &str,
-        scenario_source: String,
-        run_config: serde_json::Value,
-        seed: u64,
-        solution: Solution,
-        stop_reason: String,
-        generations: u64,
-        generations_to_best: u64,
-        evaluations: u64,
-        wall_time_s: f64,
-    ) -> Self {
+    pub fn evaluated(model: &Model, solution: Solution, facts: RunFacts<'_>) -> Self {
         let report = model.evaluate(&solution);
         RunResult {
             version: env!("CARGO_PKG_VERSION").to_string(),
-            method: method.to_string(),
-            scenario_source,
+            method: facts.method.to_string(),
+            scenario_source: facts.scenario_source,
             scenario: *model.scenario(),
-            run_config,
-            seed,
+            run_config: facts.run_config,
+            seed: facts.seed,
             delivered_mbit: report.delivered_mbit,
             feasible: report.feasible,
             solution,
             report,
-            stop_reason,
-            generations,
-            generations_to_best,
-            evaluations,
-            wall_time_s,
+            stop_reason: facts.stop_reason,
+            generations: facts.generations,
+            generations_to_best: facts.generations_to_best,
+            evaluations: facts.evaluations,
+            wall_time_s: facts.wall_time_s,
             islands: Vec::new(),
             interrupted: false,
             polish: None,
