@@ -125,6 +125,25 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), Out
     write_atomic(path, &json_bytes(path, value)?)
 }
 
+/// Puts the folder `from`, whose files are written and flushed, in place as `to` with
+/// one rename (both in the same file system), and flushes both parent folders: a
+/// reader finds `to` missing or whole, never a part of it. A folder `to` already there
+/// (what an interrupted writer of an older layout left) is removed first; the caller
+/// decides that nothing in it is worth keeping, and that no one else writes `to`.
+pub fn replace_dir(from: &Path, to: &Path) -> Result<(), OutputError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |error| OutputError::Io { path, error }
+    };
+    match fs::remove_dir_all(to) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => return Err(io(to)(e)),
+        _ => {}
+    }
+    fs::rename(from, to).map_err(io(to))?;
+    sync_dir(parent(to)).map_err(io(parent(to)))?;
+    sync_dir(parent(from)).map_err(io(parent(from)))
+}
+
 /// Removes the temporaries an interrupted atomic write of `path` left beside it (by any
 /// process); returns how many.
 pub fn remove_temporaries(path: &Path) -> io::Result<usize> {
@@ -184,6 +203,29 @@ mod tests {
         let names: Vec<String> =
             fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
         assert_eq!(names.len(), 2, "{names:?}");
+    }
+
+    #[test]
+    fn a_folder_replaces_another_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let (from, to) = (dir.path().join("work/run"), dir.path().join("run"));
+        fs::create_dir_all(&from).unwrap();
+        write_atomic(&from.join("result.json"), b"new").unwrap();
+        // What an interrupted writer left in place.
+        fs::create_dir_all(to.join("islands")).unwrap();
+        fs::write(to.join("islands/plan.json"), b"old").unwrap();
+        replace_dir(&from, &to).unwrap();
+        assert!(!from.exists());
+        assert_eq!(fs::read(to.join("result.json")).unwrap(), b"new");
+        assert!(!to.join("islands").exists(), "the old folder's files are gone");
+        // Into a new place, too; a missing source is an error naming the target.
+        let again = dir.path().join("work/other");
+        fs::create_dir_all(&again).unwrap();
+        replace_dir(&again, &dir.path().join("fresh")).unwrap();
+        assert!(dir.path().join("fresh").is_dir());
+        let target = dir.path().join("x");
+        let e = replace_dir(&dir.path().join("nothing"), &target).unwrap_err();
+        assert!(e.to_string().contains(&target.display().to_string()), "{e}");
     }
 
     #[test]

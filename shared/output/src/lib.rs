@@ -1,7 +1,8 @@
 //! skyisles-output: every file skyisles writes, in one place.
 //!
 //! - [`atomic`]: the one atomic write (temporary file, fsync, rename, fsync of the
-//!   directory); temporaries are removed on failure;
+//!   directory); temporaries are removed on failure; a finished folder put in place
+//!   with one rename ([`replace_dir`]);
 //! - [`table`]: CSV through the `csv` crate with serde rows, and the number formats the
 //!   files have always had;
 //! - [`records`]: the per-island record files workers append to, and the rows of
@@ -24,7 +25,7 @@ pub mod result;
 pub mod stamp;
 pub mod table;
 
-pub use atomic::{write_atomic, write_atomic_by_path, write_json};
+pub use atomic::{replace_dir, write_atomic, write_atomic_by_path, write_json};
 pub use dir::{Manifest, OutputDir, WriteFailure};
 pub use error::OutputError;
 pub use records::{HistoryRecord, MigrationRecord, RecordWriter, read_history, read_records};

@@ -65,6 +65,22 @@ impl LockFile {
         Err(OutputError::Locked { path: path.to_path_buf(), holder: None })
     }
 
+    /// Takes the lock at `path` (creating the file), waiting for as long as another
+    /// process holds it.
+    pub fn acquire_waiting(path: &Path) -> Result<LockFile, OutputError> {
+        let io_error = OutputError::io;
+        loop {
+            let mut file = open(path).map_err(io_error(path))?;
+            fs4::FileExt::lock(&file).map_err(io_error(path))?;
+            // The holder removed the file on its way out: lock the one named now.
+            if !still_named(&file, path).map_err(io_error(path))? {
+                continue;
+            }
+            let _ = file.set_len(0).and_then(|()| writeln!(file, "{}", std::process::id()));
+            return Ok(LockFile { path: path.to_path_buf(), _file: file });
+        }
+    }
+
     /// The lock file.
     pub fn path(&self) -> &Path {
         &self.path
@@ -120,5 +136,29 @@ mod tests {
         assert!(dir.path().join("other.lock").exists());
         let again = LockFile::acquire(&path).unwrap();
         assert_eq!(again.path(), path);
+    }
+
+    #[test]
+    fn a_waiting_holder_gets_the_lock_once_the_first_lets_go() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("w.lock");
+        let first = LockFile::acquire(&path).unwrap();
+        let order = std::sync::Mutex::new(Vec::new());
+        std::thread::scope(|s| {
+            let waiter = s.spawn(|| {
+                let second = LockFile::acquire_waiting(&path).unwrap();
+                order.lock().unwrap().push("second holds");
+                // Held: nobody else gets it meanwhile.
+                assert!(matches!(LockFile::acquire(&path), Err(OutputError::Locked { .. })));
+                drop(second);
+            });
+            // The waiter cannot have it while the first holds it, however long it tries.
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            order.lock().unwrap().push("first lets go");
+            drop(first);
+            waiter.join().unwrap();
+        });
+        assert_eq!(order.into_inner().unwrap(), ["first lets go", "second holds"]);
+        assert!(!path.exists());
     }
 }
