@@ -283,7 +283,8 @@ fn start_long_hybrid(sb: &Sandbox) -> (Spawned, std::path::PathBuf) {
     );
     let mut dir = None;
     let ready = wait_until(Duration::from_secs(90), || {
-        dir = std::fs::read_dir(out.join("runs"))
+        // Unfinished, the run is in runs/.work/.
+        dir = std::fs::read_dir(out.join("runs/.work"))
             .ok()
             .and_then(|d| d.flatten().map(|e| e.path()).find(|p| p.to_string_lossy().contains("/hybrid-")));
         dir.as_ref().is_some_and(|d| {

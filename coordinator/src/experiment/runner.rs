@@ -12,6 +12,13 @@
 //! A run directory's name is a hash of its spec, so a re-run finds what is finished,
 //! a changed setting makes a new run, and experiments that ask for the same run
 //! (Fig. 3a and Fig. 4 sweep the same T) share it.
+//!
+//! A run is written in `runs/.work/<key>/` under the lock `runs/.work/<key>.lock` and
+//! renamed to `runs/<key>/` once finished ([`execute_atomic`]), so processes sharing
+//! an output folder (shards of one experiment, on one host or several over a shared
+//! file system) never see a part of a run, never run one at the same time, and skip
+//! what another has finished. A failed run's folder stays in `runs/.work/` until the
+//! run is tried again.
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -26,6 +33,7 @@ use skyisles_model::{Model, Scenario, ScenarioBuilder};
 
 use super::definition::{Experiment, Method};
 use skyisles_output::dir::{Layout, Outputs};
+use skyisles_output::lock::LockFile;
 use skyisles_output::records::HistoryRow;
 use skyisles_output::{HistoryRecord, OutputDir, RunResult, write_json};
 
@@ -138,6 +146,36 @@ pub fn execute(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResu
         }
     };
     write_json(&dir.join("spec.json"), spec)?;
+    Ok(result)
+}
+
+/// The folder of `runs/` where runs are written until they are finished, and where
+/// their locks are.
+pub const WORK: &str = ".work";
+
+/// Runs `spec` so that its directory `dir` (`runs/<key>`) appears only once finished,
+/// whole: the run is written in `runs/.work/<key>/` while this process holds
+/// `runs/.work/<key>.lock`, then renamed into place. A run another process is doing is
+/// waited for; one finished (meanwhile) is not run again, its stored result is
+/// returned.
+pub fn execute_atomic(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResult> {
+    let (Some(runs), Some(key)) = (dir.parent(), dir.file_name()) else {
+        anyhow::bail!("{}: not a run directory", dir.display());
+    };
+    let work = runs.join(WORK);
+    std::fs::create_dir_all(&work).with_context(|| format!("cannot create {}", work.display()))?;
+    let mut lock_name = key.to_os_string();
+    lock_name.push(".lock");
+    let _lock = LockFile::acquire_waiting(&work.join(lock_name))?;
+    if is_finished(dir, spec) {
+        return Ok(OutputDir::read_result(dir)?);
+    }
+    let partial = work.join(key);
+    let result = execute(spec, &partial, exe)
+        .map_err(|e| anyhow::anyhow!("{e:#} (the unfinished run is in {})", partial.display()))?;
+    // What `dir` may hold is not a finished run of `spec` (checked under the lock): an
+    // interrupted run of a skyisles that wrote runs in place.
+    skyisles_output::replace_dir(&partial, dir)?;
     Ok(result)
 }
 
@@ -311,7 +349,7 @@ pub fn run_all(mut tasks: Vec<Task>, cores: usize, exe: &Path, on_done: impl Fn(
                             p = wake.wait(p).expect("pool lock");
                         }
                     };
-                    let result = execute(&task.spec, &task.dir, exe);
+                    let result = execute_atomic(&task.spec, &task.dir, exe);
                     let done = Done { task, result };
                     {
                         let _one_at_a_time = report.lock().expect("report lock");
@@ -394,6 +432,50 @@ mod tests {
         assert_eq!(done.len(), 4);
         assert_eq!(count.into_inner(), 4);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_run_appears_whole_once_finished_and_is_never_run_twice() {
+        let runs = tempfile_dir();
+        let s = spec(Method::Ga);
+        let dir = runs.join(s.key());
+        // What an interrupted run of the older in-place layout left.
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("history.csv"), "half").unwrap();
+        let first = execute_atomic(&s, &dir, Path::new("unused")).unwrap();
+        assert!(is_finished(&dir, &s));
+        assert!(std::fs::read_to_string(dir.join("history.csv")).unwrap().starts_with("island,"));
+        let work: Vec<_> = std::fs::read_dir(runs.join(WORK)).unwrap().flatten().map(|e| e.file_name()).collect();
+        assert!(work.is_empty(), "left in {WORK}: {work:?}");
+        // Finished: the stored result (its wall time is the first run's to the bit).
+        let again = execute_atomic(&s, &dir, Path::new("unused")).unwrap();
+        assert_eq!(again.wall_time_s.to_bits(), first.wall_time_s.to_bits());
+        // Two at once: one runs it, the other waits and takes its result.
+        let mut t = s.clone();
+        t.seed = 5;
+        t.generations = 200;
+        let dir = runs.join(t.key());
+        let (a, b) = std::thread::scope(|scope| {
+            let a = scope.spawn(|| execute_atomic(&t, &dir, Path::new("unused")).unwrap());
+            let b = scope.spawn(|| execute_atomic(&t, &dir, Path::new("unused")).unwrap());
+            (a.join().unwrap(), b.join().unwrap())
+        });
+        assert_eq!(a.wall_time_s.to_bits(), b.wall_time_s.to_bits(), "the run ran twice");
+        assert_eq!(OutputDir::read_result(&dir).unwrap().wall_time_s.to_bits(), a.wall_time_s.to_bits());
+        std::fs::remove_dir_all(&runs).unwrap();
+    }
+
+    #[test]
+    fn a_failed_run_stays_in_the_work_folder_and_is_named() {
+        let runs = tempfile_dir();
+        let mut s = spec(Method::Ga);
+        s.preset = "no-such-preset".into();
+        let dir = runs.join(s.key());
+        let e = format!("{:#}", execute_atomic(&s, &dir, Path::new("unused")).unwrap_err());
+        let partial = runs.join(WORK).join(s.key());
+        assert!(e.contains(&partial.display().to_string()), "{e}");
+        assert!(!dir.exists());
+        std::fs::remove_dir_all(&runs).unwrap();
     }
 
     fn tempfile_dir() -> PathBuf {
