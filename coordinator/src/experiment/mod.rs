@@ -5,18 +5,26 @@
 //! Output directory layout (`--out`, default `results/<profile>`):
 //! - `runs/<method>-<spec hash>-s<seed>/`: one run each, in the common output format
 //!   (`result.json`, `solution.json`, `history.csv`, …) plus `spec.json`, written last;
-//!   a re-run skips every run whose `spec.json` matches;
+//!   a re-run skips every run whose `spec.json` matches. Runs are written in
+//!   `runs/.work/` and renamed into place once finished (see [`runner`]);
 //! - `<id>/runs.csv`, `<id>/summary.csv`, `<id>/<plot>.svg|png`, `<id>/section.md` per
 //!   experiment (Fig. 5 adds `<id>/trajectory-<point>-<method>.svg|png`);
 //! - `REPORT.md`: every experiment's section.
 //!
+//! Sharding: `--list` numbers the runs; `--task I --tasks N` (or a cluster's array
+//! variables, see [`shard`]) does only the runs whose number is I modulo N, into the
+//! same `--out` as the other shards, and writes no table; an invocation without a
+//! shard (or with `--no-run`) writes the tables, figures and report from whatever is
+//! finished, naming the runs that are missing.
+//!
 //! Modules: [`definition`] (the files), [`runner`] (runs and the core-bounded pool),
-//! [`stats`], [`tables`], [`claims`], [`report`].
+//! [`shard`] (the run list and shards), [`stats`], [`tables`], [`claims`], [`report`].
 
 pub mod claims;
 pub mod definition;
 pub mod report;
 pub mod runner;
+pub mod shard;
 pub mod stats;
 pub mod tables;
 
@@ -30,6 +38,7 @@ use std::time::Instant;
 
 use definition::{Experiment, Kind, Method};
 use runner::{RunSpec, Task};
+use shard::Planned;
 use tables::{RunRow, SummaryTable};
 
 use crate::inputs::input_error;
@@ -64,6 +73,19 @@ pub struct ExperimentArgs {
     /// Start even when more than 2000 runs are to do (at most 100000 are ever planned).
     #[arg(long)]
     yes: bool,
+    /// Print the runs, one line each: index, experiments, point, method, seed and run
+    /// directory, separated by tabs (only a shard's, with --task or the environment's).
+    #[arg(long)]
+    list: bool,
+    /// Do only the runs whose index (see --list) is I modulo --tasks, writing no table
+    /// (an invocation without --task merges). Without it, SLURM_ARRAY_TASK_ID or
+    /// JOB_COMPLETION_INDEX select the shard.
+    #[arg(long, value_name = "I", conflicts_with = "no_run")]
+    task: Option<usize>,
+    /// How many shards the runs are split into (with --task, SLURM_ARRAY_TASK_ID or
+    /// JOB_COMPLETION_INDEX; default with Slurm: SLURM_ARRAY_TASK_COUNT).
+    #[arg(long, value_name = "N", conflicts_with = "no_run")]
+    tasks: Option<usize>,
 }
 
 /// Runs the subcommand.
@@ -93,22 +115,23 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&args.profile));
     let runs_dir = out.join("runs");
 
-    // Every run of every experiment, once (experiments may share runs).
-    let mut all: BTreeMap<String, Task> = BTreeMap::new();
-    for e in &experiments {
-        for (point, &x) in e.sweep.values.iter().enumerate() {
-            for &method in &e.methods {
-                for seed in method.seeds(e.profile.seeds) {
-                    let spec = RunSpec::new(e, point, method, seed);
-                    let key = spec.key();
-                    let label = format!("{} {} {} seed {seed}", e.id, e.sweep.point_label(x), method.name());
-                    all.entry(key.clone()).or_insert(Task { dir: runs_dir.join(&key), spec, label });
-                }
-            }
-        }
+    // Every run of every experiment, once (experiments may share runs), numbered.
+    let plan = shard::plan(&experiments, &runs_dir);
+    // A merge (--no-run) inside a cluster job is no shard.
+    let shard = if args.no_run {
+        None
+    } else {
+        shard::resolve(args.task, args.tasks, |k| std::env::var_os(k).map(|v| v.to_string_lossy().into_owned()))?
+    };
+    let mine: Vec<&Planned> = plan.iter().filter(|p| shard.as_ref().is_none_or(|s| s.selects(p.index))).collect();
+    if args.list {
+        let text: String = mine.iter().map(|p| p.line() + "\n").collect();
+        crate::output::to_stdout(&text).context("cannot print the run list")?;
+        return Ok(ExitCode::SUCCESS);
     }
-    let total = all.len();
-    let todo: Vec<Task> = all.into_values().filter(|t| !runner::is_finished(&t.dir, &t.spec)).collect();
+    let total = mine.len();
+    let todo: Vec<Task> =
+        mine.iter().filter(|p| !runner::is_finished(&p.task.dir, &p.task.spec)).map(|p| p.task.clone()).collect();
     if !args.no_run && !args.yes && todo.len() > definition::CONFIRM_RUNS {
         return Err(input_error(format!(
             "{} runs to do ({total} in all, {} finished before): more than {}; pass --yes to start them all",
@@ -121,8 +144,12 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     let started = Instant::now();
     let mut failures = Vec::new();
     if !args.quiet {
+        let of = match &shard {
+            Some(s) => format!("shard {} of {} ({}): {total} of {} runs", s.index, s.count, s.source, plan.len()),
+            None => format!("{total} runs"),
+        };
         crate::output::to_stderr(&format!(
-            "{} experiments, {total} runs: {} finished before, {} to do on {cores} cores → {}\n",
+            "{} experiments, {of}: {} finished before, {} to do on {cores} cores → {}\n",
             experiments.len(),
             total - todo.len(),
             if args.no_run { 0 } else { todo.len() },
@@ -169,10 +196,22 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
         }
     }
 
+    if let Some(s) = &shard {
+        return Ok(shard_done(s, &failures, args.quiet));
+    }
+    let indices: BTreeMap<String, &Planned> = plan.iter().map(|p| (p.task.spec.key(), p)).collect();
     for e in &experiments {
-        let failed = tabulate(e, &runs_dir, &out)?;
-        if failed > 0 && failures.is_empty() && !args.no_run {
-            failures.push(format!("{}: {failed} runs missing", e.id));
+        let missing = tabulate(e, &runs_dir, &out, &indices)?;
+        if !missing.is_empty() && failures.is_empty() && !args.no_run {
+            failures.push(format!("{}: {} runs missing", e.id, missing.len()));
+        }
+        if !missing.is_empty() && !args.quiet {
+            crate::output::to_stderr(&format!(
+                "{}: {} runs missing from the tables: {}\n",
+                e.id,
+                missing.len(),
+                name_some(&missing, 10)
+            ));
         }
     }
     report::write_report(&out)?;
@@ -195,21 +234,58 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// The end of a shard: its runs are done (or failed); the tables are the merge's.
+fn shard_done(s: &shard::Shard, failures: &[String], quiet: bool) -> ExitCode {
+    if failures.is_empty() {
+        if !quiet {
+            crate::output::to_stderr(&format!(
+                "shard {} of {} done; once every shard is, an invocation without --task (or with --no-run) \
+                 writes the tables and the report\n",
+                s.index, s.count
+            ));
+        }
+        return ExitCode::SUCCESS;
+    }
+    let mut text = format!("shard {} of {}: {} runs failed:\n", s.index, s.count, failures.len());
+    for f in failures {
+        text += &format!("  {f}\n");
+    }
+    crate::output::to_stderr(&text);
+    ExitCode::from(1)
+}
+
+/// The first `most` of `names`, joined, and how many more there are.
+fn name_some(names: &[String], most: usize) -> String {
+    let mut text = names.iter().take(most).cloned().collect::<Vec<_>>().join(", ");
+    if names.len() > most {
+        text += &format!(" and {} more", names.len() - most);
+    }
+    text
+}
+
 /// Reads the finished runs of `e`, writes its tables, figures and report section.
-/// Returns the number of runs missing.
-fn tabulate(e: &Experiment, runs_dir: &Path, out: &Path) -> anyhow::Result<usize> {
+/// Returns the runs missing, named by their place in the run list (`plan`, by key).
+fn tabulate(
+    e: &Experiment,
+    runs_dir: &Path,
+    out: &Path,
+    plan: &BTreeMap<String, &Planned>,
+) -> anyhow::Result<Vec<String>> {
     let dir = out.join(&e.id);
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut rows = Vec::new();
     let mut best: BTreeMap<(usize, Method), RunResult> = BTreeMap::new();
-    let mut missing = 0;
+    let mut missing = Vec::new();
     for (point, &x) in e.sweep.values.iter().enumerate() {
         for &method in &e.methods {
             for seed in method.seeds(e.profile.seeds) {
                 let spec = RunSpec::new(e, point, method, seed);
                 let run_dir = runs_dir.join(spec.key());
                 if !runner::is_finished(&run_dir, &spec) {
-                    missing += 1;
+                    missing.push(plan.get(&spec.key()).map_or_else(
+                        || format!("{} {} seed {seed}", e.sweep.point_label(x), method.name()),
+                        |p| p.short(),
+                    ));
                     continue;
                 }
                 let r = OutputDir::read_result(&run_dir)?;
@@ -280,7 +356,7 @@ fn tabulate(e: &Experiment, runs_dir: &Path, out: &Path) -> anyhow::Result<usize
         }
     }
     let verdicts: Vec<_> = e.claims.iter().map(|c| claims::check(e, c, &table, &best)).collect();
-    let text = report::section(e, &table, &figures, &verdicts, missing);
+    let text = report::section(e, &table, &figures, &verdicts, &missing);
     skyisles_output::write_atomic(&dir.join("section.md"), text.as_bytes())?;
     Ok(missing)
 }

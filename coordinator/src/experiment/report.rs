@@ -10,6 +10,9 @@ use super::definition::{Experiment, Method, Metric};
 use super::tables::SummaryTable;
 use skyisles_output::write_atomic;
 
+/// Most missing runs a section names one by one.
+const MISSING_NAMED: usize = 50;
+
 /// The Markdown section of one experiment. `figures` are paths relative to the
 /// report's directory.
 pub fn section(
@@ -17,7 +20,7 @@ pub fn section(
     table: &SummaryTable,
     figures: &[(String, String)],
     verdicts: &[Verdict],
-    failed: usize,
+    missing: &[String],
 ) -> String {
     let p = &experiment.profile;
     let mut s = String::new();
@@ -37,9 +40,14 @@ pub fn section(
         experiment.sweep.values.iter().map(|v| experiment.sweep.point_label(*v)).collect::<Vec<_>>().join(", "),
         methods.join(", ")
     );
-    if failed > 0 {
-        let _ =
-            writeln!(s, "**{failed} runs failed** and are missing from the table (see the command's error output).\n");
+    if !missing.is_empty() {
+        let _ = writeln!(
+            s,
+            "**{} runs are missing** from the tables (not run yet, failed — see the command's error output — or \
+             still running; numbered as `skyisles experiment … --list` lists them): {}.\n",
+            missing.len(),
+            super::name_some(missing, MISSING_NAMED)
+        );
     }
     for (caption, path) in figures {
         let _ = writeln!(s, "![{caption}]({path})\n");
