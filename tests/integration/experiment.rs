@@ -8,7 +8,7 @@ use std::time::Duration;
 
 /// Two powers, GA and PSO (in-process islands, so the test needs neither the island
 /// runtime nor the convex solver), two seeds, 15 generations of 12.
-const TINY: &str = r#"
+pub(crate) const TINY: &str = r#"
 id = "tiny"
 title = "Tiny sweep"
 methods = ["ga", "pso"]
@@ -49,7 +49,7 @@ a = ["ga"]
 b = ["bcd"]
 "#;
 
-fn read(p: &Path) -> String {
+pub(crate) fn read(p: &Path) -> String {
     std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
@@ -91,7 +91,7 @@ fn svg_texts(svg: &str) -> Vec<String> {
         .collect()
 }
 
-fn csv_rows(p: &Path) -> Vec<Vec<String>> {
+pub(crate) fn csv_rows(p: &Path) -> Vec<Vec<String>> {
     read(p).lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect()
 }
 

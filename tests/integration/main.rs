@@ -1,5 +1,7 @@
 //! End-to-end tests: one binary, one module per command, each test in its own sandbox.
 
 mod cli;
+mod deploy;
 mod experiment;
 mod run;
+mod shard;

@@ -33,6 +33,17 @@ pub fn bin(name: &str) -> PathBuf {
     path
 }
 
+/// The environment variables `skyisles experiment` takes its shard from (a test run
+/// inside a cluster job must not inherit them).
+pub const SHARD_VARIABLES: [&str; 6] = [
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_COUNT",
+    "SLURM_ARRAY_TASK_MIN",
+    "SLURM_ARRAY_TASK_MAX",
+    "SLURM_ARRAY_TASK_STEP",
+    "JOB_COMPLETION_INDEX",
+];
+
 /// A test's own working directory, removed when dropped.
 pub struct Sandbox {
     dir: tempfile::TempDir,
@@ -56,10 +67,14 @@ impl Sandbox {
         p
     }
 
-    /// A `skyisles` command running in the sandbox.
+    /// A `skyisles` command running in the sandbox, with none of the variables that
+    /// select an experiment shard (tests that want them set them).
     pub fn skyisles(&self) -> Command {
         let mut c = Command::new(bin("skyisles"));
         c.current_dir(self.path()).env("NO_COLOR", "1").env_remove("RUST_LOG");
+        for v in SHARD_VARIABLES {
+            c.env_remove(v);
+        }
         c
     }
 
