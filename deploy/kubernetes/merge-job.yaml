@@ -1,8 +1,11 @@
 # The tables, figures and REPORT.md from whatever runs the experiment Job finished
-# (naming the missing ones), once it is done:
+# (naming the missing ones), once it has ended:
 #
 #   kubectl wait --for=condition=complete --timeout=24h job/skyisles-experiment
 #   kubectl apply -f deploy/kubernetes/merge-job.yaml
+#
+# (A Job whose pods failed beyond backoffLimit ends with condition=failed instead;
+# merge then too, and rerun the experiment Job for the missing runs.)
 apiVersion: batch/v1
 kind: Job
 metadata:
