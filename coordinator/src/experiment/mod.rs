@@ -64,7 +64,9 @@ pub struct ExperimentArgs {
     /// island.
     #[arg(long, value_name = "N")]
     jobs: Option<usize>,
-    /// Only redraw tables, figures and the report from the finished runs.
+    /// Only redraw tables, figures and the report from the finished runs, naming the
+    /// missing ones (the merge of shards; SLURM_ARRAY_TASK_ID and JOB_COMPLETION_INDEX
+    /// are ignored).
     #[arg(long)]
     no_run: bool,
     /// No progress output.
