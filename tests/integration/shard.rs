@@ -149,6 +149,15 @@ fn the_list_is_stable_and_names_what_each_task_runs() {
         done = now;
     }
     assert_eq!(list(&sb, &file, &[], &[]), all, "the list changed once runs were finished");
+    // A filter that stops reading ends it quietly (4000 lines: more than a pipe holds).
+    sb.write("many.toml", &TINY.replace("seeds = 2", "seeds = 1000"));
+    let mut cmd = std::process::Command::new("bash");
+    cmd.arg("-c").arg("set -o pipefail; \"$0\" experiment many.toml --list | head -n 1");
+    cmd.arg(skyisles_tests::bin("skyisles")).current_dir(sb.path());
+    let head = run(&mut cmd);
+    assert_eq!(head.code, Some(0), "{}", head.stderr);
+    assert_eq!(head.stdout, format!("{}\n", all[0]));
+    assert!(head.stderr.is_empty(), "{}", head.stderr);
 
     // Slurm: --array=10-13 → task 12 is shard 2 of 4.
     let slurm = [

@@ -128,8 +128,11 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     let mine: Vec<&Planned> = plan.iter().filter(|p| shard.as_ref().is_none_or(|s| s.selects(p.index))).collect();
     if args.list {
         let text: String = mine.iter().map(|p| p.line() + "\n").collect();
-        crate::output::to_stdout(&text).context("cannot print the run list")?;
-        return Ok(ExitCode::SUCCESS);
+        return match crate::output::to_stdout(&text) {
+            // `--list | head`: the reader has what it wanted.
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(ExitCode::SUCCESS),
+            other => other.context("cannot print the run list").map(|()| ExitCode::SUCCESS),
+        };
     }
     let total = mine.len();
     let todo: Vec<Task> =
