@@ -177,6 +177,10 @@ fn the_list_is_stable_and_names_what_each_task_runs() {
     let shard1: Vec<String> = all.iter().filter(|l| fields(l)[0].parse::<usize>().unwrap() % 2 == 1).cloned().collect();
     assert_eq!(list(&sb, &file, &["--task", "1", "--tasks", "2"], &slurm), shard1);
     assert_eq!(list(&sb, &file, &["--tasks", "2"], &[("JOB_COMPLETION_INDEX", "1")]), shard1);
+    // One shard of one is the whole experiment, tables and all.
+    let whole = experiment(&sb, &file, "one", &["--task", "0", "--tasks", "1", "--jobs", "1"], &[], 0);
+    assert!(whole.contains("8 runs: 0 finished before, 8 to do") && !whole.contains("shard"), "{whole}");
+    assert_eq!(csv_rows(&sb.path().join("one/tiny/runs.csv")).len(), 8);
     // A merge inside a cluster job is no shard.
     let merged = experiment(&sb, &file, "three", &["--no-run"], &slurm, 0);
     assert!(merged.contains("8 runs: 8 finished before"), "{merged}");

@@ -124,6 +124,8 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
         None
     } else {
         shard::resolve(args.task, args.tasks, |k| std::env::var_os(k).map(|v| v.to_string_lossy().into_owned()))?
+            // The one shard of one is the whole experiment, tables and all.
+            .filter(|s| s.count > 1)
     };
     let mine: Vec<&Planned> = plan.iter().filter(|p| shard.as_ref().is_none_or(|s| s.selects(p.index))).collect();
     if args.list {

@@ -18,7 +18,8 @@
 //! - Kubernetes' Indexed Jobs: `JOB_COMPLETION_INDEX`, with `--tasks` (the Job's
 //!   `completions`, which the pod's environment does not hold).
 //!
-//! An empty variable counts as unset; a malformed one, an index out of range and
+//! One shard of one is no shard: the invocation is the whole experiment (and writes
+//! the tables). An empty variable counts as unset; a malformed one, an index out of range and
 //! `--tasks 0` are input errors naming the flag or the variable.
 
 use std::collections::BTreeMap;
