@@ -171,6 +171,11 @@ pub fn execute_atomic(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<
         return Ok(OutputDir::read_result(dir)?);
     }
     let partial = work.join(key);
+    // The `skyisles run` of an experiment killed meanwhile may still be writing its
+    // results there (it stops on its parent's death): let it finish first.
+    if partial.is_dir() {
+        drop(LockFile::acquire_waiting(&partial.join(skyisles_output::dir::LOCK))?);
+    }
     let result = execute(spec, &partial, exe)
         .map_err(|e| anyhow::anyhow!("{e:#} (the unfinished run is in {})", partial.display()))?;
     // What `dir` may hold is not a finished run of `spec` (checked under the lock): an
@@ -462,6 +467,26 @@ mod tests {
         });
         assert_eq!(a.wall_time_s.to_bits(), b.wall_time_s.to_bits(), "the run ran twice");
         assert_eq!(OutputDir::read_result(&dir).unwrap().wall_time_s.to_bits(), a.wall_time_s.to_bits());
+        std::fs::remove_dir_all(&runs).unwrap();
+    }
+
+    #[test]
+    fn a_run_still_written_by_an_orphaned_process_is_waited_for() {
+        let runs = tempfile_dir();
+        let s = spec(Method::Ga);
+        let dir = runs.join(s.key());
+        let partial = runs.join(WORK).join(s.key());
+        std::fs::create_dir_all(&partial).unwrap();
+        // What a `skyisles run` still writing there holds.
+        let orphan = LockFile::acquire(&partial.join(skyisles_output::dir::LOCK)).unwrap();
+        std::thread::scope(|scope| {
+            let waiting = scope.spawn(|| execute_atomic(&s, &dir, Path::new("unused")).unwrap());
+            std::thread::sleep(std::time::Duration::from_millis(100));
+            assert!(!dir.exists() && !waiting.is_finished(), "ran beside the orphaned writer");
+            drop(orphan);
+            waiting.join().unwrap();
+        });
+        assert!(is_finished(&dir, &s));
         std::fs::remove_dir_all(&runs).unwrap();
     }
 
