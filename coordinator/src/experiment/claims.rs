@@ -453,7 +453,7 @@ b = ["bcd-tran"]
         // A claim that names neither has no second verdict.
         assert!(check(&e, &e.claims[1], &table, &Vec::new()).against_ours.is_none());
         // The report states both.
-        let text = crate::experiment::report::section(&e, &table, &[], &[v], 0);
+        let text = crate::experiment::report::section(&e, &table, &[], &[v], &[]);
         assert!(text.contains("- **agrees** — ga above bcd: GA 20.000 > BCD (Tran) 5.000"), "{text}");
         assert!(text.contains("Against our BCD (`bcd`) in its place: **disagrees** — GA 20.000 ≤ BCD (ours) 40.000"));
     }
