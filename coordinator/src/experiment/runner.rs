@@ -70,9 +70,9 @@ pub struct RunSpec {
 }
 
 /// The revision of what the methods run, beyond the spec's fields: 1 is the standard
-/// PSO (constriction, velocity bound, lbest ring) and the experiments' IPSO reading
-/// ([`experiment_ipso`]).
-pub const METHODS_REVISION: u32 = 1;
+/// PSO with pagmo2's ring and the experiments' IPSO reading ([`experiment_ipso`]); 2
+/// the standard global-best PSO (docs/model.md R7).
+pub const METHODS_REVISION: u32 = 2;
 
 /// The experiments' IPSO: the seed's Algorithm 2 with the readings that reproduce its
 /// low-power result under its own fitness (docs/model.md §7 R18): the Gaussian

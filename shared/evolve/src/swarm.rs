@@ -34,21 +34,22 @@
 //! `velocity_limit` (none in the seed); and the initial velocity (`v_0 = 0` as the seed,
 //! or uniform in ±`velocity_limit`).
 //!
-//! **PSO** (the baseline, docs/model.md §7 R7): the standard PSO as the literature
-//! runs it. Defaults: Clerc and Kennedy's constriction form (M. Clerc, J. Kennedy,
-//! "The particle swarm — explosion, stability, and convergence in a multidimensional
-//! complex space", IEEE TEC 6(1), 2002, doi 10.1109/4235.985692) with χ = 0.7298 and
-//! c1 = c2 = 2.05 (φ = 4.1), each velocity component bounded by half the gene's range
-//! (0.5 of `[0, 1]`), and an lbest ring of two neighbours on each side (J. Kennedy,
-//! R. Mendes, "Population structure and particle swarm performance", CEC 2002,
-//! doi 10.1109/CEC.2002.1004493; D. Bratton, J. Kennedy, "Defining a standard for
-//! particle swarm optimization", SIS 2007, doi 10.1109/SIS.2007.368035). These are
-//! pagmo2's `pso` defaults (variant 5, `omega` 0.7298, `eta1` = `eta2` = 2.05,
-//! `max_vel` 0.5, `neighb_type` 2, `neighb_param` 4), the peer of `deploy/peers/`.
-//! [`PsoConfig::seed_baseline`] is the earlier baseline: the inertia form (J. Kennedy,
-//! R. Eberhart, "Particle swarm optimization", ICNN 1995, doi
-//! 10.1109/ICNN.1995.488968, with Shi and Eberhart's inertia weight) with constant
-//! w = 0.7298, c1 = c2 = 1.5, unbounded velocities and the global best.
+//! **PSO** (the baseline, docs/model.md §7 R7): the standard global-best PSO the
+//! seed's reading names — constant inertia, no mutation, c1 = c2 = 1.5 — as the
+//! literature runs it: the inertia form (J. Kennedy, R. Eberhart, "Particle swarm
+//! optimization", ICNN 1995, doi 10.1109/ICNN.1995.488968, with Shi and Eberhart's
+//! inertia weight) with w = 0.7298 (Clerc and Kennedy's χ, IEEE TEC 6(1), 2002, doi
+//! 10.1109/4235.985692: their constriction χ = 0.7298 with φ = 4.1 is this inertia form
+//! with c = χ · 2.05 ≈ 1.5), each velocity component bounded by half the gene's range
+//! (0.5 of `[0, 1]`), a component whose step leaves `[0, 1]` stopped at the bound,
+//! random initial velocities and the not-worse personal-best rule (D. Bratton,
+//! J. Kennedy, "Defining a standard for particle swarm optimization", SIS 2007, doi
+//! 10.1109/SIS.2007.368035). pagmo2's `pso` defaults (the peer of `deploy/peers/`:
+//! variant 5, `omega` 0.7298, `eta1` = `eta2` = 2.05, `max_vel` 0.5, an lbest ring,
+//! `neighb_type` 2, `neighb_param` 4) are `form = "constriction"`, `c1 = c2 = 2.05`,
+//! `neighbourhood = "ring"` (J. Kennedy, R. Mendes, CEC 2002, doi
+//! 10.1109/CEC.2002.1004493). [`PsoConfig::seed_baseline`] is the earlier straw man:
+//! the same inertia form with unbounded velocities, v_0 = 0, positions clamped.
 //!
 //! Velocities that decay below the smallest normal float are set to zero, in the
 //! algorithm itself (deterministic and portable, unlike the CPU's flush-to-zero mode):
@@ -176,9 +177,9 @@ pub enum InitialVelocity {
 #[serde(rename_all = "kebab-case")]
 pub enum VelocityForm {
     /// Clerc and Kennedy's constriction: v ← χ (v + c1 r1 (p − x) + c2 r2 (l − x)).
-    #[default]
     Constriction,
     /// Shi and Eberhart's inertia weight: v ← w v + c1 r1 (p − x) + c2 r2 (l − x).
+    #[default]
     Inertia,
 }
 
@@ -201,9 +202,9 @@ pub enum AtBound {
 pub enum Neighbourhood {
     /// The best of the `ring_radius` particles on each side of it in a ring (itself
     /// not counted, as pagmo2's lbest).
-    #[default]
     Ring,
     /// The best of the whole swarm (gbest).
+    #[default]
     Global,
 }
 
@@ -243,13 +244,13 @@ impl Default for PsoConfig {
     fn default() -> Self {
         Self {
             population: 100,
-            form: VelocityForm::Constriction,
+            form: VelocityForm::Inertia,
             chi: 0.7298,
             inertia: 0.7298,
-            c1: 2.05,
-            c2: 2.05,
+            c1: 1.5,
+            c2: 1.5,
             velocity_limit: Some(0.5),
-            neighbourhood: Neighbourhood::Ring,
+            neighbourhood: Neighbourhood::Global,
             ring_radius: 2,
             at_bound: AtBound::Stop,
             personal_best: PersonalBest::NotWorse,
@@ -757,7 +758,9 @@ mod tests {
         assert_eq!(w.at(1234), mid);
         // The PSO's constant inertia, or χ of its constriction form.
         assert_eq!(PsoConfig::seed_baseline().params().inertia.at(5000), 0.7298);
-        let constriction = PsoConfig::default().params();
+        let standard = PsoConfig::default().params();
+        assert_eq!((standard.chi, standard.inertia.at(5000)), (1.0, 0.7298));
+        let constriction = PsoConfig { form: VelocityForm::Constriction, ..PsoConfig::default() }.params();
         assert_eq!((constriction.chi, constriction.inertia.at(5000)), (0.7298, 1.0));
     }
 
@@ -773,7 +776,8 @@ mod tests {
 
     #[test]
     fn ring_guides_are_the_best_of_the_neighbours_on_each_side() {
-        let (p, mut swarm) = sphere_swarm(PsoConfig { ring_radius: 2, ..PsoConfig::default() }, 8);
+        let (p, mut swarm) =
+            sphere_swarm(PsoConfig { neighbourhood: Neighbourhood::Ring, ring_radius: 2, ..PsoConfig::default() }, 8);
         // Personal bests with objective i for particle i, except particle 5, the best.
         for (i, q) in swarm.state.particles.iter_mut().enumerate() {
             q.best.genome = vec![0.1 * i as f64; 4];
@@ -793,7 +797,8 @@ mod tests {
         global.ring_guides(ConstraintHandling::Paper);
         assert!(global.guides.is_empty());
         // A radius beyond the swarm is the whole ring but the particle itself.
-        let (_, mut wide) = sphere_swarm(PsoConfig { ring_radius: 50, ..PsoConfig::default() }, 3);
+        let (_, mut wide) =
+            sphere_swarm(PsoConfig { neighbourhood: Neighbourhood::Ring, ring_radius: 50, ..PsoConfig::default() }, 3);
         wide.ring_guides(ConstraintHandling::Paper);
         assert_eq!(wide.guides.len(), 3 * p.dimension());
     }
@@ -901,7 +906,11 @@ mod tests {
         let old = PsoConfig::seed_baseline();
         assert_eq!((old.c1, old.c2, old.velocity_limit, old.form), (1.5, 1.5, None, VelocityForm::Inertia));
         let d = PsoConfig::default();
-        assert_eq!((d.chi, d.c1, d.c2, d.velocity_limit, d.ring_radius), (0.7298, 2.05, 2.05, Some(0.5), 2));
+        assert_eq!(
+            (d.form, d.inertia, d.c1, d.c2, d.velocity_limit),
+            (VelocityForm::Inertia, 0.7298, 1.5, 1.5, Some(0.5))
+        );
+        assert_eq!(d.neighbourhood, Neighbourhood::Global, "docs/model.md R7: the global-best PSO");
     }
 
     #[test]
@@ -932,7 +941,7 @@ mod tests {
         assert_eq!(bad.validate().unwrap_err().field, "pso.velocity_limit");
         let bad = IpsoConfig { velocity_limit: Some(f64::NAN), ..Default::default() };
         assert_eq!(bad.validate().unwrap_err().field, "ipso.velocity_limit");
-        let bad = PsoConfig { ring_radius: 0, ..Default::default() };
+        let bad = PsoConfig { neighbourhood: Neighbourhood::Ring, ring_radius: 0, ..Default::default() };
         assert_eq!(bad.validate().unwrap_err().field, "pso.ring_radius");
         let bad = PsoConfig { chi: 1.5, ..Default::default() };
         assert_eq!(bad.validate().unwrap_err().field, "pso.chi");
