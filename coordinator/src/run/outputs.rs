@@ -91,11 +91,12 @@ impl Summary {
                 let _ = match (&p.note, p.applied) {
                     (_, true) => writeln!(
                         text,
-                        "polish: islands' best {islands} → {:.6} Mbit ({} plan{} polished, {:.2} s)",
+                        "polish: islands' best {islands} → {:.6} Mbit ({} plan{} polished, {:.2} s{})",
                         r.delivered_mbit,
                         p.starts,
                         if p.starts == 1 { "" } else { "s" },
-                        p.wall_time_s
+                        p.wall_time_s,
+                        if p.from_bcd_start { "; from one of BCD's own starts" } else { "" }
                     ),
                     (Some(note), false) => writeln!(text, "polish: not applied ({note}); islands' best {islands}"),
                     (None, false) => writeln!(text, "polish: not applied; islands' best {islands}"),

@@ -1,9 +1,10 @@
 //! The final polish of an islands run: BCD's convex blocks (`skyisles_bcd::polish`,
-//! the exact time split and the SCA trajectory step) started from the islands' best
-//! and from each island's own best (islands that settled in other basins).
-//! The islands find the basin; the convex method climbs to its top. The result is the
-//! polished plan only when it is feasible and at least as good, so a polish never makes
-//! a run's answer worse.
+//! the exact time split and the SCA trajectory step) started from the islands' best,
+//! from each island's own best (islands that settled in other basins) and from BCD's
+//! own starts (its V and visit path, so the answer is never worse than `--algorithm
+//! bcd`'s). The islands find the basin; the convex method climbs to its top. The result
+//! is the polished plan only when it is feasible and at least as good, so a polish
+//! never makes a run's answer worse.
 
 use std::time::Instant;
 
@@ -11,10 +12,17 @@ use skyisles_bcd::BcdOptions;
 use skyisles_model::{Model, Solution};
 use skyisles_output::result::PolishSummary;
 
-/// The best of `best` and the polishes of `best` and of every other start in `others`
-/// (the islands' own bests; duplicates are polished once), and what the polish did.
-/// Ties keep the earlier start, so the result does not depend on timing.
-pub fn polish(model: &Model, best: Solution, others: &[Solution], options: &BcdOptions) -> (Solution, PolishSummary) {
+/// The best of `best` and the polishes of `best`, of every other start in `others`
+/// (the islands' own bests) and of `bcd_starts` (duplicates are polished once), and
+/// what the polish did. Ties keep the earlier start (the islands' first), so the result
+/// does not depend on timing.
+pub fn polish(
+    model: &Model,
+    best: Solution,
+    others: &[Solution],
+    bcd_starts: &[Solution],
+    options: &BcdOptions,
+) -> (Solution, PolishSummary) {
     let before = model.fitness_of(&best);
     let started = Instant::now();
     let mut summary = PolishSummary {
@@ -22,19 +30,21 @@ pub fn polish(model: &Model, best: Solution, others: &[Solution], options: &BcdO
         islands_feasible: before.feasible,
         applied: false,
         starts: 0,
+        from_bcd_start: false,
         iterations: 0,
         wall_time_s: 0.0,
         note: None,
     };
-    let mut starts: Vec<&Solution> = vec![&best];
-    for other in others {
-        if !starts.contains(&other) {
-            starts.push(other);
+    let mut starts: Vec<(&Solution, bool)> = vec![(&best, false)];
+    let tagged = others.iter().map(|s| (s, false)).chain(bcd_starts.iter().map(|s| (s, true)));
+    for (start, bcd) in tagged {
+        if !starts.iter().any(|(s, _)| *s == start) {
+            starts.push((start, bcd));
         }
     }
-    let mut winner: Option<(Solution, f64)> = None;
+    let mut winner: Option<(Solution, f64, bool)> = None;
     let mut notes = Vec::new();
-    for start in starts {
+    for (start, bcd) in starts {
         summary.starts += 1;
         match skyisles_bcd::polish(model, start, options) {
             Ok(o) => {
@@ -42,19 +52,20 @@ pub fn polish(model: &Model, best: Solution, others: &[Solution], options: &BcdO
                 let bits = o.report.delivered_bits;
                 if !o.report.feasible {
                     notes.push(format!("a polished plan is infeasible ({:.6} Mbit)", o.report.delivered_mbit));
-                } else if winner.as_ref().is_none_or(|(_, b)| bits > *b) {
-                    winner = Some((o.solution, bits));
+                } else if winner.as_ref().is_none_or(|(_, b, _)| bits > *b) {
+                    winner = Some((o.solution, bits, bcd));
                 }
             }
             Err(e) => notes.push(e.to_string()),
         }
     }
     let solution = match winner {
-        Some((solution, bits)) if !before.feasible || bits >= before.delivered_bits => {
+        Some((solution, bits, bcd)) if !before.feasible || bits >= before.delivered_bits => {
             summary.applied = true;
+            summary.from_bcd_start = bcd;
             solution
         }
-        Some((_, bits)) => {
+        Some((_, bits, _)) => {
             notes.push(format!("the best polished plan ({:.6} Mbit) is not better", bits * 1e-6));
             best
         }
@@ -80,7 +91,7 @@ mod tests {
         let m = model(&[]);
         let start = m.straight_solution(0.5);
         let before = m.fitness_of(&start);
-        let (after, summary) = polish(&m, start, &[], &BcdOptions::default());
+        let (after, summary) = polish(&m, start, &[], &[], &BcdOptions::default());
         let after = m.fitness_of(&after);
         assert!(summary.applied && after.feasible, "{summary:?}");
         assert!(
@@ -98,7 +109,7 @@ mod tests {
         let m = model(&["power.p_wpt_w=\"30 dBW\""]);
         let start = m.straight_solution(0.5);
         assert!(!m.fitness_of(&start).feasible);
-        let (after, summary) = polish(&m, start, &[], &BcdOptions::default());
+        let (after, summary) = polish(&m, start, &[], &[], &BcdOptions::default());
         assert!(m.fitness_of(&after).feasible && summary.applied && !summary.islands_feasible, "{summary:?}");
     }
 
@@ -110,7 +121,7 @@ mod tests {
         let options = BcdOptions { multi_start: false, ..BcdOptions::default() };
         let optimum = skyisles_bcd::solve(&m, &options).unwrap().solution;
         let value = m.fitness_of(&optimum).delivered_bits;
-        let (after, summary) = polish(&m, optimum.clone(), &[], &BcdOptions { max_iterations: 1, ..options });
+        let (after, summary) = polish(&m, optimum.clone(), &[], &[], &BcdOptions { max_iterations: 1, ..options });
         assert!(m.fitness_of(&after).delivered_bits >= value, "{summary:?}");
         if !summary.applied {
             assert_eq!(after, optimum);
@@ -126,10 +137,27 @@ mod tests {
         let options = BcdOptions::default();
         let straight = m.straight_solution(0.5);
         let v = skyisles_bcd::v_shape(&m, 0.5);
-        let single = |s: &Solution| m.fitness_of(&polish(&m, s.clone(), &[], &options).0).delivered_bits;
-        let (both, summary) = polish(&m, straight.clone(), &[v.clone(), straight.clone(), v.clone()], &options);
+        let single = |s: &Solution| m.fitness_of(&polish(&m, s.clone(), &[], &[], &options).0).delivered_bits;
+        let (both, summary) = polish(&m, straight.clone(), &[v.clone(), straight.clone(), v.clone()], &[], &options);
         assert_eq!(summary.starts, 2, "duplicates are polished once: {summary:?}");
         let value = m.fitness_of(&both).delivered_bits;
         assert!(value >= single(&straight).max(single(&v)), "{value}");
+    }
+
+    #[test]
+    fn with_bcds_starts_the_answer_is_never_below_bcd() {
+        // At T = 40 s BCD's multi-start beats a polished straight path; with BCD's starts
+        // among the polish's, the answer reaches BCD's and says where it came from.
+        let m = model(&["time.flight_s=40"]);
+        let options = BcdOptions::default();
+        let bcd = skyisles_bcd::solve(&m, &options).unwrap().report.delivered_bits;
+        let straight = m.straight_solution(0.5);
+        let alone = m.fitness_of(&polish(&m, straight.clone(), &[], &[], &options).0).delivered_bits;
+        let starts = skyisles_bcd::starts(&m, options.start_delta);
+        let (with, summary) = polish(&m, straight, &[], &starts, &options);
+        let with = m.fitness_of(&with).delivered_bits;
+        assert!(with >= bcd && with >= alone, "{with} vs BCD {bcd}, straight alone {alone}");
+        assert_eq!(summary.starts as usize, 1 + starts.len());
+        assert_eq!(summary.from_bcd_start, alone < with, "{summary:?}");
     }
 }

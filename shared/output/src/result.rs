@@ -59,9 +59,14 @@ pub struct PolishSummary {
     /// Whether the polished solution replaced it (feasible, and better or newly
     /// feasible); otherwise the result is the islands' best.
     pub applied: bool,
-    /// Plans polished: the global best and each island's own best, once each.
+    /// Plans polished: the global best, each island's own best and BCD's own starts,
+    /// once each.
     #[serde(default)]
     pub starts: u64,
+    /// Whether the result came from one of BCD's own starts (its V, its visit path)
+    /// rather than from a plan of the islands.
+    #[serde(default)]
+    pub from_bcd_start: bool,
     /// Outer BCD iterations of the polish (all starts).
     pub iterations: u64,
     /// Wall time of the polish [s].
