@@ -284,9 +284,9 @@ fn start_long_hybrid(sb: &Sandbox) -> (Spawned, std::path::PathBuf) {
     let mut dir = None;
     let ready = wait_until(Duration::from_secs(90), || {
         // Unfinished, the run is in runs/.work/.
-        dir = std::fs::read_dir(out.join("runs/.work"))
-            .ok()
-            .and_then(|d| d.flatten().map(|e| e.path()).find(|p| p.to_string_lossy().contains("/hybrid-")));
+        dir = std::fs::read_dir(out.join("runs/.work")).ok().and_then(|d| {
+            d.flatten().map(|e| e.path()).find(|p| p.is_dir() && p.to_string_lossy().contains("/hybrid-"))
+        });
         dir.as_ref().is_some_and(|d| {
             (0..2).all(|i| {
                 std::fs::read_to_string(d.join(format!("islands/island-{i}/history.csv")))
