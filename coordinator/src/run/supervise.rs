@@ -53,7 +53,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use skyisles_evolve::{
-    ConstraintHandling, Contender, Evaluation, Membership, Problem, Report, Score, StopReason, Tally, UavProblem,
+    ConstraintHandling, Contender, Evaluation, IslandReport, Membership, Problem, Score, StopReason, Tally, UavProblem,
 };
 use skyisles_model::{Model, Solution};
 use skyisles_transport::{
@@ -502,7 +502,7 @@ impl Coordinator<'_> {
                 self.island_died(id, control)?;
             }
             let evaluation = self.problem.evaluate(&report.best_genome);
-            self.tally.post(Report {
+            self.tally.post(IslandReport {
                 island: id,
                 epoch: (!report.final_report).then_some(report.epoch),
                 generation: report.generation,

@@ -23,7 +23,7 @@ use crate::island::{Island, IslandConfig, IslandId, Migrant};
 use crate::migration::Migration;
 use crate::problem::{Individual, Problem, Score};
 use crate::stop::{StopCriteria, StopReason};
-use crate::tally::{Report, Tally};
+use crate::tally::{IslandReport, Tally};
 
 /// How long a blocked island waits before it looks whether the run failed.
 const POLL: Duration = Duration::from_millis(50);
@@ -105,7 +105,7 @@ impl Board {
 
     /// An island's progress: at the end of each epoch (synchronous) or generation.
     /// Islands that wait look at the board again within [`POLL`].
-    fn post(&self, report: Report<Score>) {
+    fn post(&self, report: IslandReport<Score>) {
         let mut state = self.lock();
         state.tally.post(report);
         state.tally.decide(self.started.elapsed());
@@ -208,7 +208,7 @@ impl Observer for BoardReporter {
         };
         let generation = island.generation();
         let evaluations = island.evaluations();
-        self.board.post(Report { island: self.id, epoch, generation, evaluations, best: island.best_score() });
+        self.board.post(IslandReport { island: self.id, epoch, generation, evaluations, best: island.best_score() });
         Ok(())
     }
 }

@@ -78,5 +78,5 @@ pub use swarm::{
     AtBound, Inertia, InitialVelocity, IpsoConfig, MutationTarget, Neighbourhood, PersonalBest, PsoConfig, Swarm,
     VelocityForm,
 };
-pub use tally::{Contender, Leader, Membership, Report, Tally};
+pub use tally::{Contender, IslandReport, Leader, Membership, Tally};
 pub use uav::{Split, UavInit, UavProblem, v_shape_solution};

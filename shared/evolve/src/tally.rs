@@ -43,7 +43,7 @@ impl Contender for Score {
 
 /// One island's report.
 #[derive(Debug, Clone)]
-pub struct Report<T> {
+pub struct IslandReport<T> {
     /// The island.
     pub island: IslandId,
     /// Synchronous runs: the epoch this report completes. `None` for every other report
@@ -85,9 +85,9 @@ struct Member<T> {
     /// The generations and evaluations of its latest report.
     last: Option<(u64, u64)>,
     /// Synchronous runs: epoch reports not yet decided.
-    epochs: BTreeMap<u64, Report<T>>,
+    epochs: BTreeMap<u64, IslandReport<T>>,
     /// Synchronous runs: its report of the stop epoch.
-    at_stop: Option<Report<T>>,
+    at_stop: Option<IslandReport<T>>,
 }
 
 impl<T> Member<T> {
@@ -132,7 +132,7 @@ impl<T: Contender> Tally<T> {
     /// their epoch is decided and ignore its other reports (the stop epoch's report is
     /// its result); every other report counts at once, unless the best is frozen.
     /// Reports of unknown islands are ignored.
-    pub fn post(&mut self, report: Report<T>) {
+    pub fn post(&mut self, report: IslandReport<T>) {
         let Some(member) = self.members.get_mut(report.island as usize) else { return };
         member.last = Some((report.generation, report.evaluations));
         if self.sync && member.membership != Membership::Detached {
@@ -191,7 +191,7 @@ impl<T: Contender> Tally<T> {
             if !waited().all(|m| m.epochs.contains_key(&epoch)) {
                 return;
             }
-            let reports: Vec<Report<T>> = self
+            let reports: Vec<IslandReport<T>> = self
                 .members
                 .iter_mut()
                 .filter(|m| m.membership == Membership::Waited)
@@ -280,7 +280,7 @@ impl<T: Contender> Tally<T> {
     }
 
     /// Synchronous runs: island `island`'s report of the stop epoch.
-    pub fn at_stop(&self, island: IslandId) -> Option<&Report<T>> {
+    pub fn at_stop(&self, island: IslandId) -> Option<&IslandReport<T>> {
         self.members.get(island as usize)?.at_stop.as_ref()
     }
 
@@ -298,12 +298,18 @@ mod tests {
         StopCriteria { max_generations, stagnation, ..Default::default() }
     }
 
-    fn epoch(island: IslandId, epoch: u64, generation: u64, value: f64) -> Report<Score> {
-        Report { island, epoch: Some(epoch), generation, evaluations: 10 * generation, best: Score::feasible(value) }
+    fn epoch(island: IslandId, epoch: u64, generation: u64, value: f64) -> IslandReport<Score> {
+        IslandReport {
+            island,
+            epoch: Some(epoch),
+            generation,
+            evaluations: 10 * generation,
+            best: Score::feasible(value),
+        }
     }
 
-    fn any(island: IslandId, generation: u64, value: f64) -> Report<Score> {
-        Report { epoch: None, ..epoch(island, 0, generation, value) }
+    fn any(island: IslandId, generation: u64, value: f64) -> IslandReport<Score> {
+        IslandReport { epoch: None, ..epoch(island, 0, generation, value) }
     }
 
     #[test]
