@@ -17,7 +17,7 @@ use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use skyisles_evolve::{ConstraintHandling, MAX_GENERATIONS, MAX_POPULATION, check_population_genes};
+use skyisles_evolve::{ConstraintHandling, MAX_GENERATIONS, MAX_POPULATION, UavInit, check_population_genes};
 use skyisles_model::{Model, Scenario, ScenarioBuilder};
 
 use crate::inputs::{input_error, read_text};
@@ -221,6 +221,31 @@ pub struct Profile {
     /// The island hybrid's islands, in `skyisles run --islands` form.
     #[serde(default = "default_islands")]
     pub islands: String,
+    /// Where every island method's populations start (BCD has its own start).
+    #[serde(default)]
+    pub init: Start,
+}
+
+/// The initial populations of an experiment's island methods.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Start {
+    /// The seed's heuristic: every member around the straight path (`UavInit::default`).
+    #[default]
+    Seed,
+    /// Half the members around Tran's V, every member's mean δ drawn from a range
+    /// (`UavInit::mixed`): feasible starts where the straight path's are not.
+    Mixed,
+}
+
+impl Start {
+    /// The islands' initialization.
+    pub fn init(self) -> UavInit {
+        match self {
+            Start::Seed => UavInit::default(),
+            Start::Mixed => UavInit::mixed(),
+        }
+    }
 }
 
 fn default_islands() -> String {

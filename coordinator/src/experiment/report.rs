@@ -28,13 +28,14 @@ pub fn section(
     let methods: Vec<&str> = experiment.methods.iter().map(|m| m.label()).collect();
     let _ = writeln!(
         s,
-        "Profile `{}`: {} seeds (BCD is deterministic: one run per point), at most {} generations, stop after {} without improvement, population {}, constraint handling `{}`; island hybrid `{}`. Swept `{}` over {}. Methods: {}.\n",
+        "Profile `{}`: {} seeds (BCD is deterministic: one run per point), at most {} generations, stop after {} without improvement, population {}, constraint handling `{}`, start `{}`; island hybrid `{}`. Swept `{}` over {}. Methods: {}.\n",
         experiment.profile_name,
         p.seeds,
         p.generations,
         p.stagnation,
         p.population,
         serde_json::to_value(p.constraints).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default(),
+        serde_json::to_value(p.init).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default(),
         p.islands,
         experiment.sweep.key,
         experiment.sweep.values.iter().map(|v| experiment.sweep.point_label(*v)).collect::<Vec<_>>().join(", "),

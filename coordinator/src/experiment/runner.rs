@@ -35,7 +35,7 @@ use skyisles_evolve::{
 };
 use skyisles_model::{Model, Scenario, ScenarioBuilder};
 
-use super::definition::{Experiment, Method};
+use super::definition::{Experiment, Method, Start};
 use skyisles_output::dir::{Layout, Outputs};
 use skyisles_output::lock::LockFile;
 use skyisles_output::records::HistoryRow;
@@ -63,6 +63,10 @@ pub struct RunSpec {
     pub constraints: Option<ConstraintHandling>,
     /// The hybrid's islands (empty otherwise).
     pub islands: String,
+    /// Where the island methods start; absent (and out of the key) for the seed's start,
+    /// so the runs stored before the option keep their keys.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<Start>,
     /// The revision of the methods' settings ([`METHODS_REVISION`]); a run stored under
     /// another (or none, 0) is run again.
     #[serde(default)]
@@ -99,6 +103,7 @@ impl RunSpec {
                 population: 0,
                 constraints: None,
                 islands: String::new(),
+                init: None,
                 revision: METHODS_REVISION,
             },
             _ => RunSpec {
@@ -112,6 +117,7 @@ impl RunSpec {
                 // The default island model ranks by its own (Deb's) rules.
                 constraints: (method != Method::Islands).then_some(p.constraints),
                 islands: if method.is_run() { p.islands.clone() } else { String::new() },
+                init: (p.init != Start::Seed).then_some(p.init),
                 revision: METHODS_REVISION,
             },
         }
@@ -249,7 +255,8 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
     let config =
         IslandConfig { constraints: spec.constraints.unwrap_or_default(), ..IslandConfig::with_algorithm(algorithm) };
     let stop = StopCriteria { max_generations: spec.generations, stagnation: spec.stagnation, ..Default::default() };
-    let problem = UavProblem::from_model(model.clone(), UavInit::default());
+    let init = spec.init.unwrap_or_default().init();
+    let problem = UavProblem::from_model(model.clone(), init);
     let outcome = skyisles_evolve::run(&problem, &config, &stop, spec.seed)?;
     let last = outcome.history.last().copied();
     let to_best = last
@@ -271,7 +278,7 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
         })
         .map(|r| HistoryRow::new(&r, spec.method.name()))
         .collect();
-    let run_config = serde_json::json!({ "island": config, "stop": stop, "init": UavInit::default() });
+    let run_config = serde_json::json!({ "island": config, "stop": stop, "init": init });
     let result = RunResult::evaluated(
         &model,
         model.decode(&outcome.best.genome),
@@ -309,7 +316,7 @@ fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResul
     let config = dir.join("run-config.toml");
     // `hybrid` is the seed's algorithms as islands (δ as genes, no polish); `islands` is
     // `skyisles run`'s default model.
-    let text = match spec.constraints {
+    let mut text = match spec.constraints {
         Some(c) if spec.method == Method::Hybrid => {
             let ipso = experiment_ipso();
             format!(
@@ -322,6 +329,13 @@ fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResul
         Some(c) => format!("constraints = \"{}\"\n", constraints_name(c)),
         None => String::new(),
     };
+    if let Some(start) = spec.init {
+        #[derive(Serialize)]
+        struct InitSection {
+            init: UavInit,
+        }
+        text += &toml::to_string(&InitSection { init: start.init() }).context("the run config's [init]")?;
+    }
     skyisles_output::write_atomic(&config, text.as_bytes())?;
     let mut cmd = Command::new(exe);
     cmd.arg("run")
@@ -458,8 +472,30 @@ mod tests {
             population: 8,
             constraints: Some(ConstraintHandling::Feasibility),
             islands: String::new(),
+            init: None,
             revision: METHODS_REVISION,
         }
+    }
+
+    #[test]
+    fn the_start_is_part_of_the_key_only_when_it_is_not_the_seeds() {
+        let seed = spec(Method::Ga);
+        let json = serde_json::to_string(&seed).unwrap();
+        assert!(!json.contains("init"), "the seed's start leaves the spec as before: {json}");
+        let mixed = RunSpec { init: Some(Start::Mixed), ..seed.clone() };
+        assert_ne!(mixed.key(), seed.key());
+        assert!(serde_json::to_string(&mixed).unwrap().contains(r#""init":"mixed""#));
+        assert_eq!(serde_json::from_str::<RunSpec>(&json).unwrap(), seed, "a stored spec without it reads back");
+    }
+
+    #[test]
+    fn a_mixed_start_reaches_a_single_island() {
+        let dir = tempfile::tempdir().unwrap();
+        let spec = RunSpec { init: Some(Start::Mixed), population: 8, generations: 3, ..spec(Method::Ga) };
+        let out = OutputDir::claim(&dir.path().join("ga"), Layout::Single, false).unwrap();
+        let result = run_island(&spec, &out, "test".into()).unwrap();
+        let init: UavInit = serde_json::from_value(result.run_config["init"].clone()).unwrap();
+        assert_eq!(init, UavInit::mixed());
     }
 
     #[test]
