@@ -490,10 +490,12 @@ mod tests {
 
     #[test]
     fn a_mixed_start_reaches_a_single_island() {
-        let dir = tempfile::tempdir().unwrap();
+        let dir = tempfile_dir();
         let spec = RunSpec { init: Some(Start::Mixed), population: 8, generations: 3, ..spec(Method::Ga) };
-        let out = OutputDir::claim(&dir.path().join("ga"), Layout::Single, false).unwrap();
+        let out = OutputDir::claim(&dir.join("ga"), Layout::Single, false).unwrap();
         let result = run_island(&spec, &out, "test".into()).unwrap();
+        drop(out);
+        std::fs::remove_dir_all(&dir).unwrap();
         let init: UavInit = serde_json::from_value(result.run_config["init"].clone()).unwrap();
         assert_eq!(init, UavInit::mixed());
     }
