@@ -15,8 +15,7 @@ use skyisles_evolve::{
     Ending, EpochMigrator, Executor, Island, LoopError, MigrationStatus, Observer, Problem, Score, Taken, UavProblem,
     View,
 };
-use skyisles_transport::{Endpoint, Progress, ProgressSender, Role};
-use skyisles_transport::{FINAL_ACK_TIMEOUT, FinalAck, IpcLink, Ports};
+use skyisles_transport::{Endpoint, FINAL_ACK_TIMEOUT, FinalAck, IpcLink, Ports, Progress, ProgressSender, Role};
 
 use crate::WorkerPlan;
 use crate::checkpoint::{self, Checkpoint, Owner};
