@@ -499,8 +499,16 @@ fn load_into(file: &Path, profile: &str, out: &mut Vec<Experiment>, depth: usize
         return Err(input_error(format!("{}: includes nest too deep (a cycle?)", file.display())));
     }
     let text = read_text(file)?;
-    let parsed: ExperimentFile =
-        toml::from_str(&text).map_err(|e| input_error(format!("{}: {}", file.display(), e.message())))?;
+    let parsed: ExperimentFile = toml::from_str(&text).map_err(|e| {
+        // The place as FILE:LINE:COLUMN (the parser's own text spans several lines).
+        let at = e.span().map_or(String::new(), |span| {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!(":{line}:{column}")
+        });
+        input_error(format!("{}{at}: {}", file.display(), e.message()))
+    })?;
     let base = file.parent().unwrap_or(Path::new("."));
     for inc in &parsed.include {
         load_into(&base.join(inc), profile, out, depth + 1)?;
@@ -618,5 +626,17 @@ mod tests {
         assert_eq!(hybrid_cores("ga:2,ipso:1"), 3);
         assert_eq!(hybrid_cores("ga"), 1);
         assert_eq!(hybrid_cores("ga,pso:2"), 3);
+    }
+
+    #[test]
+    fn a_bad_value_is_named_with_its_line_and_column() {
+        let dir = std::env::temp_dir().join(format!("skyisles-definition-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("bad.toml");
+        let text = "id = \"x\"\ntitle = \"t\"\n\n[profile.quick]\nseeds = 1\ninit = \"bogus\"\n";
+        std::fs::write(&file, text).unwrap();
+        let e = load(std::slice::from_ref(&file), "quick").unwrap_err().to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(e.contains("bad.toml:6:8: unknown variant `bogus`, expected `seed` or `mixed`"), "{e}");
     }
 }
