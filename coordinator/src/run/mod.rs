@@ -18,10 +18,10 @@
 //! memory is never taken over): see [`skyisles_output::dir`].
 
 pub mod bcd;
-mod config;
+pub(crate) mod config;
 mod display;
 mod outputs;
-mod polish;
+pub(crate) mod polish;
 mod supervise;
 
 pub(crate) use supervise::die_with_parent;

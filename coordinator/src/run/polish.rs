@@ -12,6 +12,22 @@ use skyisles_bcd::BcdOptions;
 use skyisles_model::{Model, Solution};
 use skyisles_output::result::PolishSummary;
 
+/// The final polish of a run: [`polish`] with BCD's own starts (its multi-start's, or
+/// its V alone when `options` has no multi-start).
+pub fn final_polish(
+    model: &Model,
+    best: Solution,
+    others: &[Solution],
+    options: &BcdOptions,
+) -> (Solution, PolishSummary) {
+    let bcd_starts = if options.multi_start {
+        skyisles_bcd::starts(model, options.start_delta)
+    } else {
+        vec![skyisles_bcd::v_shape(model, options.start_delta)]
+    };
+    polish(model, best, others, &bcd_starts, options)
+}
+
 /// The best of `best` and the polishes of `best`, of every other start in `others`
 /// (the islands' own bests) and of `bcd_starts` (duplicates are polished once), and
 /// what the polish did. Ties keep the earlier start (the islands' first), so the result

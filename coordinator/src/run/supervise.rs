@@ -818,14 +818,7 @@ impl Coordinator<'_> {
             .filter(|s| model.check_solution(s).is_ok())
             .collect();
         let (start, model, options) = (model.decode(&best.best.progress.best_genome), model.clone(), self.config.bcd);
-        let task = tokio::task::spawn_blocking(move || {
-            let bcd_starts = if options.multi_start {
-                skyisles_bcd::starts(&model, options.start_delta)
-            } else {
-                vec![skyisles_bcd::v_shape(&model, options.start_delta)]
-            };
-            super::polish::polish(&model, start, &others, &bcd_starts, &options)
-        });
+        let task = tokio::task::spawn_blocking(move || super::polish::final_polish(&model, start, &others, &options));
         tokio::select! {
             done = task => match done {
                 Ok((solution, summary)) => {

@@ -12,6 +12,7 @@
 //! global best of that epoch, and every island stops at that same epoch. Asynchronous
 //! migration never waits for a neighbour; the stop criteria follow the slowest island.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
@@ -65,6 +66,8 @@ pub struct ArchipelagoOutcome {
     pub islands: Vec<IslandOutcome>,
     /// Wall time.
     pub elapsed: Duration,
+    /// The run's progress: the board's state each time the run's generation advanced.
+    pub trace: Vec<Glimpse>,
 }
 
 /// Why an archipelago did not run to its stop.
@@ -83,11 +86,52 @@ pub enum ArchipelagoError {
     },
 }
 
+/// A running archipelago seen from another thread: what the board has decided so far,
+/// and a stop on request ([`evolve_watched`]). A front end polls [`Watch::glimpse`]
+/// for its progress display or callback and calls [`Watch::interrupt`] on Ctrl-C.
+#[derive(Debug, Default)]
+pub struct Watch {
+    interrupted: AtomicBool,
+    glimpse: Mutex<Glimpse>,
+}
+
+/// The board's state as a [`Watch`] shows it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Glimpse {
+    /// The run's generation (the slowest live island's, or the last decided epoch's).
+    pub generation: u64,
+    /// Evaluations of every island's latest report.
+    pub evaluations: u64,
+    /// The global best so far (none before the first report).
+    pub best: Option<Score>,
+    /// Whether the stop is decided.
+    pub stopping: bool,
+}
+
+impl Watch {
+    /// Asks the islands to stop now: each ends its generation and the run returns the
+    /// best so far with [`StopReason::Interrupted`] (unless another stop came first).
+    pub fn interrupt(&self) {
+        self.interrupted.store(true, Ordering::Relaxed);
+    }
+
+    /// Whether [`Watch::interrupt`] was called.
+    pub fn interrupted(&self) -> bool {
+        self.interrupted.load(Ordering::Relaxed)
+    }
+
+    /// The latest state.
+    pub fn glimpse(&self) -> Glimpse {
+        *self.glimpse.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+}
+
 /// Where islands post their progress and learn of the global stop.
 #[derive(Debug)]
 struct Board {
     state: Mutex<BoardState>,
     started: Instant,
+    watch: Arc<Watch>,
 }
 
 #[derive(Debug)]
@@ -96,11 +140,18 @@ struct BoardState {
     tally: Tally<Score>,
     /// An island failed: everyone leaves.
     failed: bool,
+    /// What [`ArchipelagoOutcome::trace`] returns.
+    trace: Vec<Glimpse>,
 }
 
 impl Board {
+    /// The state, with the watcher's interrupt applied.
     fn lock(&self) -> MutexGuard<'_, BoardState> {
-        self.state.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+        let mut state = self.state.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        if self.watch.interrupted() {
+            state.tally.interrupt();
+        }
+        state
     }
 
     /// An island's progress: at the end of each epoch (synchronous) or generation.
@@ -108,7 +159,18 @@ impl Board {
     fn post(&self, report: IslandReport<Score>) {
         let mut state = self.lock();
         state.tally.post(report);
-        state.tally.decide(self.started.elapsed());
+        let tally = &mut state.tally;
+        let stopping = tally.decide(self.started.elapsed()).is_some();
+        let glimpse = Glimpse {
+            generation: tally.generation(),
+            evaluations: tally.evaluations(),
+            best: tally.leader().map(|l| l.best),
+            stopping,
+        };
+        if glimpse.best.is_some() && state.trace.last().is_none_or(|last| last.generation < glimpse.generation) {
+            state.trace.push(glimpse);
+        }
+        *self.watch.glimpse.lock().unwrap_or_else(|poisoned| poisoned.into_inner()) = glimpse;
     }
 
     fn fail(&self) {
@@ -218,6 +280,16 @@ pub fn evolve(
     problem: &(dyn Problem + Sync),
     config: &ArchipelagoConfig,
 ) -> Result<ArchipelagoOutcome, ArchipelagoError> {
+    evolve_watched(problem, config, &Arc::new(Watch::default()))
+}
+
+/// [`evolve`], watched from another thread: `watch` shows the progress and stops the
+/// run on request.
+pub fn evolve_watched(
+    problem: &(dyn Problem + Sync),
+    config: &ArchipelagoConfig,
+    watch: &Arc<Watch>,
+) -> Result<ArchipelagoOutcome, ArchipelagoError> {
     let n = config.islands.len();
     if n == 0 {
         return Err(ConfigError::new("islands", "at least one island is needed").into());
@@ -237,8 +309,13 @@ pub fn evolve(
         .collect::<Result<_, _>>()?;
     let started = Instant::now();
     let board = Arc::new(Board {
-        state: Mutex::new(BoardState { tally: Tally::new(n, config.stop.clone(), migration.sync), failed: false }),
+        state: Mutex::new(BoardState {
+            tally: Tally::new(n, config.stop.clone(), migration.sync),
+            failed: false,
+            trace: Vec::new(),
+        }),
         started,
+        watch: Arc::clone(watch),
     });
     let (senders, inboxes): (Vec<Sender<Arrival>>, Vec<Receiver<Arrival>>) = (0..n).map(|_| mpsc::channel()).unzip();
     let max_generations = config.stop.max_generations;
@@ -295,9 +372,17 @@ pub fn evolve(
             migration,
         });
     }
-    let stop = board.lock().tally.stop().cloned().expect("the islands end only at the global stop");
+    let mut state = board.lock();
+    let stop = state.tally.stop().cloned().expect("the islands end only at the global stop");
+    let trace = std::mem::take(&mut state.trace);
     let winner = (0..n).min_by(|&a, &b| bests[a].total_cmp(&bests[b])).expect("at least one island");
-    Ok(ArchipelagoOutcome { best: outcomes[winner].best.clone(), stop, islands: outcomes, elapsed: started.elapsed() })
+    Ok(ArchipelagoOutcome {
+        best: outcomes[winner].best.clone(),
+        stop,
+        islands: outcomes,
+        elapsed: started.elapsed(),
+        trace,
+    })
 }
 
 #[cfg(test)]
@@ -344,6 +429,13 @@ mod tests {
         assert_eq!(a.stop, StopReason::MaxGenerations { generations: 60 });
         assert_eq!(a.best, b.best);
         assert_eq!(a.islands, b.islands);
+        // One trace entry per decided epoch, the best never worse than before.
+        assert_eq!(
+            a.trace.iter().map(|g| g.generation).collect::<Vec<_>>(),
+            (1..=12).map(|e| 5 * e).collect::<Vec<_>>()
+        );
+        assert!(a.trace.windows(2).all(|w| w[1].best.unwrap().value <= w[0].best.unwrap().value));
+        assert_eq!(a.trace.last().and_then(|g| g.best).map(|s| s.value), Some(a.best.evaluation.fitness));
         for island in &a.islands {
             assert_eq!(island.generations, 60);
             assert_eq!(island.migration.epoch, 12);
@@ -389,6 +481,35 @@ mod tests {
         assert!(matches!(a.stop, StopReason::Stagnation { .. }), "{:?}", a.stop);
         let generations = a.islands[0].generations;
         assert!(generations < 5000 && a.islands.iter().all(|i| i.generations == generations));
+    }
+
+    #[test]
+    fn a_watcher_sees_the_progress_and_stops_the_run() {
+        for sync in [true, false] {
+            let c = config(&["ga", "pso"], "ring", sync, 1_000_000);
+            let watch = Arc::new(Watch::default());
+            let a = std::thread::scope(|scope| {
+                let watcher = scope.spawn(|| {
+                    let mut seen = Glimpse::default();
+                    while seen.generation < 30 {
+                        std::thread::sleep(Duration::from_millis(2));
+                        let now = watch.glimpse();
+                        assert!(now.generation >= seen.generation, "the generation never goes back");
+                        seen = now;
+                    }
+                    watch.interrupt();
+                    seen
+                });
+                let a = evolve_watched(&problem(), &c, &watch).unwrap();
+                (a, watcher.join().unwrap())
+            });
+            let (a, seen) = a;
+            assert_eq!(a.stop, StopReason::Interrupted, "sync {sync}");
+            assert!(seen.best.is_some() && !seen.stopping, "sync {sync}: {seen:?}");
+            assert!(a.islands.iter().all(|i| i.generations >= 30 && i.generations < 1_000_000), "sync {sync}");
+            let best = a.islands.iter().map(|i| i.best.evaluation.objective).fold(f64::INFINITY, f64::min);
+            assert_eq!(a.best.evaluation.objective, best, "sync {sync}");
+        }
     }
 
     #[test]

@@ -60,7 +60,10 @@ pub mod tally;
 pub mod uav;
 
 pub use algorithm::{Algorithm, ConfigError, Population, StepContext};
-pub use archipelago::{ArchipelagoConfig, ArchipelagoError, ArchipelagoOutcome, ChannelLink, IslandOutcome, evolve};
+pub use archipelago::{
+    ArchipelagoConfig, ArchipelagoError, ArchipelagoOutcome, ChannelLink, Glimpse, IslandOutcome, Watch, evolve,
+    evolve_watched,
+};
 pub use benchmarks::{Benchmark, TestFunction};
 pub use driver::{GenerationRecord, History, Outcome, run};
 pub use exchange::{Arrival, Control, EpochMigrator, Link, Taken};

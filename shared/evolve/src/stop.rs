@@ -83,6 +83,9 @@ pub enum StopReason {
         /// The generation of the last improvement.
         last_improvement: u64,
     },
+    /// The caller asked for the stop (a signal, a callback): the best so far is the
+    /// answer.
+    Interrupted,
 }
 
 impl fmt::Display for StopReason {
@@ -97,6 +100,7 @@ impl fmt::Display for StopReason {
             Self::Stagnation { generations, last_improvement } => {
                 write!(f, "no improvement for {generations} generations (last at generation {last_improvement})")
             }
+            Self::Interrupted => f.write_str("interrupted"),
         }
     }
 }

@@ -161,6 +161,15 @@ impl<T: Contender> Tally<T> {
         }
     }
 
+    /// The caller stops the run now ([`StopReason::Interrupted`]) unless a stop is
+    /// decided already; the best is frozen as it is.
+    pub fn interrupt(&mut self) {
+        if self.stop.is_none() {
+            self.stop = Some(StopReason::Interrupted);
+            self.frozen = true;
+        }
+    }
+
     /// No more decisions: the run is ending for another reason. Reports that count at
     /// once still do.
     pub fn close(&mut self) {
@@ -422,6 +431,27 @@ mod tests {
         assert_eq!(t.decide(Duration::ZERO), None);
         assert!(t.stopping());
         assert_eq!(t.next_epoch(), 0);
+    }
+
+    #[test]
+    fn an_interrupt_stops_at_once_and_freezes_the_best() {
+        let mut t = Tally::new(2, criteria(100, 0), true);
+        t.post(epoch(0, 0, 10, -1.0));
+        t.post(epoch(1, 0, 10, -2.0));
+        assert_eq!(t.decide(Duration::ZERO), None);
+        t.interrupt();
+        assert_eq!(t.decide(Duration::ZERO), Some(StopReason::Interrupted));
+        // Later reports do not count, and a later interrupt keeps the first stop.
+        t.post(epoch(0, 1, 20, -9.0));
+        t.interrupt();
+        assert_eq!(t.decide(Duration::ZERO), Some(StopReason::Interrupted));
+        assert_eq!(t.score().value, -2.0);
+        // An interrupt after a decided stop does not replace it.
+        let mut done = Tally::new(1, criteria(10, 0), false);
+        done.post(any(0, 10, -1.0));
+        assert!(done.decide(Duration::ZERO).is_some());
+        done.interrupt();
+        assert_eq!(done.stop(), Some(&StopReason::MaxGenerations { generations: 10 }));
     }
 
     #[test]

@@ -1,0 +1,163 @@
+//! What other front ends reach (the Python package): the flags of `skyisles run`
+//! checked by the same code, with the same messages; its islands in this process (the
+//! archipelago of threads, with the run's final polish); and BCD. Each gives the
+//! [`RunResult`] that `skyisles run` writes to `result.json`.
+
+use std::sync::Arc;
+
+use anyhow::Context;
+use clap::Parser;
+use skyisles_evolve::{ArchipelagoConfig, Glimpse, Score, StopReason, UavProblem, Watch, evolve_watched};
+use skyisles_model::{Model, Solution};
+use skyisles_output::{IslandSummary, RunFacts, RunResult};
+
+pub use crate::inputs::InputError;
+use crate::inputs::input_error;
+use crate::run::RunArgs;
+pub use crate::run::config::{Method, RunConfig};
+
+/// `skyisles run`'s flags alone.
+#[derive(Debug, Parser)]
+#[command(name = "skyisles run", no_binary_name = true, disable_help_flag = true)]
+struct RunFlags {
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+/// The checked settings of `skyisles run` from its flags (without the command's name),
+/// e.g. `["--islands", "ga:1,ipso:1", "--sync"]`: the command's own checks and messages.
+/// `genome_len` is the scenario's genome length (it bounds the population). Errors are
+/// [`InputError`]s.
+pub fn run_config(flags: &[String], genome_len: usize) -> anyhow::Result<RunConfig> {
+    let parsed = RunFlags::try_parse_from(flags).map_err(|e| input_error(e.render().to_string().trim().to_string()))?;
+    RunConfig::from_args(&parsed.run, genome_len)
+}
+
+/// One point of a run's progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Generations (BCD: outer iterations).
+    pub generation: u64,
+    /// Σ D_d of the best so far [Mbit] (0 while infeasible).
+    pub best_mbit: f64,
+    /// Whether the best so far is feasible.
+    pub feasible: bool,
+    /// Evaluations (BCD: convex solves) so far.
+    pub evaluations: u64,
+}
+
+impl Progress {
+    /// The archipelago's state in the model's units.
+    pub fn of(glimpse: &Glimpse) -> Self {
+        let score = glimpse.best.unwrap_or(Score { infeasible: true, value: f64::INFINITY });
+        Progress {
+            generation: glimpse.generation,
+            best_mbit: if score.infeasible { 0.0 } else { (-score.value).max(0.0) },
+            feasible: !score.infeasible,
+            evaluations: glimpse.evaluations,
+        }
+    }
+}
+
+/// A finished run: its result and its progress.
+#[derive(Debug, Clone)]
+pub struct Finished {
+    /// What `result.json` would hold.
+    pub result: RunResult,
+    /// The best after each generation (BCD: iteration) at which the run's generation
+    /// advanced.
+    pub history: Vec<Progress>,
+}
+
+/// Runs `config`'s islands in this process: one thread per island, the same islands,
+/// migration and stop criteria as the worker processes of `skyisles run` (a `--sync` run
+/// gives the same islands' best for the same seed), then the run's final polish unless
+/// `config.polish` is off or the run was interrupted. `watch` shows the progress and
+/// stops the run on request; the answer is then the best so far, marked interrupted.
+pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<Watch>) -> anyhow::Result<Finished> {
+    let problem = UavProblem::from_model(model.clone(), config.init).with_split(config.split);
+    let archipelago = ArchipelagoConfig {
+        islands: config.islands.clone(),
+        migration: config.migration.clone(),
+        stop: config.stop.clone(),
+        seed: config.seed,
+    };
+    let outcome = evolve_watched(&problem, &archipelago, watch)?;
+    let interrupted = outcome.stop == StopReason::Interrupted;
+    let best = model.decode(&outcome.best.genome);
+    let (solution, polish) = if config.polish && !interrupted {
+        let others: Vec<Solution> = outcome
+            .islands
+            .iter()
+            .map(|i| model.decode(&i.best.genome))
+            .filter(|s| model.check_solution(s).is_ok())
+            .collect();
+        let (solution, summary) = crate::run::polish::final_polish(model, best, &others, &config.bcd);
+        (solution, Some(summary))
+    } else {
+        (best, None)
+    };
+    let history: Vec<Progress> = outcome.trace.iter().map(Progress::of).collect();
+    let final_best = outcome.trace.last().and_then(|g| g.best);
+    let generations_to_best = outcome.trace.iter().find(|g| g.best == final_best).map_or(0, |g| g.generation);
+    let generations = outcome.trace.last().map_or(0, |g| g.generation);
+    let mut result = RunResult::evaluated(
+        model,
+        solution,
+        RunFacts {
+            method: Method::Islands.name(),
+            scenario_source: source,
+            run_config: serde_json::to_value(config).context("serializing the run config")?,
+            seed: config.seed,
+            stop_reason: outcome.stop.to_string(),
+            generations,
+            generations_to_best,
+            evaluations: outcome.islands.iter().map(|i| i.evaluations).sum(),
+            wall_time_s: outcome.elapsed.as_secs_f64(),
+        },
+    );
+    result.islands = outcome
+        .islands
+        .iter()
+        .enumerate()
+        .map(|(id, island)| IslandSummary {
+            id: id as u32,
+            algorithm: config.algorithm_of(id as u32).to_string(),
+            generations: island.generations,
+            evaluations: island.evaluations,
+            best_mbit: if island.best.evaluation.feasible {
+                UavProblem::delivered_mbit(&island.best.evaluation)
+            } else {
+                0.0
+            },
+            best_feasible: island.best.evaluation.feasible,
+            migrants_in: island.migration.migrants_in,
+            migrants_out: island.migration.migrants_out,
+            migrants_rejected: island.migration.migrants_rejected,
+            status: "finished".to_string(),
+        })
+        .collect();
+    result.interrupted = interrupted;
+    result.polish = polish;
+    Ok(Finished { result, history })
+}
+
+/// Runs BCD as `skyisles run --algorithm bcd|bcd-tran` does (`config.method` says which;
+/// islands runs are refused).
+pub fn bcd(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<Finished> {
+    if config.method == Method::Islands {
+        return Err(input_error("--algorithm: bcd or bcd-tran is needed here"));
+    }
+    let (result, rows) =
+        crate::run::bcd::solve_to_result(model, &config.bcd, config.method.name(), source, config.seed)?;
+    let history = rows
+        .iter()
+        .map(|r| Progress {
+            generation: r.generation,
+            best_mbit: r.best_mbit,
+            feasible: r.best_feasible,
+            evaluations: r.evaluations,
+        })
+        .collect();
+    Ok(Finished { result, history })
+}

@@ -1,0 +1,315 @@
+"""skyisles from Python: the UAV relay model of docs/model.md, its GA/IPSO/PSO islands and BCD.
+
+Three lines to a result::
+
+    import skyisles
+    result = skyisles.optimize(skyisles.Scenario.preset("seed"), islands="ga:1,ipso:1", seed=1)
+    print(result.delivered_mbit, result.waypoints.shape, result.delta.shape)
+
+Everything is computed by the same Rust code as the ``skyisles`` command: a scenario is
+built and checked by its scenario builder, the keyword arguments of :func:`optimize`
+and :func:`bcd` become ``skyisles run`` flags checked by the command's own code (a bad
+value raises ``ValueError`` with the command's message, naming the flag or key), and a
+result is the ``result.json`` the command would write.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _skyisles
+from ._skyisles import __version__
+
+__all__ = [
+    "Scenario",
+    "Report",
+    "Result",
+    "Progress",
+    "evaluate",
+    "optimize",
+    "bcd",
+    "__version__",
+]
+
+
+def _toml_value(value: Any) -> str:
+    """A Python value as the TOML value of a ``--set KEY=VALUE`` override."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(value, str):
+        # Text that is not a TOML value (e.g. ``30 dBW``) is taken as a string.
+        return value
+    raise ValueError(f"{value!r}: a scenario value must be a number, a bool or a string")
+
+
+class Scenario:
+    """A validated scenario (the TOML keys of docs/model.md §6)."""
+
+    __slots__ = ("_native",)
+
+    def __init__(self, native: "_skyisles.Scenario") -> None:
+        self._native = native
+
+    @classmethod
+    def preset(cls, name: str = "seed") -> "Scenario":
+        """A built-in preset: ``seed`` (the paper's setting) or ``zeng-physical``."""
+        return cls(_skyisles.Scenario.preset(name))
+
+    @classmethod
+    def from_toml(cls, path_or_text: Union[str, "os.PathLike[str]"]) -> "Scenario":
+        """A scenario file, or TOML text; keys it does not name keep the ``seed`` preset's values.
+
+        A string with a newline or an ``=`` is TOML text; any other string is a path.
+        """
+        if isinstance(path_or_text, str) and ("\n" in path_or_text or "=" in path_or_text):
+            return cls(_skyisles.Scenario.from_toml_text(path_or_text, "<text>"))
+        path = os.fspath(path_or_text)
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+        return cls(_skyisles.Scenario.from_toml_text(text, path))
+
+    def with_(self, **overrides: Any) -> "Scenario":
+        """This scenario with keys replaced, e.g. ``with_(**{"power.p_wpt_w": "30 dBW"})``
+        or ``with_(power__p_wpt_w="30 dBW")`` (``__`` stands for the dot)."""
+        sets = [f"{key.replace('__', '.')}={_toml_value(v)}" for key, v in overrides.items()]
+        return Scenario(self._native.with_sets(sets))
+
+    def to_dict(self) -> Dict[str, Dict[str, Any]]:
+        """Every key and value, by section."""
+        return json.loads(self._native.to_json())
+
+    def to_toml(self) -> str:
+        """The scenario as a commented TOML file (``skyisles scenario show``)."""
+        return self._native.to_toml()
+
+    def check(self) -> List[str]:
+        """The impossibilities the diagnosis proves (``skyisles scenario check``); empty when none."""
+        return self._native.check()
+
+    @property
+    def slots(self) -> int:
+        """N, the number of time slots."""
+        return self._native.slots
+
+    @property
+    def source(self) -> str:
+        """Where the scenario came from (recorded in results)."""
+        return self._native.source
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Scenario) and self._native == other._native
+
+    def __hash__(self) -> int:
+        return hash(self._native.to_json())
+
+    def __repr__(self) -> str:
+        return repr(self._native)
+
+
+class Report:
+    """The exact evaluation of a plan: totals, slacks and per-slot numpy arrays."""
+
+    def __init__(self, raw: Dict[str, Any]) -> None:
+        self.raw = raw
+        self.delivered_mbit: float = raw["delivered_mbit"]
+        self.delivered_bits: float = raw["delivered_bits"]
+        self.feasible: bool = raw["feasible"]
+        self.violation: float = raw["violation"]
+        self.slack: Dict[str, float] = dict(raw["slack"])
+        self.totals: Dict[str, float] = dict(raw["totals"])
+        self.slots: Dict[str, np.ndarray] = {k: np.asarray(v, dtype=float) for k, v in raw["slots"].items()}
+
+    def __repr__(self) -> str:
+        return f"Report({self.delivered_mbit:.6f} Mbit, feasible={self.feasible})"
+
+
+class Progress(NamedTuple):
+    """A running optimization's state, as the callback receives it."""
+
+    generation: int
+    best_mbit: float
+    feasible: bool
+    evaluations: int
+
+
+def _history(rows: Sequence[tuple]) -> Any:
+    columns = {
+        "generation": np.array([r[0] for r in rows], dtype=np.int64),
+        "best_mbit": np.array([r[1] for r in rows], dtype=float),
+        "feasible": np.array([r[2] for r in rows], dtype=bool),
+        "evaluations": np.array([r[3] for r in rows], dtype=np.int64),
+    }
+    try:
+        import pandas  # noqa: PLC0415 (optional)
+    except ImportError:
+        return columns
+    return pandas.DataFrame(columns)
+
+
+class Result:
+    """What a run found: the ``result.json`` of ``skyisles run``, with numpy arrays."""
+
+    def __init__(self, result_json: str, rows: Sequence[tuple]) -> None:
+        self._json = result_json
+        self.raw: Dict[str, Any] = json.loads(result_json)
+        raw = self.raw
+        self.method: str = raw["method"]
+        self.seed: int = raw["seed"]
+        self.delivered_mbit: float = raw["delivered_mbit"]
+        self.feasible: bool = raw["feasible"]
+        self.stop_reason: str = raw["stop_reason"]
+        self.interrupted: bool = raw["interrupted"]
+        self.generations: int = raw["generations"]
+        self.generations_to_best: int = raw["generations_to_best"]
+        self.evaluations: int = raw["evaluations"]
+        self.wall_time_s: float = raw["wall_time_s"]
+        self.waypoints: np.ndarray = np.asarray(raw["solution"]["waypoints"], dtype=float).reshape(-1, 2)
+        self.delta: np.ndarray = np.asarray(raw["solution"]["delta"], dtype=float)
+        self.report = Report(raw["report"])
+        self.islands: List[Dict[str, Any]] = raw["islands"]
+        self.polish: Optional[Dict[str, Any]] = raw.get("polish")
+        self.history = _history(rows)
+
+    def to_json(self) -> str:
+        """The result as ``result.json`` holds it."""
+        return self._json
+
+    def __repr__(self) -> str:
+        state = "feasible" if self.feasible else "infeasible"
+        return f"Result({self.method}: {self.delivered_mbit:.6f} Mbit, {state}; {self.stop_reason})"
+
+
+def evaluate(scenario: Scenario, waypoints: Any, delta: Any) -> Report:
+    """The exact evaluation of a plan: ``waypoints`` (N + 1) × 2 [m], ``delta`` N time splits."""
+    w = np.asarray(waypoints, dtype=float)
+    if w.ndim != 2 or w.shape[1] != 2:
+        raise ValueError(f"waypoints: shape {w.shape}, expected (N + 1, 2) = ({scenario.slots + 1}, 2)")
+    d = np.asarray(delta, dtype=float)
+    if d.ndim != 1:
+        raise ValueError(f"delta: shape {d.shape}, expected (N,) = ({scenario.slots},)")
+    return Report(json.loads(_skyisles.evaluate(scenario._native, w.tolist(), d.tolist())))
+
+
+_FLAGS = (
+    "population",
+    "constraints",
+    "split",
+    "config",
+    "topology",
+    "migration_interval",
+    "migrants",
+    "select",
+    "replace",
+    "max_generations",
+    "stagnation",
+    "time_limit",
+    "target",
+    "seed",
+)
+
+
+def _flags(**options: Any) -> List[str]:
+    flags: List[str] = []
+    for name in _FLAGS:
+        value = options.get(name)
+        if value is not None:
+            flags += [f"--{name.replace('_', '-')}", str(os.fspath(value) if name == "config" else value)]
+    return flags
+
+
+def optimize(
+    scenario: Scenario,
+    islands: Optional[str] = None,
+    *,
+    seed: Optional[int] = None,
+    max_generations: Optional[int] = None,
+    stagnation: Optional[int] = None,
+    time_limit: Optional[float] = None,
+    target: Optional[float] = None,
+    population: Optional[int] = None,
+    constraints: Optional[str] = None,
+    repair: Optional[bool] = None,
+    split: Optional[str] = None,
+    config: Optional[Union[str, "os.PathLike[str]"]] = None,
+    topology: Optional[str] = None,
+    migration_interval: Optional[int] = None,
+    migrants: Optional[int] = None,
+    select: Optional[str] = None,
+    replace: Optional[str] = None,
+    sync: bool = True,
+    polish: bool = True,
+    callback: Optional[Callable[[Progress], Any]] = None,
+) -> Result:
+    """Optimizes ``scenario`` with GA/IPSO/PSO islands in this process (one thread each).
+
+    The keyword arguments are ``skyisles run``'s flags (``islands="ga:2,ipso:2"`` is
+    ``--islands ga:2,ipso:2``; ``None`` keeps the command's default). ``sync=True`` (the
+    default here, unlike the command) exchanges migrants at epoch boundaries, so a seed
+    gives the same result bit for bit: the same as ``skyisles run --sync`` with that seed.
+    ``polish`` runs the command's final BCD polish.
+
+    The GIL is released while the islands run. ``callback(progress)`` is called from
+    this thread as the run advances; returning True stops the run. Ctrl-C stops it too;
+    either way the best so far is returned with ``interrupted`` set.
+    """
+    flags = _flags(
+        seed=seed,
+        max_generations=max_generations,
+        stagnation=stagnation,
+        time_limit=time_limit,
+        target=target,
+        population=population,
+        constraints=constraints,
+        split=split,
+        config=config,
+        topology=topology,
+        migration_interval=migration_interval,
+        migrants=migrants,
+        select=select,
+        replace=replace,
+    )
+    if islands is not None:
+        flags += ["--islands", islands]
+    if repair is not None:
+        flags += ["--repair", "on" if repair else "off"]
+    if sync:
+        flags.append("--sync")
+    if not polish:
+        flags.append("--no-polish")
+    native_callback = None
+    if callback is not None:
+
+        def native_callback(generation: int, best_mbit: float, feasible: bool, evaluations: int) -> Any:
+            return callback(Progress(generation, best_mbit, feasible, evaluations))
+
+    result_json, rows = _skyisles.optimize(scenario._native, flags, native_callback)
+    return Result(result_json, rows)
+
+
+def bcd(
+    scenario: Scenario,
+    *,
+    tran: bool = False,
+    config: Optional[Union[str, "os.PathLike[str]"]] = None,
+    seed: Optional[int] = None,
+) -> Result:
+    """The BCD baseline (``skyisles run --algorithm bcd``); ``tran=True`` is Tran et al.'s
+    BCD as published (``--algorithm bcd-tran``). ``config`` is a run config file whose
+    ``[bcd]`` section sets its options."""
+    flags = ["--algorithm", "bcd-tran" if tran else "bcd"] + _flags(config=config, seed=seed)
+    result_json, rows = _skyisles.bcd(scenario._native, flags)
+    return Result(result_json, rows)

@@ -1,0 +1,253 @@
+//! `skyisles._skyisles`: the native half of the Python package. It holds no formula and
+//! no check of its own: scenarios are built by `skyisles-model`'s builder, flags are
+//! checked by `skyisles run`'s own code (`skyisles::embed`), and results are the
+//! `result.json` the command writes, handed over as JSON. The Python half
+//! (`skyisles/__init__.py`) turns keyword arguments into those flags and the results
+//! into numpy arrays.
+
+use std::sync::Arc;
+use std::sync::mpsc;
+use std::time::Duration;
+
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use skyisles::embed::{self, Finished, InputError, Method, Progress};
+use skyisles_evolve::Watch;
+use skyisles_model::{Model, Scenario as ModelScenario, ScenarioBuilder, ScenarioErrors, Solution};
+
+/// How often a running optimization looks at signals and calls the callback.
+const POLL: Duration = Duration::from_millis(50);
+
+/// A scenario's problems as one `ValueError`, each line `key: reason`.
+fn scenario_error(source: &str, errors: &ScenarioErrors) -> PyErr {
+    let lines: Vec<String> = errors.0.iter().map(|e| format!("{source}: {}: {}", e.key, e.reason)).collect();
+    PyValueError::new_err(format!("invalid scenario: {}", lines.join("; ")))
+}
+
+/// Input errors (the command's exit code 2) are `ValueError`s, others `RuntimeError`s;
+/// the message is the command's.
+fn run_error(e: anyhow::Error) -> PyErr {
+    let message = format!("{e:#}");
+    if e.downcast_ref::<InputError>().is_some() {
+        PyValueError::new_err(message)
+    } else {
+        PyRuntimeError::new_err(message)
+    }
+}
+
+/// A validated scenario (docs/model.md §6) and where it came from.
+#[pyclass(frozen, module = "skyisles._skyisles", name = "Scenario")]
+#[derive(Clone)]
+struct PyScenario {
+    scenario: ModelScenario,
+    source: String,
+}
+
+#[pymethods]
+impl PyScenario {
+    /// A built-in preset: `seed` or `zeng-physical`.
+    #[staticmethod]
+    fn preset(name: &str) -> PyResult<Self> {
+        let scenario = ModelScenario::preset(name).map_err(|e| scenario_error("preset", &e))?;
+        Ok(Self { scenario, source: format!("preset {name}") })
+    }
+
+    /// A scenario from TOML text; keys it does not name keep the `seed` preset's values.
+    /// `source` names the text in messages and results.
+    #[staticmethod]
+    fn from_toml_text(text: &str, source: &str) -> PyResult<Self> {
+        let scenario = ModelScenario::from_toml_str(text).map_err(|e| scenario_error(source, &e))?;
+        Ok(Self { scenario, source: source.to_string() })
+    }
+
+    /// This scenario with `KEY=VALUE` overrides (the CLI's `--set`), all checked at once.
+    fn with_sets(&self, assignments: Vec<String>) -> PyResult<Self> {
+        let mut builder = ScenarioBuilder::new(self.scenario);
+        let mut problems = Vec::new();
+        for assignment in &assignments {
+            if let Err(e) = builder.set(assignment) {
+                problems.extend(e.0);
+            }
+        }
+        let scenario = builder.build().map_err(|e| {
+            problems.extend(e.0.clone());
+            scenario_error("with_", &ScenarioErrors(problems.clone()))
+        })?;
+        if !problems.is_empty() {
+            return Err(scenario_error("with_", &ScenarioErrors(problems)));
+        }
+        let source = if self.source.ends_with(" with --set") {
+            self.source.clone()
+        } else {
+            format!("{} with --set", self.source)
+        };
+        Ok(Self { scenario, source })
+    }
+
+    /// Every key and value, as JSON text.
+    fn to_json(&self) -> PyResult<String> {
+        serde_json::to_string(&self.scenario).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// The scenario as a commented TOML file (what `skyisles scenario show` prints).
+    fn to_toml(&self) -> String {
+        self.scenario.to_commented_toml()
+    }
+
+    /// The impossibilities the diagnosis proves (empty when none is found).
+    fn check(&self) -> PyResult<Vec<String>> {
+        let model = Model::new(&self.scenario).map_err(|e| scenario_error(&self.source, &e))?;
+        Ok(model.diagnose().iter().map(|i| i.to_string()).collect())
+    }
+
+    /// Where the scenario came from.
+    #[getter]
+    fn source(&self) -> String {
+        self.source.clone()
+    }
+
+    /// Slots N.
+    #[getter]
+    fn slots(&self) -> usize {
+        self.scenario.slots()
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        self.scenario == other.scenario
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Scenario({}, N = {})", self.source, self.scenario.slots())
+    }
+}
+
+impl PyScenario {
+    fn model(&self) -> PyResult<Model> {
+        Model::new(&self.scenario).map_err(|e| scenario_error(&self.source, &e))
+    }
+}
+
+/// The exact evaluation of a plan: the report's JSON (`skyisles evaluate`'s).
+#[pyfunction]
+fn evaluate(scenario: &PyScenario, waypoints: Vec<[f64; 2]>, delta: Vec<f64>) -> PyResult<String> {
+    let model = scenario.model()?;
+    let solution = Solution { waypoints, delta };
+    model.check_solution(&solution).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    serde_json::to_string(&model.evaluate(&solution)).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// What a run hands back: the result's JSON and the progress rows
+/// (generation, best Mbit, feasible, evaluations).
+type Handed = (String, Vec<(u64, f64, bool, u64)>);
+
+fn hand_over(finished: Finished) -> PyResult<Handed> {
+    let json = serde_json::to_string(&finished.result).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let rows = finished.history.iter().map(|p| (p.generation, p.best_mbit, p.feasible, p.evaluations)).collect();
+    Ok((json, rows))
+}
+
+/// The islands of `skyisles run FLAGS` in this process (threads), without the GIL.
+/// Every `POLL` it looks at Python's signals (Ctrl-C: the islands stop and the best so
+/// far is returned, marked interrupted) and calls `callback(generation, best_mbit,
+/// feasible, evaluations)` when the run has advanced; a callback that returns True stops
+/// the run the same way, one that raises stops it and its exception is raised (but a
+/// `KeyboardInterrupt` raised in the callback is Ctrl-C).
+#[pyfunction]
+#[pyo3(signature = (scenario, flags, callback=None))]
+fn optimize(
+    py: Python<'_>,
+    scenario: &PyScenario,
+    flags: Vec<String>,
+    callback: Option<Py<PyAny>>,
+) -> PyResult<Handed> {
+    let model = scenario.model()?;
+    let config = embed::run_config(&flags, model.genome_len()).map_err(run_error)?;
+    if config.method != Method::Islands {
+        return Err(PyValueError::new_err(format!("--algorithm {}: use skyisles.bcd()", config.method.name())));
+    }
+    let watch = Arc::new(Watch::default());
+    let (tx, rx) = mpsc::channel();
+    // Shared with the GIL-free waits (a `Receiver` is not `Sync`).
+    let rx = std::sync::Mutex::new(rx);
+    let source = scenario.source.clone();
+    let worker = {
+        let watch = Arc::clone(&watch);
+        std::thread::Builder::new()
+            .name("skyisles-optimize".into())
+            .spawn(move || {
+                let _ = tx.send(embed::optimize(&model, &config, source, &watch));
+            })
+            .map_err(|e| PyRuntimeError::new_err(format!("cannot start the run's thread: {e}")))?
+    };
+    let mut shown = None;
+    let mut raised: Option<PyErr> = None;
+    let finished = loop {
+        let waited = py.detach(|| rx.lock().unwrap_or_else(|p| p.into_inner()).recv_timeout(POLL));
+        match waited {
+            Ok(done) => break done,
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                break Err(anyhow::anyhow!("the run's thread ended without a result"));
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+        }
+        if watch.interrupted() {
+            continue;
+        }
+        if let Err(e) = py.check_signals() {
+            watch.interrupt();
+            if !e.is_instance_of::<PyKeyboardInterrupt>(py) {
+                raised = Some(e);
+            }
+            continue;
+        }
+        let glimpse = watch.glimpse();
+        if let (Some(callback), Some(_)) = (&callback, glimpse.best) {
+            if shown != Some(glimpse.generation) {
+                shown = Some(glimpse.generation);
+                let p = Progress::of(&glimpse);
+                match callback.call1(py, (p.generation, p.best_mbit, p.feasible, p.evaluations)) {
+                    Ok(answer) => {
+                        if answer.bind(py).is_truthy()? {
+                            watch.interrupt();
+                        }
+                    }
+                    // Ctrl-C while the callback ran is Ctrl-C.
+                    Err(e) => {
+                        watch.interrupt();
+                        if !e.is_instance_of::<PyKeyboardInterrupt>(py) {
+                            raised = Some(e);
+                        }
+                    }
+                }
+            }
+        }
+    };
+    let _ = worker.join();
+    if let Some(e) = raised {
+        return Err(e);
+    }
+    hand_over(finished.map_err(run_error)?)
+}
+
+/// BCD as `skyisles run --algorithm bcd|bcd-tran FLAGS`, without the GIL.
+#[pyfunction]
+fn bcd(py: Python<'_>, scenario: &PyScenario, flags: Vec<String>) -> PyResult<Handed> {
+    let model = scenario.model()?;
+    let config = embed::run_config(&flags, model.genome_len()).map_err(run_error)?;
+    let source = scenario.source.clone();
+    let finished = py.detach(|| embed::bcd(&model, &config, source)).map_err(run_error)?;
+    hand_over(finished)
+}
+
+/// The native module.
+#[pymodule]
+mod _skyisles {
+    #[pymodule_export]
+    use super::{PyScenario, bcd, evaluate, optimize};
+
+    #[pymodule_init]
+    fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {
+        use pyo3::types::PyModuleMethods;
+        m.add("__version__", env!("CARGO_PKG_VERSION"))
+    }
+}

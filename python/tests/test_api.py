@@ -1,0 +1,152 @@
+"""The Python API against the command: same numbers, same messages, and a run that stops on request."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import skyisles
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def skyisles_command() -> str:
+    """The `skyisles` executable the API is compared with: $SKYISLES_BIN, the
+    repository's release build, or the one on PATH."""
+    candidates = [os.environ.get("SKYISLES_BIN"), str(REPO / "target" / "release" / "skyisles"), shutil.which("skyisles")]
+    for c in candidates:
+        if c and Path(c).is_file():
+            return c
+    pytest.fail("no skyisles executable: build it (cargo build --release --bin skyisles) or set SKYISLES_BIN")
+
+
+def cli_run(tmp_path: Path, *flags: str) -> dict:
+    out = tmp_path / "cli"
+    subprocess.run([skyisles_command(), "run", "--quiet", "--out", str(out), *flags], check=True, stdout=subprocess.DEVNULL)
+    return json.loads((out / "result.json").read_text())
+
+
+SEED = skyisles.Scenario.preset("seed")
+SMALL = dict(islands="ga:1,ipso:1", seed=7, max_generations=120, population=40)
+
+
+def test_optimize_equals_the_synchronous_command(tmp_path):
+    api = skyisles.optimize(SEED, **SMALL)
+    cli = cli_run(tmp_path, "--islands", "ga:1,ipso:1", "--seed", "7", "--max-generations", "120", "--population", "40", "--sync")
+    assert api.raw["solution"] == cli["solution"]
+    assert api.delivered_mbit == cli["delivered_mbit"]
+    assert (api.generations, api.evaluations, api.stop_reason) == (cli["generations"], cli["evaluations"], cli["stop_reason"])
+    assert api.polish["islands_mbit"] == cli["polish"]["islands_mbit"]
+    assert [i["best_mbit"] for i in api.islands] == [i["best_mbit"] for i in cli["islands"]]
+    # The arrays are the solution's, and the report is the exact evaluation.
+    assert api.waypoints.shape == (SEED.slots + 1, 2) and api.delta.shape == (SEED.slots,)
+    assert skyisles.evaluate(SEED, api.waypoints, api.delta).delivered_mbit == api.delivered_mbit
+
+
+def test_the_same_seed_gives_the_same_result_and_history():
+    a = skyisles.optimize(SEED, polish=False, **SMALL)
+    b = skyisles.optimize(SEED, polish=False, **SMALL)
+    assert a.to_json() != "" and json.loads(a.to_json())["solution"] == json.loads(b.to_json())["solution"]
+    assert a.polish is None and a.feasible
+    gens = np.asarray(a.history["generation"])
+    best = np.asarray(a.history["best_mbit"])
+    assert gens[-1] == 120 and np.all(np.diff(gens) > 0) and np.all(np.diff(best) >= 0)
+    assert best[-1] == pytest.approx(a.delivered_mbit, abs=0)
+
+
+def test_bcd_equals_the_command(tmp_path):
+    api = skyisles.bcd(SEED)
+    cli = cli_run(tmp_path, "--algorithm", "bcd", "--seed", "0")
+    assert api.method == "bcd" and api.raw["solution"] == cli["solution"]
+    assert list(api.history["generation"]) == list(range(api.generations + 1))  # iteration 0: the start
+    tran = skyisles.bcd(SEED, tran=True)
+    assert tran.method == "bcd-tran" and tran.delivered_mbit < api.delivered_mbit
+
+
+def test_scenarios_are_built_and_checked_by_the_model():
+    low = SEED.with_(**{"power.p_wpt_w": "30 dBW"})
+    assert low.to_dict()["power"]["p_wpt_w"] == pytest.approx(1000.0)
+    assert low == SEED.with_(power__p_wpt_w=1000.0) and low != SEED
+    assert skyisles.Scenario.from_toml("[power]\np_wpt_w = \"30 dBW\"\n") == low
+    assert skyisles.Scenario.from_toml(SEED.to_toml()) == SEED
+    assert SEED.check() == []
+    far = SEED.with_(**{"time.flight_s": 1})
+    assert far.check(), "a one-second flight cannot reach the end point"
+
+
+def test_bad_input_raises_value_error_naming_the_key_or_flag():
+    with pytest.raises(ValueError, match=r"power\.p_wpt_w"):
+        SEED.with_(**{"power.p_wpt_w": "loud"})
+    with pytest.raises(ValueError, match=r"power\.loudness"):
+        SEED.with_(**{"power.loudness": 1})
+    with pytest.raises(ValueError, match=r"--max-generations 0"):
+        skyisles.optimize(SEED, max_generations=0)
+    with pytest.raises(ValueError, match=r"--islands .*unknown algorithm"):
+        skyisles.optimize(SEED, islands="de:1")
+    with pytest.raises(ValueError, match=r"--migrants 500"):
+        skyisles.optimize(SEED, migrants=500)
+    with pytest.raises(ValueError, match=r"waypoints"):
+        skyisles.evaluate(SEED, np.zeros((3, 2)), np.zeros(SEED.slots))
+    with pytest.raises(ValueError, match=r"delta\[2\]"):
+        d = np.full(SEED.slots, 0.5)
+        d[2] = np.nan
+        skyisles.evaluate(SEED, np.zeros((SEED.slots + 1, 2)), d)
+    with pytest.raises(ValueError, match=r"unknown preset"):
+        skyisles.Scenario.preset("moon")
+
+
+def test_a_callback_sees_progress_and_can_stop_the_run():
+    seen = []
+
+    def callback(p):
+        seen.append(p)
+        return p.generation >= 50
+
+    r = skyisles.optimize(SEED, islands="ga:1,pso:1", seed=3, max_generations=1_000_000, stagnation=0, population=30, callback=callback)
+    assert r.interrupted and r.stop_reason == "interrupted" and r.polish is None
+    assert seen and seen[-1].generation >= 50 and r.generations < 1_000_000
+    assert all(a.generation < b.generation for a, b in zip(seen, seen[1:]))
+    assert r.feasible and r.delivered_mbit > 0
+
+
+def test_a_callback_that_raises_stops_the_run_and_its_error_is_raised():
+    def callback(p):
+        raise LookupError("from the callback")
+
+    with pytest.raises(LookupError, match="from the callback"):
+        skyisles.optimize(SEED, islands="ga:1", seed=3, max_generations=1_000_000, stagnation=0, population=30, callback=callback)
+
+
+def test_ctrl_c_stops_optimize_and_returns_the_best_so_far(tmp_path):
+    script = textwrap.dedent(
+        """
+        import json, sys, skyisles
+        said = []
+        def ready(p):
+            if p.generation >= 20 and not said:
+                said.append(1)
+                print("ready", flush=True)
+        r = skyisles.optimize(skyisles.Scenario.preset("seed"), islands="ga:1,ipso:1", seed=1,
+                              max_generations=1_000_000, stagnation=0, callback=ready)
+        print(json.dumps({"interrupted": r.interrupted, "generations": r.generations,
+                          "feasible": r.feasible, "mbit": r.delivered_mbit}), flush=True)
+        """
+    )
+    child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline().strip() == "ready"
+        child.send_signal(signal.SIGINT)
+        out, _ = child.communicate(timeout=60)
+    finally:
+        child.kill()
+        child.wait()
+    assert child.returncode == 0
+    r = json.loads(out.strip().splitlines()[-1])
+    assert r["interrupted"] and 20 <= r["generations"] < 1_000_000 and r["feasible"] and r["mbit"] > 0
