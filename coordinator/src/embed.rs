@@ -15,6 +15,7 @@ pub use crate::inputs::InputError;
 use crate::inputs::input_error;
 use crate::run::RunArgs;
 pub use crate::run::config::{Method, RunConfig};
+pub use crate::run::die_with_parent;
 
 /// `skyisles run`'s flags alone.
 #[derive(Debug, Parser)]

@@ -14,6 +14,7 @@ mod inputs;
 mod output;
 mod plot;
 mod run;
+pub mod self_command;
 
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;

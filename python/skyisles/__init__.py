@@ -15,9 +15,13 @@ result is the ``result.json`` the command would write.
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
+import shutil
+import sys
+import tempfile
 from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
@@ -33,6 +37,7 @@ __all__ = [
     "evaluate",
     "optimize",
     "bcd",
+    "run",
     "__version__",
 ]
 
@@ -163,6 +168,9 @@ def _history(rows: Sequence[tuple]) -> Any:
 class Result:
     """What a run found: the ``result.json`` of ``skyisles run``, with numpy arrays."""
 
+    #: The output folder of a :func:`run` given ``out`` (None otherwise).
+    out: Optional[str] = None
+
     def __init__(self, result_json: str, rows: Sequence[tuple]) -> None:
         self._json = result_json
         self.raw: Dict[str, Any] = json.loads(result_json)
@@ -231,6 +239,19 @@ def _flags(**options: Any) -> List[str]:
     return flags
 
 
+def _run_flags(*, islands: Optional[str], repair: Optional[bool], sync: bool, polish: bool, **options: Any) -> List[str]:
+    flags = _flags(**options)
+    if islands is not None:
+        flags += ["--islands", islands]
+    if repair is not None:
+        flags += ["--repair", "on" if repair else "off"]
+    if sync:
+        flags.append("--sync")
+    if not polish:
+        flags.append("--no-polish")
+    return flags
+
+
 def optimize(
     scenario: Scenario,
     islands: Optional[str] = None,
@@ -266,30 +287,8 @@ def optimize(
     this thread as the run advances; returning True stops the run. Ctrl-C stops it too;
     either way the best so far is returned with ``interrupted`` set.
     """
-    flags = _flags(
-        seed=seed,
-        max_generations=max_generations,
-        stagnation=stagnation,
-        time_limit=time_limit,
-        target=target,
-        population=population,
-        constraints=constraints,
-        split=split,
-        config=config,
-        topology=topology,
-        migration_interval=migration_interval,
-        migrants=migrants,
-        select=select,
-        replace=replace,
-    )
-    if islands is not None:
-        flags += ["--islands", islands]
-    if repair is not None:
-        flags += ["--repair", "on" if repair else "off"]
-    if sync:
-        flags.append("--sync")
-    if not polish:
-        flags.append("--no-polish")
+    # Every keyword argument but these is a flag of `skyisles run`.
+    flags = _run_flags(**{k: v for k, v in locals().items() if k not in ("scenario", "callback")})
     native_callback = None
     if callback is not None:
 
@@ -313,3 +312,74 @@ def bcd(
     flags = ["--algorithm", "bcd-tran" if tran else "bcd"] + _flags(config=config, seed=seed)
     result_json, rows = _skyisles.bcd(scenario._native, flags)
     return Result(result_json, rows)
+
+
+def _history_csv(path: str) -> List[tuple]:
+    """The global best per generation from a run's history.csv (one row per island and
+    generation): the best of the islands, feasible if any is, their evaluations added."""
+    by_generation: Dict[int, List[Any]] = {}
+    with open(path, newline="", encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            g = int(row["generation"])
+            best, feasible, evaluations = by_generation.get(g, [0.0, False, 0])
+            mbit = float(row["best_mbit"]) if row["best_feasible"] == "true" else 0.0
+            by_generation[g] = [max(best, mbit), feasible or row["best_feasible"] == "true", evaluations + int(row["evaluations"])]
+    return [(g, *by_generation[g]) for g in sorted(by_generation)]
+
+
+def run(
+    scenario: Scenario,
+    islands: Optional[str] = None,
+    *,
+    out: Optional[Union[str, "os.PathLike[str]"]] = None,
+    seed: Optional[int] = None,
+    max_generations: Optional[int] = None,
+    stagnation: Optional[int] = None,
+    time_limit: Optional[float] = None,
+    target: Optional[float] = None,
+    population: Optional[int] = None,
+    constraints: Optional[str] = None,
+    repair: Optional[bool] = None,
+    split: Optional[str] = None,
+    config: Optional[Union[str, "os.PathLike[str]"]] = None,
+    topology: Optional[str] = None,
+    migration_interval: Optional[int] = None,
+    migrants: Optional[int] = None,
+    select: Optional[str] = None,
+    replace: Optional[str] = None,
+    sync: bool = True,
+    polish: bool = True,
+) -> Result:
+    """Optimizes ``scenario`` as ``skyisles run`` does: a coordinator process and one worker
+    process per island, migrants through shared memory. The arguments are :func:`optimize`'s;
+    ``out`` keeps the run's output folder (``result.json``, ``history.csv``, …), otherwise
+    it is a temporary folder removed once read.
+
+    The processes are ``python -m skyisles`` with this interpreter; they end with the
+    thread that called ``run`` however it ends. Ctrl-C stops the run as in a terminal: the
+    workers stop, the best so far is returned with ``interrupted`` set.
+    """
+    flags = _run_flags(**{k: v for k, v in locals().items() if k not in ("scenario", "out")})
+    scratch = tempfile.mkdtemp(prefix="skyisles-run-")
+    try:
+        folder = os.fspath(out) if out is not None else os.path.join(scratch, "out")
+        if scenario.source.startswith("preset ") and " " not in scenario.source[len("preset ") :]:
+            where = ["--preset", scenario.source[len("preset ") :]]
+        else:
+            where = ["--scenario", os.path.join(scratch, "scenario.toml")]
+            with open(where[1], "w", encoding="utf-8") as f:
+                f.write(scenario.to_toml())
+        argv = [sys.executable, "-m", "skyisles", "run", "--quiet", *where, "--out", folder, *flags]
+        code = _skyisles.run_command(argv)
+        result_path = os.path.join(folder, "result.json")
+        if not os.path.exists(result_path):
+            raise RuntimeError(f"skyisles run exited with {code} and wrote no result (see the messages above)")
+        with open(result_path, encoding="utf-8") as f:
+            result_json = f.read()
+        history = os.path.join(folder, "history.csv")
+        rows = _history_csv(history) if os.path.exists(history) else []
+        result = Result(result_json, rows)
+        result.out = folder if out is not None else None
+        return result
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -150,3 +151,77 @@ def test_ctrl_c_stops_optimize_and_returns_the_best_so_far(tmp_path):
     assert child.returncode == 0
     r = json.loads(out.strip().splitlines()[-1])
     assert r["interrupted"] and 20 <= r["generations"] < 1_000_000 and r["feasible"] and r["mbit"] > 0
+
+
+def test_run_drives_the_processes_and_equals_optimize(tmp_path):
+    r = skyisles.run(SEED, out=tmp_path / "out", **SMALL)
+    api = skyisles.optimize(SEED, **SMALL)
+    assert r.method == "islands" and r.raw["solution"] == api.raw["solution"]
+    assert r.raw["scenario_source"] == "preset seed" and r.out == str(tmp_path / "out")
+    assert (tmp_path / "out" / "history.csv").is_file() and list(r.history["generation"])[-1] == 120
+    low = SEED.with_(power__p_wpt_w="30 dBW")
+    assert skyisles.run(low, islands="ga:1", seed=2, max_generations=20, population=20).raw["scenario"] == json.loads(json.dumps(low.to_dict()))
+
+
+def processes_naming(text: str) -> list:
+    """The pids of live processes whose command line holds `text`."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+                state = next((line for line in (entry / "status").read_text().splitlines() if line.startswith("State:")), "")
+            except OSError:
+                continue
+            if text in cmdline and "zombie" not in state:
+                found.append(int(entry.name))
+    return found
+
+
+def start_long_run(out: Path) -> subprocess.Popen:
+    script = textwrap.dedent(
+        f"""
+        import json, skyisles
+        r = skyisles.run(skyisles.Scenario.preset("seed"), islands="ga:1,ipso:1", seed=1, out={str(out)!r},
+                         max_generations=1_000_000, stagnation=0, population=30)
+        print(json.dumps({{"interrupted": r.interrupted, "generations": r.generations, "feasible": r.feasible}}), flush=True)
+        """
+    )
+    child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    # Wait until both workers are up and have recorded generations.
+    def recording(island: int) -> bool:
+        folder = out / "islands" / f"island-{island}"
+        return folder.is_dir() and any(f.stat().st_size > 0 for f in folder.iterdir())
+
+    for _ in range(600):
+        if len(processes_naming(str(out / "islands" / "plan.json"))) >= 2 and recording(0) and recording(1):
+            return child
+        if child.poll() is not None:
+            pytest.fail(f"the run ended early with {child.returncode}")
+        time.sleep(0.05)
+    child.kill()
+    pytest.fail("the workers never started")
+
+
+def test_ctrl_c_stops_run_and_returns_the_best_so_far(tmp_path):
+    child = start_long_run(tmp_path / "out")
+    try:
+        child.send_signal(signal.SIGINT)
+        out, _ = child.communicate(timeout=60)
+    finally:
+        child.kill()
+        child.wait()
+    assert child.returncode == 0
+    r = json.loads(out.strip().splitlines()[-1])
+    assert r["interrupted"] and r["feasible"] and r["generations"] < 1_000_000
+    assert processes_naming(str(tmp_path / "out")) == []
+
+
+def test_no_process_outlives_a_killed_caller(tmp_path):
+    child = start_long_run(tmp_path / "out")
+    child.kill()
+    child.wait()
+    deadline = time.monotonic() + 20
+    while processes_naming(str(tmp_path / "out")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert processes_naming(str(tmp_path / "out")) == []

@@ -24,6 +24,7 @@
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::{Condvar, Mutex};
@@ -36,6 +37,7 @@ use skyisles_evolve::{
 use skyisles_model::{Model, Scenario, ScenarioBuilder};
 
 use super::definition::{Experiment, Method, Start};
+use crate::self_command::SelfCommand;
 use skyisles_output::dir::{Layout, Outputs};
 use skyisles_output::lock::LockFile;
 use skyisles_output::records::HistoryRow;
@@ -185,9 +187,9 @@ pub fn is_finished(dir: &Path, spec: &RunSpec) -> bool {
     serde_json::from_str::<RunSpec>(&text).is_ok_and(|s| &s == spec) && OutputDir::read_result(dir).is_ok()
 }
 
-/// Runs `spec` into `dir` (emptied first) and marks it finished. `exe` is the
-/// `skyisles` binary, for the hybrid.
-pub fn execute(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResult> {
+/// Runs `spec` into `dir` (emptied first) and marks it finished. `exe` starts this
+/// program again, for the hybrid's `skyisles run`.
+pub fn execute(spec: &RunSpec, dir: &Path, exe: &SelfCommand) -> anyhow::Result<RunResult> {
     if dir.exists() {
         std::fs::remove_dir_all(dir).with_context(|| format!("cannot clear {}", dir.display()))?;
     }
@@ -216,7 +218,7 @@ pub const WORK: &str = ".work";
 /// `runs/.work/<key>.lock`, then renamed into place. A run another process is doing is
 /// waited for; one finished (meanwhile) is not run again, its stored result is
 /// returned.
-pub fn execute_atomic(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResult> {
+pub fn execute_atomic(spec: &RunSpec, dir: &Path, exe: &SelfCommand) -> anyhow::Result<RunResult> {
     let (Some(runs), Some(key)) = (dir.parent(), dir.file_name()) else {
         anyhow::bail!("{}: not a run directory", dir.display());
     };
@@ -312,7 +314,7 @@ fn run_bcd(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<Ru
 /// The island runtime as a child process; it writes its own output directory. What
 /// `skyisles run` takes no flag for (the constraint handling) goes in a run config file,
 /// `run-config.toml`, kept in the run's directory.
-fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResult> {
+fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &SelfCommand) -> anyhow::Result<RunResult> {
     let config = dir.join("run-config.toml");
     // `hybrid` is the seed's algorithms as islands (δ as genes, no polish); `islands` is
     // `skyisles run`'s default model.
@@ -337,8 +339,10 @@ fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &Path) -> anyhow::Result<RunResul
         text += &toml::to_string(&InitSection { init: start.init() }).context("the run config's [init]")?;
     }
     skyisles_output::write_atomic(&config, text.as_bytes())?;
-    let mut cmd = Command::new(exe);
-    cmd.arg("run")
+    let mut cmd = Command::new(exe.image());
+    cmd.arg0(&exe.program)
+        .args(&exe.leading)
+        .arg("run")
         .args(["--islands", &spec.islands])
         .arg("--out")
         .arg(dir)
@@ -409,7 +413,7 @@ pub struct Done {
 /// Runs `tasks` on up to `cores` cores; `on_done` is called (from the worker threads,
 /// one at a time) as each finishes. Tasks that need more cores start first, so that
 /// wide runs are not left for the end.
-pub fn run_all(mut tasks: Vec<Task>, cores: usize, exe: &Path, on_done: impl Fn(&Done) + Sync) -> Vec<Done> {
+pub fn run_all(mut tasks: Vec<Task>, cores: usize, exe: &SelfCommand, on_done: impl Fn(&Done) + Sync) -> Vec<Done> {
     let cores = cores.max(1);
     tasks.sort_by_key(|t| std::cmp::Reverse(t.spec.cores(cores)));
     struct Pool {
@@ -460,6 +464,11 @@ pub fn run_all(mut tasks: Vec<Task>, cores: usize, exe: &Path, on_done: impl Fn(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Runs that start no process are given a program that does not exist.
+    fn unused() -> SelfCommand {
+        SelfCommand { program: PathBuf::from("unused"), leading: Vec::new() }
+    }
 
     fn spec(method: Method) -> RunSpec {
         RunSpec {
@@ -520,7 +529,7 @@ mod tests {
     fn a_spec_of_another_revision_is_run_again() {
         let dir = tempfile_dir();
         let s = spec(Method::Ga);
-        execute(&s, &dir, Path::new("unused")).unwrap();
+        execute(&s, &dir, &unused()).unwrap();
         assert!(is_finished(&dir, &s));
         // A spec.json written before the revision existed has none: 0.
         let mut old: serde_json::Value = serde_json::to_value(&s).unwrap();
@@ -547,7 +556,7 @@ mod tests {
         let dir = tempfile_dir();
         let s = spec(Method::Pso);
         assert!(!is_finished(&dir, &s));
-        let r = execute(&s, &dir, Path::new("unused")).unwrap();
+        let r = execute(&s, &dir, &unused()).unwrap();
         assert_eq!(r.method, "pso");
         assert_eq!(r.generations, 10);
         assert!(is_finished(&dir, &s));
@@ -571,7 +580,7 @@ mod tests {
             tasks.push(Task { dir: dir.join(s.key()), work: s.work(), spec: s, label: String::new() });
         }
         let count = std::sync::atomic::AtomicUsize::new(0);
-        let done = run_all(tasks, 2, Path::new("unused"), |d| {
+        let done = run_all(tasks, 2, &unused(), |d| {
             assert!(d.result.is_ok());
             count.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
         });
@@ -588,13 +597,13 @@ mod tests {
         // What an interrupted run of the older in-place layout left.
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(dir.join("history.csv"), "half").unwrap();
-        let first = execute_atomic(&s, &dir, Path::new("unused")).unwrap();
+        let first = execute_atomic(&s, &dir, &unused()).unwrap();
         assert!(is_finished(&dir, &s));
         assert!(std::fs::read_to_string(dir.join("history.csv")).unwrap().starts_with("island,"));
         let work: Vec<_> = std::fs::read_dir(runs.join(WORK)).unwrap().flatten().map(|e| e.file_name()).collect();
         assert!(work.is_empty(), "left in {WORK}: {work:?}");
         // Finished: the stored result (its wall time is the first run's to the bit).
-        let again = execute_atomic(&s, &dir, Path::new("unused")).unwrap();
+        let again = execute_atomic(&s, &dir, &unused()).unwrap();
         assert_eq!(again.wall_time_s.to_bits(), first.wall_time_s.to_bits());
         // Two at once: one runs it, the other waits and takes its result.
         let mut t = s.clone();
@@ -602,8 +611,8 @@ mod tests {
         t.generations = 200;
         let dir = runs.join(t.key());
         let (a, b) = std::thread::scope(|scope| {
-            let a = scope.spawn(|| execute_atomic(&t, &dir, Path::new("unused")).unwrap());
-            let b = scope.spawn(|| execute_atomic(&t, &dir, Path::new("unused")).unwrap());
+            let a = scope.spawn(|| execute_atomic(&t, &dir, &unused()).unwrap());
+            let b = scope.spawn(|| execute_atomic(&t, &dir, &unused()).unwrap());
             (a.join().unwrap(), b.join().unwrap())
         });
         assert_eq!(a.wall_time_s.to_bits(), b.wall_time_s.to_bits(), "the run ran twice");
@@ -621,7 +630,7 @@ mod tests {
         // What a `skyisles run` still writing there holds.
         let orphan = LockFile::acquire(&partial.join(skyisles_output::dir::LOCK)).unwrap();
         std::thread::scope(|scope| {
-            let waiting = scope.spawn(|| execute_atomic(&s, &dir, Path::new("unused")).unwrap());
+            let waiting = scope.spawn(|| execute_atomic(&s, &dir, &unused()).unwrap());
             std::thread::sleep(std::time::Duration::from_millis(100));
             assert!(!dir.exists() && !waiting.is_finished(), "ran beside the orphaned writer");
             drop(orphan);
@@ -637,7 +646,7 @@ mod tests {
         let mut s = spec(Method::Ga);
         s.preset = "no-such-preset".into();
         let dir = runs.join(s.key());
-        let e = format!("{:#}", execute_atomic(&s, &dir, Path::new("unused")).unwrap_err());
+        let e = format!("{:#}", execute_atomic(&s, &dir, &unused()).unwrap_err());
         let partial = runs.join(WORK).join(s.key());
         assert!(e.contains(&partial.display().to_string()), "{e}");
         assert!(!dir.exists());

@@ -24,7 +24,7 @@ mod outputs;
 pub(crate) mod polish;
 mod supervise;
 
-pub(crate) use supervise::die_with_parent;
+pub use supervise::die_with_parent;
 
 use clap::Args;
 use std::path::PathBuf;

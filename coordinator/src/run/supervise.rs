@@ -47,7 +47,7 @@
 //! asynchronously and stays out of the barrier. A run whose every island was lost
 //! ends with exit code 1 (its results still hold the best any island reported).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
@@ -66,6 +66,7 @@ use tokio::signal::unix::{Signal, SignalKind, signal};
 use super::config::RunConfig;
 use super::display::{Display, IslandLine};
 use super::outputs::{self, Summary};
+use crate::self_command::SelfCommand;
 use skyisles_output::result::PolishSummary;
 use skyisles_output::{IslandSummary, OutputDir, RunFacts, RunResult};
 
@@ -194,7 +195,7 @@ struct Coordinator<'a> {
     plan: WorkerPlan,
     plan_path: PathBuf,
     problem: UavProblem,
-    worker_bin: PathBuf,
+    worker_bin: SelfCommand,
     slots: Vec<Slot>,
     /// The reports, the global best and the stop decision.
     tally: Tally<Candidate>,
@@ -223,10 +224,10 @@ pub fn run(
     summary
 }
 
-/// The program the workers run: this very executable, as `skyisles worker` (so that
+/// The program the workers run: this program again, as `skyisles worker` (so that
 /// `cargo run --bin skyisles` and `cargo install` need no second binary beside it).
-fn worker_binary() -> anyhow::Result<PathBuf> {
-    std::env::current_exe().context("cannot locate the skyisles executable to start the workers")
+fn worker_command() -> anyhow::Result<SelfCommand> {
+    SelfCommand::current().context("cannot start the workers")
 }
 
 /// Makes the child `cmd` starts get SIGTERM when its parent dies, however it dies
@@ -234,7 +235,7 @@ fn worker_binary() -> anyhow::Result<PathBuf> {
 /// delivers the signal when the *thread* that spawned the child ends: spawn from a
 /// thread that outlives the child (the coordinator spawns from its main thread; the
 /// experiment's pool threads wait for their child).
-pub(crate) fn die_with_parent(cmd: &mut std::process::Command) {
+pub fn die_with_parent(cmd: &mut std::process::Command) {
     use std::os::unix::process::CommandExt;
     let parent = std::process::id();
     // SAFETY: the closure runs in the forked child before exec and only calls the
@@ -302,7 +303,7 @@ async fn supervise(
             plan,
             plan_path,
             problem,
-            worker_bin: worker_binary()?,
+            worker_bin: worker_command()?,
             slots: (0..n)
                 .map(|id| Slot {
                     id,
@@ -382,11 +383,9 @@ impl Coordinator<'_> {
             .append(true)
             .open(self.plan.log_path(id))
             .with_context(|| format!("cannot open {}", self.plan.log_path(id).display()))?;
-        // Through /proc/self/exe where there is one: the very file this process runs,
-        // even if a rebuild or reinstall has replaced it on disk since.
-        let own_image = Path::new("/proc/self/exe");
-        let mut cmd = Command::new(if own_image.exists() { own_image } else { self.worker_bin.as_path() });
-        cmd.arg0(&self.worker_bin);
+        let mut cmd = Command::new(self.worker_bin.image());
+        cmd.arg0(&self.worker_bin.program);
+        cmd.args(&self.worker_bin.leading);
         cmd.arg("worker").arg("--plan").arg(&self.plan_path).arg("--island").arg(id.to_string());
         if resume {
             cmd.arg("--resume");
