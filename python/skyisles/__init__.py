@@ -34,6 +34,8 @@ __all__ = [
     "Report",
     "Result",
     "Progress",
+    "ProblemProgress",
+    "ProblemResult",
     "evaluate",
     "optimize",
     "bcd",
@@ -151,10 +153,19 @@ class Progress(NamedTuple):
     evaluations: int
 
 
-def _history(rows: Sequence[tuple]) -> Any:
+class ProblemProgress(NamedTuple):
+    """A running optimization of a user-defined problem, as the callback receives it."""
+
+    generation: int
+    best_f: float
+    feasible: bool
+    evaluations: int
+
+
+def _history(rows: Sequence[tuple], best: str = "best_mbit") -> Any:
     columns = {
         "generation": np.array([r[0] for r in rows], dtype=np.int64),
-        "best_mbit": np.array([r[1] for r in rows], dtype=float),
+        best: np.array([r[1] for r in rows], dtype=float),
         "feasible": np.array([r[2] for r in rows], dtype=bool),
         "evaluations": np.array([r[3] for r in rows], dtype=np.int64),
     }
@@ -199,6 +210,35 @@ class Result:
     def __repr__(self) -> str:
         state = "feasible" if self.feasible else "infeasible"
         return f"Result({self.method}: {self.delivered_mbit:.6f} Mbit, {state}; {self.stop_reason})"
+
+
+class ProblemResult:
+    """What :func:`optimize` found for a user-defined problem."""
+
+    def __init__(self, result_json: str, rows: Sequence[tuple]) -> None:
+        self._json = result_json
+        self.raw: Dict[str, Any] = json.loads(result_json)
+        raw = self.raw
+        self.x: np.ndarray = np.asarray(raw["x"], dtype=float)
+        self.f: float = raw["f"]
+        self.feasible: bool = raw["feasible"]
+        self.violation: float = raw["violation"]
+        self.stop_reason: str = raw["stop_reason"]
+        self.interrupted: bool = raw["interrupted"]
+        self.seed: int = raw["seed"]
+        self.generations: int = raw["generations"]
+        self.evaluations: int = raw["evaluations"]
+        self.wall_time_s: float = raw["wall_time_s"]
+        self.islands: List[Dict[str, Any]] = raw["islands"]
+        self.history = _history(rows, "best_f")
+
+    def to_json(self) -> str:
+        """The result as JSON."""
+        return self._json
+
+    def __repr__(self) -> str:
+        state = "feasible" if self.feasible else "infeasible"
+        return f"ProblemResult(f = {self.f:.6g}, {state}; {self.stop_reason})"
 
 
 def evaluate(scenario: Scenario, waypoints: Any, delta: Any) -> Report:
@@ -253,7 +293,7 @@ def _run_flags(*, islands: Optional[str], repair: Optional[bool], sync: bool, po
 
 
 def optimize(
-    scenario: Scenario,
+    scenario: Any,
     islands: Optional[str] = None,
     *,
     seed: Optional[int] = None,
@@ -274,7 +314,7 @@ def optimize(
     sync: bool = True,
     polish: bool = True,
     callback: Optional[Callable[[Progress], Any]] = None,
-) -> Result:
+) -> Any:
     """Optimizes ``scenario`` with GA/IPSO/PSO islands in this process (one thread each).
 
     The keyword arguments are ``skyisles run``'s flags (``islands="ga:2,ipso:2"`` is
@@ -286,15 +326,27 @@ def optimize(
     The GIL is released while the islands run. ``callback(progress)`` is called from
     this thread as the run advances; returning True stops the run. Ctrl-C stops it too;
     either way the best so far is returned with ``interrupted`` set.
+
+    In place of a scenario, ``scenario`` may be a user-defined problem as pygmo's UDPs
+    are written: an object with ``fitness(x)`` (a number, or ``[f, ec…, ic…]`` with
+    ``get_nec()``/``get_nic()``; equality constraints ``ec = 0``, inequality ``ic ≤ 0``,
+    tolerance ``c_tol``) and ``get_bounds()`` returning ``(lower, upper)``; ``f`` is
+    minimized and ``target`` is a value of ``f``. The GIL is taken around each call of
+    ``fitness``. The result is then a :class:`ProblemResult` and the callback gets a
+    :class:`ProblemProgress`.
     """
     # Every keyword argument but these is a flag of `skyisles run`.
     flags = _run_flags(**{k: v for k, v in locals().items() if k not in ("scenario", "callback")})
+    udp = not isinstance(scenario, Scenario)
     native_callback = None
     if callback is not None:
+        progress = ProblemProgress if udp else Progress
 
-        def native_callback(generation: int, best_mbit: float, feasible: bool, evaluations: int) -> Any:
-            return callback(Progress(generation, best_mbit, feasible, evaluations))
+        def native_callback(generation: int, best: float, feasible: bool, evaluations: int) -> Any:
+            return callback(progress(generation, best, feasible, evaluations))
 
+    if udp:
+        return ProblemResult(*_skyisles.optimize_problem(scenario, flags, native_callback))
     result_json, rows = _skyisles.optimize(scenario._native, flags, native_callback)
     return Result(result_json, rows)
 

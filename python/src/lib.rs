@@ -12,11 +12,13 @@ use std::time::Duration;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use skyisles::embed::{self, Finished, InputError, Method, Progress};
-use skyisles_evolve::Watch;
+use skyisles_evolve::{Glimpse, Watch};
+
+mod udp;
 use skyisles_model::{Model, Scenario as ModelScenario, ScenarioBuilder, ScenarioErrors, Solution};
 
 /// How often a running optimization looks at signals and calls the callback.
-const POLL: Duration = Duration::from_millis(50);
+pub(crate) const POLL: Duration = Duration::from_millis(50);
 
 /// A scenario's problems as one `ValueError`, each line `key: reason`.
 fn scenario_error(source: &str, errors: &ScenarioErrors) -> PyErr {
@@ -26,7 +28,7 @@ fn scenario_error(source: &str, errors: &ScenarioErrors) -> PyErr {
 
 /// Input errors (the command's exit code 2) are `ValueError`s, others `RuntimeError`s;
 /// the message is the command's.
-fn run_error(e: anyhow::Error) -> PyErr {
+pub(crate) fn run_error(e: anyhow::Error) -> PyErr {
     let message = format!("{e:#}");
     if e.downcast_ref::<InputError>().is_some() {
         PyValueError::new_err(message)
@@ -146,12 +148,74 @@ fn hand_over(finished: Finished) -> PyResult<Handed> {
     Ok((json, rows))
 }
 
-/// The islands of `skyisles run FLAGS` in this process (threads), without the GIL.
-/// Every `POLL` it looks at Python's signals (Ctrl-C: the islands stop and the best so
-/// far is returned, marked interrupted) and calls `callback(generation, best_mbit,
-/// feasible, evaluations)` when the run has advanced; a callback that returns True stops
-/// the run the same way, one that raises stops it and its exception is raised (but a
-/// `KeyboardInterrupt` raised in the callback is Ctrl-C).
+/// Runs `job` on its own thread while this one, every [`POLL`], looks at Python's
+/// signals and calls `callback(*progress(glimpse))` once per generation the run has
+/// advanced. Ctrl-C (also while the callback runs) and a callback that returns True
+/// interrupt the run through `watch`: the job then returns its best so far. A callback
+/// that raises interrupts it too, and its exception is raised once the job has ended.
+pub(crate) fn watched<T: Send + 'static>(
+    py: Python<'_>,
+    watch: &Arc<Watch>,
+    callback: Option<Py<PyAny>>,
+    progress: impl Fn(&Glimpse) -> (u64, f64, bool, u64),
+    job: impl FnOnce() -> T + Send + 'static,
+) -> PyResult<T> {
+    let (tx, rx) = mpsc::channel();
+    // Shared with the GIL-free waits (a `Receiver` is not `Sync`).
+    let rx = std::sync::Mutex::new(rx);
+    let worker = std::thread::Builder::new()
+        .name("skyisles-optimize".into())
+        .spawn(move || {
+            let _ = tx.send(job());
+        })
+        .map_err(|e| PyRuntimeError::new_err(format!("cannot start the run's thread: {e}")))?;
+    let mut shown = None;
+    let mut raised: Option<PyErr> = None;
+    let done = loop {
+        let waited = py.detach(|| rx.lock().unwrap_or_else(|p| p.into_inner()).recv_timeout(POLL));
+        match waited {
+            Ok(done) => break Ok(done),
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                break Err(PyRuntimeError::new_err("the run's thread ended without a result"));
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+        }
+        if watch.interrupted() {
+            continue;
+        }
+        let mut stop = |e: Option<PyErr>| {
+            watch.interrupt();
+            // Ctrl-C is Ctrl-C wherever it was raised.
+            if let Some(e) = e.filter(|e| !e.is_instance_of::<PyKeyboardInterrupt>(py)) {
+                raised = Some(e);
+            }
+        };
+        if let Err(e) = py.check_signals() {
+            stop(Some(e));
+            continue;
+        }
+        let glimpse = watch.glimpse();
+        if let (Some(callback), Some(_)) = (&callback, glimpse.best) {
+            if shown != Some(glimpse.generation) {
+                shown = Some(glimpse.generation);
+                match callback.call1(py, progress(&glimpse)).and_then(|answer| answer.bind(py).is_truthy()) {
+                    Ok(true) => stop(None),
+                    Ok(false) => {}
+                    Err(e) => stop(Some(e)),
+                }
+            }
+        }
+    };
+    let _ = worker.join();
+    match raised {
+        Some(e) => Err(e),
+        None => done,
+    }
+}
+
+/// The islands of `skyisles run FLAGS` in this process (threads), without the GIL, as
+/// [`watched`] runs them; the callback gets (generation, best Mbit, feasible,
+/// evaluations).
 #[pyfunction]
 #[pyo3(signature = (scenario, flags, callback=None))]
 fn optimize(
@@ -166,66 +230,16 @@ fn optimize(
         return Err(PyValueError::new_err(format!("--algorithm {}: use skyisles.bcd()", config.method.name())));
     }
     let watch = Arc::new(Watch::default());
-    let (tx, rx) = mpsc::channel();
-    // Shared with the GIL-free waits (a `Receiver` is not `Sync`).
-    let rx = std::sync::Mutex::new(rx);
     let source = scenario.source.clone();
-    let worker = {
+    let job = {
         let watch = Arc::clone(&watch);
-        std::thread::Builder::new()
-            .name("skyisles-optimize".into())
-            .spawn(move || {
-                let _ = tx.send(embed::optimize(&model, &config, source, &watch));
-            })
-            .map_err(|e| PyRuntimeError::new_err(format!("cannot start the run's thread: {e}")))?
+        move || embed::optimize(&model, &config, source, &watch)
     };
-    let mut shown = None;
-    let mut raised: Option<PyErr> = None;
-    let finished = loop {
-        let waited = py.detach(|| rx.lock().unwrap_or_else(|p| p.into_inner()).recv_timeout(POLL));
-        match waited {
-            Ok(done) => break done,
-            Err(mpsc::RecvTimeoutError::Disconnected) => {
-                break Err(anyhow::anyhow!("the run's thread ended without a result"));
-            }
-            Err(mpsc::RecvTimeoutError::Timeout) => {}
-        }
-        if watch.interrupted() {
-            continue;
-        }
-        if let Err(e) = py.check_signals() {
-            watch.interrupt();
-            if !e.is_instance_of::<PyKeyboardInterrupt>(py) {
-                raised = Some(e);
-            }
-            continue;
-        }
-        let glimpse = watch.glimpse();
-        if let (Some(callback), Some(_)) = (&callback, glimpse.best) {
-            if shown != Some(glimpse.generation) {
-                shown = Some(glimpse.generation);
-                let p = Progress::of(&glimpse);
-                match callback.call1(py, (p.generation, p.best_mbit, p.feasible, p.evaluations)) {
-                    Ok(answer) => {
-                        if answer.bind(py).is_truthy()? {
-                            watch.interrupt();
-                        }
-                    }
-                    // Ctrl-C while the callback ran is Ctrl-C.
-                    Err(e) => {
-                        watch.interrupt();
-                        if !e.is_instance_of::<PyKeyboardInterrupt>(py) {
-                            raised = Some(e);
-                        }
-                    }
-                }
-            }
-        }
+    let progress = |g: &Glimpse| {
+        let p = Progress::of(g);
+        (p.generation, p.best_mbit, p.feasible, p.evaluations)
     };
-    let _ = worker.join();
-    if let Some(e) = raised {
-        return Err(e);
-    }
+    let finished = watched(py, &watch, callback, progress, job)?;
     hand_over(finished.map_err(run_error)?)
 }
 
@@ -300,7 +314,7 @@ fn run_command(py: Python<'_>, argv: Vec<String>) -> PyResult<i32> {
 #[pymodule]
 mod _skyisles {
     #[pymodule_export]
-    use super::{PyScenario, bcd, evaluate, main, optimize, run_command};
+    use super::{PyScenario, bcd, evaluate, main, optimize, run_command, udp::optimize_problem};
 
     #[pymodule_init]
     fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {

@@ -225,3 +225,79 @@ def test_no_process_outlives_a_killed_caller(tmp_path):
     while processes_naming(str(tmp_path / "out")) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert processes_naming(str(tmp_path / "out")) == []
+
+
+class Sphere:
+    """pygmo's UDP form: fitness and get_bounds."""
+
+    def __init__(self, dim: int):
+        self.dim = dim
+        self.calls = 0
+
+    def fitness(self, x):
+        self.calls += 1
+        assert isinstance(x, np.ndarray) and x.shape == (self.dim,)
+        return [float(np.sum((x - 1.0) ** 2))]
+
+    def get_bounds(self):
+        return ([-5.0] * self.dim, [5.0] * self.dim)
+
+
+def test_a_python_problem_is_solved_by_the_same_islands():
+    udp = Sphere(5)
+    r = skyisles.optimize(udp, islands="ga:1,pso:1", seed=1, max_generations=400, population=40)
+    # The optimum is x = 1 (f = 0); 400 generations bring every coordinate within 1e-2.
+    assert r.f < 1e-4 and np.max(np.abs(r.x - 1.0)) < 1e-2, r
+    assert r.feasible and r.evaluations == udp.calls and r.generations == 400
+    again = skyisles.optimize(Sphere(5), islands="ga:1,pso:1", seed=1, max_generations=400, population=40)
+    assert again.f == r.f and np.array_equal(again.x, r.x), "a seed gives the same result"
+    best = np.asarray(r.history["best_f"])
+    assert np.all(np.diff(best) <= 0) and best[-1] == r.f
+
+
+class Constrained:
+    """min x0 + x1 subject to x0 * x1 >= 1 (ic = 1 - x0 x1 <= 0), x in [0.1, 4]^2: optimum 2 at (1, 1)."""
+
+    def fitness(self, x):
+        return [x[0] + x[1], 1.0 - x[0] * x[1]]
+
+    def get_bounds(self):
+        return ([0.1, 0.1], [4.0, 4.0])
+
+    def get_nic(self):
+        return 1
+
+
+def test_constraints_follow_pygmos_convention():
+    r = skyisles.optimize(Constrained(), islands="ga:1,ipso:1", seed=2, max_generations=300, population=40)
+    assert r.feasible and r.x[0] * r.x[1] >= 1.0 and r.f == pytest.approx(2.0, abs=2e-2), r
+
+
+def test_a_bad_problem_is_named():
+    class NoBounds:
+        def fitness(self, x):
+            return [0.0]
+
+    with pytest.raises(ValueError, match=r"get_bounds"):
+        skyisles.optimize(NoBounds())
+
+    class Inverted(Sphere):
+        def get_bounds(self):
+            return ([1.0, 0.0], [0.0, 1.0])
+
+    with pytest.raises(ValueError, match=r"bound 0 is \[1, 0\]"):
+        skyisles.optimize(Inverted(2))
+
+    class Raises(Sphere):
+        def fitness(self, x):
+            raise ArithmeticError("inside fitness")
+
+    with pytest.raises(ArithmeticError, match="inside fitness"):
+        skyisles.optimize(Raises(3), islands="ga:2", max_generations=1_000_000, stagnation=0)
+
+    class Long(Sphere):
+        def fitness(self, x):
+            return [1.0, 2.0]
+
+    with pytest.raises(ValueError, match=r"returned 2 values, expected 1"):
+        skyisles.optimize(Long(3), islands="ga:1", max_generations=5)

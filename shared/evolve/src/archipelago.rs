@@ -512,6 +512,31 @@ mod tests {
         }
     }
 
+    /// A problem that counts its evaluations.
+    struct Counted(Benchmark, std::sync::atomic::AtomicU64);
+
+    impl Problem for Counted {
+        fn dimension(&self) -> usize {
+            self.0.dimension()
+        }
+        fn evaluate(&self, genome: &[f64]) -> crate::problem::Evaluation {
+            self.1.fetch_add(1, Ordering::Relaxed);
+            self.0.evaluate(genome)
+        }
+    }
+
+    #[test]
+    fn every_evaluation_is_counted_migrants_included() {
+        for sync in [true, false] {
+            let counted = Counted(problem(), Default::default());
+            let a = evolve(&counted, &config(&["ga", "pso", "ipso"], "full", sync, 40)).unwrap();
+            let reported: u64 = a.islands.iter().map(|i| i.evaluations).sum();
+            let migrants: u64 = a.islands.iter().map(|i| i.migration.migrants_out).sum();
+            assert!(migrants > 0, "sync {sync}");
+            assert_eq!(reported, counted.1.load(Ordering::Relaxed), "sync {sync}");
+        }
+    }
+
     #[test]
     fn bad_settings_name_the_field() {
         let mut c = config(&["ga"], "0-3", true, 10);

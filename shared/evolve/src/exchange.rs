@@ -16,7 +16,7 @@ use std::time::Duration;
 use crate::executor::{Gate, LoopError, MigrationStatus, Migrator};
 use crate::island::{Island, IslandId, Migrant};
 use crate::migration::Migration;
-use crate::problem::{Individual, Problem};
+use crate::problem::Problem;
 
 /// How long an island waits on its link before it looks again.
 pub const IDLE_WAIT: Duration = Duration::from_millis(50);
@@ -147,7 +147,7 @@ impl<L: Link> EpochMigrator<L> {
     fn take(&mut self, island: &mut Island, problem: &dyn Problem, arrivals: Vec<Arrival>) -> Result<(), LoopError> {
         self.status.migrants_rejected += self.link.take_rejected();
         for a in arrivals {
-            let migrants: Vec<Migrant> = a.genomes.into_iter().map(|g| Individual::evaluated(problem, g)).collect();
+            let migrants = island.evaluate_arrivals(problem, a.genomes);
             let objective = migrants.iter().map(|m| m.evaluation.objective).fold(f64::INFINITY, f64::min);
             let stats = island.immigrate(&migrants, &self.migration.replacement);
             self.status.migrants_in += stats.accepted as u64;

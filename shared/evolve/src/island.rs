@@ -283,6 +283,13 @@ impl Island {
         chosen.into_iter().map(|i| self.population.member(i).clone()).collect()
     }
 
+    /// Evaluates genomes another island sent (an island trusts no objective it is
+    /// sent); the evaluations count among this island's.
+    pub fn evaluate_arrivals(&mut self, problem: &dyn Problem, genomes: Vec<Vec<f64>>) -> Vec<Migrant> {
+        self.evaluations += genomes.len() as u64;
+        genomes.into_iter().map(|g| Individual::evaluated(problem, g)).collect()
+    }
+
     /// Takes immigrants by `replacement`. Malformed ones are rejected and counted
     /// first; well-formed ones are trusted as evaluated (nothing is re-evaluated).
     pub fn immigrate(&mut self, migrants: &[Migrant], replacement: &Replacement) -> ImmigrationStats {

@@ -1,0 +1,234 @@
+//! A user-defined problem (pygmo's UDP convention) on the same islands: a Python object
+//! with `fitness(x)` and `get_bounds()`, and optionally `get_nec()`/`get_nic()` (the
+//! fitness vector is then `[f, ec…, ic…]`, equality constraints `ec = 0`, inequality
+//! constraints `ic ≤ 0`) and `c_tol` (the constraints' tolerance, 0 by default). The
+//! islands evolve genomes in `[0, 1]^d`; each call maps them onto the bounds and takes the
+//! GIL only around `fitness`.
+
+use std::sync::{Arc, Mutex};
+
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use skyisles::embed::{self, Method};
+use skyisles_evolve::{ArchipelagoConfig, Evaluation, Glimpse, Problem, StopReason, Watch, evolve_watched};
+
+use crate::{run_error, watched};
+
+/// The Python problem and what its calls need.
+struct PyProblem {
+    udp: Py<PyAny>,
+    lower: Vec<f64>,
+    width: Vec<f64>,
+    equalities: usize,
+    inequalities: usize,
+    tolerance: f64,
+    /// numpy.asarray, so `fitness` gets an array as pygmo's UDPs do.
+    asarray: Py<PyAny>,
+    /// The first exception `fitness` raised (the run is interrupted then).
+    failure: Mutex<Option<PyErr>>,
+    watch: Arc<Watch>,
+}
+
+fn count(udp: &Bound<'_, PyAny>, method: &str) -> PyResult<usize> {
+    if !udp.hasattr(method)? {
+        return Ok(0);
+    }
+    udp.call_method0(method)?
+        .extract::<usize>()
+        .map_err(|_| PyValueError::new_err(format!("{method}(): must return a count")))
+}
+
+impl PyProblem {
+    fn new(py: Python<'_>, udp: Py<PyAny>, watch: Arc<Watch>) -> PyResult<Self> {
+        let bound = udp.bind(py);
+        if !bound.hasattr("fitness")? {
+            return Err(PyValueError::new_err("problem: a user-defined problem needs a fitness(x) method"));
+        }
+        let bounds = if bound.hasattr("get_bounds")? {
+            bound.call_method0("get_bounds")?
+        } else if bound.hasattr("bounds")? {
+            let b = bound.getattr("bounds")?;
+            if b.is_callable() { b.call0()? } else { b }
+        } else {
+            return Err(PyValueError::new_err("problem: a user-defined problem needs get_bounds() (or bounds)"));
+        };
+        let (lower, upper): (Vec<f64>, Vec<f64>) = bounds
+            .extract()
+            .map_err(|_| PyValueError::new_err("get_bounds(): must return (lower, upper), two sequences of numbers"))?;
+        if lower.is_empty() || lower.len() != upper.len() {
+            return Err(PyValueError::new_err(format!(
+                "get_bounds(): lower has {} entries, upper {}; they must be as many, at least one",
+                lower.len(),
+                upper.len()
+            )));
+        }
+        if let Some(i) =
+            (0..lower.len()).find(|&i| !(lower[i].is_finite() && upper[i].is_finite() && lower[i] <= upper[i]))
+        {
+            return Err(PyValueError::new_err(format!(
+                "get_bounds(): bound {i} is [{}, {}]; bounds must be finite with lower ≤ upper",
+                lower[i], upper[i]
+            )));
+        }
+        let tolerance = if bound.hasattr("c_tol")? {
+            let t: f64 =
+                bound.getattr("c_tol")?.extract().map_err(|_| PyValueError::new_err("c_tol: must be a number"))?;
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(PyValueError::new_err(format!("c_tol: {t} must be a finite number ≥ 0")));
+            }
+            t
+        } else {
+            0.0
+        };
+        let width = lower.iter().zip(&upper).map(|(l, u)| u - l).collect();
+        Ok(Self {
+            equalities: count(bound, "get_nec")?,
+            inequalities: count(bound, "get_nic")?,
+            asarray: py.import("numpy")?.getattr("asarray")?.unbind(),
+            udp,
+            lower,
+            width,
+            tolerance,
+            failure: Mutex::new(None),
+            watch,
+        })
+    }
+
+    fn point(&self, genome: &[f64]) -> Vec<f64> {
+        genome.iter().zip(self.lower.iter().zip(&self.width)).map(|(g, (l, w))| l + g * w).collect()
+    }
+
+    fn call(&self, py: Python<'_>, genome: &[f64]) -> PyResult<Evaluation> {
+        let x = self.asarray.call1(py, (self.point(genome),))?;
+        let answer = self.udp.call_method1(py, "fitness", (x,))?;
+        let answer = answer.bind(py);
+        let values: Vec<f64> = match answer.extract::<f64>() {
+            Ok(f) => vec![f],
+            Err(_) => answer
+                .extract()
+                .map_err(|_| PyValueError::new_err("fitness(x): must return a number or a sequence of numbers"))?,
+        };
+        let want = 1 + self.equalities + self.inequalities;
+        if values.len() != want {
+            return Err(PyValueError::new_err(format!(
+                "fitness(x): returned {} values, expected {want} (1 objective, {} equality and {} inequality constraints)",
+                values.len(),
+                self.equalities,
+                self.inequalities
+            )));
+        }
+        let (ec, ic) = values[1..].split_at(self.equalities);
+        let violation: f64 = ec.iter().map(|c| (c.abs() - self.tolerance).max(0.0)).sum::<f64>()
+            + ic.iter().map(|c| (c - self.tolerance).max(0.0)).sum::<f64>();
+        let objective = values[0];
+        let feasible = violation == 0.0;
+        Ok(Evaluation {
+            objective,
+            violation,
+            feasible,
+            fitness: if feasible { objective } else { objective + violation },
+        })
+    }
+}
+
+impl Problem for PyProblem {
+    fn dimension(&self) -> usize {
+        self.lower.len()
+    }
+
+    fn evaluate(&self, genome: &[f64]) -> Evaluation {
+        Python::attach(|py| {
+            self.call(py, genome).unwrap_or_else(|e| {
+                let mut failure = self.failure.lock().unwrap_or_else(|p| p.into_inner());
+                failure.get_or_insert(e);
+                self.watch.interrupt();
+                Evaluation {
+                    objective: f64::INFINITY,
+                    violation: f64::INFINITY,
+                    feasible: false,
+                    fitness: f64::INFINITY,
+                }
+            })
+        })
+    }
+}
+
+/// Optimizes a user-defined problem with the islands of `skyisles run FLAGS` (`--target`
+/// is the objective value to reach). Returns the result as JSON and the progress rows
+/// (generation, best objective, feasible, evaluations).
+#[pyfunction]
+#[pyo3(signature = (problem, flags, callback=None))]
+pub fn optimize_problem(
+    py: Python<'_>,
+    problem: Py<PyAny>,
+    flags: Vec<String>,
+    callback: Option<Py<PyAny>>,
+) -> PyResult<(String, Vec<(u64, f64, bool, u64)>)> {
+    let watch = Arc::new(Watch::default());
+    let problem = Arc::new(PyProblem::new(py, problem, Arc::clone(&watch))?);
+    let config = embed::run_config(&flags, problem.dimension()).map_err(run_error)?;
+    if config.method != Method::Islands {
+        return Err(PyValueError::new_err(format!(
+            "--algorithm {}: a user-defined problem runs on islands",
+            config.method.name()
+        )));
+    }
+    let mut stop = config.stop.clone();
+    // The flag is in Mbit delivered (maximized); here it is the objective (minimized).
+    stop.target = stop.target.map(|t| -t);
+    let archipelago = ArchipelagoConfig {
+        islands: config.islands.clone(),
+        migration: config.migration.clone(),
+        stop,
+        seed: config.seed,
+    };
+    let job = {
+        let (problem, watch) = (Arc::clone(&problem), Arc::clone(&watch));
+        move || evolve_watched(problem.as_ref(), &archipelago, &watch)
+    };
+    let progress = |g: &Glimpse| {
+        let best = g.best.map_or(f64::INFINITY, |s| s.value);
+        let feasible = g.best.is_some_and(|s| !s.infeasible);
+        (g.generation, if feasible { best } else { f64::NAN }, feasible, g.evaluations)
+    };
+    let outcome = watched(py, &watch, callback, progress, job)?;
+    if let Some(e) = problem.failure.lock().unwrap_or_else(|p| p.into_inner()).take() {
+        return Err(e);
+    }
+    let outcome = outcome.map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let best = &outcome.best;
+    let result = serde_json::json!({
+        "x": problem.point(&best.genome),
+        "f": best.evaluation.objective,
+        "feasible": best.evaluation.feasible,
+        "violation": best.evaluation.violation,
+        "stop_reason": outcome.stop.to_string(),
+        "interrupted": outcome.stop == StopReason::Interrupted,
+        "seed": config.seed,
+        "generations": outcome.trace.last().map_or(0, |g| g.generation),
+        "evaluations": outcome.islands.iter().map(|i| i.evaluations).sum::<u64>(),
+        "wall_time_s": outcome.elapsed.as_secs_f64(),
+        "islands": outcome.islands.iter().enumerate().map(|(id, i)| serde_json::json!({
+            "id": id,
+            "algorithm": config.algorithm_of(id as u32),
+            "generations": i.generations,
+            "evaluations": i.evaluations,
+            "f": i.best.evaluation.objective,
+            "feasible": i.best.evaluation.feasible,
+        })).collect::<Vec<_>>(),
+    });
+    let rows = outcome
+        .trace
+        .iter()
+        .map(|g| {
+            let feasible = g.best.is_some_and(|s| !s.infeasible);
+            (
+                g.generation,
+                if feasible { g.best.map_or(f64::NAN, |s| s.value) } else { f64::NAN },
+                feasible,
+                g.evaluations,
+            )
+        })
+        .collect();
+    Ok((result.to_string(), rows))
+}
