@@ -20,8 +20,10 @@ import json
 import math
 import os
 import shutil
+import signal
 import sys
 import tempfile
+import weakref
 from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
@@ -40,6 +42,8 @@ __all__ = [
     "optimize",
     "bcd",
     "run",
+    "start",
+    "Run",
     "__version__",
 ]
 
@@ -379,7 +383,63 @@ def _history_csv(path: str) -> List[tuple]:
     return [(g, *by_generation[g]) for g in sorted(by_generation)]
 
 
-def run(
+class Run:
+    """A ``skyisles run`` in its own processes (:func:`start`): a coordinator and one worker
+    process per island. They end with the thread that started them however it ends, and
+    with this handle: garbage-collecting it stops the run (SIGTERM: the workers stop)."""
+
+    def __init__(self, argv: List[str], folder: str, scratch: str, keep: bool) -> None:
+        self._folder = folder
+        self._keep = keep
+        self._process = _skyisles.Process(argv)
+        # Once the handle is gone: stop the run (the native handle's drop), then remove
+        # the temporary folder. A reference to the native handle keeps it alive until then.
+        self._cleanup = weakref.finalize(self, _finish, self._process, scratch)
+
+    @property
+    def out(self) -> Optional[str]:
+        """The output folder when ``out`` was given (else a temporary one, removed)."""
+        return self._folder if self._keep else None
+
+    @property
+    def pid(self) -> int:
+        """The coordinator's process id."""
+        return self._process.pid
+
+    def done(self) -> bool:
+        """Whether the run has ended."""
+        return self._process.poll() is not None
+
+    def stop(self) -> None:
+        """Stops the run as Ctrl-C would: the workers stop, the best so far is the result."""
+        self._process.send_signal(signal.SIGINT)
+
+    def wait(self, timeout: Optional[float] = None) -> Optional[Result]:
+        """Waits for the run and returns its result (None if ``timeout`` seconds pass first).
+        Ctrl-C meanwhile stops the run and returns the best so far (``interrupted``)."""
+        code = self._process.wait(timeout)
+        if code is None:
+            return None
+        result_path = os.path.join(self._folder, "result.json")
+        if not os.path.exists(result_path):
+            raise RuntimeError(f"skyisles run exited with {code} and wrote no result (see the messages above)")
+        with open(result_path, encoding="utf-8") as f:
+            result_json = f.read()
+        history = os.path.join(self._folder, "history.csv")
+        result = Result(result_json, _history_csv(history) if os.path.exists(history) else [])
+        result.out = self.out
+        self._cleanup()
+        return result
+
+
+def _finish(process: Any, scratch: str) -> None:
+    process.send_signal(signal.SIGTERM)
+    # A run ends within a generation of its stop; its temporary folder goes after it.
+    process.wait(10.0)
+    shutil.rmtree(scratch, ignore_errors=True)
+
+
+def start(
     scenario: Scenario,
     islands: Optional[str] = None,
     *,
@@ -401,37 +461,36 @@ def run(
     replace: Optional[str] = None,
     sync: bool = True,
     polish: bool = True,
-) -> Result:
+) -> Run:
+    """Starts ``skyisles run`` on ``scenario`` in its own processes and returns at once;
+    see :func:`run`."""
+    flags = _run_flags(**{k: v for k, v in locals().items() if k not in ("scenario", "out")})
+    scratch = tempfile.mkdtemp(prefix="skyisles-run-")
+    folder = os.fspath(out) if out is not None else os.path.join(scratch, "out")
+    if scenario.source.startswith("preset ") and " " not in scenario.source[len("preset ") :]:
+        where = ["--preset", scenario.source[len("preset ") :]]
+    else:
+        where = ["--scenario", os.path.join(scratch, "scenario.toml")]
+        with open(where[1], "w", encoding="utf-8") as f:
+            f.write(scenario.to_toml())
+    argv = [sys.executable, "-m", "skyisles", "run", "--quiet", *where, "--out", folder, *flags]
+    try:
+        return Run(argv, folder, scratch, out is not None)
+    except BaseException:
+        shutil.rmtree(scratch, ignore_errors=True)
+        raise
+
+
+def run(scenario: Scenario, islands: Optional[str] = None, **options: Any) -> Result:
     """Optimizes ``scenario`` as ``skyisles run`` does: a coordinator process and one worker
-    process per island, migrants through shared memory. The arguments are :func:`optimize`'s;
-    ``out`` keeps the run's output folder (``result.json``, ``history.csv``, …), otherwise
-    it is a temporary folder removed once read.
+    process per island, migrants through shared memory. The arguments are :func:`optimize`'s
+    (but ``callback``); ``out`` keeps the run's output folder (``result.json``,
+    ``history.csv``, …), otherwise it is a temporary folder removed once read.
 
     The processes are ``python -m skyisles`` with this interpreter; they end with the
     thread that called ``run`` however it ends. Ctrl-C stops the run as in a terminal: the
     workers stop, the best so far is returned with ``interrupted`` set.
     """
-    flags = _run_flags(**{k: v for k, v in locals().items() if k not in ("scenario", "out")})
-    scratch = tempfile.mkdtemp(prefix="skyisles-run-")
-    try:
-        folder = os.fspath(out) if out is not None else os.path.join(scratch, "out")
-        if scenario.source.startswith("preset ") and " " not in scenario.source[len("preset ") :]:
-            where = ["--preset", scenario.source[len("preset ") :]]
-        else:
-            where = ["--scenario", os.path.join(scratch, "scenario.toml")]
-            with open(where[1], "w", encoding="utf-8") as f:
-                f.write(scenario.to_toml())
-        argv = [sys.executable, "-m", "skyisles", "run", "--quiet", *where, "--out", folder, *flags]
-        code = _skyisles.run_command(argv)
-        result_path = os.path.join(folder, "result.json")
-        if not os.path.exists(result_path):
-            raise RuntimeError(f"skyisles run exited with {code} and wrote no result (see the messages above)")
-        with open(result_path, encoding="utf-8") as f:
-            result_json = f.read()
-        history = os.path.join(folder, "history.csv")
-        rows = _history_csv(history) if os.path.exists(history) else []
-        result = Result(result_json, rows)
-        result.out = folder if out is not None else None
-        return result
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
+    result = start(scenario, islands, **options).wait()
+    assert result is not None
+    return result

@@ -14,6 +14,7 @@ use pyo3::prelude::*;
 use skyisles::embed::{self, Finished, InputError, Method, Progress};
 use skyisles_evolve::{Glimpse, Watch};
 
+mod process;
 mod udp;
 use skyisles_model::{Model, Scenario as ModelScenario, ScenarioBuilder, ScenarioErrors, Solution};
 
@@ -268,53 +269,11 @@ fn main(py: Python<'_>, args: Vec<String>, launcher: Vec<String>) -> PyResult<u8
     Ok((0..=u8::MAX).find(|&n| std::process::ExitCode::from(n) == code).unwrap_or(1))
 }
 
-/// Runs `argv` (a `skyisles` command line) as a child process that dies with the thread
-/// that started it, and waits for it without the GIL. Ctrl-C (or a callback's
-/// interruption) sends it SIGINT, as a terminal would: a run stops its workers and
-/// writes its results; a second Ctrl-C kills it. Returns its exit code (128 + signal
-/// when a signal ended it).
-#[pyfunction]
-fn run_command(py: Python<'_>, argv: Vec<String>) -> PyResult<i32> {
-    use std::os::unix::process::ExitStatusExt;
-    let Some((program, args)) = argv.split_first() else {
-        return Err(PyValueError::new_err("argv: the program is missing"));
-    };
-    let mut cmd = std::process::Command::new(program);
-    // Its stdout (a `--quiet` run's folder) is the caller's business; messages go on stderr.
-    cmd.args(args).stdin(std::process::Stdio::null()).stdout(std::process::Stdio::null());
-    embed::die_with_parent(&mut cmd);
-    let mut child = cmd.spawn().map_err(|e| PyRuntimeError::new_err(format!("cannot start {program}: {e}")))?;
-    let pid = child.id() as i32;
-    let mut interrupts = 0;
-    loop {
-        match child.try_wait() {
-            Ok(Some(status)) => return Ok(status.code().unwrap_or_else(|| 128 + status.signal().unwrap_or(0))),
-            Ok(None) => {}
-            Err(e) => return Err(PyRuntimeError::new_err(format!("waiting for {program}: {e}"))),
-        }
-        py.detach(|| std::thread::sleep(POLL));
-        if let Err(e) = py.check_signals() {
-            if !e.is_instance_of::<PyKeyboardInterrupt>(py) {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err(e);
-            }
-            interrupts += 1;
-            let signal = if interrupts == 1 { libc::SIGINT } else { libc::SIGKILL };
-            // SAFETY: kill(2) on our own child's pid, which it keeps until it is waited for.
-            #[allow(unsafe_code)]
-            unsafe {
-                libc::kill(pid, signal);
-            }
-        }
-    }
-}
-
 /// The native module.
 #[pymodule]
 mod _skyisles {
     #[pymodule_export]
-    use super::{PyScenario, bcd, evaluate, main, optimize, run_command, udp::optimize_problem};
+    use super::{PyScenario, bcd, evaluate, main, optimize, process::Process, udp::optimize_problem};
 
     #[pymodule_init]
     fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {

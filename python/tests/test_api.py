@@ -178,6 +178,16 @@ def processes_naming(text: str) -> list:
     return found
 
 
+def recording(out: Path) -> bool:
+    """Whether both workers of the run writing `out` are up and have recorded generations."""
+
+    def island(i: int) -> bool:
+        folder = out / "islands" / f"island-{i}"
+        return folder.is_dir() and any(f.stat().st_size > 0 for f in folder.iterdir())
+
+    return len(processes_naming(str(out / "islands" / "plan.json"))) >= 2 and island(0) and island(1)
+
+
 def start_long_run(out: Path) -> subprocess.Popen:
     script = textwrap.dedent(
         f"""
@@ -188,13 +198,8 @@ def start_long_run(out: Path) -> subprocess.Popen:
         """
     )
     child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
-    # Wait until both workers are up and have recorded generations.
-    def recording(island: int) -> bool:
-        folder = out / "islands" / f"island-{island}"
-        return folder.is_dir() and any(f.stat().st_size > 0 for f in folder.iterdir())
-
     for _ in range(600):
-        if len(processes_naming(str(out / "islands" / "plan.json"))) >= 2 and recording(0) and recording(1):
+        if recording(out):
             return child
         if child.poll() is not None:
             pytest.fail(f"the run ended early with {child.returncode}")
@@ -301,3 +306,34 @@ def test_a_bad_problem_is_named():
 
     with pytest.raises(ValueError, match=r"returned 2 values, expected 1"):
         skyisles.optimize(Long(3), islands="ga:1", max_generations=5)
+
+
+def test_no_process_outlives_a_garbage_collected_run(tmp_path):
+    import gc
+
+    handle = skyisles.start(SEED, islands="ga:1,ipso:1", seed=1, out=tmp_path / "out", max_generations=1_000_000, stagnation=0)
+    pid = handle.pid
+    for _ in range(600):
+        if recording(tmp_path / "out"):
+            break
+        time.sleep(0.05)
+    assert not handle.done() and processes_naming(str(tmp_path / "out")), "the run is up"
+    del handle
+    gc.collect()
+    deadline = time.monotonic() + 20
+    while processes_naming(str(tmp_path / "out")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert processes_naming(str(tmp_path / "out")) == [], f"coordinator {pid} or its workers outlived the handle"
+
+
+def test_a_started_run_can_be_stopped_and_waited_for(tmp_path):
+    handle = skyisles.start(SEED, islands="ga:1,ipso:1", seed=1, out=tmp_path / "out", max_generations=1_000_000, stagnation=0)
+    assert handle.wait(timeout=0.2) is None and not handle.done()
+    for _ in range(600):
+        if recording(tmp_path / "out"):
+            break
+        time.sleep(0.05)
+    handle.stop()
+    r = handle.wait(timeout=60)
+    assert r is not None and r.interrupted and r.feasible and r.out == str(tmp_path / "out"), r
+    assert handle.done() and processes_naming(str(tmp_path / "out")) == []
