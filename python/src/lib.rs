@@ -141,7 +141,7 @@ fn evaluate(scenario: &PyScenario, waypoints: Vec<[f64; 2]>, delta: Vec<f64>) ->
 
 /// What a run hands back: the result's JSON and the progress rows
 /// (generation, best Mbit, feasible, evaluations).
-type Handed = (String, Vec<(u64, f64, bool, u64)>);
+pub(crate) type Handed = (String, Vec<(u64, f64, bool, u64)>);
 
 fn hand_over(finished: Finished) -> PyResult<Handed> {
     let json = serde_json::to_string(&finished.result).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;

@@ -163,7 +163,7 @@ pub fn optimize_problem(
     problem: Py<PyAny>,
     flags: Vec<String>,
     callback: Option<Py<PyAny>>,
-) -> PyResult<(String, Vec<(u64, f64, bool, u64)>)> {
+) -> PyResult<crate::Handed> {
     let watch = Arc::new(Watch::default());
     let problem = Arc::new(PyProblem::new(py, problem, Arc::clone(&watch))?);
     let config = embed::run_config(&flags, problem.dimension()).map_err(run_error)?;
