@@ -125,6 +125,18 @@ def test_a_callback_that_raises_stops_the_run_and_its_error_is_raised():
         skyisles.optimize(SEED, islands="ga:1", seed=3, max_generations=1_000_000, stagnation=0, population=30, callback=callback)
 
 
+def interrupt(child: subprocess.Popen) -> dict:
+    """Sends SIGINT to a script that prints its result as JSON, and reads the result."""
+    try:
+        child.send_signal(signal.SIGINT)
+        out, _ = child.communicate(timeout=60)
+    finally:
+        child.kill()
+        child.wait()
+    assert child.returncode == 0
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def test_ctrl_c_stops_optimize_and_returns_the_best_so_far(tmp_path):
     script = textwrap.dedent(
         """
@@ -141,15 +153,8 @@ def test_ctrl_c_stops_optimize_and_returns_the_best_so_far(tmp_path):
         """
     )
     child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
-    try:
-        assert child.stdout.readline().strip() == "ready"
-        child.send_signal(signal.SIGINT)
-        out, _ = child.communicate(timeout=60)
-    finally:
-        child.kill()
-        child.wait()
-    assert child.returncode == 0
-    r = json.loads(out.strip().splitlines()[-1])
+    assert child.stdout.readline().strip() == "ready"
+    r = interrupt(child)
     assert r["interrupted"] and 20 <= r["generations"] < 1_000_000 and r["feasible"] and r["mbit"] > 0
 
 
@@ -209,15 +214,7 @@ def start_long_run(out: Path) -> subprocess.Popen:
 
 
 def test_ctrl_c_stops_run_and_returns_the_best_so_far(tmp_path):
-    child = start_long_run(tmp_path / "out")
-    try:
-        child.send_signal(signal.SIGINT)
-        out, _ = child.communicate(timeout=60)
-    finally:
-        child.kill()
-        child.wait()
-    assert child.returncode == 0
-    r = json.loads(out.strip().splitlines()[-1])
+    r = interrupt(start_long_run(tmp_path / "out"))
     assert r["interrupted"] and r["feasible"] and r["generations"] < 1_000_000
     assert processes_naming(str(tmp_path / "out")) == []
 
