@@ -51,9 +51,10 @@
 //! 10.1109/CEC.2002.1004493). [`PsoConfig::seed_baseline`] is the earlier straw man:
 //! the same inertia form with unbounded velocities, v_0 = 0, positions clamped.
 //!
-//! Velocities that decay below the smallest normal float are set to zero, in the
-//! algorithm itself (deterministic and portable, unlike the CPU's flush-to-zero mode):
-//! a converged swarm otherwise spends much of its time on subnormal arithmetic.
+//! Velocities that decay below the smallest normal float ([`VELOCITY_FLOOR`]) are set
+//! to zero, in the algorithm itself (deterministic and portable, unlike the CPU's
+//! flush-to-zero mode): a converged swarm otherwise spends much of its time on
+//! subnormal arithmetic, which moves no position.
 //!
 //! Migration: an immigrant that replaces a particle becomes its position and its
 //! personal best, and the particle's velocity is reset to zero (v_0 = 0, as for a
@@ -71,6 +72,24 @@ use crate::ga::check_rate;
 use crate::limits::MAX_POPULATION;
 use crate::operators::clamp_unit;
 use crate::problem::{ConstraintHandling, Evaluation, Individual, Problem};
+
+/// The smallest velocity component a swarm keeps: a component of smaller magnitude
+/// becomes exactly 0 ([`flush_velocity`]).
+///
+/// It is `f64::MIN_POSITIVE` (2⁻¹⁰²², the smallest normal float), so exactly the
+/// subnormal components are flushed, and none of them could move a position: for a
+/// position x ≥ 2⁻⁹⁶⁸ (≈ 4·10⁻²⁹²) the floats next to x, above and below, are at least
+/// 2 · 2⁻¹⁰²² away, so x + v rounds to x with or without the flush. Only a gene within
+/// 2⁻⁹⁶⁸ of the lower bound can come out different, and then by less than 2⁻¹⁰²²; the next
+/// velocity w v + … likewise differs by less than w · 2⁻¹⁰²². A floor relative to the
+/// position (half its ulp) would also drop the normal velocities too small to move it,
+/// but those cost no more than any other float: the subnormal ones are what is slow.
+pub(crate) const VELOCITY_FLOOR: f64 = f64::MIN_POSITIVE;
+
+/// `v`, or 0 when |v| < [`VELOCITY_FLOOR`] (a subnormal velocity component).
+fn flush_velocity(v: f64) -> f64 {
+    if v.abs() < VELOCITY_FLOOR { 0.0 } else { v }
+}
 
 /// Parameters of IPSO, with the seed's defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -530,7 +549,9 @@ impl Swarm {
                 // Nothing is drawn for v_0 = 0, so the seed's stream is unchanged.
                 let velocity = match params.initial_velocity {
                     InitialVelocity::Zero => vec![0.0; d],
-                    InitialVelocity::Uniform => (0..d).map(|_| vmax * (2.0 * rng.random::<f64>() - 1.0)).collect(),
+                    InitialVelocity::Uniform => {
+                        (0..d).map(|_| flush_velocity(vmax * (2.0 * rng.random::<f64>() - 1.0))).collect()
+                    }
                 };
                 Particle { position: best.genome.clone(), velocity, current: best.evaluation, best }
             })
@@ -658,9 +679,8 @@ impl Population for Swarm {
                 let next = w * *v + params.c1 * r1 * (pbest - *x) + params.c2 * r2 * (lbest - *x);
                 let next = if params.chi == 1.0 { next } else { params.chi * next };
                 // A velocity that has decayed below the normal range is zero: subnormal
-                // arithmetic is slow on every CPU, and the step it makes is nothing.
-                let next = next.clamp(-vmax, vmax);
-                *v = if next.abs() < f64::MIN_POSITIVE { 0.0 } else { next };
+                // arithmetic is slow, and the step it makes is nothing (VELOCITY_FLOOR).
+                *v = flush_velocity(next.clamp(-vmax, vmax));
                 *x += *v;
                 if params.at_bound == AtBound::Stop && !(0.0..=1.0).contains(x) {
                     *x = x.clamp(0.0, 1.0);
@@ -913,22 +933,65 @@ mod tests {
         assert_eq!(d.neighbourhood, Neighbourhood::Global, "docs/model.md R7: the global-best PSO");
     }
 
+    /// Swarms whose velocities decay geometrically once they have converged (the
+    /// standard PSO, its unbounded straw man, IPSO without mutation down to w = 0.1)
+    /// never hold a subnormal velocity component; without the flush they do within a
+    /// few thousand generations.
     #[test]
     fn a_converged_swarm_holds_no_subnormal_velocities() {
         use crate::benchmarks::{Benchmark, TestFunction};
-        use crate::island::{Island, IslandConfig};
-        use crate::registry::AlgorithmConfig;
         let p = Benchmark::new(TestFunction::Sphere, 4);
-        let mut config = AlgorithmConfig::by_name("pso").unwrap();
-        config.set_population(10);
-        let mut island = Island::new(&p, IslandConfig::with_algorithm(config), 3, 0).unwrap();
-        for _ in 0..4000 {
-            island.step(&p);
+        let ipso = IpsoConfig { population: 10, mutation_rate: 0.0, horizon: 500, ..IpsoConfig::default() };
+        let swarms = [
+            ("pso", PsoConfig { population: 10, ..PsoConfig::default() }.params()),
+            ("seed-baseline", PsoConfig { population: 10, ..PsoConfig::seed_baseline() }.params()),
+            ("ipso", ipso.params()),
+        ];
+        let (mut subnormal, mut moving) = (Vec::new(), Vec::new());
+        for (name, params) in swarms {
+            let ctx = StepContext { handling: ConstraintHandling::Paper, repair: false, generation: 0 };
+            let mut rng = Pcg64::seed_from_u64(3);
+            let mut swarm = Swarm::init(params, &p, &ctx, &mut rng);
+            for g in 0..4000 {
+                swarm.step(&p, &StepContext { generation: g, ..ctx }, &mut rng);
+                let velocities = || swarm.state.particles.iter().flat_map(|q| q.velocity.iter());
+                if let Some(v) = velocities().find(|v| v.is_subnormal()) {
+                    subnormal.push(format!("{name}: {v:e} at generation {g}"));
+                    break;
+                }
+            }
+            if swarm.state.particles.iter().flat_map(|q| q.velocity.iter()).all(|v| *v != 0.0) {
+                moving.push(name);
+            }
         }
-        let swarm = island.population().as_any().downcast_ref::<Swarm>().unwrap();
-        let velocities = || swarm.state.particles.iter().flat_map(|q| q.velocity.iter());
-        assert!(velocities().all(|v| *v == 0.0 || v.abs() >= f64::MIN_POSITIVE));
-        assert!(velocities().any(|v| *v == 0.0), "the swarm has converged");
+        assert!(subnormal.is_empty(), "subnormal velocity components: {subnormal:?}");
+        assert!(moving.is_empty(), "swarms with no zero velocity component, not converged: {moving:?}");
+    }
+
+    /// The floor flushes exactly the subnormals, and a flushed component could not
+    /// have moved a position of at least 2⁻⁹⁶⁸; the bound is tight (at 2⁻⁹⁶⁹ a
+    /// subnormal step down rounds to the float below).
+    #[test]
+    fn the_velocity_floor_flushes_only_steps_that_move_nothing() {
+        let tiny = f64::from_bits(1);
+        let largest_subnormal = f64::MIN_POSITIVE - tiny;
+        assert!(largest_subnormal.is_subnormal());
+        for v in [tiny, largest_subnormal, 1e-310, -tiny, -largest_subnormal, -0.0] {
+            assert_eq!(flush_velocity(v).to_bits(), 0, "{v:e} becomes +0");
+        }
+        for v in [f64::MIN_POSITIVE, -f64::MIN_POSITIVE, 1e-300, 0.5, -0.25] {
+            assert_eq!(flush_velocity(v), v);
+        }
+        let lowest = 2f64.powi(-968);
+        let mut rng = Pcg64::seed_from_u64(8);
+        let positions = (0..2000).map(|_| rng.random::<f64>()).chain([lowest, 1.5 * lowest, 1e-200, 1.0]);
+        for x in positions.collect::<Vec<_>>() {
+            for v in [tiny, largest_subnormal, -tiny, -largest_subnormal, 3e-309, -3e-309] {
+                assert_eq!(x + v, x, "x = {x:e}, v = {v:e}");
+            }
+        }
+        let below = 2f64.powi(-969);
+        assert_ne!(below - largest_subnormal, below);
     }
 
     #[test]
