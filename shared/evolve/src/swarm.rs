@@ -51,10 +51,10 @@
 //! 10.1109/CEC.2002.1004493). [`PsoConfig::seed_baseline`] is the earlier straw man:
 //! the same inertia form with unbounded velocities, v_0 = 0, positions clamped.
 //!
-//! Velocities that decay below the smallest normal float ([`VELOCITY_FLOOR`]) are set
+//! Velocities that decay below the smallest normal float (`VELOCITY_FLOOR`) are set
 //! to zero, in the algorithm itself (deterministic and portable, unlike the CPU's
-//! flush-to-zero mode): a converged swarm otherwise spends much of its time on
-//! subnormal arithmetic, which moves no position.
+//! flush-to-zero mode): a converged swarm would otherwise compute with subnormal
+//! floats, which is slow and moves no position.
 //!
 //! Migration: an immigrant that replaces a particle becomes its position and its
 //! personal best, and the particle's velocity is reset to zero (v_0 = 0, as for a
