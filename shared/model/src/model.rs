@@ -201,6 +201,20 @@ impl Acc {
     }
 }
 
+/// What the exact split needs of slot i ([`Model::slots_extremes`]): its bits and flight
+/// energy at δ = 1, and its harvest at δ = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Extremes {
+    /// D_u^i at δ = 1 [bit].
+    pub bits_u: f64,
+    /// D_d^i at δ = 1 [bit].
+    pub bits_d: f64,
+    /// E_f^i [J].
+    pub e_fly: f64,
+    /// E_h^i at δ = 0 [J].
+    pub harvest: f64,
+}
+
 /// Slots evaluated together by [`Model::fitness`]: short enough to live on the stack,
 /// long enough for the compiler to vectorize the per-slot arithmetic across them.
 const LANES: usize = 8;
@@ -456,16 +470,94 @@ impl Model {
         self.harvest * (1.0 - delta) * gain_su
     }
 
-    /// Slot i at δ = 1 and its harvest E_h^i at δ = 0, with the batch's fast forms where
-    /// they apply, as [`Model::fitness`] computes them (for [`crate::split`]).
-    #[inline(always)]
-    pub(crate) fn slot_extremes(&self, from: [f64; 2], to: [f64; 2]) -> (Slot, f64) {
+    /// Slot i's [`Extremes`] one slot at a time: what [`Model::slots_extremes`] must
+    /// equal bit for bit (a test holds it to it).
+    #[cfg(test)]
+    pub(crate) fn slot_extremes(&self, from: [f64; 2], to: [f64; 2]) -> Extremes {
         let (mut s, outside) =
             self.slot_with(from, to, 1.0, bessel::j0_series, |snr| self.bits_per_rate * fastmath::ln(1.0 + snr));
         if outside {
             s = self.slot(from, to, 1.0);
         }
-        (s, self.harvest_with(self.path_gain(self.dist_sq(from, self.gbs)), 0.0))
+        let harvest = self.harvest_with(self.path_gain(self.dist_sq(from, self.gbs)), 0.0);
+        Extremes { bits_u: s.bits_u, bits_d: s.bits_d, e_fly: s.e_fly, harvest }
+    }
+
+    /// E_b + E_c at δ = 1 [J]: the circuit energy of a slot spent backscattering.
+    pub(crate) fn circuit_at_one(&self) -> f64 {
+        self.e_back + self.e_cache
+    }
+
+    /// Each slot `i` of `0..N` along `waypoint(0..=N)` at δ = 1 and its harvest E_h^i at
+    /// δ = 0 (for [`crate::split`]), with the fast forms where they apply, batched and
+    /// vectorized as [`Model::fitness`] is: `each(i, extremes)` in slot order.
+    pub(crate) fn slots_extremes<W, E>(&self, waypoint: W, mut each: E)
+    where
+        W: Fn(usize) -> [f64; 2],
+        E: FnMut(usize, &Extremes),
+    {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            #[allow(unsafe_code)]
+            unsafe {
+                self.slots_extremes_avx2(&waypoint, &mut each)
+            };
+            return;
+        }
+        self.slots_extremes_batched(&waypoint, &mut each);
+    }
+
+    /// [`Model::slots_extremes_batched`] compiled for AVX2 (no fused multiply-adds).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn slots_extremes_avx2<W, E>(&self, waypoint: &W, each: &mut E)
+    where
+        W: Fn(usize) -> [f64; 2],
+        E: FnMut(usize, &Extremes),
+    {
+        self.slots_extremes_batched(waypoint, each);
+    }
+
+    #[inline(always)]
+    fn slots_extremes_batched<W, E>(&self, waypoint: &W, each: &mut E)
+    where
+        W: Fn(usize) -> [f64; 2],
+        E: FnMut(usize, &Extremes),
+    {
+        let mut first = 0;
+        while first < self.n {
+            let len = LANES.min(self.n - first);
+            // Lanes past the end repeat the last slot.
+            let from: [[f64; 2]; LANES] = std::array::from_fn(|k| waypoint(first + k.min(len - 1)));
+            let to: [[f64; 2]; LANES] = std::array::from_fn(|k| waypoint(first + k.min(len - 1) + 1));
+            let mut lanes = Lanes::default();
+            let mut harvest = [0.0; LANES];
+            // Branch-free per-slot arithmetic, vectorizable across the lanes.
+            for k in 0..LANES {
+                let (s, outside) = self.slot_with(from[k], to[k], 1.0, bessel::j0_series, |snr| {
+                    self.bits_per_rate * fastmath::ln(1.0 + snr)
+                });
+                lanes.set(k, &s);
+                lanes.exact[k] = if outside { 1.0 } else { 0.0 };
+                harvest[k] = self.harvest_with(self.path_gain(self.dist_sq(from[k], self.gbs)), 0.0);
+            }
+            for k in 0..len {
+                let at_one = if lanes.exact[k] != 0.0 {
+                    let s = self.slot(from[k], to[k], 1.0);
+                    Extremes { bits_u: s.bits_u, bits_d: s.bits_d, e_fly: s.e_fly, harvest: harvest[k] }
+                } else {
+                    Extremes {
+                        bits_u: lanes.bits_u[k],
+                        bits_d: lanes.bits_d[k],
+                        e_fly: lanes.e_fly[k],
+                        harvest: harvest[k],
+                    }
+                };
+                each(first + k, &at_one);
+            }
+            first += len;
+        }
     }
 
     /// τξ, the relay slack at δ = 0 [bit].

@@ -195,22 +195,17 @@ impl Model {
             bits_u: Vec::with_capacity(n),
             harvest: Vec::with_capacity(n),
             fly: Vec::with_capacity(n),
-            circuit: 0.0,
+            circuit: self.circuit_at_one(),
             relay_base: self.relay_base(),
             demand: self.demand(),
             energy: self.scenario().link.energy,
         };
-        let mut from = waypoint(0);
-        for i in 0..n {
-            let to = waypoint(i + 1);
-            let (s, harvest) = self.slot_extremes(from, to);
-            t.bits_d.push(s.bits_d);
-            t.bits_u.push(s.bits_u);
-            t.fly.push(s.e_fly);
-            t.harvest.push(harvest);
-            t.circuit = s.e_back + s.e_cache;
-            from = to;
-        }
+        self.slots_extremes(waypoint, |_, x| {
+            t.bits_d.push(x.bits_d);
+            t.bits_u.push(x.bits_u);
+            t.fly.push(x.e_fly);
+            t.harvest.push(x.harvest);
+        });
         t
     }
 }
@@ -467,6 +462,39 @@ mod tests {
     fn checked(m: &Model, w: &[[f64; 2]], delta: &[f64]) -> (f64, bool) {
         let f = m.fitness_of(&Solution { waypoints: w.to_vec(), delta: delta.to_vec() });
         (f.delivered_bits, f.feasible)
+    }
+
+    #[test]
+    fn batched_extremes_equal_one_slot_at_a_time_with_every_fallback() {
+        // N = 13 (not a multiple of the batch); fast speeds (J0 beyond its series) and
+        // tiny powers (SNR below the ln(1 + SNR) range) take the exact forms.
+        for sets in [
+            &["time.flight_s=6.5"][..],
+            &["time.flight_s=6.5", "geometry.v_max_mps=400", "power.p_u_w=1e-12", "power.p_s_w=1e-12"][..],
+            &["time.flight_s=6.5", "geometry.v_max_mps=300", "channel.doppler=\"j0\"", "channel.sampling_s=0.05"][..],
+        ] {
+            let m = model(sets);
+            let n = m.slots();
+            // A zig-zag that reaches every corner of the area and every speed.
+            let w: Vec<[f64; 2]> = (0..=n)
+                .map(|j| {
+                    let u = (j as f64 * 0.618_033_988_75).fract();
+                    let lo = m.genome_waypoint(&vec![0.0; m.genome_len()], 1);
+                    let hi = m.genome_waypoint(&vec![1.0; m.genome_len()], 1);
+                    [lo[0] + u * (hi[0] - lo[0]), lo[1] + (1.0 - u) * (hi[1] - lo[1])]
+                })
+                .collect();
+            let mut seen = 0;
+            m.slots_extremes(
+                |j| w[j],
+                |i, x| {
+                    assert_eq!(i, seen);
+                    assert_eq!(*x, m.slot_extremes(w[i], w[i + 1]), "{sets:?}, slot {i}");
+                    seen += 1;
+                },
+            );
+            assert_eq!(seen, n);
+        }
     }
 
     #[test]
