@@ -3,5 +3,6 @@
 mod cli;
 mod deploy;
 mod experiment;
+mod reproduction;
 mod run;
 mod shard;
