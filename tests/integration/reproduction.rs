@@ -101,7 +101,8 @@ fn the_committed_reproduction_covers_every_figure_completely() {
 
 #[test]
 fn the_table_reader_finds_rows_and_empty_cells() {
-    let text = "\n## figX: t\n\n| a | b |\n|---|---|\n| 1 | — |\n| 2 | 3 |\n\nprose\n\n| c |\n|---|\n| 4 |\n## figY: u\n";
+    let text =
+        "\n## figX: t\n\n| a | b |\n|---|---|\n| 1 | — |\n| 2 | 3 |\n\nprose\n\n| c |\n|---|\n| 4 |\n## figY: u\n";
     let s = section(text, "figX").expect("the section");
     assert!(!s.contains("figY"));
     let t = tables(s);

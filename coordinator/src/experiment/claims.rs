@@ -459,6 +459,29 @@ b = ["bcd-tran"]
     }
 
     #[test]
+    fn the_report_says_what_the_island_model_adds() {
+        let mut e = experiment();
+        let table = SummaryTable::of(&rows(&[
+            (Method::Ga, [10.0, 20.0, 30.0]),
+            (Method::Ipso, [12.0, 18.0, 24.0]),
+            (Method::BcdTran, [19.0; 3]),
+            (Method::Bcd, [21.0; 3]),
+            (Method::Islands, [21.0, 21.0, 21.0]),
+        ]));
+        let text = crate::experiment::report::section(&e, &table, &[], &[], &[]);
+        assert!(!text.contains("What the island model adds"), "not without the method: {text}");
+        e.methods.push(Method::Islands);
+        let text = crate::experiment::report::section(&e, &table, &[], &[], &[]);
+        // GA's mean (20) is the seed's best; 21 is +5 % over it, +10.53 % over Tran's, +0 % over ours.
+        assert!(
+            text.contains(
+                "21.000 Mbit, +5.00 % over GA (20.000), +10.53 % over BCD (Tran) (19.000), +0.00 % over BCD (ours) (21.000)"
+            ),
+            "{text}"
+        );
+    }
+
+    #[test]
     fn evidence_names_the_numbers_and_the_points() {
         let e = experiment();
         let table = SummaryTable::of(&rows(&[(Method::Ga, [10.0, 20.0, 30.0]), (Method::Ipso, [12.0, 18.0, 25.0])]));

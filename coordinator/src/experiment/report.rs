@@ -80,6 +80,9 @@ pub fn section(
         }
         let _ = writeln!(s);
     }
+    if let Some(line) = what_islands_add(experiment, table) {
+        let _ = writeln!(s, "{line}\n");
+    }
     if !verdicts.is_empty() {
         let _ = writeln!(s, "Claims of the seed:\n");
         for v in verdicts {
@@ -92,6 +95,40 @@ pub fn section(
         let _ = writeln!(s);
     }
     s
+}
+
+/// The island model's delivered data against the others', as means over the points
+/// where every method compared has results; None when the experiment has no `islands`.
+fn what_islands_add(experiment: &Experiment, table: &SummaryTable) -> Option<String> {
+    let methods = &experiment.methods;
+    if !methods.contains(&Method::Islands) {
+        return None;
+    }
+    let points = experiment.sweep.values.len();
+    let mean_of = |m: Method| -> Option<f64> {
+        let means: Vec<f64> =
+            (0..points).map(|p| table.get(Metric::DeliveredMbit, p, m).map(|s| s.mean)).collect::<Option<_>>()?;
+        Some(means.iter().sum::<f64>() / points as f64)
+    };
+    let islands = mean_of(Method::Islands)?;
+    let versus =
+        |m: Method| mean_of(m).map(|v| format!("{:+.2} % over {} ({v:.3})", 100.0 * (islands / v - 1.0), m.label()));
+    let seed_best = [Method::Ga, Method::Ipso, Method::Pso]
+        .into_iter()
+        .filter(|m| methods.contains(m))
+        .filter_map(|m| mean_of(m).map(|v| (m, v)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(m, _)| m);
+    let parts: Vec<String> = seed_best
+        .into_iter()
+        .chain([Method::BcdTran, Method::Bcd].into_iter().filter(|m| methods.contains(m)))
+        .filter_map(versus)
+        .collect();
+    Some(format!(
+        "**What the island model adds** (`islands`, the default `skyisles run`; delivered data, mean over the {points} \
+         points): {islands:.3} Mbit, {} (the best of the seed's metaheuristics first).",
+        parts.join(", ")
+    ))
 }
 
 fn cell(table: &SummaryTable, metric: Metric, point: usize, m: Method) -> String {
@@ -112,6 +149,40 @@ fn cell(table: &SummaryTable, metric: Metric, point: usize, m: Method) -> String
 }
 
 /// Writes `REPORT.md` in `out` from every `*/section.md` there, in name order.
+/// What each method runs, with the parameters the runner gives it (the profile sets the
+/// population, the generation budget and the constraint handling).
+fn methods() -> String {
+    let json = |v: serde_json::Value| v.to_string();
+    let ga = json(serde_json::json!(skyisles_evolve::GaConfig::default()));
+    let ipso = json(serde_json::json!(super::runner::experiment_ipso()));
+    let pso = json(serde_json::json!(skyisles_evolve::PsoConfig::default()));
+    let bcd = json(serde_json::json!(skyisles_bcd::BcdOptions::default()));
+    let tran = json(serde_json::json!(skyisles_bcd::BcdOptions::tran()));
+    format!(
+        "## Methods\n\n\
+         Readings (R1–R18) are those of docs/model.md §7; methods revision {revision}.\n\n\
+         - **GA**: the seed's Algorithm 1, one island: `{ga}`.\n\
+         - **IPSO**: the seed's Algorithm 2, one island, with the readings that reproduce its low-power \
+         result under its own fitness (R18): the Gaussian mutation applies to an evaluated copy of the \
+         global best, and a personal best moves to a position that is not worse: `{ipso}`.\n\
+         - **PSO**: the standard global-best PSO as the literature runs it (R7: inertia w = 0.7298, Clerc \
+         and Kennedy's χ; c1 = c2 = 1.5; each velocity bounded by half its gene's range; Bratton and \
+         Kennedy 2007), one island: `{pso}`. pygmo's own `pso` on the same model is measured by \
+         `deploy/peers/` (R7 gives its value).\n\
+         - **BCD (ours)**: block coordinate descent over the exact δ LP and the SCA trajectory block, \
+         with the joint δ step and multi-start: `{bcd}`.\n\
+         - **BCD (Tran)**: Tran et al.'s BCD as published (V-shaped start, the δ LP alternating with the \
+         SCA block, no joint step, one start); the claims that name BCD are judged against it, and \
+         against ours beside: `{tran}`.\n\
+         - **Islands (GA+IPSO)**: the seed's GA and IPSO as two islands exchanging migrants (`skyisles run \
+         --islands ga:1,ipso:1` with the seed's δ genes and no polish).\n\
+         - **Islands (default)**: `skyisles run` as a user runs it: one island per core, the exact \
+         split (docs/model.md §13), Deb's feasibility rules and the final BCD polish from the islands' \
+         bests and BCD's own starts (not in the seed).\n\n",
+        revision = super::runner::METHODS_REVISION,
+    )
+}
+
 pub fn write_report(out: &Path) -> anyhow::Result<()> {
     let mut sections: Vec<_> = std::fs::read_dir(out)?
         .filter_map(Result::ok)
@@ -127,6 +198,7 @@ pub fn write_report(out: &Path) -> anyhow::Result<()> {
          An infeasible result counts as 0 Mbit delivered. A verdict compares means; \"within the 95 % CIs\" marks a \
          difference smaller than the intervals' combined half-width, which more seeds may overturn.\n\n",
     );
+    text.push_str(&methods());
     for p in sections {
         text.push_str(&std::fs::read_to_string(&p)?);
     }
