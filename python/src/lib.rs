@@ -13,10 +13,10 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use skyisles::embed::{self, Finished, InputError, Method, Progress};
 use skyisles_evolve::{Glimpse, Watch};
+use skyisles_model::{Model, Scenario as ModelScenario, ScenarioBuilder, ScenarioErrors, Solution};
 
 mod process;
 mod udp;
-use skyisles_model::{Model, Scenario as ModelScenario, ScenarioBuilder, ScenarioErrors, Solution};
 
 /// How often a running optimization looks at signals and calls the callback.
 pub(crate) const POLL: Duration = Duration::from_millis(50);
@@ -72,13 +72,14 @@ impl PyScenario {
                 problems.extend(e.0);
             }
         }
-        let scenario = builder.build().map_err(|e| {
-            problems.extend(e.0.clone());
-            scenario_error("with_", &ScenarioErrors(problems.clone()))
-        })?;
-        if !problems.is_empty() {
-            return Err(scenario_error("with_", &ScenarioErrors(problems)));
-        }
+        let scenario = match builder.build() {
+            Ok(scenario) if problems.is_empty() => scenario,
+            Ok(_) => return Err(scenario_error("with_", &ScenarioErrors(problems))),
+            Err(e) => {
+                problems.extend(e.0);
+                return Err(scenario_error("with_", &ScenarioErrors(problems)));
+            }
+        };
         let source = if self.source.ends_with(" with --set") {
             self.source.clone()
         } else {
@@ -99,8 +100,7 @@ impl PyScenario {
 
     /// The impossibilities the diagnosis proves (empty when none is found).
     fn check(&self) -> PyResult<Vec<String>> {
-        let model = Model::new(&self.scenario).map_err(|e| scenario_error(&self.source, &e))?;
-        Ok(model.diagnose().iter().map(|i| i.to_string()).collect())
+        Ok(self.model()?.diagnose().iter().map(|i| i.to_string()).collect())
     }
 
     /// Where the scenario came from.
