@@ -8,7 +8,7 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::Parser;
 use skyisles_evolve::{ArchipelagoConfig, Glimpse, Score, StopReason, UavProblem, Watch, evolve_watched};
-use skyisles_model::{Model, Solution};
+use skyisles_model::Model;
 use skyisles_output::{IslandSummary, RunFacts, RunResult};
 
 pub use crate::inputs::InputError;
@@ -87,12 +87,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
     let interrupted = outcome.stop == StopReason::Interrupted;
     let best = model.decode(&outcome.best.genome);
     let (solution, polish) = if config.polish && !interrupted {
-        let others: Vec<Solution> = outcome
-            .islands
-            .iter()
-            .map(|i| model.decode(&i.best.genome))
-            .filter(|s| model.check_solution(s).is_ok())
-            .collect();
+        let others: Vec<Vec<f64>> = outcome.islands.iter().map(|i| i.best.genome.clone()).collect();
         let (solution, summary) = crate::run::polish::final_polish(model, best, &others, &config.bcd);
         (solution, Some(summary))
     } else {

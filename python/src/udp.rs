@@ -153,6 +153,13 @@ impl Problem for PyProblem {
     }
 }
 
+/// A point of the run's progress: generation, best objective (NaN while none is
+/// feasible), feasible, evaluations.
+fn progress(g: &Glimpse) -> (u64, f64, bool, u64) {
+    let feasible = g.best.is_some_and(|s| !s.infeasible);
+    (g.generation, g.best.filter(|_| feasible).map_or(f64::NAN, |s| s.value), feasible, g.evaluations)
+}
+
 /// Optimizes a user-defined problem with the islands of `skyisles run FLAGS` (`--target`
 /// is the objective value to reach). Returns the result as JSON and the progress rows
 /// (generation, best objective, feasible, evaluations).
@@ -186,11 +193,6 @@ pub fn optimize_problem(
         let (problem, watch) = (Arc::clone(&problem), Arc::clone(&watch));
         move || evolve_watched(problem.as_ref(), &archipelago, &watch)
     };
-    let progress = |g: &Glimpse| {
-        let best = g.best.map_or(f64::INFINITY, |s| s.value);
-        let feasible = g.best.is_some_and(|s| !s.infeasible);
-        (g.generation, if feasible { best } else { f64::NAN }, feasible, g.evaluations)
-    };
     let outcome = watched(py, &watch, callback, progress, job)?;
     if let Some(e) = problem.failure.lock().unwrap_or_else(|p| p.into_inner()).take() {
         return Err(e);
@@ -217,18 +219,6 @@ pub fn optimize_problem(
             "feasible": i.best.evaluation.feasible,
         })).collect::<Vec<_>>(),
     });
-    let rows = outcome
-        .trace
-        .iter()
-        .map(|g| {
-            let feasible = g.best.is_some_and(|s| !s.infeasible);
-            (
-                g.generation,
-                if feasible { g.best.map_or(f64::NAN, |s| s.value) } else { f64::NAN },
-                feasible,
-                g.evaluations,
-            )
-        })
-        .collect();
+    let rows = outcome.trace.iter().map(progress).collect();
     Ok((result.to_string(), rows))
 }

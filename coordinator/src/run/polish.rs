@@ -12,20 +12,24 @@ use skyisles_bcd::BcdOptions;
 use skyisles_model::{Model, Solution};
 use skyisles_output::result::PolishSummary;
 
-/// The final polish of a run: [`polish`] with BCD's own starts (its multi-start's, or
-/// its V alone when `options` has no multi-start).
+/// The final polish of a run: [`polish`] of its best, of the islands' own bests
+/// (`island_bests`: their genomes; any that does not decode to a valid plan is left
+/// out) and of BCD's own starts (its multi-start's, or its V alone when `options` has
+/// no multi-start).
 pub fn final_polish(
     model: &Model,
     best: Solution,
-    others: &[Solution],
+    island_bests: &[Vec<f64>],
     options: &BcdOptions,
 ) -> (Solution, PolishSummary) {
+    let others: Vec<Solution> =
+        island_bests.iter().map(|g| model.decode(g)).filter(|s| model.check_solution(s).is_ok()).collect();
     let bcd_starts = if options.multi_start {
         skyisles_bcd::starts(model, options.start_delta)
     } else {
         vec![skyisles_bcd::v_shape(model, options.start_delta)]
     };
-    polish(model, best, others, &bcd_starts, options)
+    polish(model, best, &others, &bcd_starts, options)
 }
 
 /// The best of `best` and the polishes of `best`, of every other start in `others`

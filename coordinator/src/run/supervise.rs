@@ -809,13 +809,8 @@ impl Coordinator<'_> {
             return (ending, None);
         };
         // Each island's own best too, as the summaries choose its report.
-        let others: Vec<Solution> = self
-            .slots
-            .iter()
-            .filter_map(|s| self.island_report(s))
-            .map(|p| model.decode(&p.best_genome))
-            .filter(|s| model.check_solution(s).is_ok())
-            .collect();
+        let others: Vec<Vec<f64>> =
+            self.slots.iter().filter_map(|s| self.island_report(s)).map(|p| p.best_genome.clone()).collect();
         let (start, model, options) = (model.decode(&best.best.progress.best_genome), model.clone(), self.config.bcd);
         let task = tokio::task::spawn_blocking(move || super::polish::final_polish(&model, start, &others, &options));
         tokio::select! {

@@ -420,10 +420,12 @@ impl Model {
         self.slot_with(from, to, delta, j0, |snr| self.bits_per_slot(snr)).0
     }
 
-    /// [`Model::slot`] with the J0 and the bits-per-slot functions passed in, and whether
+    /// [`Model::slot`] with the J0 and the bits-per-slot functions passed in, whether
     /// the argument ranges of the batch's branch-free forms (J0's series for x ≤ 3,
-    /// ln(1 + SNR) for SNR > 1e-3) were left. Where they were not, the branch-free forms
-    /// compute exactly what the general ones do, so both paths give the same bits.
+    /// ln(1 + SNR) for SNR > 1e-3) were left, and the path gain d_su^{−α} (the exact
+    /// split's harvest at δ = 0 needs it). Where the ranges were not left, the
+    /// branch-free forms compute exactly what the general ones do, so both paths give
+    /// the same bits.
     #[inline(always)]
     fn slot_with(
         &self,
@@ -432,7 +434,7 @@ impl Model {
         delta: f64,
         j0: impl Fn(f64) -> f64,
         bits_per_slot: impl Fn(f64) -> f64,
-    ) -> (Slot, bool) {
+    ) -> (Slot, bool, f64) {
         let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
         let step = (dx * dx + dy * dy).sqrt();
         let speed = step / self.slot_s;
@@ -461,7 +463,7 @@ impl Model {
             e_back: delta * self.e_back,
             e_cache: delta * self.e_cache,
         };
-        (slot, outside)
+        (slot, outside, gain_su)
     }
 
     /// E_h^i (M18) from the path gain d_su^{−α} and δ_i.
@@ -474,7 +476,7 @@ impl Model {
     /// equal bit for bit (a test holds it to it).
     #[cfg(test)]
     pub(crate) fn slot_extremes(&self, from: [f64; 2], to: [f64; 2]) -> Extremes {
-        let (mut s, outside) =
+        let (mut s, outside, _) =
             self.slot_with(from, to, 1.0, bessel::j0_series, |snr| self.bits_per_rate * fastmath::ln(1.0 + snr));
         if outside {
             s = self.slot(from, to, 1.0);
@@ -535,12 +537,12 @@ impl Model {
             let mut harvest = [0.0; LANES];
             // Branch-free per-slot arithmetic, vectorizable across the lanes.
             for k in 0..LANES {
-                let (s, outside) = self.slot_with(from[k], to[k], 1.0, bessel::j0_series, |snr| {
+                let (s, outside, gain_su) = self.slot_with(from[k], to[k], 1.0, bessel::j0_series, |snr| {
                     self.bits_per_rate * fastmath::ln(1.0 + snr)
                 });
                 lanes.set(k, &s);
                 lanes.exact[k] = if outside { 1.0 } else { 0.0 };
-                harvest[k] = self.harvest_with(self.path_gain(self.dist_sq(from[k], self.gbs)), 0.0);
+                harvest[k] = self.harvest_with(gain_su, 0.0);
             }
             for k in 0..len {
                 let at_one = if lanes.exact[k] != 0.0 {
@@ -674,7 +676,7 @@ impl Model {
             // Branch-free per-slot arithmetic, vectorizable across the lanes.
             let mut lanes = Lanes::default();
             for k in 0..LANES {
-                let (s, outside) = self.slot_with(from[k], to[k], delta[k], bessel::j0_series, |snr| {
+                let (s, outside, _) = self.slot_with(from[k], to[k], delta[k], bessel::j0_series, |snr| {
                     self.bits_per_rate * fastmath::ln(1.0 + snr)
                 });
                 lanes.set(k, &s);
