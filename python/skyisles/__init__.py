@@ -23,6 +23,7 @@ import shutil
 import signal
 import sys
 import tempfile
+import warnings
 import weakref
 from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Union
 
@@ -224,9 +225,10 @@ class ProblemResult:
         self.raw: Dict[str, Any] = json.loads(result_json)
         raw = self.raw
         self.x: np.ndarray = np.asarray(raw["x"], dtype=float)
-        self.f: float = raw["f"]
+        # JSON has no NaN or infinity: a problem's non-finite values come back as null.
+        self.f: float = math.nan if raw["f"] is None else raw["f"]
         self.feasible: bool = raw["feasible"]
-        self.violation: float = raw["violation"]
+        self.violation: float = math.inf if raw["violation"] is None else raw["violation"]
         self.stop_reason: str = raw["stop_reason"]
         self.interrupted: bool = raw["interrupted"]
         self.seed: int = raw["seed"]
@@ -279,14 +281,15 @@ def _flags(**options: Any) -> List[str]:
     for name in _FLAGS:
         value = options.get(name)
         if value is not None:
-            flags += [f"--{name.replace('_', '-')}", str(os.fspath(value) if name == "config" else value)]
+            # One word, `--name=value`, so a value that starts with `-` is not a flag.
+            flags.append(f"--{name.replace('_', '-')}={os.fspath(value) if name == 'config' else value}")
     return flags
 
 
 def _run_flags(*, islands: Optional[str], repair: Optional[bool], sync: bool, polish: bool, **options: Any) -> List[str]:
     flags = _flags(**options)
     if islands is not None:
-        flags += ["--islands", islands]
+        flags.append(f"--islands={islands}")
     if repair is not None:
         flags += ["--repair", "on" if repair else "off"]
     if sync:
@@ -342,6 +345,8 @@ def optimize(
     # Every keyword argument but these is a flag of `skyisles run`.
     flags = _run_flags(**{k: v for k, v in locals().items() if k not in ("scenario", "callback")})
     udp = not isinstance(scenario, Scenario)
+    if callback is not None and not callable(callback):
+        raise TypeError(f"callback: {callback!r} is not callable")
     native_callback = None
     if callback is not None:
         progress = ProblemProgress if udp else Progress
@@ -391,7 +396,8 @@ class Run:
     def __init__(self, argv: List[str], folder: str, scratch: str, keep: bool) -> None:
         self._folder = folder
         self._keep = keep
-        self._process = _skyisles.Process(argv)
+        self._messages = os.path.join(scratch, "messages.txt")
+        self._process = _skyisles.Process(argv, self._messages)
         # Once the handle is gone: stop the run (the native handle's drop), then remove
         # the temporary folder. A reference to the native handle keeps it alive until then.
         self._cleanup = weakref.finalize(self, _finish, self._process, scratch)
@@ -420,9 +426,20 @@ class Run:
         code = self._process.wait(timeout)
         if code is None:
             return None
+        with open(self._messages, encoding="utf-8", errors="replace") as f:
+            messages = f.read().strip()
+        # Exit 2: the command refused its input (a flag, the scenario, the output folder)
+        # before it claimed the folder, so a result.json there is an earlier run's.
+        if code == 2:
+            self._cleanup()
+            raise ValueError(messages.removeprefix("error: ") or "skyisles run refused its input")
         result_path = os.path.join(self._folder, "result.json")
         if not os.path.exists(result_path):
-            raise RuntimeError(f"skyisles run exited with {code} and wrote no result (see the messages above)")
+            self._cleanup()
+            raise RuntimeError(f"skyisles run exited with {code} and wrote no result: {messages}")
+        # 130: stopped by a signal (Ctrl-C, stop()), the result is the best so far.
+        if messages and code not in (0, 130):
+            warnings.warn(f"skyisles run exited with {code}: {messages}", RuntimeWarning, stacklevel=2)
         with open(result_path, encoding="utf-8") as f:
             result_json = f.read()
         history = os.path.join(self._folder, "history.csv")

@@ -42,15 +42,21 @@ impl Process {
 
 #[pymethods]
 impl Process {
-    /// Starts `argv` (program and arguments) with stdin and stdout closed; messages go
-    /// to this process's stderr.
+    /// Starts `argv` (program and arguments) with stdin and stdout closed; its messages
+    /// go to the file `stderr` (created or truncated), or to this process's stderr.
     #[new]
-    fn new(argv: Vec<String>) -> PyResult<Self> {
+    #[pyo3(signature = (argv, stderr=None))]
+    fn new(argv: Vec<String>, stderr: Option<std::path::PathBuf>) -> PyResult<Self> {
         let Some((program, args)) = argv.split_first() else {
             return Err(PyValueError::new_err("argv: the program is missing"));
         };
         let mut cmd = std::process::Command::new(program);
         cmd.args(args).stdin(std::process::Stdio::null()).stdout(std::process::Stdio::null());
+        if let Some(path) = stderr {
+            let file = std::fs::File::create(&path)
+                .map_err(|e| PyRuntimeError::new_err(format!("cannot create {}: {e}", path.display())))?;
+            cmd.stderr(file);
+        }
         embed::die_with_parent(&mut cmd);
         let ended: Ended = Arc::new((Mutex::new(None), Condvar::new()));
         let (started_tx, started_rx) = std::sync::mpsc::channel();

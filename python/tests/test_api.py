@@ -101,6 +101,11 @@ def test_bad_input_raises_value_error_naming_the_key_or_flag():
         skyisles.evaluate(SEED, np.zeros((SEED.slots + 1, 2)), d)
     with pytest.raises(ValueError, match=r"unknown preset"):
         skyisles.Scenario.preset("moon")
+    # A negative seed is a bad value of --seed, not a flag.
+    with pytest.raises(ValueError, match=r"invalid value '-1' for '--seed"):
+        skyisles.optimize(SEED, seed=-1)
+    with pytest.raises(TypeError, match=r"callback: 3 is not callable"):
+        skyisles.optimize(SEED, callback=3)
 
 
 def test_a_callback_sees_progress_and_can_stop_the_run():
@@ -304,6 +309,13 @@ def test_a_bad_problem_is_named():
     with pytest.raises(ValueError, match=r"returned 2 values, expected 1"):
         skyisles.optimize(Long(3), islands="ga:1", max_generations=5)
 
+    class Nan(Sphere):
+        def fitness(self, x):
+            return [float("nan")]
+
+    r = skyisles.optimize(Nan(3), islands="ga:1", max_generations=5)
+    assert np.isnan(r.f) and "f = nan" in repr(r)
+
 
 def test_no_process_outlives_a_garbage_collected_run(tmp_path):
     import gc
@@ -334,3 +346,26 @@ def test_a_started_run_can_be_stopped_and_waited_for(tmp_path):
     r = handle.wait(timeout=60)
     assert r is not None and r.interrupted and r.feasible and r.out == str(tmp_path / "out"), r
     assert handle.done() and processes_naming(str(tmp_path / "out")) == []
+
+
+def test_a_refused_run_raises_the_commands_message_not_an_earlier_result(tmp_path):
+    out = tmp_path / "out"
+    skyisles.run(SEED, islands="ga:1", seed=1, max_generations=5, population=20, out=out)
+    assert (out / "result.json").is_file()
+    # The command refuses the flag before it claims the folder; the earlier result stays
+    # there and must not be returned as this run's.
+    with pytest.raises(ValueError, match=r"--migrants 500"):
+        skyisles.run(SEED, islands="ga:2", seed=1, max_generations=5, population=20, migrants=500, out=out)
+    # A folder another live run holds is refused the same way.
+    busy = tmp_path / "busy"
+    first = skyisles.start(SEED, islands="ga:1,ipso:1", seed=1, max_generations=1_000_000, stagnation=0, out=busy)
+    try:
+        for _ in range(600):
+            if recording(busy):
+                break
+            time.sleep(0.05)
+        with pytest.raises(ValueError, match=r"--out .*another skyisles run"):
+            skyisles.run(SEED, islands="ga:1", seed=2, max_generations=5, out=busy)
+    finally:
+        first.stop()
+        assert first.wait(timeout=60) is not None

@@ -315,6 +315,8 @@ impl Scenario {
         p.positive("time.slot_s", t.slot_s);
         if t.flight_s.is_finite() && t.slot_s.is_finite() && t.slot_s > t.flight_s && t.flight_s > 0.0 {
             p.push("time.slot_s", format!("the slot ({} s) is longer than the flight ({} s)", t.slot_s, t.flight_s));
+        } else if t.flight_s > 0.0 && t.slot_s > 0.0 && !(t.flight_s / t.slot_s).is_finite() {
+            p.push("time.slot_s", "N = T / slot is beyond any number: at most 100000 slots are supported".to_string());
         } else if t.flight_s > 0.0 && t.slot_s > 0.0 && self.slots() == 0 {
             p.push("time.slot_s", "N = round(T / slot) is 0: no slot to plan".to_string());
         }
@@ -689,6 +691,14 @@ mod tests {
         assert!(keys.contains(&"power.p_s_w"), "{err}");
         assert!(keys.contains(&"time.slot_s"), "{err}");
         assert!(keys.contains(&"geometry.start"), "{err}");
+    }
+
+    #[test]
+    fn a_flight_beyond_any_slot_count_is_named_as_such() {
+        let err = Scenario::from_toml_str("[time]\nflight_s = 1e308\nslot_s = 0.5\n").unwrap_err();
+        assert_eq!(err.0.len(), 1, "{err}");
+        assert_eq!(err.0[0].key, "time.slot_s");
+        assert!(err.0[0].reason.contains("at most 100000 slots"), "{err}");
     }
 
     #[test]
