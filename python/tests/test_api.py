@@ -195,7 +195,12 @@ def recording(out: Path) -> bool:
         folder = out / "islands" / f"island-{i}"
         return folder.is_dir() and any(f.stat().st_size > 0 for f in folder.iterdir())
 
-    return len(processes_naming(str(out / "islands" / "plan.json"))) >= 2 and island(0) and island(1)
+    if len(processes_naming(str(out / "islands" / "plan.json"))) >= 2 and island(0) and island(1):
+        # A synchronous run has a best once its first epoch (10 generations) is decided;
+        # a stop before that has nothing to return. A second is thousands of generations.
+        time.sleep(1.0)
+        return True
+    return False
 
 
 def start_long_run(out: Path) -> subprocess.Popen:
