@@ -77,6 +77,7 @@ pub struct Finished {
 /// stops the run on request; the answer is then the best so far, marked interrupted.
 pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<Watch>) -> anyhow::Result<Finished> {
     let problem = UavProblem::from_model(model.clone(), config.init).with_split(config.split);
+    let problem = skyisles_worker::climb::BcdClimb::attach(problem, config.bcd);
     let archipelago = ArchipelagoConfig {
         islands: config.islands.clone(),
         migration: config.migration.clone(),
@@ -138,14 +139,13 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
     Ok(Finished { result, history })
 }
 
-/// Runs BCD as `skyisles run --algorithm bcd|bcd-tran` does (`config.method` says which;
-/// islands runs are refused).
+/// Runs a convex method as `skyisles run --algorithm bcd|bcd-tran|multistart` does
+/// (`config.method` says which; islands runs are refused).
 pub fn bcd(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<Finished> {
     if config.method == Method::Islands {
-        return Err(input_error("--algorithm: bcd or bcd-tran is needed here"));
+        return Err(input_error("--algorithm: bcd, bcd-tran or multistart is needed here"));
     }
-    let (result, rows) =
-        crate::run::bcd::solve_to_result(model, &config.bcd, config.method.name(), source, config.seed)?;
+    let (result, rows) = crate::run::bcd::to_result(model, config, source)?;
     let history = rows
         .iter()
         .map(|r| Progress {

@@ -371,7 +371,7 @@ fn bad_flags_and_config_exit_2_naming_the_flag() {
         (vec!["--time-limit=-1".into()], vec!["--time-limit", "positive"]),
         (vec!["--max-generations".into(), "0".into()], vec!["--max-generations"]),
         (vec!["--run-id".into(), "a_b".into()], vec!["--run-id", "a_b"]),
-        (vec!["--algorithm".into(), "de".into()], vec!["--algorithm", "islands, bcd or bcd-tran"]),
+        (vec!["--algorithm".into(), "de".into()], vec!["--algorithm", "islands, bcd, bcd-tran or multistart"]),
         (vec!["--migrants".into(), "two".into()], vec!["--migrants", "invalid"]),
         (vec!["--config".into(), bad_rate.display().to_string()], vec!["--config", "ga.mutation_rate", "probability"]),
         (vec!["--config".into(), unknown.display().to_string()], vec!["--config", "gaa"]),
@@ -1281,11 +1281,12 @@ fn constraint_handling_and_repair_are_flags() {
     assert_clean(&id);
 }
 
-/// The default run finds a feasible plan at 30 dBW, where the seed's handling (without
-/// the final polish, which would repair it) finds none. With this short budget (300
-/// generations) the islands' best, polished, is within 0.5 % of BCD's value; the islands
-/// alone (`--no-polish`) reach two thirds of it (24.56 against 37.40 Mbit measured; the
-/// stated margin is 50 %).
+/// The default run finds a feasible plan at 30 dBW, where the seed's GA and IPSO under
+/// the seed's handling (without the final polish, which would repair it) find none.
+/// With this short budget (300 generations) the islands' best, polished, is within
+/// 0.5 % of BCD's value, and so are the islands alone (`--no-polish`), thanks to the
+/// memetic island's climbs (37.409 against 37.400 Mbit measured; GA and IPSO alone
+/// reached 24.56).
 #[test]
 fn a_default_run_at_30_dbw_is_feasible_and_near_bcd() {
     let sb = Sandbox::new();
@@ -1307,10 +1308,11 @@ fn a_default_run_at_30_dbw_is_feasible_and_near_bcd() {
     let raw = [&flags[..], &["--no-polish"]].concat();
     let alone = summary(run(&mut skyisles_run(&sb, &id, "alone", &raw)).expect_code(0));
     let alone_mbit = alone["delivered_mbit"].as_f64().unwrap();
-    assert!(alone["feasible"] == true && alone_mbit >= 0.5 * theirs, "{alone_mbit} against BCD's {theirs}");
+    assert!(alone["feasible"] == true && alone_mbit >= 0.995 * theirs, "{alone_mbit} against BCD's {theirs}");
     assert!(alone_mbit <= ours, "the polished run ({ours}) is below the islands alone ({alone_mbit})");
     assert!(read_json(&sb.path().join("alone/result.json")).get("polish").is_none());
-    let paper = [&raw[..], &["--constraints", "paper", "--split", "genome"]].concat();
+    // The seed's algorithms (a memetic island's BCD climbs would find a feasible plan).
+    let paper = [&raw[..], &["--constraints", "paper", "--split", "genome", "--islands", "ga:1,ipso:1"]].concat();
     let seeds = summary(run(&mut skyisles_run(&sb, &id, "paper", &paper)).expect_code(0));
     assert_eq!(seeds["feasible"], false, "the seed's handling finds nothing here: {seeds}");
     assert_clean(&id);
@@ -1344,4 +1346,65 @@ fn bcd_tran_is_tran_s_scheme_below_ours() {
         (&joint["run_config"]["bcd"]["joint_delta"], &joint["run_config"]["bcd"]["multi_start"]),
         (&serde_json::json!(true), &serde_json::json!(false))
     );
+}
+
+/// `--algorithm multistart` climbs `--starts` random starts with BCD's blocks: the same
+/// seed gives the same plan (whatever the thread count), its history has a row per
+/// start with the best so far never falling, and bad `--starts` are named.
+#[test]
+fn multistart_is_reproducible_and_keeps_its_best_start() {
+    let sb = Sandbox::new();
+    let summary = |done: skyisles_tests::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
+    let flags = ["run", "--algorithm", "multistart", "--starts", "3", "--seed", "4", "--json", "--out"];
+    let a = summary(run(sb.skyisles().args(flags).arg("a")).expect_code(0));
+    let b = summary(run(sb.skyisles().args(flags).arg("b")).expect_code(0));
+    assert_eq!(a["feasible"], true, "{a}");
+    assert_eq!(a["delivered_mbit"], b["delivered_mbit"]);
+    let solution = |d: &str| std::fs::read_to_string(sb.path().join(d).join("solution.json")).unwrap();
+    assert_eq!(solution("a"), solution("b"));
+    let result = read_json(&sb.path().join("a/result.json"));
+    assert_eq!(result["method"], "multistart");
+    assert_eq!(result["run_config"]["starts"], 3);
+    let history = std::fs::read_to_string(sb.path().join("a/history.csv")).unwrap();
+    let best: Vec<f64> = history.lines().skip(1).map(|l| l.split(',').nth(3).unwrap().parse().unwrap()).collect();
+    assert_eq!(best.len(), 3, "{history}");
+    assert!(best.windows(2).all(|w| w[0] <= w[1]), "{history}");
+    assert_eq!(best[2], a["delivered_mbit"].as_f64().unwrap());
+    for (args, needle) in [
+        (&["--algorithm", "multistart", "--starts", "0"][..], "--starts 0"),
+        (&["--algorithm", "multistart", "--starts", "10001"][..], "--starts 10001"),
+        (&["--starts", "3"][..], "--starts"),
+    ] {
+        run(sb.skyisles().args(["run", "--out", "bad"]).args(args)).expect_code(2).stderr_has(&[needle]);
+    }
+}
+
+/// A memetic island in a `--sync` run: the same seed gives the same plan, generations
+/// and evaluations (its searches enter at fixed generations, however long they take),
+/// and its best is at least BCD's on the same scenario before the final polish. A
+/// `[memetic]` base that is itself memetic is refused.
+#[test]
+fn a_sync_memetic_run_is_reproducible_and_climbs_to_bcd_s_level() {
+    let sb = Sandbox::new();
+    let summary = |done: skyisles_tests::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
+    let bcd = summary(run(sb.skyisles().args(["run", "--algorithm", "bcd", "--json", "--out", "bcd"])).expect_code(0));
+    let id = run_id("memetic");
+    let flags =
+        ["--islands", "ga:1,memetic:1", "--sync", "--seed", "2", "--max-generations", "300", "--no-polish", "--json"];
+    let a = summary(run(&mut skyisles_run(&sb, &id, "a", &flags)).expect_code(0));
+    let b = summary(run(&mut skyisles_run(&sb, &id, "b", &flags)).expect_code(0));
+    for key in ["delivered_mbit", "generations", "evaluations", "stop_reason"] {
+        assert_eq!(a[key], b[key], "{key}: {a} against {b}");
+    }
+    let solution = |d: &str| std::fs::read_to_string(sb.path().join(d).join("solution.json")).unwrap();
+    assert_eq!(solution("a"), solution("b"));
+    let (ours, theirs) = (a["delivered_mbit"].as_f64().unwrap(), bcd["delivered_mbit"].as_f64().unwrap());
+    assert!(a["feasible"] == true && ours >= theirs * (1.0 - 1e-4), "{ours} Mbit against BCD's {theirs}");
+    let result = read_json(&sb.path().join("a/result.json"));
+    assert_eq!(result["run_config"]["islands"][1]["algorithm"]["memetic"]["every"], 20, "{}", result["run_config"]);
+    let config = sb.write("nested.toml", "[memetic]\nbase = \"memetic\"\n");
+    run(sb.skyisles().args(["run", "--islands", "memetic:1", "--out", "bad", "--config"]).arg(&config))
+        .expect_code(2)
+        .stderr_has(&["[memetic]", "base"]);
+    assert_clean(&id);
 }

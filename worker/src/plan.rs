@@ -8,10 +8,13 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{IslandConfig, MAX_GENERATIONS, Split, UavInit, UavProblem, check_population_genes};
 use skyisles_model::{Model, Scenario};
 use skyisles_transport::{MAX_ISLANDS, RunId, Sizing, TransportError};
 use thiserror::Error;
+
+use crate::climb::BcdClimb;
 
 /// Why a plan cannot be used.
 #[derive(Debug, Error)]
@@ -62,6 +65,9 @@ pub struct WorkerPlan {
     pub migration: Migration,
     /// Islands stop stepping at this generation.
     pub max_generations: u64,
+    /// BCD's options, for the memetic islands' local search.
+    #[serde(default)]
+    pub bcd: BcdOptions,
     /// The run's start as seconds since the Unix epoch (migration times count from it).
     pub started_unix_s: f64,
     /// Directory of the islands' files (checkpoints, history, migrations, logs).
@@ -90,7 +96,8 @@ impl WorkerPlan {
     /// The optimization problem every island of the run solves.
     pub fn problem(&self) -> Result<UavProblem, String> {
         let model = Model::new(&self.scenario()?).map_err(|e| format!("scenario: {e:?}"))?;
-        Ok(UavProblem::from_model(model, self.init).with_split(self.split))
+        let problem = UavProblem::from_model(model, self.init).with_split(self.split);
+        Ok(BcdClimb::attach(problem, self.bcd))
     }
 
     /// Islands `island` sends to.

@@ -1,31 +1,36 @@
-//! `skyisles run --algorithm bcd|bcd-tran`: the BCD baseline (shared/bcd), ours or
-//! Tran's as published ([`BcdOptions::tran`] under the run config's `[bcd]` keys), in
+//! `skyisles run --algorithm bcd|bcd-tran|multistart`: the BCD baseline (shared/bcd),
+//! ours or Tran's as published ([`BcdOptions::tran`] under the run config's `[bcd]`
+//! keys), and the multi-start local optimizer (BCD's blocks from random starts), in
 //! process, writing the same output directory as an island run (history.csv: one row
-//! per outer iteration; no migrations.csv).
+//! per outer iteration, or per start; no migrations.csv).
 
 use std::time::Instant;
 
 use skyisles_bcd::{BcdError, BcdOptions, solve, v_shape};
-use skyisles_model::Model;
+use skyisles_evolve::{StepContext, UavProblem, island_rng};
+use skyisles_model::{Model, Solution};
 
 use skyisles_output::{HistoryRecord, OutputDir, RunFacts, RunResult};
 
-use super::config::RunConfig;
+use super::config::{Method, RunConfig};
 use super::outputs::{self, Summary};
 
-/// Runs BCD and writes the results into `out`; `method` names it in the result (`bcd`
-/// or `bcd-tran`).
-pub fn run(
-    config: &RunConfig,
-    model: &Model,
-    method: &'static str,
-    source: String,
-    out: &OutputDir,
-) -> anyhow::Result<Summary> {
-    tracing::info!("running the BCD baseline ({method})");
-    let (result, history) = solve_to_result(model, &config.bcd, method, source, config.seed)?;
+/// Runs `config.method` (BCD, Tran's BCD or the multi-start) and writes the results
+/// into `out`.
+pub fn run(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -> anyhow::Result<Summary> {
+    tracing::info!("running the convex baseline ({})", config.method.name());
+    let (result, history) = to_result(model, config, source)?;
+    let method = config.method.name();
     let failure = outputs::write(out, &result, Ok(history), None, |_| method.to_string());
     Ok(Summary { result, out: config.out.clone(), lost: Vec::new(), all_lost: false, failure })
+}
+
+/// The result and history of `config.method`, a convex method (not `islands`).
+pub fn to_result(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
+    match config.method {
+        Method::Multistart => multistart_to_result(model, config, source),
+        method => solve_to_result(model, &config.bcd, method.name(), source, config.seed),
+    }
 }
 
 /// Solves with BCD and turns the outcome into a run result and its history (one row
@@ -99,5 +104,101 @@ pub fn solve_to_result(
             Ok((result, Vec::new()))
         }
         Err(e) => Err(anyhow::anyhow!("BCD failed: {e}")),
+    }
+}
+
+/// One start of the multi-start: its index, BCD's outcome (or why it found no feasible
+/// point) and the convex solves it made.
+type StartOutcome = (usize, Result<skyisles_bcd::BcdOutcome, BcdError>);
+
+/// The multi-start local optimizer: `config.starts` random starts drawn as the islands
+/// draw their initial members (the run's `[init]` and split, the repair; start `k` from
+/// the stream of island `k` of the run seed), each climbed by BCD's blocks
+/// ([`skyisles_bcd::polish`], the run's `[bcd]` options), on one thread per core. The
+/// best feasible plan wins; ties keep the lower start, so the result does not depend on
+/// the thread count. History: one row per start, the best so far.
+pub fn multistart_to_result(
+    model: &Model,
+    config: &RunConfig,
+    source: String,
+) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
+    let started = Instant::now();
+    let problem = UavProblem::from_model(model.clone(), config.init).with_split(config.split);
+    let ctx = StepContext {
+        handling: skyisles_evolve::ConstraintHandling::Feasibility,
+        repair: true,
+        generation: 0,
+    };
+    let draw = |k: usize| -> Solution {
+        let mut rng = island_rng(config.seed, k as u64);
+        model.decode(&ctx.start(&problem, &mut rng).genome)
+    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(config.starts);
+    let mut outcomes: Vec<StartOutcome> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|t| {
+                let draw = &draw;
+                scope.spawn(move || {
+                    (t..config.starts)
+                        .step_by(threads)
+                        .map(|k| (k, skyisles_bcd::polish(model, &draw(k), &config.bcd)))
+                        .collect::<Vec<StartOutcome>>()
+                })
+            })
+            .collect();
+        workers.into_iter().flat_map(|w| w.join().expect("a multi-start thread panicked")).collect()
+    });
+    outcomes.sort_by_key(|(k, _)| *k);
+
+    let mut best: Option<(usize, skyisles_bcd::BcdOutcome)> = None;
+    let mut first_error = None;
+    let (mut history, mut solves) = (Vec::with_capacity(outcomes.len()), 0u64);
+    for (k, outcome) in outcomes {
+        match outcome {
+            Ok(o) => {
+                solves += o.history.iter().map(|r| 1 + (r.sca_accepted + r.sca_rejected) as u64).sum::<u64>();
+                if best.as_ref().is_none_or(|(_, b)| o.report.delivered_bits > b.report.delivered_bits) {
+                    best = Some((k, o));
+                }
+            }
+            Err(e) => {
+                first_error.get_or_insert(e);
+            }
+        }
+        let best_bits = best.as_ref().map(|(_, b)| b.report.delivered_bits);
+        history.push(HistoryRecord {
+            island: 0,
+            generation: k as u64 + 1,
+            best_mbit: best_bits.map_or(0.0, |b| b * 1e-6),
+            best_feasible: best_bits.is_some(),
+            mean_fitness: f64::NAN,
+            feasible_fraction: f64::NAN,
+            evaluations: solves,
+        });
+    }
+    let run_config = serde_json::json!({ "method": "multistart", "starts": config.starts, "bcd": config.bcd, "init": config.init, "split": config.split });
+    let facts = |stop_reason: String, generations_to_best: u64| RunFacts {
+        method: "multistart",
+        scenario_source: source.clone(),
+        run_config: run_config.clone(),
+        seed: config.seed,
+        stop_reason,
+        generations: config.starts as u64,
+        generations_to_best,
+        evaluations: solves,
+        wall_time_s: started.elapsed().as_secs_f64(),
+    };
+    match (best, first_error) {
+        (Some((k, o)), _) => {
+            let reason = format!("{} starts climbed; the best came from start {k}", config.starts);
+            Ok((RunResult::evaluated(model, o.solution, facts(reason, k as u64 + 1)), history))
+        }
+        (None, Some(BcdError::Infeasible { rounds, violation, diagnosis })) => {
+            let reason = BcdError::Infeasible { rounds, violation, diagnosis }.to_string();
+            tracing::warn!("no start reached a feasible point: {reason}");
+            Ok((RunResult::evaluated(model, draw(0), facts(format!("no start reached a feasible point: {reason}"), 0)), history))
+        }
+        (None, Some(e)) => Err(anyhow::anyhow!("multi-start failed: {e}")),
+        (None, None) => unreachable!("at least one start ran"),
     }
 }

@@ -11,6 +11,7 @@
 //! [ga]                       # GaConfig: population, elite, crossover_rate, mutation_rate, mutation_u
 //! [ipso]                     # IpsoConfig: population, c1, c2, w_max, w_min, horizon, mutation_rate, …
 //! [pso]                      # PsoConfig: population, form, chi, inertia, c1, c2, velocity_limit, neighbourhood, …
+//! [memetic]                  # base = "ga" (its parameters from that algorithm's section), every = 20
 //! [init]                     # UavInit: sigma, delta
 //! [bcd]                      # BcdOptions (for --algorithm bcd; over Tran's for bcd-tran)
 //! ```
@@ -29,7 +30,7 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{
-    AlgorithmConfig, AlgorithmName, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS,
+    AlgorithmConfig, AlgorithmName, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS, MemeticConfig,
     MAX_TIME_LIMIT, PsoConfig, Replacement, Selection, Split, StopCriteria, Topology, UavInit, check_population_genes,
 };
 use skyisles_transport::{MAX_ISLANDS, MAX_MIGRANTS_PER_BATCH, RunId};
@@ -48,6 +49,9 @@ pub enum Method {
     Bcd,
     /// Tran et al.'s BCD as published ([`BcdOptions::tran`]), in process.
     BcdTran,
+    /// A multi-start local optimizer: BCD's convex blocks from `starts` random starts
+    /// drawn like the islands' initial members, in process, one thread per core.
+    Multistart,
 }
 
 impl Method {
@@ -57,6 +61,7 @@ impl Method {
             Method::Islands => "islands",
             Method::Bcd => "bcd",
             Method::BcdTran => "bcd-tran",
+            Method::Multistart => "multistart",
         }
     }
 }
@@ -95,12 +100,30 @@ pub struct RunConfig {
     pub join_timeout: Duration,
     /// BCD settings (for `--algorithm bcd`), validated.
     pub bcd: BcdOptions,
+    /// Random starts of `--algorithm multistart`.
+    pub starts: usize,
     /// No progress display or logs below warnings; print only the output directory.
     #[serde(skip)]
     pub quiet: bool,
     /// Print a JSON summary on stdout.
     #[serde(skip)]
     pub json: bool,
+}
+
+/// The `[memetic]` section: the base algorithm by name (its parameters are its own
+/// section's) and the generations between local searches.
+#[derive(Debug, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct MemeticSection {
+    base: AlgorithmName,
+    every: u64,
+}
+
+impl Default for MemeticSection {
+    fn default() -> Self {
+        let defaults = MemeticConfig::default();
+        Self { base: defaults.base.kind(), every: defaults.every }
+    }
 }
 
 /// The run config file.
@@ -113,17 +136,25 @@ struct ConfigFile {
     ga: Option<toml::Table>,
     ipso: Option<toml::Table>,
     pso: Option<toml::Table>,
+    memetic: Option<toml::Table>,
     init: Option<UavInit>,
     bcd: Option<toml::Table>,
 }
 
 /// The islands of `skyisles run` without `--islands`: one per core (at least two, at
-/// most [`MAX_ISLANDS`]), GA and IPSO alternating.
+/// most [`MAX_ISLANDS`]); half of them memetic, the others GA and IPSO alternating
+/// (`ga:1,memetic:1` on two cores).
 pub fn default_island_spec() -> String {
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2).clamp(2, MAX_ISLANDS as usize);
-    let ga = cores.div_ceil(2);
-    let ipso = cores / 2;
-    format!("ga:{ga},ipso:{ipso}")
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2);
+    island_spec_for(cores)
+}
+
+fn island_spec_for(cores: usize) -> String {
+    let cores = cores.clamp(2, MAX_ISLANDS as usize);
+    let memetic = cores / 2;
+    let others = cores - memetic;
+    let counts = [("ga", others.div_ceil(2)), ("ipso", others / 2), ("memetic", memetic)];
+    counts.iter().filter(|(_, n)| *n > 0).map(|(name, n)| format!("{name}:{n}")).collect::<Vec<_>>().join(",")
 }
 
 /// Parses `ga:2,ipso:2` (a bare name counts one) into algorithm names, in island order.
@@ -186,6 +217,11 @@ fn section_over<T: serde::de::DeserializeOwned + Serialize>(
     toml::Value::Table(merged).try_into().map_err(|e| input_error(format!("--config {file}: [{name}]: {e}")))
 }
 
+/// `--algorithm multistart`'s starts when `--starts` is not given.
+pub const DEFAULT_STARTS: usize = 16;
+/// The most starts `--starts` takes.
+pub const MAX_STARTS: usize = 10_000;
+
 /// A generated run id: UTC date and time, and the process id.
 fn generated_run_id() -> String {
     skyisles_output::stamp::generated_run_id()
@@ -199,7 +235,12 @@ impl RunConfig {
             "islands" => Method::Islands,
             "bcd" => Method::Bcd,
             "bcd-tran" => Method::BcdTran,
-            other => return Err(input_error(format!("--algorithm {other:?}: expected islands, bcd or bcd-tran"))),
+            "multistart" => Method::Multistart,
+            other => {
+                return Err(input_error(format!(
+                    "--algorithm {other:?}: expected islands, bcd, bcd-tran or multistart"
+                )));
+            }
         };
 
         let file = match &args.config {
@@ -249,6 +290,14 @@ impl RunConfig {
             _ => section(&file_name, "bcd", &file.bcd)?,
         };
         bcd.validate().map_err(|e| input_error(format!("--config {file_name}: [bcd]: {e}")))?;
+        let starts = match args.starts {
+            None => DEFAULT_STARTS,
+            Some(k) if (1..=MAX_STARTS).contains(&k) => k,
+            Some(k) => return Err(input_error(format!("--starts {k}: must be in 1..={MAX_STARTS}"))),
+        };
+        if args.starts.is_some() && method != Method::Multistart {
+            return Err(input_error("--starts: only --algorithm multistart takes it"));
+        }
         Ok(RunConfig {
             method,
             island_spec,
@@ -265,6 +314,7 @@ impl RunConfig {
             external_workers: args.external_workers,
             join_timeout,
             bcd,
+            starts,
             quiet: args.quiet,
             json: args.json,
         })
@@ -328,7 +378,7 @@ fn island_configs(
     let pso: PsoConfig = section(file_name, "pso", &file.pso)?;
     // The horizon of the seed's t/T runs over the generation budget unless the file says.
     let horizon_set = file.ipso.as_ref().is_some_and(|t| t.contains_key("horizon"));
-    let mut configured = [AlgorithmConfig::Ga(ga), AlgorithmConfig::Ipso(ipso), AlgorithmConfig::Pso(pso)];
+    let mut configured = vec![AlgorithmConfig::Ga(ga), AlgorithmConfig::Ipso(ipso), AlgorithmConfig::Pso(pso)];
     for algorithm in &mut configured {
         if !horizon_set {
             algorithm.set_horizon(max_generations);
@@ -337,6 +387,11 @@ fn island_configs(
             algorithm.set_population(p);
         }
     }
+    let memetic: MemeticSection = section(file_name, "memetic", &file.memetic)?;
+    let base = configured.iter().find(|c| c.kind() == memetic.base).cloned().ok_or_else(|| {
+        input_error(format!("--config {file_name}: [memetic]: base must be ga, ipso or pso, not {}", memetic.base))
+    })?;
+    configured.push(AlgorithmConfig::Memetic(MemeticConfig { base: Box::new(base), every: memetic.every }));
     let base = IslandConfig::default();
     // The flags override the file; clap has checked their values.
     let constraints = match args.constraints.as_deref() {
@@ -438,6 +493,11 @@ mod tests {
         let e = parse_islands("ga:1,pso:99999999999999999999").unwrap_err().to_string();
         assert!(e.contains("more than 18446744073709551615 islands"), "{e}");
         assert!(default_island_spec().starts_with("ga:"));
+        assert_eq!(island_spec_for(1), "ga:1,memetic:1");
+        assert_eq!(island_spec_for(2), "ga:1,memetic:1");
+        assert_eq!(island_spec_for(3), "ga:1,ipso:1,memetic:1");
+        assert_eq!(island_spec_for(8), "ga:2,ipso:2,memetic:4");
+        assert_eq!(parse_islands(&island_spec_for(10_000)).unwrap().len(), MAX_ISLANDS as usize);
     }
 
     #[test]

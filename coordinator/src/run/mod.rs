@@ -7,7 +7,7 @@
 //! - [`display`]: the live progress display on a terminal;
 //! - [`outputs`]: the output directory (result.json, solution.json, history.csv,
 //!   migrations.csv) from what the coordinator and the workers recorded;
-//! - [`bcd`]: `--algorithm bcd` and `bcd-tran`, in process, writing the same files.
+//! - [`bcd`]: `--algorithm bcd`, `bcd-tran` and `multistart`, in process, writing the same files.
 //!
 //! Without `--out`, results go to `runs/<run id>`, the run id being the UTC start time
 //! and the process id (`20261213-123501-4242`).
@@ -41,17 +41,24 @@ use config::{Method, RunConfig};
 
 /// Optimize a scenario: GA/IPSO/PSO islands in worker processes exchanging migrants
 /// over shared memory, or the BCD baseline. Without arguments: the `seed` preset on one
-/// island per core, GA and IPSO mixed.
+/// island per core, half of them memetic (BCD climbs beside a GA), the others GA and
+/// IPSO.
 #[derive(Debug, Args)]
 pub struct RunArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// `islands` (default), `bcd` (the convex baseline, in process) or `bcd-tran`
-    /// (Tran et al.'s BCD as published: V-shaped start, δ fixed in the SCA step).
+    /// `islands` (default), `bcd` (the convex baseline, in process), `bcd-tran`
+    /// (Tran et al.'s BCD as published: V-shaped start, δ fixed in the SCA step) or
+    /// `multistart` (BCD's convex blocks from --starts random starts drawn like the
+    /// islands' initial members, one thread per core).
     #[arg(long, value_name = "METHOD")]
     algorithm: Option<String>,
-    /// Islands as ALGORITHM:COUNT,… with algorithms ga, ipso, pso [default: one per
-    /// core, at least 2, GA and IPSO alternating, e.g. ga:1,ipso:1].
+    /// Random starts of `--algorithm multistart` [default: 16].
+    #[arg(long, value_name = "K")]
+    starts: Option<usize>,
+    /// Islands as ALGORITHM:COUNT,… with algorithms ga, ipso, pso, memetic [default:
+    /// one per core, at least 2, half memetic, the others GA and IPSO, e.g.
+    /// ga:1,memetic:1].
     #[arg(long, value_name = "SPEC")]
     islands: Option<String>,
     /// Population (swarm size) of every island [default: 100, or the config file's].
@@ -159,9 +166,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
             let mut out = claim_out(&config, Layout::Islands, args.force)?;
             supervise::run(&config, &model, source, display, &mut out)?
         }
-        Method::Bcd | Method::BcdTran => {
+        Method::Bcd | Method::BcdTran | Method::Multistart => {
             let out = claim_out(&config, Layout::Single, args.force)?;
-            bcd::run(&config, &model, config.method.name(), source, &out)?
+            bcd::run(&config, &model, source, &out)?
         }
     };
     if let Err(e) = summary.print(&config) {

@@ -276,6 +276,7 @@ async fn supervise(
         seed: config.seed,
         migration: config.migration.clone(),
         max_generations: config.stop.max_generations,
+        bcd: config.bcd,
         started_unix_s: skyisles_output::stamp::unix_now_s(),
         dir: std::path::absolute(&islands_dir).unwrap_or(islands_dir),
     };

@@ -96,7 +96,7 @@ fn main() {
                 match &mut algorithm {
                     AlgorithmConfig::Ipso(c) => c.velocity_limit = vmax.or(c.velocity_limit),
                     AlgorithmConfig::Pso(c) => c.velocity_limit = vmax.or(c.velocity_limit),
-                    AlgorithmConfig::Ga(_) => {}
+                    AlgorithmConfig::Ga(_) | AlgorithmConfig::Memetic(_) => {}
                 }
                 let config = IslandConfig { algorithm, constraints, repair };
                 let mut mbit = Vec::new();

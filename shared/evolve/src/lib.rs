@@ -1,5 +1,5 @@
 //! Island-model population methods for the skyisles UAV optimizer: the seed's GA
-//! and improved PSO, the PSO baseline, migration policies, stop criteria, the size
+//! and improved PSO, the PSO baseline, the memetic island, migration policies, stop criteria, the size
 //! limits every configuration is checked against ([`limits`]) and a single-island
 //! driver.
 //!
@@ -50,6 +50,7 @@ pub mod executor;
 pub mod ga;
 pub mod island;
 pub mod limits;
+pub mod memetic;
 pub mod migration;
 pub mod operators;
 pub mod problem;
@@ -69,12 +70,13 @@ pub use driver::{GenerationRecord, History, Outcome, run};
 pub use exchange::{Arrival, Control, EpochMigrator, Link, Taken};
 pub use executor::{Ending, Executor, Finished, Gate, Isolated, LoopError, MigrationStatus, Migrator, Observer, View};
 pub use ga::GaConfig;
+pub use memetic::{MemeticConfig, MemeticPopulation, SearchState};
 pub use island::{
     ImmigrationStats, Island, IslandConfig, IslandId, IslandSnapshot, Migrant, PopulationStats, island_rng,
 };
 pub use limits::{MAX_GENERATIONS, MAX_POPULATION, MAX_POPULATION_GENES, MAX_TIME_LIMIT, check_population_genes};
 pub use migration::{Migration, PolicyParseError, Replacement, ReplacementPlan, Selection, Topology, TopologyError};
-pub use problem::{ConstraintHandling, Evaluation, Individual, Problem, Score};
+pub use problem::{ConstraintHandling, Evaluation, Individual, LocalSearch, Problem, Score};
 pub use registry::{AlgorithmConfig, AlgorithmName, UnknownAlgorithm};
 pub use stop::{StopCriteria, StopReason, StopTracker};
 pub use swarm::{

@@ -11,6 +11,9 @@
 //! algorithms", CMAME 186, 2000, doi 10.1016/S0045-7825(99)00389-8).
 
 use std::cmp::Ordering;
+use std::fmt::Debug;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
@@ -65,6 +68,21 @@ pub trait Problem {
     fn initial(&self, rng: &mut dyn RngCore) -> Vec<f64> {
         (0..self.dimension()).map(|_| rng.random::<f64>()).collect()
     }
+
+    /// A local search the memetic island climbs its best plans with (for the UAV
+    /// problem: BCD's convex blocks). Default: none.
+    fn local_search(&self) -> Option<Arc<dyn LocalSearch>> {
+        None
+    }
+}
+
+/// A deterministic local improvement of a genome, run on a thread of its own beside an
+/// island (see [`memetic`](crate::memetic)).
+pub trait LocalSearch: Debug + Send + Sync {
+    /// A better genome than `genome` (genes in `[0, 1]`), or `None` when it finds none.
+    /// The same genome always gives the same answer. When `cancel` becomes true the
+    /// answer is no longer wanted and the search may return `None` early.
+    fn improve(&self, genome: &[f64], cancel: &AtomicBool) -> Option<Vec<f64>>;
 }
 
 impl<P: Problem + ?Sized> Problem for &P {
@@ -79,6 +97,9 @@ impl<P: Problem + ?Sized> Problem for &P {
     }
     fn initial(&self, rng: &mut dyn RngCore) -> Vec<f64> {
         (**self).initial(rng)
+    }
+    fn local_search(&self) -> Option<Arc<dyn LocalSearch>> {
+        (**self).local_search()
     }
 }
 

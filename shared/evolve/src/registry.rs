@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::algorithm::Algorithm;
 use crate::ga::GaConfig;
+use crate::memetic::MemeticConfig;
 use crate::swarm::{IpsoConfig, PsoConfig};
 
 /// A built-in algorithm with its parameters.
@@ -26,6 +27,8 @@ pub enum AlgorithmConfig {
     Ipso(IpsoConfig),
     /// The standard global-best PSO baseline.
     Pso(PsoConfig),
+    /// A base algorithm whose best plans the problem's local search climbs.
+    Memetic(MemeticConfig),
 }
 
 /// The name of a built-in algorithm.
@@ -38,11 +41,13 @@ pub enum AlgorithmName {
     Ipso,
     /// `pso`: the PSO baseline.
     Pso,
+    /// `memetic`: a base algorithm (the GA) with the problem's local search.
+    Memetic,
 }
 
 impl AlgorithmName {
     /// Every built-in algorithm, in the order help texts list them.
-    pub const ALL: [AlgorithmName; 3] = [Self::Ga, Self::Ipso, Self::Pso];
+    pub const ALL: [AlgorithmName; 4] = [Self::Ga, Self::Ipso, Self::Pso, Self::Memetic];
 
     /// The short name: `ga`, `ipso` or `pso`.
     pub fn as_str(self) -> &'static str {
@@ -50,6 +55,7 @@ impl AlgorithmName {
             Self::Ga => "ga",
             Self::Ipso => "ipso",
             Self::Pso => "pso",
+            Self::Memetic => "memetic",
         }
     }
 
@@ -59,6 +65,7 @@ impl AlgorithmName {
             Self::Ga => AlgorithmConfig::Ga(GaConfig::default()),
             Self::Ipso => AlgorithmConfig::Ipso(IpsoConfig::default()),
             Self::Pso => AlgorithmConfig::Pso(PsoConfig::default()),
+            Self::Memetic => AlgorithmConfig::Memetic(MemeticConfig::default()),
         }
     }
 }
@@ -71,7 +78,7 @@ impl fmt::Display for AlgorithmName {
 
 /// A name that is not a built-in algorithm's.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown algorithm {0:?} (expected ga, ipso or pso)")]
+#[error("unknown algorithm {0:?} (expected ga, ipso, pso or memetic)")]
 pub struct UnknownAlgorithm(pub String);
 
 impl FromStr for AlgorithmName {
@@ -96,6 +103,7 @@ impl AlgorithmConfig {
             Self::Ga(_) => AlgorithmName::Ga,
             Self::Ipso(_) => AlgorithmName::Ipso,
             Self::Pso(_) => AlgorithmName::Pso,
+            Self::Memetic(_) => AlgorithmName::Memetic,
         }
     }
 
@@ -105,6 +113,7 @@ impl AlgorithmConfig {
             Self::Ga(c) => c,
             Self::Ipso(c) => c,
             Self::Pso(c) => c,
+            Self::Memetic(c) => c,
         }
     }
 
@@ -114,6 +123,7 @@ impl AlgorithmConfig {
             Self::Ga(c) => c,
             Self::Ipso(c) => c,
             Self::Pso(c) => c,
+            Self::Memetic(c) => c,
         }
     }
 
@@ -123,10 +133,11 @@ impl AlgorithmConfig {
             Self::Ga(c) => Arc::new(c.clone()),
             Self::Ipso(c) => Arc::new(c.clone()),
             Self::Pso(c) => Arc::new(c.clone()),
+            Self::Memetic(c) => Arc::new(c.clone()),
         }
     }
 
-    /// The algorithm's short name: `ga`, `ipso` or `pso`.
+    /// The algorithm's short name: `ga`, `ipso`, `pso` or `memetic`.
     pub fn name(&self) -> &'static str {
         self.algorithm().name()
     }
@@ -182,7 +193,7 @@ mod tests {
         }
         assert_eq!(AlgorithmConfig::by_name(" IPSO ").map(|c| c.kind()), Some(AlgorithmName::Ipso));
         let unknown = "de".parse::<AlgorithmName>().unwrap_err();
-        assert_eq!(unknown.to_string(), "unknown algorithm \"de\" (expected ga, ipso or pso)");
+        assert_eq!(unknown.to_string(), "unknown algorithm \"de\" (expected ga, ipso, pso or memetic)");
         assert!(AlgorithmConfig::by_name("de").is_none());
     }
 }

@@ -37,12 +37,14 @@
 //! (`velocity_limit` 0.1). The default stays the seed's heuristic; the measured
 //! tables are in the crate README.
 
+use std::sync::Arc;
+
 use rand::{Rng, RngCore};
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 use skyisles_model::{Fitness, Model, Scenario, ScenarioErrors, Solution};
 
-use crate::problem::{Evaluation, Problem};
+use crate::problem::{Evaluation, LocalSearch, Problem};
 
 /// Parameters of the heuristic initialization.
 ///
@@ -126,6 +128,9 @@ pub struct UavProblem {
     v_shape: Vec<f64>,
     noise: Normal<f64>,
     v_noise: Normal<f64>,
+    /// The memetic island's local search, when the caller gives one (BCD's blocks live
+    /// in another crate).
+    local_search: Option<Arc<dyn LocalSearch>>,
 }
 
 impl UavProblem {
@@ -143,7 +148,13 @@ impl UavProblem {
         let noise = Normal::new(0.0, sigma(init.sigma)).expect("a non-negative finite σ");
         let v_noise =
             Normal::new(0.0, sigma(init.v_shape_sigma.unwrap_or(init.sigma))).expect("a non-negative finite σ");
-        Self { model, init, split: Split::Genome, straight, v_shape, noise, v_noise }
+        Self { model, init, split: Split::Genome, straight, v_shape, noise, v_noise, local_search: None }
+    }
+
+    /// The same problem with `search` as its [`Problem::local_search`].
+    pub fn with_local_search(mut self, search: Arc<dyn LocalSearch>) -> Self {
+        self.local_search = Some(search);
+        self
     }
 
     /// The same problem with the time splits chosen by `split`.
@@ -227,6 +238,10 @@ impl Problem for UavProblem {
             *g = (*g + noise.sample(rng)).clamp(0.0, 1.0);
         }
         mean
+    }
+
+    fn local_search(&self) -> Option<Arc<dyn LocalSearch>> {
+        self.local_search.clone()
     }
 }
 
