@@ -44,7 +44,8 @@ impl LocalSearch for BcdClimb {
             }
         }
         let outcome = bcd.finish();
-        let better = outcome.report.feasible && (!before.feasible || outcome.report.delivered_bits > before.delivered_bits);
+        let better =
+            outcome.report.feasible && (!before.feasible || outcome.report.delivered_bits > before.delivered_bits);
         better.then(|| self.model.encode(&outcome.solution))
     }
 }

@@ -176,9 +176,11 @@ fn methods() -> String {
          against ours beside: `{tran}`.\n\
          - **Islands (GA+IPSO)**: the seed's GA and IPSO as two islands exchanging migrants (`skyisles run \
          --islands ga:1,ipso:1` with the seed's δ genes and no polish).\n\
-         - **Islands (default)**: `skyisles run` as a user runs it: one island per core, the exact \
-         split (docs/model.md §13), Deb's feasibility rules and the final BCD polish from the islands' \
-         bests and BCD's own starts (not in the seed).\n\n",
+         - **Islands (default)**: `skyisles run` as a user runs it on two cores (`--islands {islands}`: a \
+         GA island and a memetic island whose BCD climbs of its best and of fresh starts join its \
+         population, docs/model.md §9.6), the exact split (§13), Deb's feasibility rules and the final \
+         BCD polish from the islands' bests and BCD's own starts (not in the seed).\n\n",
+        islands = crate::run::config::island_spec_for(2),
         revision = super::runner::METHODS_REVISION,
     )
 }

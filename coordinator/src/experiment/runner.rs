@@ -63,7 +63,8 @@ pub struct RunSpec {
     pub population: usize,
     /// Constraint handling of every island (none for BCD).
     pub constraints: Option<ConstraintHandling>,
-    /// The hybrid's islands (empty otherwise).
+    /// The islands of `hybrid` (the profile's) and `islands` (`skyisles run`'s default on
+    /// two cores); empty otherwise.
     pub islands: String,
     /// Where the island methods start; absent (and out of the key) for the seed's start,
     /// so the runs stored before the option keep their keys.
@@ -118,7 +119,13 @@ impl RunSpec {
                 population: p.population,
                 // The default island model ranks by its own (Deb's) rules.
                 constraints: (method != Method::Islands).then_some(p.constraints),
-                islands: if method.is_run() { p.islands.clone() } else { String::new() },
+                // `islands` is `skyisles run`'s default model on two cores, whatever the
+                // machine (a run's key must not depend on it); `hybrid` the profile's.
+                islands: match method {
+                    Method::Islands => crate::run::config::island_spec_for(2),
+                    Method::Hybrid => p.islands.clone(),
+                    _ => String::new(),
+                },
                 init: (p.init != Start::Seed).then_some(p.init),
                 revision: METHODS_REVISION,
             },

@@ -50,8 +50,7 @@ pub fn solve_to_result(
             let last = o.history.last().map_or(0.0, |r| r.objective_bits);
             let to_best =
                 o.history.iter().find(|r| r.feasible && r.objective_bits >= last).map_or(0, |r| r.iteration as u64);
-            // One LP per iteration plus every SCA candidate checked.
-            let solves: u64 = o.history.iter().map(|r| 1 + (r.sca_accepted + r.sca_rejected) as u64).sum();
+            let solves = convex_solves(&o);
             let history = o
                 .history
                 .iter()
@@ -107,6 +106,12 @@ pub fn solve_to_result(
     }
 }
 
+/// The convex solves of a BCD run, its "evaluations": one LP per iteration plus every
+/// SCA candidate checked.
+fn convex_solves(o: &skyisles_bcd::BcdOutcome) -> u64 {
+    o.history.iter().map(|r| 1 + (r.sca_accepted + r.sca_rejected) as u64).sum()
+}
+
 /// One start of the multi-start: its index, BCD's outcome (or why it found no feasible
 /// point) and the convex solves it made.
 type StartOutcome = (usize, Result<skyisles_bcd::BcdOutcome, BcdError>);
@@ -124,11 +129,7 @@ pub fn multistart_to_result(
 ) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
     let started = Instant::now();
     let problem = UavProblem::from_model(model.clone(), config.init).with_split(config.split);
-    let ctx = StepContext {
-        handling: skyisles_evolve::ConstraintHandling::Feasibility,
-        repair: true,
-        generation: 0,
-    };
+    let ctx = StepContext { handling: skyisles_evolve::ConstraintHandling::Feasibility, repair: true, generation: 0 };
     let draw = |k: usize| -> Solution {
         let mut rng = island_rng(config.seed, k as u64);
         model.decode(&ctx.start(&problem, &mut rng).genome)
@@ -156,7 +157,7 @@ pub fn multistart_to_result(
     for (k, outcome) in outcomes {
         match outcome {
             Ok(o) => {
-                solves += o.history.iter().map(|r| 1 + (r.sca_accepted + r.sca_rejected) as u64).sum::<u64>();
+                solves += convex_solves(&o);
                 if best.as_ref().is_none_or(|(_, b)| o.report.delivered_bits > b.report.delivered_bits) {
                     best = Some((k, o));
                 }
@@ -196,7 +197,10 @@ pub fn multistart_to_result(
         (None, Some(BcdError::Infeasible { rounds, violation, diagnosis })) => {
             let reason = BcdError::Infeasible { rounds, violation, diagnosis }.to_string();
             tracing::warn!("no start reached a feasible point: {reason}");
-            Ok((RunResult::evaluated(model, draw(0), facts(format!("no start reached a feasible point: {reason}"), 0)), history))
+            Ok((
+                RunResult::evaluated(model, draw(0), facts(format!("no start reached a feasible point: {reason}"), 0)),
+                history,
+            ))
         }
         (None, Some(e)) => Err(anyhow::anyhow!("multi-start failed: {e}")),
         (None, None) => unreachable!("at least one start ran"),

@@ -30,8 +30,9 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{
-    AlgorithmConfig, AlgorithmName, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS, MemeticConfig,
-    MAX_TIME_LIMIT, PsoConfig, Replacement, Selection, Split, StopCriteria, Topology, UavInit, check_population_genes,
+    AlgorithmConfig, AlgorithmName, ConstraintHandling, GaConfig, IpsoConfig, IslandConfig, MAX_GENERATIONS,
+    MAX_TIME_LIMIT, MemeticConfig, PsoConfig, Replacement, Selection, Split, StopCriteria, Topology, UavInit,
+    check_population_genes,
 };
 use skyisles_transport::{MAX_ISLANDS, MAX_MIGRANTS_PER_BATCH, RunId};
 use skyisles_worker::Migration;
@@ -149,7 +150,8 @@ pub fn default_island_spec() -> String {
     island_spec_for(cores)
 }
 
-fn island_spec_for(cores: usize) -> String {
+/// The default islands on a machine of `cores` cores.
+pub(crate) fn island_spec_for(cores: usize) -> String {
     let cores = cores.clamp(2, MAX_ISLANDS as usize);
     let memetic = cores / 2;
     let others = cores - memetic;

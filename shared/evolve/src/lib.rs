@@ -70,11 +70,11 @@ pub use driver::{GenerationRecord, History, Outcome, run};
 pub use exchange::{Arrival, Control, EpochMigrator, Link, Taken};
 pub use executor::{Ending, Executor, Finished, Gate, Isolated, LoopError, MigrationStatus, Migrator, Observer, View};
 pub use ga::GaConfig;
-pub use memetic::{MemeticConfig, MemeticPopulation, SearchState};
 pub use island::{
     ImmigrationStats, Island, IslandConfig, IslandId, IslandSnapshot, Migrant, PopulationStats, island_rng,
 };
 pub use limits::{MAX_GENERATIONS, MAX_POPULATION, MAX_POPULATION_GENES, MAX_TIME_LIMIT, check_population_genes};
+pub use memetic::{MemeticConfig, MemeticPopulation, SearchState};
 pub use migration::{Migration, PolicyParseError, Replacement, ReplacementPlan, Selection, Topology, TopologyError};
 pub use problem::{ConstraintHandling, Evaluation, Individual, LocalSearch, Problem, Score};
 pub use registry::{AlgorithmConfig, AlgorithmName, UnknownAlgorithm};

@@ -137,19 +137,28 @@ impl Drop for Ticket {
     }
 }
 
+impl Job {
+    /// Runs `search` from `genome` and writes its answer; a search that panics finds
+    /// nothing (so the island never waits forever for it).
+    fn climb(&self, search: &dyn LocalSearch, genome: &[f64]) {
+        let climb = || search.improve(genome, &self.cancel);
+        let improved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(climb)).unwrap_or(None);
+        *self.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(improved);
+        self.done.notify_all();
+    }
+}
+
 impl Ticket {
+    /// Starts `search` from `genome` on a thread of its own; where no thread can be
+    /// made, runs it here (slower, the same answer).
     fn launch(search: Arc<dyn LocalSearch>, genome: Vec<f64>) -> Arc<Ticket> {
         let job = Arc::new(Job::default());
-        let on_thread = Arc::clone(&job);
-        let spawned = std::thread::Builder::new().name("local-search".into()).spawn(move || {
-            let improved = search.improve(&genome, &on_thread.cancel);
-            *on_thread.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(improved);
-            on_thread.done.notify_all();
-        });
+        let (on_thread, search_there, genome_there) = (Arc::clone(&job), Arc::clone(&search), genome.clone());
+        let spawned = std::thread::Builder::new()
+            .name("local-search".into())
+            .spawn(move || on_thread.climb(search_there.as_ref(), &genome_there));
         if spawned.is_err() {
-            // No thread to be had: the search finds nothing (the course stays the
-            // same only while threads can be made; a warning would need I/O here).
-            *job.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(None);
+            job.climb(search.as_ref(), &genome);
         }
         Arc::new(Ticket(job))
     }
@@ -364,7 +373,10 @@ mod tests {
             island.step(&problem);
             let best = island.best().evaluation.objective;
             assert!(best <= best_so_far, "generation {generation}: the best went from {best_so_far} to {best}");
-            assert!(best <= best_received, "generation {generation}: {best} is worse than an immigrant's {best_received}");
+            assert!(
+                best <= best_received,
+                "generation {generation}: {best} is worse than an immigrant's {best_received}"
+            );
             best_so_far = best;
             no_immigrants.step(&problem);
             ga_alone.step(&problem);
@@ -421,6 +433,26 @@ mod tests {
         assert_eq!(m.best(), ga.best());
         assert_eq!(m.evaluations(), ga.evaluations());
         assert_eq!(searches(&m), SearchState::default());
+    }
+
+    #[derive(Debug)]
+    struct Panics;
+
+    impl LocalSearch for Panics {
+        fn improve(&self, _genome: &[f64], _cancel: &AtomicBool) -> Option<Vec<f64>> {
+            panic!("a broken local search")
+        }
+    }
+
+    #[test]
+    fn a_search_that_panics_finds_nothing_and_the_island_goes_on() {
+        let problem = Bowl(Some(Arc::new(Panics)));
+        let mut island = Island::new(&problem, memetic(2), 1, 0).unwrap();
+        for _ in 0..20 {
+            island.step(&problem);
+        }
+        let state = searches(&island);
+        assert_eq!((state.searches, state.improved), (9, 0), "{state:?}");
     }
 
     #[test]
