@@ -42,6 +42,7 @@ __all__ = [
     "evaluate",
     "optimize",
     "bcd",
+    "multistart",
     "run",
     "start",
     "Run",
@@ -273,6 +274,7 @@ _FLAGS = (
     "time_limit",
     "target",
     "seed",
+    "starts",
 )
 
 
@@ -371,6 +373,21 @@ def bcd(
     BCD as published (``--algorithm bcd-tran``). ``config`` is a run config file whose
     ``[bcd]`` section sets its options."""
     flags = ["--algorithm", "bcd-tran" if tran else "bcd"] + _flags(config=config, seed=seed)
+    result_json, rows = _skyisles.bcd(scenario._native, flags)
+    return Result(result_json, rows)
+
+
+def multistart(
+    scenario: Scenario,
+    *,
+    starts: int = 16,
+    config: Optional[Union[str, "os.PathLike[str]"]] = None,
+    seed: Optional[int] = None,
+) -> Result:
+    """The multi-start local optimizer (``skyisles run --algorithm multistart``): BCD's
+    convex blocks from ``starts`` random starts drawn like the islands' initial members,
+    one thread per core; the best feasible plan wins. The same seed gives the same plan."""
+    flags = ["--algorithm", "multistart"] + _flags(starts=starts, config=config, seed=seed)
     result_json, rows = _skyisles.bcd(scenario._native, flags)
     return Result(result_json, rows)
 

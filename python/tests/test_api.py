@@ -71,6 +71,15 @@ def test_bcd_equals_the_command(tmp_path):
     assert tran.method == "bcd-tran" and tran.delivered_mbit < api.delivered_mbit
 
 
+def test_multistart_equals_the_command_and_names_bad_starts(tmp_path):
+    api = skyisles.multistart(SEED, starts=2, seed=3)
+    cli = cli_run(tmp_path, "--algorithm", "multistart", "--starts", "2", "--seed", "3")
+    assert api.method == "multistart" and api.raw["solution"] == cli["solution"]
+    assert api.feasible and len(api.history["generation"]) == 2
+    with pytest.raises(ValueError, match="--starts 0"):
+        skyisles.multistart(SEED, starts=0)
+
+
 def test_scenarios_are_built_and_checked_by_the_model():
     low = SEED.with_(**{"power.p_wpt_w": "30 dBW"})
     assert low.to_dict()["power"]["p_wpt_w"] == pytest.approx(1000.0)
