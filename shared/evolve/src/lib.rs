@@ -74,10 +74,10 @@ pub use island::{
     ImmigrationStats, Island, IslandConfig, IslandId, IslandSnapshot, Migrant, PopulationStats, island_rng,
 };
 pub use limits::{MAX_GENERATIONS, MAX_POPULATION, MAX_POPULATION_GENES, MAX_TIME_LIMIT, check_population_genes};
-pub use memetic::{MemeticConfig, MemeticPopulation, SearchState};
+pub use memetic::{MemeticPopulation, SearchState};
 pub use migration::{Migration, PolicyParseError, Replacement, ReplacementPlan, Selection, Topology, TopologyError};
 pub use problem::{ConstraintHandling, Evaluation, Individual, LocalSearch, Problem, Score};
-pub use registry::{AlgorithmConfig, AlgorithmName, UnknownAlgorithm};
+pub use registry::{AlgorithmConfig, AlgorithmName, MemeticConfig, UnknownAlgorithm};
 pub use stop::{StopCriteria, StopReason, StopTracker};
 pub use swarm::{
     AtBound, Inertia, InitialVelocity, IpsoConfig, MutationTarget, Neighbourhood, PersonalBest, PsoConfig, Swarm,

@@ -10,11 +10,13 @@ use std::fmt;
 use std::str::FromStr;
 use std::sync::Arc;
 
+use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
-use crate::algorithm::Algorithm;
+use crate::algorithm::{Algorithm, ConfigError, Population, StepContext};
 use crate::ga::GaConfig;
-use crate::memetic::MemeticConfig;
+use crate::memetic::MemeticPopulation;
+use crate::problem::Problem;
 use crate::swarm::{IpsoConfig, PsoConfig};
 
 /// A built-in algorithm with its parameters.
@@ -172,6 +174,67 @@ impl AlgorithmConfig {
 impl Default for AlgorithmConfig {
     fn default() -> Self {
         Self::Ga(GaConfig::default())
+    }
+}
+
+/// The memetic island's parameters ([`memetic`](crate::memetic)). It lives here, beside
+/// the enum it holds its base in, so that the memetic module does not import the registry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MemeticConfig {
+    /// The algorithm that evolves the population (not itself memetic).
+    pub base: Box<AlgorithmConfig>,
+    /// Generations between the start of a local search and its collection (and so
+    /// between two searches).
+    pub every: u64,
+}
+
+impl Default for MemeticConfig {
+    /// The GA with its defaults; a search every 20 generations (measured, see the
+    /// README: at 40 and 100 generations a run's stagnation window of 200 holds too few
+    /// fresh starts at N = 160).
+    fn default() -> Self {
+        Self { base: Box::new(AlgorithmName::Ga.defaults()), every: 20 }
+    }
+}
+
+impl Algorithm for MemeticConfig {
+    fn name(&self) -> &'static str {
+        "memetic"
+    }
+
+    fn population(&self) -> usize {
+        self.base.population()
+    }
+
+    fn set_population(&mut self, population: usize) {
+        self.base.set_population(population);
+    }
+
+    fn horizon(&self) -> Option<u64> {
+        self.base.horizon()
+    }
+
+    fn set_horizon(&mut self, generations: u64) {
+        self.base.set_horizon(generations);
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.base.kind() == AlgorithmName::Memetic {
+            return Err(ConfigError::new("memetic.base", "must be ga, ipso or pso, not memetic"));
+        }
+        if self.every == 0 {
+            return Err(ConfigError::new("memetic.every", "must be at least 1 generation"));
+        }
+        self.base.validate()
+    }
+
+    fn init(&self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> Box<dyn Population> {
+        Box::new(MemeticPopulation::new(self.base.algorithm().init(problem, ctx, rng), self.every))
+    }
+
+    fn restore(&self, saved: &[u8]) -> Result<Box<dyn Population>, ConfigError> {
+        Ok(Box::new(MemeticPopulation::restore(self.base.algorithm(), self.every, saved)?))
     }
 }
 

@@ -1,0 +1,173 @@
+//! The memetic island (`skyisles_evolve::memetic`) through the crate's public API: its
+//! climbed plans enter and its best never worsens, its course does not depend on how
+//! long the searches take, a snapshot taken during a search resumes exactly, without a
+//! local search it is its base, and a broken search does not stop it.
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use skyisles_evolve::{
+    Algorithm, AlgorithmConfig, AlgorithmName, Evaluation, Individual, Island, IslandConfig, LocalSearch,
+    MemeticConfig, MemeticPopulation, Problem, Replacement, SearchState,
+};
+
+/// Σ (x − 0.3)² over six genes, with an optional local search.
+#[derive(Debug)]
+struct Bowl(Option<Arc<dyn LocalSearch>>);
+
+impl Problem for Bowl {
+    fn dimension(&self) -> usize {
+        6
+    }
+    fn evaluate(&self, genome: &[f64]) -> Evaluation {
+        Evaluation::unconstrained(genome.iter().map(|x| (x - 0.3) * (x - 0.3)).sum())
+    }
+    fn local_search(&self) -> Option<Arc<dyn LocalSearch>> {
+        self.0.clone()
+    }
+}
+
+/// Nine tenths of the way to the bowl's bottom; `jitter` sleeps up to 3 ms first,
+/// varying from call to call.
+#[derive(Debug)]
+struct MostOfTheWay {
+    jitter: bool,
+}
+
+impl LocalSearch for MostOfTheWay {
+    fn improve(&self, genome: &[f64], _cancel: &AtomicBool) -> Option<Vec<f64>> {
+        if self.jitter {
+            let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+            std::thread::sleep(Duration::from_micros(u64::from(nanos % 3000)));
+        }
+        Some(genome.iter().map(|x| x + 0.9 * (0.3 - x)).collect())
+    }
+}
+
+fn bowl(jitter: bool) -> Bowl {
+    Bowl(Some(Arc::new(MostOfTheWay { jitter })))
+}
+
+fn memetic(every: u64) -> IslandConfig {
+    let mut base = AlgorithmName::Ga.defaults();
+    base.set_population(20);
+    IslandConfig::with_algorithm(AlgorithmConfig::Memetic(MemeticConfig { base: Box::new(base), every }))
+}
+
+fn searches(island: &Island) -> SearchState {
+    island.population().as_any().downcast_ref::<MemeticPopulation>().unwrap().searches().clone()
+}
+
+#[test]
+fn climbed_plans_enter_and_the_best_never_gets_worse_than_what_it_received() {
+    let problem = bowl(false);
+    let mut island = Island::new(&problem, memetic(5), 7, 1).unwrap();
+    let mut no_immigrants = Island::new(&problem, memetic(5), 7, 1).unwrap();
+    let mut ga_alone = {
+        let mut base = AlgorithmName::Ga.defaults();
+        base.set_population(20);
+        Island::new(&problem, IslandConfig::with_algorithm(base), 7, 1).unwrap()
+    };
+    let mut best_received = f64::INFINITY;
+    let mut best_so_far = island.best().evaluation.objective;
+    for generation in 0..200u64 {
+        if generation % 10 == 3 {
+            // An immigrant near the bottom, better than anything the island holds.
+            let genome = vec![0.3 + 1e-3 / (generation + 1) as f64; 6];
+            let migrant = Individual::evaluated(&problem, genome);
+            best_received = best_received.min(migrant.evaluation.objective);
+            island.immigrate(&[migrant], &Replacement::Worst);
+        }
+        island.step(&problem);
+        let best = island.best().evaluation.objective;
+        assert!(best <= best_so_far, "generation {generation}: the best went from {best_so_far} to {best}");
+        assert!(best <= best_received, "generation {generation}: {best} is worse than an immigrant's {best_received}");
+        best_so_far = best;
+        no_immigrants.step(&problem);
+        ga_alone.step(&problem);
+    }
+    let state = searches(&island);
+    assert!(state.searches >= 35 && state.improved > 0, "{state:?}");
+    // Without immigrants the climbs alone still put the memetic island far ahead of
+    // its base.
+    let (climbed, alone) = (no_immigrants.best().evaluation.objective, ga_alone.best().evaluation.objective);
+    assert!(climbed < alone * 1e-3, "memetic {climbed} against the GA's {alone}");
+}
+
+#[test]
+fn the_course_does_not_depend_on_how_long_the_searches_take() {
+    let (slow, quick) = (bowl(true), bowl(false));
+    let mut a = Island::new(&slow, memetic(3), 11, 2).unwrap();
+    let mut b = Island::new(&quick, memetic(3), 11, 2).unwrap();
+    for _ in 0..90 {
+        a.step(&slow);
+        b.step(&quick);
+    }
+    assert!(searches(&a).searches >= 25, "{:?}", searches(&a));
+    assert_eq!(a.snapshot(), b.snapshot());
+}
+
+#[test]
+fn a_snapshot_taken_during_a_search_resumes_exactly() {
+    let problem = bowl(true);
+    let config = memetic(4);
+    let mut a = Island::new(&problem, config.clone(), 5, 0).unwrap();
+    for _ in 0..41 {
+        a.step(&problem);
+    }
+    assert!(searches(&a).pending.is_some(), "a search is under way at the snapshot");
+    let mut b = Island::resume(&config, a.snapshot()).unwrap();
+    for _ in 0..40 {
+        a.step(&problem);
+        b.step(&problem);
+    }
+    assert_eq!(a.snapshot(), b.snapshot());
+}
+
+#[test]
+fn without_a_local_search_it_is_its_base_algorithm() {
+    let problem = Bowl(None);
+    let mut base = AlgorithmName::Ga.defaults();
+    base.set_population(20);
+    let mut m = Island::new(&problem, memetic(3), 3, 0).unwrap();
+    let mut ga = Island::new(&problem, IslandConfig::with_algorithm(base), 3, 0).unwrap();
+    for _ in 0..50 {
+        m.step(&problem);
+        ga.step(&problem);
+    }
+    assert_eq!(m.best(), ga.best());
+    assert_eq!(m.evaluations(), ga.evaluations());
+    assert_eq!(searches(&m), SearchState::default());
+}
+
+#[derive(Debug)]
+struct Panics;
+
+impl LocalSearch for Panics {
+    fn improve(&self, _genome: &[f64], _cancel: &AtomicBool) -> Option<Vec<f64>> {
+        panic!("a broken local search")
+    }
+}
+
+#[test]
+fn a_search_that_panics_finds_nothing_and_the_island_goes_on() {
+    let problem = Bowl(Some(Arc::new(Panics)));
+    let mut island = Island::new(&problem, memetic(2), 1, 0).unwrap();
+    for _ in 0..20 {
+        island.step(&problem);
+    }
+    let state = searches(&island);
+    assert_eq!((state.searches, state.improved), (9, 0), "{state:?}");
+}
+
+#[test]
+fn bad_parameters_are_named() {
+    let zero = MemeticConfig { every: 0, ..MemeticConfig::default() };
+    assert_eq!(zero.validate().unwrap_err().field, "memetic.every");
+    let nested = MemeticConfig { base: Box::new(AlgorithmName::Memetic.defaults()), ..MemeticConfig::default() };
+    assert_eq!(nested.validate().unwrap_err().field, "memetic.base");
+    let mut bad_base = MemeticConfig::default();
+    bad_base.base.set_population(0);
+    assert!(bad_base.validate().unwrap_err().field.starts_with("ga."), "the base's own checks apply");
+}
