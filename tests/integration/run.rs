@@ -1408,3 +1408,39 @@ fn a_sync_memetic_run_is_reproducible_and_climbs_to_bcd_s_level() {
         .stderr_has(&["[memetic]", "base"]);
     assert_clean(&id);
 }
+
+/// A `--sync` run interrupted before its first epoch was decided (here the first
+/// migration is 100000 generations away) still ends with a result: the islands' final
+/// reports, the best of them, marked interrupted (it used to say "no island reported a
+/// solution").
+#[test]
+fn a_sync_run_interrupted_in_its_first_epoch_keeps_its_islands_best() {
+    let sb = Sandbox::new();
+    let id = run_id("firstepoch");
+    let flags = [
+        "--islands",
+        "ga:1,ipso:1",
+        "--sync",
+        "--migration-interval",
+        "100000",
+        "--max-generations",
+        "1000000",
+        "--stagnation",
+        "0",
+        "--json",
+    ];
+    let coordinator = Spawned::start(&mut skyisles_run(&sb, &id, "out", &flags), sb.path(), "run");
+    let out = sb.path().join("out");
+    assert!(wait_until(RUN_TIMEOUT, || island_generations(&out, 0) > 50 && island_generations(&out, 1) > 50));
+    send_signal(coordinator.pid(), libc::SIGINT);
+    let done = coordinator.wait(RUN_TIMEOUT).expect_code(130);
+    let summary: Value = serde_json::from_str(&done.stdout).unwrap_or_else(|e| panic!("{e}: {}", done.stderr));
+    assert_eq!(summary["interrupted"], true, "{summary}");
+    assert!(summary["delivered_mbit"].as_f64().unwrap() > 0.0, "{summary}");
+    let result = read_json(&out.join("result.json"));
+    let best =
+        result["islands"].as_array().unwrap().iter().map(|i| i["best_mbit"].as_f64().unwrap()).fold(0.0, f64::max);
+    assert_eq!(result["delivered_mbit"].as_f64().unwrap(), best, "the best of the islands' final reports");
+    assert!(result["generations"].as_u64().unwrap() > 50, "{}", result["generations"]);
+    assert_clean(&id);
+}

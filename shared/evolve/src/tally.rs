@@ -7,7 +7,10 @@
 //!   `e` is decided once every waited-for island has reported it: its reports are taken
 //!   in island order, the run's generation is the largest of theirs, and the stop
 //!   criteria see the global best, so the best, the generation and the stop do not
-//!   depend on timing. After the stop epoch the best is frozen.
+//!   depend on timing. After the stop epoch the best is frozen. A run that ends without
+//!   a stop of the tally's (interrupted, or a time limit of the caller's) depends on
+//!   timing anyway: it also takes the islands' final reports, so that what they found
+//!   since their last decided epoch is not lost.
 //! - **Asynchronous runs.** Every report counts at once; the run's generation is that
 //!   of the slowest live island (never decreasing), and the criteria apply once every
 //!   island has reported (or was lost) and a best exists.
@@ -130,14 +133,25 @@ impl<T: Contender> Tally<T> {
 
     /// Takes a report. Synchronous runs queue a waited-for island's epoch reports until
     /// their epoch is decided and ignore its other reports (the stop epoch's report is
-    /// its result); every other report counts at once, unless the best is frozen.
-    /// Reports of unknown islands are ignored.
+    /// its result), except when the run ends without a stop the tally decided
+    /// (interrupted, or closed for a reason of the caller's, such as a time limit): such
+    /// an end depends on timing anyway, and the islands' final reports hold what they
+    /// found since their last decided epoch, so they count. Every other report counts at
+    /// once, unless the best is frozen. Reports of unknown islands are ignored.
     pub fn post(&mut self, report: IslandReport<T>) {
+        let undecided_end = match &self.stop {
+            None => self.closed,
+            Some(reason) => *reason == StopReason::Interrupted,
+        };
         let Some(member) = self.members.get_mut(report.island as usize) else { return };
         member.last = Some((report.generation, report.evaluations));
         if self.sync && member.membership != Membership::Detached {
             if let (Membership::Waited, Some(epoch)) = (member.membership, report.epoch) {
                 member.epochs.insert(epoch, report);
+            } else if undecided_end {
+                let generation = report.generation;
+                self.generation = self.generation.max(generation);
+                self.consider(report.island, report.best, generation);
             }
         } else if !self.frozen {
             let generation = self.generation;
@@ -319,6 +333,37 @@ mod tests {
 
     fn any(island: IslandId, generation: u64, value: f64) -> IslandReport<Score> {
         IslandReport { epoch: None, ..epoch(island, 0, generation, value) }
+    }
+
+    #[test]
+    fn a_synchronous_run_interrupted_takes_its_islands_final_reports() {
+        for end in [Tally::interrupt as fn(&mut Tally<Score>), Tally::close] {
+            // Before any epoch was decided, and after one.
+            for decided in [false, true] {
+                let mut t = Tally::new(2, criteria(100, 0), true);
+                t.post(epoch(0, 0, 10, -1.0));
+                if decided {
+                    t.post(epoch(1, 0, 10, -0.5));
+                    assert_eq!(t.decide(Duration::ZERO), None);
+                }
+                t.post(any(1, 14, -7.0));
+                assert!(t.leader().is_none_or(|l| l.best == Score::feasible(-1.0)), "a running run ignores them");
+                end(&mut t);
+                t.post(any(0, 16, -2.0));
+                t.post(any(1, 15, -3.0));
+                assert_eq!(t.leader().map(|l| (l.island, l.best)), Some((1, Score::feasible(-3.0))));
+                assert_eq!(t.generation(), 16);
+            }
+        }
+        // A stop the tally decided keeps its epoch's result: the final reports stay out.
+        let mut t = Tally::new(2, criteria(10, 0), true);
+        t.post(epoch(0, 0, 10, -1.0));
+        t.post(epoch(1, 0, 10, -2.0));
+        assert_eq!(t.decide(Duration::ZERO), Some(StopReason::MaxGenerations { generations: 10 }));
+        t.close();
+        t.post(any(0, 12, -9.0));
+        assert_eq!(t.leader().map(|l| l.best), Some(Score::feasible(-2.0)));
+        assert_eq!(t.generation(), 10);
     }
 
     #[test]
