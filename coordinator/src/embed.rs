@@ -145,7 +145,8 @@ pub fn bcd(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<
     if config.method == Method::Islands {
         return Err(input_error("--algorithm: bcd, bcd-tran or multistart is needed here"));
     }
-    let (result, rows) = crate::run::bcd::to_result(model, config, source)?;
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let (result, rows) = crate::run::bcd::to_result(model, config, source, &never)?;
     let history = rows
         .iter()
         .map(|r| Progress {

@@ -1350,7 +1350,8 @@ fn bcd_tran_is_tran_s_scheme_below_ours() {
 
 /// `--algorithm multistart` climbs `--starts` random starts with BCD's blocks: the same
 /// seed gives the same plan (whatever the thread count), its history has a row per
-/// start with the best so far never falling, and bad `--starts` are named.
+/// start with the best so far never falling, SIGINT ends it with the best so far, and
+/// bad `--starts` are named.
 #[test]
 fn multistart_is_reproducible_and_keeps_its_best_start() {
     let sb = Sandbox::new();
@@ -1370,6 +1371,16 @@ fn multistart_is_reproducible_and_keeps_its_best_start() {
     assert_eq!(best.len(), 3, "{history}");
     assert!(best.windows(2).all(|w| w[0] <= w[1]), "{history}");
     assert_eq!(best[2], a["delivered_mbit"].as_f64().unwrap());
+    // SIGINT ends it with the best of the starts climbed so far (exit 130).
+    let long = ["run", "--algorithm", "multistart", "--starts", "10000", "--seed", "4", "--json", "--out", "long"];
+    let spawned = Spawned::start(sb.skyisles().args(long), sb.path(), "multistart");
+    std::thread::sleep(Duration::from_millis(1500));
+    send_signal(spawned.pid(), libc::SIGINT);
+    let done = spawned.wait(RUN_TIMEOUT).expect_code(130);
+    let interrupted = summary(done);
+    assert_eq!(interrupted["interrupted"], true, "{interrupted}");
+    assert!(interrupted["stop_reason"].as_str().unwrap().starts_with("interrupted"), "{interrupted}");
+    assert!(read_json(&sb.path().join("long/result.json"))["interrupted"] == true, "result.json says so too");
     for (args, needle) in [
         (&["--algorithm", "multistart", "--starts", "0"][..], "--starts 0"),
         (&["--algorithm", "multistart", "--starts", "10001"][..], "--starts 10001"),

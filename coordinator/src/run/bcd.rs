@@ -4,9 +4,11 @@
 //! process, writing the same output directory as an island run (history.csv: one row
 //! per outer iteration, or per start; no migrations.csv).
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use skyisles_bcd::{BcdError, BcdOptions, solve, v_shape};
+use skyisles_bcd::{Bcd, BcdError, BcdOptions, solve, v_shape};
 use skyisles_evolve::{StepContext, UavProblem, island_rng};
 use skyisles_model::{Model, Solution};
 
@@ -19,16 +21,26 @@ use super::outputs::{self, Summary};
 /// into `out`.
 pub fn run(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -> anyhow::Result<Summary> {
     tracing::info!("running the convex baseline ({})", config.method.name());
-    let (result, history) = to_result(model, config, source)?;
+    let interrupted = Arc::new(AtomicBool::new(false));
+    if config.method == Method::Multistart {
+        super::supervise::on_interrupt(Arc::clone(&interrupted))?;
+    }
+    let (result, history) = to_result(model, config, source, &interrupted)?;
     let method = config.method.name();
     let failure = outputs::write(out, &result, Ok(history), None, |_| method.to_string());
     Ok(Summary { result, out: config.out.clone(), lost: Vec::new(), all_lost: false, failure })
 }
 
-/// The result and history of `config.method`, a convex method (not `islands`).
-pub fn to_result(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
+/// The result and history of `config.method`, a convex method (not `islands`). A
+/// multi-start ends early once `interrupted` is set (BCD runs to its end).
+pub fn to_result(
+    model: &Model,
+    config: &RunConfig,
+    source: String,
+    interrupted: &AtomicBool,
+) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
     match config.method {
-        Method::Multistart => multistart_to_result(model, config, source),
+        Method::Multistart => multistart_to_result(model, config, source, interrupted),
         method => solve_to_result(model, &config.bcd, method.name(), source, config.seed),
     }
 }
@@ -121,13 +133,17 @@ type StartOutcome = (usize, Result<skyisles_bcd::BcdOutcome, BcdError>);
 /// the stream of island `k` of the run seed), each climbed by BCD's blocks
 /// ([`skyisles_bcd::polish`], the run's `[bcd]` options), on one thread per core. The
 /// best feasible plan wins; ties keep the lower start, so the result does not depend on
-/// the thread count. History: one row per start, the best so far.
+/// the thread count. History: one row per start, the best so far. Once `interrupted` is
+/// set no start begins and the climbs under way give up; the result is the best of the
+/// finished starts, marked interrupted.
 pub fn multistart_to_result(
     model: &Model,
     config: &RunConfig,
     source: String,
+    interrupted: &AtomicBool,
 ) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
     let started = Instant::now();
+    config.bcd.validate()?;
     let problem = UavProblem::from_model(model.clone(), config.init).with_split(config.split);
     let ctx = StepContext { handling: skyisles_evolve::ConstraintHandling::Feasibility, repair: true, generation: 0 };
     let draw = |k: usize| -> Solution {
@@ -142,7 +158,7 @@ pub fn multistart_to_result(
                 scope.spawn(move || {
                     (t..config.starts)
                         .step_by(threads)
-                        .map(|k| (k, skyisles_bcd::polish(model, &draw(k), &config.bcd)))
+                        .map_while(|k| Some((k, climb(model, draw(k), &config.bcd, interrupted)?)))
                         .collect::<Vec<StartOutcome>>()
                 })
             })
@@ -189,20 +205,51 @@ pub fn multistart_to_result(
         evaluations: solves,
         wall_time_s: started.elapsed().as_secs_f64(),
     };
-    match (best, first_error) {
+    let stopped = interrupted.load(Ordering::Relaxed);
+    let climbed = history.len();
+    let mut result = match (best, first_error) {
         (Some((k, o)), _) => {
-            let reason = format!("{} starts climbed; the best came from start {k}", config.starts);
-            Ok((RunResult::evaluated(model, o.solution, facts(reason, k as u64 + 1)), history))
+            let reason = if stopped {
+                format!("interrupted after {climbed} of {} starts; the best came from start {k}", config.starts)
+            } else {
+                format!("{} starts climbed; the best came from start {k}", config.starts)
+            };
+            RunResult::evaluated(model, o.solution, facts(reason, k as u64 + 1))
         }
         (None, Some(BcdError::Infeasible { rounds, violation, diagnosis })) => {
             let reason = BcdError::Infeasible { rounds, violation, diagnosis }.to_string();
             tracing::warn!("no start reached a feasible point: {reason}");
-            Ok((
-                RunResult::evaluated(model, draw(0), facts(format!("no start reached a feasible point: {reason}"), 0)),
-                history,
-            ))
+            RunResult::evaluated(model, draw(0), facts(format!("no start reached a feasible point: {reason}"), 0))
         }
-        (None, Some(e)) => Err(anyhow::anyhow!("multi-start failed: {e}")),
-        (None, None) => unreachable!("at least one start ran"),
+        (None, Some(e)) => return Err(anyhow::anyhow!("multi-start failed: {e}")),
+        // Interrupted before any start finished: the first start, unclimbed.
+        (None, None) => {
+            RunResult::evaluated(model, draw(0), facts("interrupted before any start was climbed".into(), 0))
+        }
+    };
+    result.interrupted = stopped;
+    Ok((result, history))
+}
+
+/// BCD's blocks from `start` (through the feasibility phase if it is infeasible);
+/// `None` once `interrupted` is set, at once or between two outer iterations.
+fn climb(
+    model: &Model,
+    start: Solution,
+    options: &BcdOptions,
+    interrupted: &AtomicBool,
+) -> Option<Result<skyisles_bcd::BcdOutcome, BcdError>> {
+    if interrupted.load(Ordering::Relaxed) {
+        return None;
     }
+    let mut bcd = match Bcd::init(model, start, options) {
+        Ok(bcd) => bcd,
+        Err(e) => return Some(Err(e)),
+    };
+    while bcd.step().is_none() {
+        if interrupted.load(Ordering::Relaxed) {
+            return None;
+        }
+    }
+    Some(Ok(bcd.finish()))
 }

@@ -165,6 +165,28 @@ enum Ending {
 
 /// The termination signals the coordinator handles; installed before any worker
 /// starts, so none of them can end the coordinator without its clean-up.
+/// Sets `flag` when SIGINT, SIGTERM or SIGHUP arrives (the handlers are in place when
+/// this returns), for the in-process methods; the watching thread lives as long as the
+/// process.
+pub(crate) fn on_interrupt(flag: std::sync::Arc<std::sync::atomic::AtomicBool>) -> anyhow::Result<()> {
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("a signal runtime")?;
+    let mut interrupts = {
+        let _inside = runtime.enter();
+        Interrupts::new()?
+    };
+    std::thread::Builder::new()
+        .name("signals".into())
+        .spawn(move || {
+            runtime.block_on(async move {
+                let name = interrupts.recv().await;
+                tracing::warn!("interrupted ({name}): finishing with the starts climbed so far");
+                flag.store(true, std::sync::atomic::Ordering::Relaxed);
+            })
+        })
+        .context("the signal thread")?;
+    Ok(())
+}
+
 struct Interrupts {
     int: Signal,
     term: Signal,
