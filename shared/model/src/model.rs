@@ -639,6 +639,13 @@ impl Model {
         self.fitness_batched(genome)
     }
 
+    /// [`Model::fitness`] as a CPU without AVX2 runs it (the portable build of the same
+    /// kernel), for the tests that hold the two builds to the same bits on any machine.
+    #[doc(hidden)]
+    pub fn fitness_portable(&self, genome: &[f64]) -> Fitness {
+        self.fitness_batched(genome)
+    }
+
     /// [`Model::fitness_batched`] compiled for AVX2's four-wide vectors. Without fused
     /// multiply-adds (Rust never contracts `a * b + c`) the results are the same bits.
     #[cfg(target_arch = "x86_64")]
@@ -805,5 +812,35 @@ impl Model {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The portable build of the split's coefficients equals the AVX2 build (the one
+    /// this machine runs when it has AVX2) bit for bit, at every Doppler form, for a
+    /// slot count that is not a multiple of the batch.
+    #[test]
+    fn the_split_coefficients_of_both_builds_are_the_same_bits() {
+        for doppler in ["j0-squared", "j0", "none"] {
+            let m = Model::seed_with(&["time.flight_s=6.5", &format!("channel.doppler={doppler}")]).unwrap();
+            let n = m.slots();
+            let wiggle = |i: usize| -> [f64; 2] {
+                let t = i as f64 / n as f64;
+                [10.0 + 40.0 * t + (7.0 * t).sin(), 15.0 + 10.0 * (3.0 * t).cos()]
+            };
+            let mut fast = Vec::new();
+            m.slots_extremes(wiggle, |i, x| fast.push((i, *x)));
+            let mut portable = Vec::new();
+            m.slots_extremes_batched(&wiggle, &mut |i, x: &Extremes| portable.push((i, *x)));
+            assert_eq!(fast.len(), n);
+            for ((i, a), (k, b)) in fast.iter().zip(&portable) {
+                assert_eq!(i, k);
+                let bits = |x: &Extremes| [x.bits_u, x.bits_d, x.e_fly, x.harvest].map(f64::to_bits);
+                assert_eq!(bits(a), bits(b), "{doppler}, slot {i}");
+            }
+        }
     }
 }

@@ -120,6 +120,9 @@ proptest! {
         let m = Model::new(&b.build().unwrap()).unwrap();
         let s = m.decode(&g);
         prop_assert_eq!(m.fitness(&g), m.fitness_of(&s));
+        // The portable build (what a CPU without AVX2 runs) is the same bits too, so
+        // the fallback is exercised on any machine.
+        prop_assert_eq!(m.fitness_portable(&g), m.fitness_of(&s));
     }
 
     #[test]
