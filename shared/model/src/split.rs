@@ -144,9 +144,11 @@ impl SplitTerms {
             energy_knapsack(&self.bits_d, &a[n..], b[1], delta);
             (0..n).map(|i| a[i] * delta[i]).sum::<f64>() <= b[0]
         };
-        let c: Vec<f64> = self.bits_d.iter().map(|a| a / bit_scale).collect();
-        if !greedy && !bounded_simplex(&Lp { rows, cols: n, a: &a, b: &b, c: &c }, delta) {
-            return SplitStatus::Unsolved;
+        if !greedy {
+            let c: Vec<f64> = self.bits_d.iter().map(|a| a / bit_scale).collect();
+            if !bounded_simplex(&Lp { rows, cols: n, a: &a, b: &b, c: &c }, delta) {
+                return SplitStatus::Unsolved;
+            }
         }
         if self.delivered(delta) - self.demand >= -FEASIBILITY_TOLERANCE * bit_scale {
             SplitStatus::Optimal
@@ -214,11 +216,14 @@ impl Model {
 /// `budget ≥ 0`: the items by value per weight, each taken whole while the budget lasts,
 /// the first that does not fit in part (Dantzig's greedy rule, optimal for one row).
 fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64]) {
-    let mut order: Vec<usize> = (0..value.len()).collect();
-    // Weightless items first (their ratio is infinite), then by falling ratio.
-    order.sort_unstable_by(|&i, &k| (value[k] * weight[i]).total_cmp(&(value[i] * weight[k])));
+    // Weightless items first (their ratio is infinite), then by falling ratio; each key
+    // is computed once rather than in every comparison.
+    let mut order: Vec<(f64, usize)> = (value.iter().zip(weight).enumerate())
+        .map(|(i, (&v, &w))| (if w > 0.0 { v / w } else { f64::INFINITY }, i))
+        .collect();
+    order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
     let mut left = budget;
-    for i in order {
+    for (_, i) in order {
         x[i] = if weight[i] <= left {
             1.0
         } else if left > 0.0 {
