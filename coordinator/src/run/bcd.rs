@@ -194,25 +194,25 @@ pub fn multistart_to_result(
         });
     }
     let run_config = serde_json::json!({ "method": "multistart", "starts": config.starts, "bcd": config.bcd, "init": config.init, "split": config.split });
+    let climbed = history.len();
     let facts = |stop_reason: String, generations_to_best: u64| RunFacts {
         method: "multistart",
         scenario_source: source.clone(),
         run_config: run_config.clone(),
         seed: config.seed,
         stop_reason,
-        generations: config.starts as u64,
+        generations: climbed as u64,
         generations_to_best,
         evaluations: solves,
         wall_time_s: started.elapsed().as_secs_f64(),
     };
     let stopped = interrupted.load(Ordering::Relaxed);
-    let climbed = history.len();
     let mut result = match (best, first_error) {
         (Some((k, o)), _) => {
             let reason = if stopped {
                 format!("interrupted after {climbed} of {} starts; the best came from start {k}", config.starts)
             } else {
-                format!("{} starts climbed; the best came from start {k}", config.starts)
+                format!("every start climbed; the best came from start {k}")
             };
             RunResult::evaluated(model, o.solution, facts(reason, k as u64 + 1))
         }

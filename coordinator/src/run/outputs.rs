@@ -13,7 +13,7 @@ use skyisles_output::{
 };
 use skyisles_worker::WorkerPlan;
 
-use super::config::RunConfig;
+use super::config::{Method, RunConfig};
 
 /// What a run produced, for printing.
 #[derive(Debug, Clone)]
@@ -76,9 +76,15 @@ impl Summary {
         } else {
             let verdict = if r.feasible { "feasible" } else { "INFEASIBLE" };
             let _ = writeln!(text, "best: {:.6} Mbit ({verdict}), seed {}", r.delivered_mbit, r.seed);
+            // What a "generation" and an "evaluation" are for each method.
+            let (steps, work) = match config.method {
+                Method::Islands => ("generations", "evaluations"),
+                Method::Bcd | Method::BcdTran => ("iterations", "convex solves"),
+                Method::Multistart => ("starts", "convex solves"),
+            };
             let _ = writeln!(
                 text,
-                "stop: {}{} after {} generations, {} evaluations, {:.2} s",
+                "stop: {}{} after {} {steps}, {} {work}, {:.2} s",
                 r.stop_reason,
                 if r.interrupted { " (interrupted)" } else { "" },
                 r.generations,

@@ -495,7 +495,7 @@ impl<'m> Bcd<'m> {
     pub fn finish(self) -> BcdOutcome {
         let report = self.model.evaluate(&self.solution);
         let stop = self.stop.unwrap_or(StopReason::IterationLimit);
-        tracing::info!(mbit = report.delivered_mbit, iterations = self.iterations, ?stop, "bcd finished");
+        tracing::debug!(mbit = report.delivered_mbit, iterations = self.iterations, ?stop, "bcd finished");
         BcdOutcome {
             solution: self.solution,
             report,
