@@ -130,8 +130,9 @@ type StartOutcome = (usize, Result<skyisles_bcd::BcdOutcome, BcdError>);
 
 /// The multi-start local optimizer: `config.starts` random starts drawn as the islands
 /// draw their initial members (the run's `[init]` and split, the repair; start `k` from
-/// the stream of island `k` of the run seed), each climbed by BCD's blocks
-/// ([`skyisles_bcd::polish`], the run's `[bcd]` options), on one thread per core. The
+/// the stream of island `k` of the run seed), each climbed by BCD's blocks (as
+/// [`skyisles_bcd::polish`] runs them, with the run's `[bcd]` options), on one thread
+/// per core. The
 /// best feasible plan wins; ties keep the lower start, so the result does not depend on
 /// the thread count. History: one row per start, the best so far. Once `interrupted` is
 /// set no start begins and the climbs under way give up; the result is the best of the

@@ -185,7 +185,7 @@ impl MemeticPopulation {
             };
         self.job = Some(Ticket::launch(search, start.genome.clone()));
         self.state.last_start = Some(start.genome.clone());
-        self.state.pending = Some((start, done + self.every));
+        self.state.pending = Some((start, done.saturating_add(self.every)));
         evaluations
     }
 }

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::algorithm::{Algorithm, ConfigError, Population, StepContext};
 use crate::ga::GaConfig;
+use crate::limits::MAX_GENERATIONS;
 use crate::memetic::MemeticPopulation;
 use crate::problem::Problem;
 use crate::swarm::{IpsoConfig, PsoConfig};
@@ -223,8 +224,8 @@ impl Algorithm for MemeticConfig {
         if self.base.kind() == AlgorithmName::Memetic {
             return Err(ConfigError::new("memetic.base", "must be ga, ipso or pso, not memetic"));
         }
-        if self.every == 0 {
-            return Err(ConfigError::new("memetic.every", "must be at least 1 generation"));
+        if !(1..=MAX_GENERATIONS).contains(&self.every) {
+            return Err(ConfigError::new("memetic.every", format!("must be 1 to {MAX_GENERATIONS} generations")));
         }
         self.base.validate()
     }

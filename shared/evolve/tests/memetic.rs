@@ -165,6 +165,8 @@ fn a_search_that_panics_finds_nothing_and_the_island_goes_on() {
 fn bad_parameters_are_named() {
     let zero = MemeticConfig { every: 0, ..MemeticConfig::default() };
     assert_eq!(zero.validate().unwrap_err().field, "memetic.every");
+    let huge = MemeticConfig { every: u64::MAX, ..MemeticConfig::default() };
+    assert_eq!(huge.validate().unwrap_err().field, "memetic.every");
     let nested = MemeticConfig { base: Box::new(AlgorithmName::Memetic.defaults()), ..MemeticConfig::default() };
     assert_eq!(nested.validate().unwrap_err().field, "memetic.base");
     let mut bad_base = MemeticConfig::default();
