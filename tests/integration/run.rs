@@ -1413,6 +1413,13 @@ fn a_sync_memetic_run_is_reproducible_and_climbs_to_bcd_s_level() {
     assert!(a["feasible"] == true && ours >= theirs * (1.0 - 1e-4), "{ours} Mbit against BCD's {theirs}");
     let result = read_json(&sb.path().join("a/result.json"));
     assert_eq!(result["run_config"]["islands"][1]["algorithm"]["memetic"]["every"], 20, "{}", result["run_config"]);
+    // The example config of deploy/examples: its base and interval reach the island.
+    let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/examples/memetic.toml");
+    let short = ["--islands", "ga:1,memetic:1", "--max-generations", "50", "--no-polish", "--quiet", "--config"];
+    run(&mut skyisles_run(&sb, &id, "example", &short).arg(&example)).expect_code(0);
+    let memetic = &read_json(&sb.path().join("example/result.json"))["run_config"]["islands"][1]["algorithm"]["memetic"];
+    assert_eq!(memetic["every"], 40, "{memetic}");
+    assert_eq!(memetic["base"]["ipso"]["population"], 60, "{memetic}");
     let config = sb.write("nested.toml", "[memetic]\nbase = \"memetic\"\n");
     run(sb.skyisles().args(["run", "--islands", "memetic:1", "--out", "bad", "--config"]).arg(&config))
         .expect_code(2)
