@@ -1,5 +1,6 @@
 //! One evaluation of the fitness (the algorithms' hot path) at N = 40 and N = 140, and
-//! one exact split.
+//! one exact split; the fitness at N = 20 … 280 in both builds (the one this CPU runs,
+//! AVX2 where it has it, and the portable one), for the cost's growth in N.
 #![allow(missing_docs)] // criterion's macros generate undocumented items
 
 use criterion::{BatchSize, BenchmarkId, Criterion, criterion_group, criterion_main};
@@ -49,5 +50,23 @@ fn fitness(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, fitness);
+fn fitness_by_n(c: &mut Criterion) {
+    let mut group = c.benchmark_group("fitness-by-n");
+    for flight_s in [10.0, 20.0, 40.0, 70.0, 140.0] {
+        let mut b = ScenarioBuilder::new(Scenario::default());
+        b.set(&format!("time.flight_s={flight_s}")).unwrap();
+        let model = Model::new(&b.build().unwrap()).unwrap();
+        let n = model.slots();
+        let genome: Vec<f64> = (0..model.genome_len()).map(|i| 0.5 + 0.4 * ((i as f64) * 0.37).sin()).collect();
+        group.bench_with_input(BenchmarkId::new("dispatched N", n), &genome, |bench, g| {
+            bench.iter(|| model.fitness(black_box(g)))
+        });
+        group.bench_with_input(BenchmarkId::new("portable N", n), &genome, |bench, g| {
+            bench.iter(|| model.fitness_portable(black_box(g)))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, fitness, fitness_by_n);
 criterion_main!(benches);
