@@ -4,9 +4,9 @@
 //! population methods need nothing from the BCD crate.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
-use skyisles_bcd::{Bcd, BcdOptions};
+use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{LocalSearch, UavProblem};
 use skyisles_model::Model;
 
@@ -37,13 +37,7 @@ impl LocalSearch for BcdClimb {
     fn improve(&self, genome: &[f64], cancel: &AtomicBool) -> Option<Vec<f64>> {
         let start = self.model.decode(genome);
         let before = self.model.fitness_of(&start);
-        let mut bcd = Bcd::init(&self.model, start, &self.options).ok()?;
-        while bcd.step().is_none() {
-            if cancel.load(Ordering::Relaxed) {
-                return None;
-            }
-        }
-        let outcome = bcd.finish();
+        let outcome = skyisles_bcd::polish_until(&self.model, &start, &self.options, cancel).ok().flatten()?;
         let better =
             outcome.report.feasible && (!before.feasible || outcome.report.delivered_bits > before.delivered_bits);
         better.then(|| self.model.encode(&outcome.solution))

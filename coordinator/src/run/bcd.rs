@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use skyisles_bcd::{Bcd, BcdError, BcdOptions, solve, v_shape};
+use skyisles_bcd::{BcdError, BcdOptions, solve, v_shape};
 use skyisles_evolve::{StepContext, UavProblem, island_rng};
 use skyisles_model::{Model, Solution};
 
@@ -130,9 +130,9 @@ type StartOutcome = (usize, Result<skyisles_bcd::BcdOutcome, BcdError>);
 
 /// The multi-start local optimizer: `config.starts` random starts drawn as the islands
 /// draw their initial members (the run's `[init]` and split, the repair; start `k` from
-/// the stream of island `k` of the run seed), each climbed by BCD's blocks (as
-/// [`skyisles_bcd::polish`] runs them, with the run's `[bcd]` options), on one thread
-/// per core. The
+/// the stream of island `k` of the run seed), each climbed by BCD's blocks
+/// ([`skyisles_bcd::polish_until`], the run's `[bcd]` options), on one thread per
+/// core. The
 /// best feasible plan wins; ties keep the lower start, so the result does not depend on
 /// the thread count. History: one row per start, the best so far. Once `interrupted` is
 /// set no start begins and the climbs under way give up; the result is the best of the
@@ -144,7 +144,6 @@ pub fn multistart_to_result(
     interrupted: &AtomicBool,
 ) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
     let started = Instant::now();
-    config.bcd.validate()?;
     let problem = UavProblem::from_model(model.clone(), config.init).with_split(config.split);
     let ctx = StepContext { handling: skyisles_evolve::ConstraintHandling::Feasibility, repair: true, generation: 0 };
     let draw = |k: usize| -> Solution {
@@ -159,7 +158,10 @@ pub fn multistart_to_result(
                 scope.spawn(move || {
                     (t..config.starts)
                         .step_by(threads)
-                        .map_while(|k| Some((k, climb(model, draw(k), &config.bcd, interrupted)?)))
+                        .map_while(|k| {
+                            let climbed = skyisles_bcd::polish_until(model, &draw(k), &config.bcd, interrupted);
+                            Some((k, climbed.transpose()?))
+                        })
                         .collect::<Vec<StartOutcome>>()
                 })
             })
@@ -230,27 +232,4 @@ pub fn multistart_to_result(
     };
     result.interrupted = stopped;
     Ok((result, history))
-}
-
-/// BCD's blocks from `start` (through the feasibility phase if it is infeasible);
-/// `None` once `interrupted` is set, at once or between two outer iterations.
-fn climb(
-    model: &Model,
-    start: Solution,
-    options: &BcdOptions,
-    interrupted: &AtomicBool,
-) -> Option<Result<skyisles_bcd::BcdOutcome, BcdError>> {
-    if interrupted.load(Ordering::Relaxed) {
-        return None;
-    }
-    let mut bcd = match Bcd::init(model, start, options) {
-        Ok(bcd) => bcd,
-        Err(e) => return Some(Err(e)),
-    };
-    while bcd.step().is_none() {
-        if interrupted.load(Ordering::Relaxed) {
-            return None;
-        }
-    }
-    Some(Ok(bcd.finish()))
 }

@@ -41,6 +41,7 @@ pub mod trajectory;
 
 pub use start::{VisitOrder, starts, v_shape, visit_path};
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
@@ -289,9 +290,22 @@ pub fn solve(model: &Model, options: &BcdOptions) -> Result<BcdOutcome, BcdError
 /// Runs BCD from `start` (e.g. an island run's best). An infeasible start goes through
 /// the feasibility phase first.
 pub fn polish(model: &Model, start: &Solution, options: &BcdOptions) -> Result<BcdOutcome, BcdError> {
+    let never = AtomicBool::new(false);
+    Ok(polish_until(model, start, options, &never)?.expect("a polish nobody cancels runs to its end"))
+}
+
+/// [`polish`] that gives up, with `Ok(None)`, once `cancel` is set: it is read before
+/// the start and between two outer iterations (a multi-start interrupted, a memetic
+/// island's climb no longer wanted).
+pub fn polish_until(
+    model: &Model,
+    start: &Solution,
+    options: &BcdOptions,
+    cancel: &AtomicBool,
+) -> Result<Option<BcdOutcome>, BcdError> {
     options.validate()?;
     model.check_solution(start)?;
-    run(model, start.clone(), options)
+    run_until(model, start.clone(), options, cancel)
 }
 
 /// Time-splitting block: the LP's δ replaces the current one when it is better for
@@ -311,9 +325,28 @@ fn split_block(model: &Model, sol: &mut Solution, goal: Goal, margin: f64) {
 }
 
 fn run(model: &Model, start: Solution, options: &BcdOptions) -> Result<BcdOutcome, BcdError> {
+    let never = AtomicBool::new(false);
+    Ok(run_until(model, start, options, &never)?.expect("a run nobody cancels runs to its end"))
+}
+
+/// The one loop over [`Bcd`]: `None` once `cancel` is set.
+fn run_until(
+    model: &Model,
+    start: Solution,
+    options: &BcdOptions,
+    cancel: &AtomicBool,
+) -> Result<Option<BcdOutcome>, BcdError> {
+    let cancelled = || cancel.load(Ordering::Relaxed);
+    if cancelled() {
+        return Ok(None);
+    }
     let mut bcd = Bcd::init(model, start, options)?;
-    while bcd.step().is_none() {}
-    Ok(bcd.finish())
+    while bcd.step().is_none() {
+        if cancelled() {
+            return Ok(None);
+        }
+    }
+    Ok(Some(bcd.finish()))
 }
 
 /// A BCD run as a state machine, in the shape of the islands' algorithms (argmin's
