@@ -76,6 +76,12 @@ pub enum TransportError {
         /// iceoryx2's reason.
         reason: String,
     },
+    /// A frame carried between hosts cannot be used here (see `tap`).
+    #[error("bridged frame: {reason}")]
+    Frame {
+        /// What is wrong with it.
+        reason: String,
+    },
     /// Loaning or sending a sample, or notifying, failed.
     #[error("sending on {service:?}: {reason}")]
     Send {

@@ -91,6 +91,7 @@ mod liveness;
 mod message;
 mod services;
 mod space;
+mod tap;
 pub mod wire;
 
 pub use endpoint::*;
@@ -101,6 +102,7 @@ pub use liveness::*;
 pub use message::*;
 pub use services::PROGRESS_BUFFER;
 pub use space::*;
+pub use tap::{Frame, FrameKind, Inlet, Outlet, TapSide};
 
 #[cfg(test)]
 mod tests;

@@ -1,0 +1,128 @@
+//! A run's services between hosts, over zenoh.
+//!
+//! Workers stay iceoryx2-only. On each host a bridge taps the run's local services
+//! ([`skyisles_transport::Outlet`], [`skyisles_transport::Inlet`]) and carries them as
+//! zenoh samples, so islands on several hosts migrate as if they shared one host's
+//! memory. It has the shape of iceoryx2's own zenoh gateway (publish-subscribe and
+//! events forwarded by service), small on purpose so that gateway can replace it.
+//!
+//! - The coordinator's host runs a [`Hub`]: it answers join requests with the run's
+//!   plan and the islands the joining host is to run, receives the remote islands'
+//!   files when they finish, and tells the coordinator which remote islands joined and
+//!   which were lost (their liveliness token went: the host died, or the network cut).
+//! - Every other host runs a [`Spoke`], started by `skyisles join`.
+//!
+//! # Keys
+//! | key | what |
+//! |---|---|
+//! | `skyisles/join` | queryable: a sealed [`JoinRequest`] → a sealed [`JoinGrant`] |
+//! | `skyisles/run/<id>/d/m/<i>` | island `i`'s migrants, one frame per sample |
+//! | `skyisles/run/<id>/d/p` | progress reports |
+//! | `skyisles/run/<id>/d/c` | the control state (resent every [`CONTROL_RESEND`]) |
+//! | `skyisles/run/<id>/files` | queryable: a sealed [`Upload`] of an island's files |
+//! | `skyisles/run/<id>/alive/coordinator` | liveliness token of the coordinator's host |
+//! | `skyisles/run/<id>/alive/island/<i>` | liveliness token of island `i`'s worker |
+//!
+//! # Trust
+//! Every payload is sealed: an HMAC-SHA-256, keyed by the run's token, over the key
+//! and the body ([`Seal`]). A join request with another token is refused (and
+//! logged); a data sample that does not verify is dropped (and counted, and logged),
+//! so nothing a peer without the token sends reaches an island. What gets through is
+//! validated again by the receiving process like any local sample. Not covered: the
+//! payloads are not encrypted (use TLS through a zenoh configuration for that),
+//! liveliness tokens are not sealed (a peer on the network can make a remote island
+//! look lost, never inject data), and a sealed sample could be replayed within its run.
+
+mod hub;
+mod keys;
+mod pump;
+mod seal;
+mod session;
+mod spoke;
+
+use std::time::Duration;
+
+pub use hub::{Hub, HubEvent, HubSetup};
+pub use keys::Keys;
+pub use seal::{Seal, Token};
+pub use session::ZenohOptions;
+pub use spoke::{Grant, Spoke};
+
+/// How often the coordinator's host resends the control state.
+pub const CONTROL_RESEND: Duration = Duration::from_millis(250);
+
+/// The largest file an island may upload (history, migrations, log).
+pub const MAX_UPLOAD_FILE: usize = 256 << 20;
+
+/// The files of an island a remote host sends back, by name.
+pub const UPLOADED_FILES: [&str; 3] = ["history.csv", "migrations.csv", "worker.log"];
+
+/// What can go wrong in a bridge.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    /// zenoh failed (configuration, session, declaration).
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// A value given by the user is not usable; names the flag.
+    #[error("{field}: {reason}")]
+    Input {
+        /// The flag or field.
+        field: &'static str,
+        /// Why.
+        reason: String,
+    },
+    /// The coordinator refused, or never answered.
+    #[error("{0}")]
+    Refused(String),
+    /// The local side of the run (iceoryx2).
+    #[error(transparent)]
+    Transport(#[from] skyisles_transport::TransportError),
+}
+
+fn zenoh_error(e: impl std::fmt::Display) -> BridgeError {
+    BridgeError::Zenoh(e.to_string())
+}
+
+/// A host's request to join a run (sealed on the wire).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct JoinRequest {
+    /// The joining session's zenoh id.
+    pub zid: String,
+    /// Islands it offers to run (0: as many as are left).
+    pub islands: u32,
+    /// Its host name, for the coordinator's log.
+    pub host: String,
+}
+
+/// The coordinator's answer to a join (sealed on the wire).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct JoinGrant {
+    /// The run id (names the data keys).
+    pub run_id: String,
+    /// The worker plan, as the coordinator wrote it (JSON).
+    pub plan_json: Vec<u8>,
+    /// The islands the joining host runs.
+    pub islands: Vec<u32>,
+}
+
+/// An island's files, sent by its host when its worker is done (sealed on the wire).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Upload {
+    /// The island.
+    pub island: u32,
+    /// File name (one of [`UPLOADED_FILES`]) and content.
+    pub files: Vec<(String, Vec<u8>)>,
+}
+
+fn encode<T: serde::Serialize>(value: &T) -> Vec<u8> {
+    bincode::serde::encode_to_vec(value, bincode::config::standard()).unwrap_or_default()
+}
+
+fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8], limit: usize) -> Result<T, String> {
+    if bytes.len() > limit {
+        return Err(format!("{} bytes; at most {limit}", bytes.len()));
+    }
+    bincode::serde::decode_from_slice(bytes, bincode::config::standard().with_limit::<{ 1 << 31 }>())
+        .map(|(v, _)| v)
+        .map_err(|e| e.to_string())
+}
