@@ -11,6 +11,7 @@ mod commands;
 pub mod embed;
 mod experiment;
 mod inputs;
+mod join;
 mod output;
 mod plot;
 mod run;
@@ -44,6 +45,8 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Draw the trajectory and time-splitting figure of a run's output directory.
     Plot(plot::PlotArgs),
+    /// Run some islands of a run whose coordinator is on another host (over zenoh).
+    Join(join::JoinArgs),
     /// Evolve one island of a run: what `skyisles run` starts per island, and what to
     /// start by hand for `skyisles run --external-workers`.
     Worker(skyisles_worker::cli::WorkerArgs),
@@ -72,7 +75,7 @@ pub fn main_with(args: impl IntoIterator<Item = OsString>) -> ExitCode {
     // summary written to a closed pipe (the experiment that read it was killed, a `tee`
     // gone) fails and is lost, and the run still stops its workers and writes its
     // results instead of being killed half-way.
-    if !matches!(cli.command, Command::Run(_) | Command::Experiment(_) | Command::Worker(_)) {
+    if !matches!(cli.command, Command::Run(_) | Command::Experiment(_) | Command::Worker(_) | Command::Join(_)) {
         default_sigpipe();
     }
     let result = match cli.command {
@@ -81,6 +84,7 @@ pub fn main_with(args: impl IntoIterator<Item = OsString>) -> ExitCode {
         Command::Run(args) => run::run(*args),
         Command::Experiment(args) => experiment::run(args),
         Command::Plot(args) => plot::run(args),
+        Command::Join(args) => join::run(args),
         Command::Worker(args) => return skyisles_worker::cli::main(&args),
     };
     match result {

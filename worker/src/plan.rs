@@ -133,8 +133,10 @@ impl WorkerPlan {
         let mut space =
             skyisles_transport::RunSpace::new(skyisles_transport::RunId::new(&self.run_id)?, &self.secret, sizing)?;
         // Every process of the run holds the same plan: its digest is part of the tag.
+        // The folder is left out: each host of a run keeps the files in its own.
         use sha2::Digest;
-        space.bind(&sha2::Sha256::digest(serde_json::to_vec(self).unwrap_or_default()));
+        let portable = Self { dir: PathBuf::new(), ..self.clone() };
+        space.bind(&sha2::Sha256::digest(serde_json::to_vec(&portable).unwrap_or_default()));
         Ok(space)
     }
 

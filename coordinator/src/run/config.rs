@@ -99,6 +99,8 @@ pub struct RunConfig {
     /// How long an island's worker may take to send its first report (from its start,
     /// or from the coordinator's with `--external-workers`) before the island is lost.
     pub join_timeout: Duration,
+    /// Islands run by other hosts (`--remote-islands`), and how to reach them.
+    pub remote: Option<Remote>,
     /// BCD settings (for `--algorithm bcd`), validated.
     pub bcd: BcdOptions,
     /// Random starts of `--algorithm multistart`.
@@ -277,6 +279,7 @@ impl RunConfig {
                 "--respawn: the coordinator can only restart workers it started (not with --external-workers)",
             ));
         }
+        let remote = remote(args, islands.len(), method)?;
         let join_timeout = match Duration::try_from_secs_f64(args.join_timeout) {
             Ok(d) if !d.is_zero() => d,
             _ => {
@@ -315,11 +318,17 @@ impl RunConfig {
             polish: !args.no_polish,
             external_workers: args.external_workers,
             join_timeout,
+            remote,
             bcd,
             starts,
             quiet: args.quiet,
             json: args.json,
         })
+    }
+
+    /// The islands whose workers run on this host.
+    pub fn local_islands(&self) -> std::ops::Range<u32> {
+        0..self.islands.len() as u32 - self.remote.as_ref().map_or(0, |r| r.islands)
     }
 
     /// Each island's algorithm name (`?` for an island the run does not have).
@@ -508,4 +517,52 @@ mod tests {
         assert!(RunId::new(&id).is_ok(), "{id}");
         assert!(id.starts_with("20"), "{id}");
     }
+}
+
+/// Islands on other hosts: the last `islands` of the run, joined over zenoh.
+#[derive(Debug, Clone, Serialize)]
+pub struct Remote {
+    /// How many.
+    pub islands: u32,
+    /// Endpoints the other hosts connect to.
+    pub listen: Vec<String>,
+    /// A zenoh configuration file.
+    pub zenoh_config: Option<PathBuf>,
+}
+
+impl Remote {
+    /// The bridge's zenoh options.
+    pub fn options(&self) -> skyisles_bridge::ZenohOptions {
+        skyisles_bridge::ZenohOptions {
+            listen: self.listen.clone(),
+            connect: Vec::new(),
+            config_file: self.zenoh_config.clone(),
+        }
+    }
+}
+
+fn remote(args: &RunArgs, islands: usize, method: Method) -> anyhow::Result<Option<Remote>> {
+    let Some(k) = args.remote_islands else {
+        if !args.listen.is_empty() || args.zenoh_config.is_some() {
+            return Err(input_error("--listen, --zenoh-config: only with --remote-islands K"));
+        }
+        return Ok(None);
+    };
+    if method != Method::Islands {
+        return Err(input_error("--remote-islands: only island runs have islands on other hosts"));
+    }
+    if k == 0 || k as usize > islands {
+        return Err(input_error(format!("--remote-islands {k}: must be in 1..={islands} (the run's islands)")));
+    }
+    if args.listen.is_empty() && args.zenoh_config.is_none() {
+        return Err(input_error(
+            "--remote-islands: give --listen ENDPOINT (e.g. tcp/0.0.0.0:7447) or --zenoh-config FILE, so the other hosts can reach this one",
+        ));
+    }
+    if args.external_workers {
+        return Err(input_error("--remote-islands: not with --external-workers"));
+    }
+    let remote = Remote { islands: k, listen: args.listen.clone(), zenoh_config: args.zenoh_config.clone() };
+    remote.options().config().map_err(|e| input_error(e.to_string()))?;
+    Ok(Some(remote))
 }

@@ -19,10 +19,10 @@
 
 pub mod bcd;
 pub(crate) mod config;
-mod display;
+pub(crate) mod display;
 mod outputs;
 pub(crate) mod polish;
-mod supervise;
+pub(crate) mod supervise;
 
 pub use supervise::die_with_parent;
 
@@ -151,6 +151,18 @@ pub struct RunArgs {
     /// lost; when no island joins, the run fails naming them.
     #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
     join_timeout: f64,
+    /// Let the last K islands run on other hosts: their workers are started there by
+    /// `skyisles join` (the command to give them is printed), over zenoh. Needs
+    /// --listen or --zenoh-config.
+    #[arg(long, value_name = "K")]
+    remote_islands: Option<u32>,
+    /// A zenoh endpoint the other hosts connect to, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Vec<String>,
+    /// A zenoh configuration file (JSON5) for the link to the other hosts: TLS, other
+    /// endpoints, scouting. --listen adds to its listen endpoints.
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
 }
 
 /// Runs the subcommand.

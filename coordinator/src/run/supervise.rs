@@ -59,6 +59,7 @@ use skyisles_model::{Model, Solution};
 use skyisles_transport::{
     ControlSender, ControlState, EPOCH_WINDOW, Endpoint, PeerState, Progress, ProgressReceiver, Received, Role, Signals,
 };
+use skyisles_bridge::{Hub, HubEvent, HubSetup, Token};
 use skyisles_worker::WorkerPlan;
 use tokio::process::{Child, Command};
 use tokio::signal::unix::{Signal, SignalKind, signal};
@@ -81,6 +82,8 @@ const DRAW_EVERY: Duration = Duration::from_millis(100);
 const STOP_GRACE: Duration = Duration::from_secs(5);
 /// The longest the stop waits for any worker, however large its checkpoint.
 const STOP_WAIT_MAX: Duration = Duration::from_secs(600);
+/// How long the coordinator waits for the remote islands' files after the stop.
+const UPLOAD_WAIT: Duration = Duration::from_secs(30);
 /// Respawns per island at most.
 const MAX_RESPAWNS: u32 = 3;
 
@@ -228,6 +231,10 @@ struct Coordinator<'a> {
     /// The stop went out: final reports from now on are expected.
     stop_sent: bool,
     display: Display,
+    /// The bridge to the hosts of `--remote-islands`.
+    hub: Option<Hub>,
+    /// Remote islands whose files arrived.
+    uploaded: std::collections::BTreeSet<u32>,
 }
 
 /// Runs the islands and writes the output folder `out` (claimed by the caller).
@@ -320,6 +327,10 @@ async fn supervise(
         let endpoint = Endpoint::open_with(&space, Role::Coordinator, Signals::LeftToCaller)?;
         let mut progress = endpoint.progress_receiver(genome_len)?;
         let mut control = endpoint.control_sender(ControlState::default())?;
+        let hub = match &config.remote {
+            Some(remote) => Some(start_hub(config, remote, &plan, &space, genome_len)?),
+            None => None,
+        };
         let criteria = skyisles_evolve::StopCriteria { time_limit: None, ..config.stop.clone() };
         let mut c = Coordinator {
             config,
@@ -349,6 +360,8 @@ async fn supervise(
             started,
             stop_sent: false,
             display,
+            hub,
+            uploaded: Default::default(),
         };
         tracing::info!(
             run = %config.run_id,
@@ -370,12 +383,19 @@ async fn supervise(
             }
             crate::output::to_stderr(&text);
         } else {
-            for id in 0..n {
+            for id in config.local_islands() {
                 c.spawn(id, false)?;
             }
         }
         let ending = c.main_loop(&endpoint, &mut progress, &mut control, &mut interrupts).await?;
         c.stop_workers(&endpoint, &mut progress, &mut control, &mut interrupts).await?;
+        c.wait_for_uploads(&mut interrupts).await;
+        if let Some(hub) = c.hub.take() {
+            if hub.refused() > 0 {
+                tracing::warn!(refused = hub.refused(), "samples not sealed with the run's token were dropped");
+            }
+            hub.close();
+        }
         if progress.rejected() > 0 {
             tracing::warn!(
                 rejected = progress.rejected(),
@@ -397,6 +417,51 @@ async fn supervise(
     }
     let (ending, polished) = coordinator.final_polish(model, ending, &mut interrupts).await;
     coordinator.write_outputs(out, model, source, ending, polished, lost, summaries_source)
+}
+
+/// Starts the bridge to the other hosts and prints the command they run.
+fn start_hub(
+    config: &RunConfig,
+    remote: &super::config::Remote,
+    plan: &WorkerPlan,
+    space: &skyisles_transport::RunSpace,
+    genome_len: usize,
+) -> anyhow::Result<Hub> {
+    let token = Token::generate()?;
+    let n = plan.island_count();
+    let hub = Hub::start(HubSetup {
+        options: remote.options(),
+        token: token.clone(),
+        space: space.clone(),
+        local: config.local_islands().collect(),
+        remote: (n - remote.islands..n).collect(),
+        genome_len,
+        plan_json: serde_json::to_vec(plan).context("the plan")?,
+        files_dir: plan.dir.clone(),
+    })
+    .context("cannot start the bridge to the other hosts")?;
+    let host = host_name();
+    let mut text = format!(
+        "waiting for {} island(s) from other hosts (each within {:.0} s of its host joining, {:.0} s in all); on each host run:\n",
+        remote.islands,
+        config.join_timeout.as_secs_f64(),
+        config.join_timeout.as_secs_f64()
+    );
+    let endpoints: Vec<String> = if remote.listen.is_empty() {
+        vec!["<an endpoint of your --zenoh-config>".into()]
+    } else {
+        remote.listen.iter().map(|e| e.replace("0.0.0.0", &host).replace("[::]", &host)).collect()
+    };
+    for e in endpoints {
+        text += &format!("  skyisles join {e} --token {} [--islands K]\n", token.as_str());
+    }
+    crate::output::to_stderr(&text);
+    Ok(hub)
+}
+
+/// This machine's host name, for the printed join command.
+fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_owned()).unwrap_or_else(|_| "HOST".into())
 }
 
 impl Coordinator<'_> {
@@ -453,6 +518,7 @@ impl Coordinator<'_> {
             control.update_connections()?;
             self.drain(progress, control)?;
             self.check_children(control)?;
+            self.hub_events(control)?;
             self.check_joins(control)?;
             if last_reap.elapsed() >= REAP_EVERY {
                 last_reap = Instant::now();
@@ -613,7 +679,7 @@ impl Coordinator<'_> {
 
     fn island_died(&mut self, id: u32, control: &mut ControlSender) -> anyhow::Result<()> {
         let stopping = self.tally.stopping() || self.stop_sent;
-        let respawn = self.config.respawn && !stopping;
+        let respawn = self.config.respawn && !stopping && self.config.local_islands().contains(&id);
         let slot = &mut self.slots[id as usize];
         slot.status = Status::Died;
         // Nobody waits for it any more (a respawned island stays out of the barrier).
@@ -630,6 +696,64 @@ impl Coordinator<'_> {
             }
         }
         Ok(())
+    }
+
+    /// What the hosts of the remote islands did: a remote island whose liveliness token
+    /// went before its final report (its host died or was cut off, or its worker
+    /// died) is lost, like a local worker that dies.
+    fn hub_events(&mut self, control: &mut ControlSender) -> anyhow::Result<()> {
+        let Some(hub) = &self.hub else { return Ok(()) };
+        for event in hub.events() {
+            match event {
+                HubEvent::Joined { islands, host } => {
+                    tracing::info!(?islands, %host, "host {host} runs island(s) {islands:?}");
+                    for i in islands {
+                        // Its join timeout counts from now.
+                        self.slots[i as usize].since = Instant::now();
+                    }
+                }
+                HubEvent::Up(i) => tracing::debug!(island = i, "remote island's worker is up"),
+                HubEvent::Gone(i) => {
+                    if self.slots[i as usize].active() {
+                        tracing::warn!(island = i, "island {i} lost: its host went away (or its worker died there)");
+                        self.island_died(i, control)?;
+                    }
+                }
+                HubEvent::Files(i) => {
+                    self.uploaded.insert(i);
+                }
+                HubEvent::Refused { reason } => tracing::debug!("refused: {reason}"),
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits (at most [`UPLOAD_WAIT`]) for the files of the remote islands that finished,
+    /// so the merged history and migrations include them.
+    async fn wait_for_uploads(&mut self, interrupts: &mut Interrupts) {
+        let Some(remote) = &self.config.remote else { return };
+        let n = self.slots.len() as u32;
+        let expected: Vec<u32> =
+            (n - remote.islands..n).filter(|&i| self.slots[i as usize].status == Status::Finished).collect();
+        let until = Instant::now() + UPLOAD_WAIT;
+        let mut tick = tokio::time::interval(TICK);
+        while expected.iter().any(|i| !self.uploaded.contains(i)) && Instant::now() < until {
+            tokio::select! {
+                _ = tick.tick() => {}
+                _ = interrupts.int.recv() => break,
+            }
+            if let Some(hub) = &self.hub {
+                for event in hub.events() {
+                    if let HubEvent::Files(i) = event {
+                        self.uploaded.insert(i);
+                    }
+                }
+            }
+        }
+        let missing: Vec<u32> = expected.into_iter().filter(|i| !self.uploaded.contains(i)).collect();
+        if !missing.is_empty() {
+            tracing::warn!(?missing, "the files of remote island(s) {missing:?} did not arrive; their history and migrations are missing");
+        }
     }
 
     /// Restarts island `id`'s worker from its checkpoint.
@@ -699,6 +823,7 @@ impl Coordinator<'_> {
             control.update_connections()?;
             self.drain(progress, control)?;
             self.check_children(control)?;
+            self.hub_events(control)?;
             self.reap(endpoint, control)?;
             let waited_for = |s: &Slot| s.child.is_some() || (s.active() && s.last.is_some());
             // A worker started by hand has no exit status to wait for: its node shows

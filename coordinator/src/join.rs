@@ -1,0 +1,178 @@
+//! `skyisles join`: runs some islands of a run whose coordinator is on another host.
+//!
+//! It connects to the coordinator's `--listen` endpoint over zenoh, asks for islands
+//! with the run's token, receives the plan (scenario, settings, which islands), starts
+//! the bridge of this host and one `skyisles worker` per island, and exits when they
+//! have: after each worker, its island's files (history, migrations, log) go back to the
+//! coordinator. Exit codes: 0 every island finished; 1 a worker failed or the
+//! coordinator's host went away; 2 bad flags, a refused token, or nothing left to join;
+//! 130 interrupted (the workers send their final reports first).
+
+use std::path::PathBuf;
+use std::process::{Child, ExitCode, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use anyhow::Context;
+use skyisles_bridge::{BridgeError, MAX_UPLOAD_FILE, Spoke, Token, UPLOADED_FILES, Upload, ZenohOptions};
+use skyisles_evolve::{MAX_TIME_LIMIT, Problem};
+use skyisles_worker::WorkerPlan;
+
+use crate::inputs::input_error;
+use crate::run::supervise::{die_with_parent, on_interrupt};
+use crate::self_command::SelfCommand;
+
+/// Join a run started elsewhere with `skyisles run --remote-islands K --listen …`:
+/// run some of its islands here.
+#[derive(Debug, clap::Args)]
+pub struct JoinArgs {
+    /// The coordinator's zenoh endpoint, as its `run` printed it (e.g. tcp/HOST:7447).
+    #[arg(value_name = "ENDPOINT")]
+    endpoint: String,
+    /// The run's token, as the coordinator printed it.
+    #[arg(long, value_name = "T")]
+    token: String,
+    /// How many of the run's remote islands to run here [default: all that are left].
+    #[arg(long, value_name = "K")]
+    islands: Option<u32>,
+    /// A zenoh configuration file (JSON5): TLS, other endpoints.
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+    /// Folder of this host's island files [default: runs/<run id>-join].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Seconds to wait for the coordinator to answer.
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+    wait: f64,
+}
+
+/// How long an island's files may take to reach the coordinator.
+const UPLOAD_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Runs the subcommand.
+pub fn run(args: JoinArgs) -> anyhow::Result<ExitCode> {
+    crate::run::display::Display::new(false).init_logging(false);
+    let token = Token::parse(&args.token).map_err(|e| input_error(e.to_string()))?;
+    if args.islands == Some(0) {
+        return Err(input_error("--islands 0: give at least 1 (or leave it out for all that are left)"));
+    }
+    let wait = match Duration::try_from_secs_f64(args.wait) {
+        Ok(d) if !d.is_zero() && d <= MAX_TIME_LIMIT => d,
+        _ => return Err(input_error(format!("--wait {}: must be a positive number of seconds", args.wait))),
+    };
+    let options = ZenohOptions { listen: Vec::new(), connect: vec![args.endpoint.clone()], config_file: args.zenoh_config };
+    options.config().map_err(|e| input_error(e.to_string()))?;
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_owned()).unwrap_or_default();
+    let interrupted = Arc::new(AtomicBool::new(false));
+    on_interrupt(interrupted.clone())?;
+    let (mut spoke, grant) = match Spoke::connect(&options, &token, args.islands.unwrap_or(0), host, wait) {
+        Ok(joined) => joined,
+        Err(BridgeError::Refused(reason)) => return Err(input_error(format!("{}: {reason}", args.endpoint))),
+        Err(e) => return Err(anyhow::Error::new(e).context(format!("cannot join {}", args.endpoint))),
+    };
+    let mut plan: WorkerPlan = serde_json::from_slice(&grant.plan_json).context("the coordinator's plan")?;
+    let out = args.out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-join", grant.run_id)));
+    let dir = out.join("islands");
+    plan.dir = std::path::absolute(&dir).unwrap_or(dir);
+    plan.check().map_err(|e| anyhow::anyhow!("the coordinator's plan: {e}"))?;
+    let plan_path = plan.write()?;
+    let space = plan.space()?;
+    let genome_len = plan.problem().map_err(|e| anyhow::anyhow!(e))?.dimension();
+    spoke.attach(&space, &grant.islands, genome_len).context("cannot attach the bridge to this host's islands")?;
+    tracing::info!(run = %grant.run_id, islands = ?grant.islands, "joined; starting the workers");
+
+    let program = SelfCommand::current()?;
+    let mut workers: Vec<(u32, Option<Child>)> = Vec::new();
+    for &island in &grant.islands {
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(plan.log_path(island))
+            .with_context(|| format!("cannot open {}", plan.log_path(island).display()))?;
+        let mut cmd = std::process::Command::new(program.image());
+        std::os::unix::process::CommandExt::arg0(&mut cmd, &program.program);
+        cmd.args(&program.leading);
+        cmd.arg("worker").arg("--plan").arg(&plan_path).arg("--island").arg(island.to_string());
+        cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::from(log));
+        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+        die_with_parent(&mut cmd);
+        let child = cmd.spawn().with_context(|| format!("cannot start {}", program.display()))?;
+        workers.push((island, Some(child)));
+    }
+
+    let mut failed = false;
+    let (mut told_to_stop, mut gone) = (false, false);
+    while workers.iter().any(|(_, c)| c.is_some()) {
+        std::thread::sleep(Duration::from_millis(50));
+        let interrupt = interrupted.load(Ordering::Relaxed);
+        if !gone && spoke.coordinator_gone() {
+            tracing::error!("the coordinator's host went away; stopping this host's islands");
+            gone = true;
+        }
+        if (interrupt || gone) && !told_to_stop {
+            told_to_stop = true;
+            for child in workers.iter().filter_map(|(_, c)| c.as_ref()) {
+                terminate(child);
+            }
+        }
+        for (island, slot) in &mut workers {
+            let Some(child) = slot else { continue };
+            let Some(status) = child.try_wait().context("waiting for a worker")? else { continue };
+            *slot = None;
+            if !status.success() {
+                tracing::warn!(island = *island, %status, "island {island}'s worker failed (see {})", plan.log_path(*island).display());
+                failed = true;
+            }
+            spoke.island_done(*island);
+            if !gone {
+                let upload = Upload { island: *island, files: island_files(&plan, *island) };
+                if let Err(e) = spoke.upload(&upload, UPLOAD_TIMEOUT) {
+                    tracing::warn!(island = *island, "island {island}'s files did not reach the coordinator: {e}");
+                }
+            }
+        }
+    }
+    spoke.close();
+    let _ = space.remove_residue();
+    tracing::info!(out = %out.display(), "this host's islands are done");
+    Ok(if interrupted.load(Ordering::Relaxed) {
+        ExitCode::from(130)
+    } else if failed || gone {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// The files of `island` that exist, each at most [`MAX_UPLOAD_FILE`] bytes (a larger
+/// one stays here, with a warning).
+fn island_files(plan: &WorkerPlan, island: u32) -> Vec<(String, Vec<u8>)> {
+    let dir = plan.island_dir(island);
+    let mut files = Vec::new();
+    for name in UPLOADED_FILES {
+        let path = dir.join(name);
+        match std::fs::metadata(&path) {
+            Ok(m) if m.len() as usize > MAX_UPLOAD_FILE => {
+                tracing::warn!("{}: {} bytes, more than an upload carries; it stays here", path.display(), m.len());
+            }
+            Ok(_) => match std::fs::read(&path) {
+                Ok(bytes) => files.push((name.to_owned(), bytes)),
+                Err(e) => tracing::warn!("{}: {e}", path.display()),
+            },
+            Err(_) => {}
+        }
+    }
+    files
+}
+
+/// Sends SIGTERM to a worker: it sends its final report and exits.
+fn terminate(child: &Child) {
+    let Ok(pid) = libc::pid_t::try_from(child.id()) else { return };
+    // SAFETY: kill(2) with the pid of a child this process has not yet waited for (so
+    // the pid cannot have been reused) and a valid signal number.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::kill(pid, libc::SIGTERM);
+    }
+}
