@@ -3,6 +3,7 @@
 mod cli;
 mod deploy;
 mod experiment;
+mod hosts;
 mod reproduction;
 mod run;
 mod shard;

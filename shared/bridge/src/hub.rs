@@ -80,6 +80,17 @@ struct HubZenoh {
     _token: zenoh::liveliness::LivelinessToken,
 }
 
+impl HubZenoh {
+    /// Undeclares everything and closes the session, off the caller's runtime.
+    fn close(self) {
+        off_runtime(move || {
+            let session = self.session.clone();
+            drop(self);
+            let _ = session.close().wait();
+        });
+    }
+}
+
 impl std::fmt::Debug for Hub {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Hub").finish_non_exhaustive()
@@ -122,7 +133,7 @@ impl Hub {
         let pumps = match pumps {
             Ok(p) => p,
             Err(e) => {
-                off_runtime(move || drop(zenoh.session.close().wait()));
+                zenoh.close();
                 return Err(e);
             }
         };
@@ -149,11 +160,7 @@ impl Hub {
             p.stop();
         }
         if let Some(z) = self.zenoh.take() {
-            off_runtime(move || {
-                let session = z.session.clone();
-                drop(z);
-                let _ = session.close().wait();
-            });
+            z.close();
         }
     }
 }

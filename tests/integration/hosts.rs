@@ -1,0 +1,300 @@
+//! Two hosts on one machine: network namespaces joined by a veth pair, each process in
+//! a mount namespace of its own with a private `/dev/shm` and its own temporary folder,
+//! so each "host" has its own iceoryx2 shared memory. The coordinator runs in one, with
+//! `--remote-islands`, and `skyisles join` in the other; only zenoh connects them.
+//!
+//! Needs root (or CAP_NET_ADMIN and CAP_SYS_ADMIN), `ip` and `unshare`; where the
+//! namespaces cannot be created the tests say so on stderr and pass without running.
+
+use std::path::Path;
+use std::process::Command;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::Duration;
+
+use skyisles_tests::{Finished, Sandbox, Spawned, bin, kill9, run, wait_until};
+
+const COORDINATOR_ADDRESS: &str = "10.77.0.1";
+const PORT: u16 = 7447;
+
+/// Two namespaces `<tag>a` and `<tag>b` joined by a veth pair; removed when dropped
+/// (every process still in them is killed first).
+struct TwoHosts {
+    tag: String,
+}
+
+fn ip(args: &[&str]) -> bool {
+    Command::new("ip").args(args).output().map(|o| o.status.success()).unwrap_or(false)
+}
+
+impl TwoHosts {
+    /// The namespaces, or `None` (with the reason on stderr) where they cannot be made.
+    fn new() -> Option<Self> {
+        static N: AtomicU32 = AtomicU32::new(0);
+        let tag = format!("sk{}x{}", std::process::id() % 100_000, N.fetch_add(1, Ordering::Relaxed));
+        let hosts = TwoHosts { tag: tag.clone() };
+        let (a, b, va, vb) = (hosts.ns('a'), hosts.ns('b'), format!("{tag}a"), format!("{tag}b"));
+        let made = ip(&["netns", "add", &a])
+            && ip(&["netns", "add", &b])
+            && ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb])
+            && ip(&["link", "set", &va, "netns", &a])
+            && ip(&["link", "set", &vb, "netns", &b])
+            && ip(&["-n", &a, "addr", "add", &format!("{COORDINATOR_ADDRESS}/24"), "dev", &va])
+            && ip(&["-n", &b, "addr", "add", "10.77.0.2/24", "dev", &vb])
+            && ip(&["-n", &a, "link", "set", &va, "up"])
+            && ip(&["-n", &b, "link", "set", &vb, "up"])
+            && ip(&["-n", &a, "link", "set", "lo", "up"])
+            && ip(&["-n", &b, "link", "set", "lo", "up"]);
+        let private_mounts = Command::new("unshare")
+            .args(["-m", "--propagation", "private", "true"])
+            .status()
+            .is_ok_and(|s| s.success());
+        if !made || !private_mounts {
+            eprintln!(
+                "SKIPPED: network and mount namespaces cannot be created here (needs root, `ip` and `unshare`); the two-host tests did not run"
+            );
+            return None;
+        }
+        Some(hosts)
+    }
+
+    fn ns(&self, host: char) -> String {
+        format!("{}{host}", self.tag)
+    }
+
+    /// The host's temporary folder (short: iceoryx2's socket paths must fit 108 bytes).
+    fn tmp(&self, host: char) -> std::path::PathBuf {
+        std::env::temp_dir().join(self.ns(host))
+    }
+
+    /// `skyisles args…` on `host`, in `dir`, with a private `/dev/shm` and temporary folder.
+    fn skyisles(&self, host: char, dir: &Path, args: &[&str]) -> Command {
+        let tmp = self.tmp(host);
+        std::fs::create_dir_all(&tmp).expect("host tmp");
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.ns(host), "unshare", "-m", "--propagation", "private", "sh", "-c"]);
+        c.arg("mount -t tmpfs tmpfs /dev/shm && exec \"$0\" \"$@\"");
+        c.arg(bin("skyisles")).args(args);
+        c.current_dir(dir).env("TMPDIR", &tmp).env("NO_COLOR", "1").env_remove("RUST_LOG");
+        c
+    }
+
+    /// Kills every process in `host` with SIGKILL: the host dies.
+    fn kill_host(&self, host: char) {
+        let out = Command::new("ip").args(["netns", "pids", &self.ns(host)]).output().expect("ip netns pids");
+        for pid in String::from_utf8_lossy(&out.stdout).split_whitespace().filter_map(|p| p.parse().ok()) {
+            kill9(pid);
+        }
+    }
+}
+
+impl Drop for TwoHosts {
+    fn drop(&mut self) {
+        for host in ['a', 'b'] {
+            self.kill_host(host);
+            ip(&["netns", "del", &self.ns(host)]);
+            let _ = std::fs::remove_dir_all(self.tmp(host));
+        }
+    }
+}
+
+/// The token in the coordinator's printed join command.
+fn token_of(coordinator: &Spawned) -> String {
+    let mut token = String::new();
+    let found = wait_until(Duration::from_secs(30), || {
+        let text = coordinator.stderr_so_far();
+        if let Some(at) = text.find("--token ") {
+            token = text[at + 8..].chars().take_while(char::is_ascii_hexdigit).collect();
+        }
+        token.len() == 32
+    });
+    assert!(found, "no join command printed:\n{}", coordinator.stderr_so_far());
+    token
+}
+
+fn endpoint() -> String {
+    format!("tcp/{COORDINATOR_ADDRESS}:{PORT}")
+}
+
+fn listen() -> String {
+    format!("tcp/{COORDINATOR_ADDRESS}:{PORT}")
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())))
+        .expect("json")
+}
+
+/// Edges (from, to) of a migrations.csv.
+fn edges(path: &Path) -> Vec<(u32, u32)> {
+    let text = std::fs::read_to_string(path).expect("migrations.csv");
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[1].parse().expect("from"), f[2].parse().expect("to"))
+        })
+        .collect()
+}
+
+const SYNC_RUN: [&str; 12] = [
+    "run",
+    "--islands",
+    "ga:1,ipso:1",
+    "--sync",
+    "--seed",
+    "11",
+    "--max-generations",
+    "300",
+    "--stagnation",
+    "0",
+    "--no-polish",
+    "--quiet",
+];
+
+#[test]
+fn islands_on_two_hosts_migrate_both_ways_and_match_the_one_host_run() {
+    let Some(hosts) = TwoHosts::new() else { return };
+    let sb = Sandbox::new();
+    let dir = sb.path();
+    let coordinator = Spawned::start(
+        &mut hosts.skyisles('a', dir, &SYNC_RUN).args(["--remote-islands", "1", "--listen", &listen(), "--out", "a"]),
+        dir,
+        "coordinator",
+    );
+    let token = token_of(&coordinator);
+    let join = Spawned::start(
+        &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
+        dir,
+        "join",
+    );
+    let joined = join.wait(Duration::from_secs(120));
+    assert_eq!(joined.code, Some(0), "join:\n{}", joined.stderr);
+    let finished = coordinator.wait(Duration::from_secs(120)).expect_code(0);
+    assert!(finished.stderr.contains("skyisles join tcp/"), "{}", finished.stderr);
+
+    let result = json(&dir.join("a/result.json"));
+    let islands = result["islands"].as_array().expect("islands");
+    assert!(islands.iter().all(|i| i["status"] == "finished"), "{islands:?}");
+    let e = edges(&dir.join("a/migrations.csv"));
+    assert!(e.contains(&(0, 1)) && e.contains(&(1, 0)), "migrants in both directions: {e:?}");
+    // The remote island's own files came back.
+    assert!(dir.join("a/islands/island-1/history.csv").exists());
+
+    // The result is what `evaluate` computes of the solution written.
+    let evaluated = run(Command::new(bin("skyisles"))
+        .current_dir(dir)
+        .args(["evaluate", "--json", "--solution", "a/solution.json"]))
+    .expect_code(0);
+    let report: serde_json::Value = serde_json::from_str(&evaluated.stdout).expect("evaluate --json");
+    let (again, mbit) = (report["delivered_mbit"].as_f64().unwrap(), result["delivered_mbit"].as_f64().unwrap());
+    assert!((again - mbit).abs() <= 1e-9 * mbit, "evaluate says {again}, the run {mbit}");
+
+    // --sync is bit-identical to the same run on one host.
+    let one_host = run(Command::new(bin("skyisles"))
+        .current_dir(dir)
+        .env("TMPDIR", dir)
+        .args(SYNC_RUN)
+        .args(["--out", "one"]))
+    .expect_code(0);
+    drop(one_host);
+    let (two, one) = (std::fs::read(dir.join("a/solution.json")).unwrap(), std::fs::read(dir.join("one/solution.json")).unwrap());
+    assert_eq!(two, one, "the two-host --sync run's solution differs from the one-host run's");
+    let single = json(&dir.join("one/result.json"));
+    for key in ["generations", "evaluations", "stop_reason"] {
+        assert_eq!(result[key], single[key], "{key}");
+    }
+    for (a, b) in islands.iter().zip(single["islands"].as_array().unwrap()) {
+        assert_eq!(a["migrants_in"], b["migrants_in"]);
+        assert_eq!(a["evaluations"], b["evaluations"]);
+    }
+}
+
+#[test]
+fn a_remote_host_that_dies_counts_as_lost_and_the_run_completes() {
+    let Some(hosts) = TwoHosts::new() else { return };
+    let sb = Sandbox::new();
+    let dir = sb.path();
+    let coordinator = Spawned::start(
+        &mut hosts.skyisles('a', dir, &[
+            "run",
+            "--islands",
+            "ga:1,ga:1",
+            "--remote-islands",
+            "1",
+            "--listen",
+            &listen(),
+            "--seed",
+            "2",
+            "--time-limit",
+            "8",
+            "--max-generations",
+            "1000000",
+            "--stagnation",
+            "0",
+            "--no-polish",
+            "--quiet",
+            "--out",
+            "a",
+        ]),
+        dir,
+        "coordinator",
+    );
+    let token = token_of(&coordinator);
+    let join = Spawned::start(
+        &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
+        dir,
+        "join",
+    );
+    let remote_running = wait_until(Duration::from_secs(30), || {
+        std::fs::read_to_string(dir.join("b/islands/island-1/history.csv")).is_ok_and(|h| h.lines().count() > 3)
+    });
+    assert!(remote_running, "the remote island never ran:\n{}", join.stderr_so_far());
+    hosts.kill_host('b');
+    drop(join);
+    let finished = coordinator.wait(Duration::from_secs(60));
+    let finished: Finished = finished.expect_code(0);
+    assert!(finished.stderr.contains("island 1 lost"), "{}", finished.stderr);
+    let result = json(&dir.join("a/result.json"));
+    assert_eq!(result["islands"][1]["status"], "died", "{}", result["islands"]);
+    assert_eq!(result["islands"][0]["status"], "finished", "{}", result["islands"]);
+    assert_eq!(result["feasible"], true);
+}
+
+#[test]
+fn a_peer_with_another_token_is_refused() {
+    let Some(hosts) = TwoHosts::new() else { return };
+    let sb = Sandbox::new();
+    let dir = sb.path();
+    let coordinator = Spawned::start(
+        &mut hosts.skyisles('a', dir, &[
+            "run",
+            "--islands",
+            "ga:1,ga:1",
+            "--remote-islands",
+            "1",
+            "--listen",
+            &listen(),
+            "--join-timeout",
+            "6",
+            "--max-generations",
+            "50",
+            "--no-polish",
+            "--quiet",
+            "--out",
+            "a",
+        ]),
+        dir,
+        "coordinator",
+    );
+    let token = token_of(&coordinator);
+    let wrong: String = token.chars().map(|c| if c == '0' { '1' } else { '0' }).collect();
+    let refused = run(&mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &wrong, "--out", "b", "--wait", "20"]))
+        .expect_code(2);
+    assert!(refused.stderr.contains("refused"), "{}", refused.stderr);
+    assert!(!dir.join("b/islands/plan.json").exists(), "a refused host got the plan");
+    // The coordinator logged the refusal; its remote island never joined.
+    let finished = coordinator.wait(Duration::from_secs(60)).expect_code(0);
+    assert!(finished.stderr.contains("refused a join request"), "{}", finished.stderr);
+    let result = json(&dir.join("a/result.json"));
+    assert_eq!(result["islands"][1]["status"], "never joined", "{}", result["islands"]);
+}
