@@ -61,7 +61,8 @@ pub fn run(args: JoinArgs) -> anyhow::Result<ExitCode> {
         Ok(d) if !d.is_zero() && d <= MAX_TIME_LIMIT => d,
         _ => return Err(input_error(format!("--wait {}: must be a positive number of seconds", args.wait))),
     };
-    let options = ZenohOptions { listen: Vec::new(), connect: vec![args.endpoint.clone()], config_file: args.zenoh_config };
+    let options =
+        ZenohOptions { listen: Vec::new(), connect: vec![args.endpoint.clone()], config_file: args.zenoh_config };
     options.config().map_err(|e| input_error(e.to_string()))?;
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_owned()).unwrap_or_default();
     let interrupted = Arc::new(AtomicBool::new(false));

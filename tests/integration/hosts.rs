@@ -115,8 +115,9 @@ fn endpoint() -> String {
     format!("tcp/{COORDINATOR_ADDRESS}:{PORT}")
 }
 
+/// What the coordinator listens on (every address of its host).
 fn listen() -> String {
-    format!("tcp/{COORDINATOR_ADDRESS}:{PORT}")
+    format!("tcp/0.0.0.0:{PORT}")
 }
 
 fn json(path: &Path) -> serde_json::Value {
@@ -157,13 +158,17 @@ fn islands_on_two_hosts_migrate_both_ways_and_match_the_one_host_run() {
     let sb = Sandbox::new();
     let dir = sb.path();
     let coordinator = Spawned::start(
-        &mut hosts.skyisles('a', dir, &SYNC_RUN).args(["--remote-islands", "1", "--listen", &listen(), "--out", "a"]),
+        hosts.skyisles('a', dir, &SYNC_RUN).args(["--remote-islands", "1", "--listen", &listen(), "--out", "a"]),
         dir,
         "coordinator",
     );
     let token = token_of(&coordinator);
+    // A zenoh configuration file passes through (here: what the defaults would be).
+    let config = sb.write("zenoh.json5", "{ mode: \"peer\", scouting: { multicast: { enabled: false } } }");
     let join = Spawned::start(
-        &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
+        hosts
+            .skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b", "--zenoh-config"])
+            .arg(&config),
         dir,
         "join",
     );
@@ -181,23 +186,24 @@ fn islands_on_two_hosts_migrate_both_ways_and_match_the_one_host_run() {
     assert!(dir.join("a/islands/island-1/history.csv").exists());
 
     // The result is what `evaluate` computes of the solution written.
-    let evaluated = run(Command::new(bin("skyisles"))
-        .current_dir(dir)
-        .args(["evaluate", "--json", "--solution", "a/solution.json"]))
+    let evaluated = run(Command::new(bin("skyisles")).current_dir(dir).args([
+        "evaluate",
+        "--json",
+        "--solution",
+        "a/solution.json",
+    ]))
     .expect_code(0);
     let report: serde_json::Value = serde_json::from_str(&evaluated.stdout).expect("evaluate --json");
     let (again, mbit) = (report["delivered_mbit"].as_f64().unwrap(), result["delivered_mbit"].as_f64().unwrap());
     assert!((again - mbit).abs() <= 1e-9 * mbit, "evaluate says {again}, the run {mbit}");
 
     // --sync is bit-identical to the same run on one host.
-    let one_host = run(Command::new(bin("skyisles"))
-        .current_dir(dir)
-        .env("TMPDIR", dir)
-        .args(SYNC_RUN)
-        .args(["--out", "one"]))
-    .expect_code(0);
+    let one_host =
+        run(Command::new(bin("skyisles")).current_dir(dir).env("TMPDIR", dir).args(SYNC_RUN).args(["--out", "one"]))
+            .expect_code(0);
     drop(one_host);
-    let (two, one) = (std::fs::read(dir.join("a/solution.json")).unwrap(), std::fs::read(dir.join("one/solution.json")).unwrap());
+    let (two, one) =
+        (std::fs::read(dir.join("a/solution.json")).unwrap(), std::fs::read(dir.join("one/solution.json")).unwrap());
     assert_eq!(two, one, "the two-host --sync run's solution differs from the one-host run's");
     let single = json(&dir.join("one/result.json"));
     for key in ["generations", "evaluations", "stop_reason"] {
@@ -214,41 +220,14 @@ fn a_remote_host_that_dies_counts_as_lost_and_the_run_completes() {
     let Some(hosts) = TwoHosts::new() else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
-    let coordinator = Spawned::start(
-        &mut hosts.skyisles('a', dir, &[
-            "run",
-            "--islands",
-            "ga:1,ga:1",
-            "--remote-islands",
-            "1",
-            "--listen",
-            &listen(),
-            "--seed",
-            "2",
-            "--time-limit",
-            "8",
-            "--max-generations",
-            "1000000",
-            "--stagnation",
-            "0",
-            "--no-polish",
-            "--quiet",
-            "--out",
-            "a",
-        ]),
-        dir,
-        "coordinator",
-    );
+    let coordinator = timed_run(&hosts, dir);
     let token = token_of(&coordinator);
     let join = Spawned::start(
         &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
         dir,
         "join",
     );
-    let remote_running = wait_until(Duration::from_secs(30), || {
-        std::fs::read_to_string(dir.join("b/islands/island-1/history.csv")).is_ok_and(|h| h.lines().count() > 3)
-    });
-    assert!(remote_running, "the remote island never ran:\n{}", join.stderr_so_far());
+    remote_is_running(dir, &join);
     hosts.kill_host('b');
     drop(join);
     let finished = coordinator.wait(Duration::from_secs(60));
@@ -266,30 +245,35 @@ fn a_peer_with_another_token_is_refused() {
     let sb = Sandbox::new();
     let dir = sb.path();
     let coordinator = Spawned::start(
-        &mut hosts.skyisles('a', dir, &[
-            "run",
-            "--islands",
-            "ga:1,ga:1",
-            "--remote-islands",
-            "1",
-            "--listen",
-            &listen(),
-            "--join-timeout",
-            "6",
-            "--max-generations",
-            "50",
-            "--no-polish",
-            "--quiet",
-            "--out",
-            "a",
-        ]),
+        &mut hosts.skyisles(
+            'a',
+            dir,
+            &[
+                "run",
+                "--islands",
+                "ga:1,ga:1",
+                "--remote-islands",
+                "1",
+                "--listen",
+                &listen(),
+                "--join-timeout",
+                "6",
+                "--max-generations",
+                "50",
+                "--no-polish",
+                "--quiet",
+                "--out",
+                "a",
+            ],
+        ),
         dir,
         "coordinator",
     );
     let token = token_of(&coordinator);
     let wrong: String = token.chars().map(|c| if c == '0' { '1' } else { '0' }).collect();
-    let refused = run(&mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &wrong, "--out", "b", "--wait", "20"]))
-        .expect_code(2);
+    let refused =
+        run(&mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &wrong, "--out", "b", "--wait", "20"]))
+            .expect_code(2);
     assert!(refused.stderr.contains("refused"), "{}", refused.stderr);
     assert!(!dir.join("b/islands/plan.json").exists(), "a refused host got the plan");
     // The coordinator logged the refusal; its remote island never joined.
@@ -297,4 +281,123 @@ fn a_peer_with_another_token_is_refused() {
     assert!(finished.stderr.contains("refused a join request"), "{}", finished.stderr);
     let result = json(&dir.join("a/result.json"));
     assert_eq!(result["islands"][1]["status"], "never joined", "{}", result["islands"]);
+}
+
+/// The coordinator of a run whose last island is remote, stopped by `--time-limit 10`.
+fn timed_run(hosts: &TwoHosts, dir: &Path) -> Spawned {
+    Spawned::start(
+        &mut hosts.skyisles(
+            'a',
+            dir,
+            &[
+                "run",
+                "--islands",
+                "ga:1,ga:1",
+                "--remote-islands",
+                "1",
+                "--listen",
+                &listen(),
+                "--seed",
+                "4",
+                "--time-limit",
+                "10",
+                "--max-generations",
+                "1000000",
+                "--stagnation",
+                "0",
+                "--no-polish",
+                "--quiet",
+                "--out",
+                "a",
+            ],
+        ),
+        dir,
+        "coordinator",
+    )
+}
+
+/// Waits until the remote island has written a few generations.
+fn remote_is_running(dir: &Path, join: &Spawned) {
+    let running = wait_until(Duration::from_secs(30), || {
+        std::fs::read_to_string(dir.join("b/islands/island-1/history.csv")).is_ok_and(|h| h.lines().count() > 3)
+    });
+    assert!(running, "the remote island never ran:\n{}", join.stderr_so_far());
+}
+
+#[test]
+fn a_network_cut_is_seen_on_both_sides() {
+    let Some(hosts) = TwoHosts::new() else { return };
+    let sb = Sandbox::new();
+    let dir = sb.path();
+    let coordinator = timed_run(&hosts, dir);
+    let token = token_of(&coordinator);
+    let join = Spawned::start(
+        &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
+        dir,
+        "join",
+    );
+    remote_is_running(dir, &join);
+    // The cable is cut: no packet passes, no connection is closed.
+    assert!(ip(&["-n", &hosts.ns('b'), "link", "set", &format!("{}b", hosts.tag), "down"]));
+    // The joined host stops its islands once the coordinator's lease runs out.
+    let joined = join.wait(Duration::from_secs(40));
+    assert_eq!(joined.code, Some(1), "join:\n{}", joined.stderr);
+    assert!(joined.stderr.contains("the coordinator's host went away"), "{}", joined.stderr);
+    let finished = coordinator.wait(Duration::from_secs(40)).expect_code(0);
+    assert!(finished.stderr.contains("island 1 lost: its host went away"), "{}", finished.stderr);
+    let result = json(&dir.join("a/result.json"));
+    assert_eq!(result["islands"][1]["status"], "died", "{}", result["islands"]);
+    assert_eq!(result["islands"][0]["status"], "finished", "{}", result["islands"]);
+}
+
+#[test]
+fn a_joined_host_ends_when_the_coordinators_host_dies() {
+    let Some(hosts) = TwoHosts::new() else { return };
+    let sb = Sandbox::new();
+    let dir = sb.path();
+    let coordinator = timed_run(&hosts, dir);
+    let token = token_of(&coordinator);
+    let join = Spawned::start(
+        &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
+        dir,
+        "join",
+    );
+    remote_is_running(dir, &join);
+    hosts.kill_host('a');
+    drop(coordinator);
+    let joined = join.wait(Duration::from_secs(40));
+    assert_eq!(joined.code, Some(1), "join:\n{}", joined.stderr);
+    assert!(joined.stderr.contains("the coordinator's host went away"), "{}", joined.stderr);
+    // Its worker is gone too.
+    assert!(skyisles_tests::processes_with(&["worker", &dir.join("b").display().to_string()]).is_empty());
+}
+
+#[test]
+fn bad_remote_flags_are_named() {
+    let sb = Sandbox::new();
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &["run", "--islands", "ga:2", "--remote-islands", "3", "--listen", "tcp/127.0.0.1:0"],
+            "--remote-islands 3: must be in 1..=2",
+        ),
+        (&["run", "--islands", "ga:2", "--remote-islands", "1"], "--remote-islands: give --listen"),
+        (
+            &["run", "--islands", "ga:2", "--listen", "tcp/127.0.0.1:0"],
+            "--listen, --zenoh-config: only with --remote-islands",
+        ),
+        (
+            &["run", "--islands", "ga:2", "--remote-islands", "1", "--listen", "nonsense"],
+            "--listen: \"nonsense\" is not a zenoh endpoint",
+        ),
+        (&["join", "tcp/127.0.0.1:7447", "--token", "abc"], "--token: must be the 32 hexadecimal digits"),
+        (
+            &["join", "nowhere", "--token", "0123456789abcdef0123456789abcdef"],
+            "endpoint: \"nowhere\" is not a zenoh endpoint",
+        ),
+    ];
+    for (args, message) in cases {
+        let out = run(sb.skyisles().args(args).args(["--quiet"].iter().filter(|_| args[0] == "run")));
+        let out = out.expect_code(2);
+        assert!(out.stderr.contains(message), "{args:?}: {}", out.stderr);
+    }
 }

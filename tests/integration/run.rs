@@ -1416,7 +1416,7 @@ fn a_sync_memetic_run_is_reproducible_and_climbs_to_bcd_s_level() {
     // The example config of deploy/examples: its base and interval reach the island.
     let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/examples/memetic.toml");
     let short = ["--islands", "ga:1,memetic:1", "--max-generations", "50", "--no-polish", "--quiet", "--config"];
-    run(&mut skyisles_run(&sb, &id, "example", &short).arg(&example)).expect_code(0);
+    run(skyisles_run(&sb, &id, "example", &short).arg(&example)).expect_code(0);
     let memetic =
         &read_json(&sb.path().join("example/result.json"))["run_config"]["islands"][1]["algorithm"]["memetic"];
     assert_eq!(memetic["every"], 40, "{memetic}");

@@ -52,6 +52,7 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
+use skyisles_bridge::{Hub, HubEvent, HubSetup, Token};
 use skyisles_evolve::{
     ConstraintHandling, Contender, Evaluation, IslandReport, Membership, Problem, Score, StopReason, Tally, UavProblem,
 };
@@ -59,7 +60,6 @@ use skyisles_model::{Model, Solution};
 use skyisles_transport::{
     ControlSender, ControlState, EPOCH_WINDOW, Endpoint, PeerState, Progress, ProgressReceiver, Received, Role, Signals,
 };
-use skyisles_bridge::{Hub, HubEvent, HubSetup, Token};
 use skyisles_worker::WorkerPlan;
 use tokio::process::{Child, Command};
 use tokio::signal::unix::{Signal, SignalKind, signal};
@@ -442,9 +442,8 @@ fn start_hub(
     .context("cannot start the bridge to the other hosts")?;
     let host = host_name();
     let mut text = format!(
-        "waiting for {} island(s) from other hosts (each within {:.0} s of its host joining, {:.0} s in all); on each host run:\n",
+        "waiting for {} island(s) from other hosts (at most {:.0} s); on each host run:\n",
         remote.islands,
-        config.join_timeout.as_secs_f64(),
         config.join_timeout.as_secs_f64()
     );
     let endpoints: Vec<String> = if remote.listen.is_empty() {
@@ -752,7 +751,10 @@ impl Coordinator<'_> {
         }
         let missing: Vec<u32> = expected.into_iter().filter(|i| !self.uploaded.contains(i)).collect();
         if !missing.is_empty() {
-            tracing::warn!(?missing, "the files of remote island(s) {missing:?} did not arrive; their history and migrations are missing");
+            tracing::warn!(
+                ?missing,
+                "the files of remote island(s) {missing:?} did not arrive; their history and migrations are missing"
+            );
         }
     }
 

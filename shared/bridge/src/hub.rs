@@ -109,9 +109,8 @@ impl Hub {
         let alive = Arc::new(Mutex::new(HashSet::new()));
         let (inbox_tx, inbox) = std::sync::mpsc::sync_channel(INBOX);
         let remote: Arc<BTreeSet<u32>> = Arc::new(setup.remote.iter().copied().collect());
-        let declared = off_runtime(|| {
-            declare(&session, &keys, &seal, &setup, &remote, &alive, &events_tx, inbox_tx, &refused)
-        });
+        let declared =
+            off_runtime(|| declare(&session, &keys, &seal, &setup, &remote, &alive, &events_tx, inbox_tx, &refused));
         let zenoh = match declared {
             Ok(z) => z,
             Err(e) => {

@@ -109,7 +109,9 @@ fn outlet_loop(
         TapSide::Coordinator { local } => {
             local.iter().map(|&i| FrameKind::Migrant(i)).chain([FrameKind::Control]).collect()
         }
-        TapSide::Remote { local } => local.iter().map(|&i| FrameKind::Migrant(i)).chain([FrameKind::Progress]).collect(),
+        TapSide::Remote { local } => {
+            local.iter().map(|&i| FrameKind::Migrant(i)).chain([FrameKind::Progress]).collect()
+        }
     };
     for kind in kinds {
         let key = keys.data(kind);

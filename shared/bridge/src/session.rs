@@ -55,10 +55,9 @@ impl ZenohOptions {
                     reason: format!("{item:?} is not a zenoh endpoint (e.g. tcp/0.0.0.0:7447): {e}"),
                 })?;
             }
-            config.insert_json5(key, &quoted_list(items)).map_err(|e| BridgeError::Input {
-                field,
-                reason: e.to_string(),
-            })?;
+            config
+                .insert_json5(key, &quoted_list(items))
+                .map_err(|e| BridgeError::Input { field, reason: e.to_string() })?;
         }
         Ok(config)
     }

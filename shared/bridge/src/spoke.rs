@@ -12,7 +12,9 @@ use zenoh::sample::{Locality, SampleKind};
 use crate::keys::JOIN;
 use crate::pump::{self, INBOX, Pumps};
 use crate::session::off_runtime;
-use crate::{BridgeError, JoinGrant, JoinRequest, Keys, Seal, Token, Upload, ZenohOptions, decode, encode, zenoh_error};
+use crate::{
+    BridgeError, JoinGrant, JoinRequest, Keys, Seal, Token, Upload, ZenohOptions, decode, encode, zenoh_error,
+};
 
 /// What the coordinator granted.
 #[derive(Debug, Clone)]
@@ -178,13 +180,16 @@ impl Spoke {
         let key = keys.files();
         let sealed = self.seal.seal(&key, &encode(upload));
         off_runtime(|| {
-            let replies = self.session.get(key.as_str()).payload(sealed).timeout(timeout).wait().map_err(zenoh_error)?;
+            let replies =
+                self.session.get(key.as_str()).payload(sealed).timeout(timeout).wait().map_err(zenoh_error)?;
             while let Ok(reply) = replies.recv() {
                 match reply.result() {
                     Ok(sample) if self.seal.open(&key, &sample.payload().to_bytes()).is_some() => return Ok(()),
                     Ok(_) => {}
                     Err(e) => {
-                        return Err(BridgeError::Refused(String::from_utf8_lossy(&e.payload().to_bytes()).into_owned()));
+                        return Err(BridgeError::Refused(
+                            String::from_utf8_lossy(&e.payload().to_bytes()).into_owned(),
+                        ));
                     }
                 }
             }
@@ -222,8 +227,7 @@ fn ask(session: &zenoh::Session, seal: &Seal, request: &JoinRequest, wait: Durat
     let sealed = seal.seal(JOIN, &encode(request));
     let until = Instant::now() + wait;
     loop {
-        let replies =
-            session.get(JOIN).payload(sealed.clone()).timeout(ASK_EVERY).wait().map_err(zenoh_error)?;
+        let replies = session.get(JOIN).payload(sealed.clone()).timeout(ASK_EVERY).wait().map_err(zenoh_error)?;
         let mut refusal = None;
         while let Ok(reply) = replies.recv() {
             match reply.result() {

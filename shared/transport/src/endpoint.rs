@@ -401,9 +401,23 @@ impl WakeListener {
         }
     }
 
-    /// Collects pending wake-ups without sleeping.
+    /// Collects pending wake-ups without sleeping. (Not `wait(Duration::ZERO)`: a zero
+    /// timeout on the listener's socket means no timeout at all.)
     pub fn try_wait(&self) -> Result<Wakeups, TransportError> {
-        self.wait(Duration::ZERO)
+        let mut wakeups = Wakeups::default();
+        let collect = |activation: iceoryx2::port::EventActivation| {
+            let id = activation.id.as_value();
+            if id < 8 {
+                wakeups.bits |= 1 << id;
+            }
+        };
+        match self.listener.try_wait(collect) {
+            Ok(_) => Ok(wakeups),
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                Ok(Wakeups { interrupted: true, ..wakeups })
+            }
+            Err(e) => Err(receive_error(&self.service_name, e)),
+        }
     }
 }
 

@@ -258,12 +258,17 @@ impl TapSide {
     }
 }
 
+type MigrantSub = Subscriber<Ipc, [f64], MigrantHeader>;
+type ProgressSub = Subscriber<Ipc, [f64], ProgressHeader>;
+type MigrantPub = Publisher<Ipc, [f64], MigrantHeader>;
+type ProgressPub = Publisher<Ipc, [f64], ProgressHeader>;
+
 /// Local samples going out: subscribers on what this host exports, woken through the
 /// wake-up services of the processes that are not here.
 #[derive(Debug)]
 pub struct Outlet {
-    migrants: Vec<(u32, Subscriber<Ipc, [f64], MigrantHeader>, services::MigrantService)>,
-    progress: Option<(Subscriber<Ipc, [f64], ProgressHeader>, services::ProgressService)>,
+    migrants: Vec<(u32, MigrantSub, services::MigrantService)>,
+    progress: Option<(ProgressSub, services::ProgressService)>,
     control: Option<(Subscriber<Ipc, ControlMessage, ()>, services::ControlService)>,
     listeners: Vec<(Listener<Ipc>, services::WakeService)>,
     waitset: WaitSet<Ipc>,
@@ -275,8 +280,8 @@ pub struct Outlet {
 #[derive(Debug)]
 pub struct Inlet {
     genome_len: usize,
-    migrants: Vec<(u32, Publisher<Ipc, [f64], MigrantHeader>, services::MigrantService)>,
-    progress: Option<(Publisher<Ipc, [f64], ProgressHeader>, services::ProgressService)>,
+    migrants: Vec<(u32, MigrantPub, services::MigrantService)>,
+    progress: Option<(ProgressPub, services::ProgressService)>,
     control: Option<(Publisher<Ipc, ControlMessage, ()>, services::ControlService)>,
     wake_workers: Waker,
     wake_coordinator: Option<Waker>,
@@ -326,8 +331,7 @@ impl Endpoint {
         match side {
             TapSide::Coordinator { .. } => {
                 let service = services::control(self.node(), space)?;
-                let subscriber =
-                    service.subscriber_builder().create().map_err(|e| sub_error(&names::control(), e))?;
+                let subscriber = service.subscriber_builder().create().map_err(|e| sub_error(&names::control(), e))?;
                 control = Some((subscriber, service));
             }
             TapSide::Remote { .. } => {
@@ -432,7 +436,10 @@ impl Outlet {
     pub fn drain(&mut self, out: &mut Vec<Frame>) -> Result<(), TransportError> {
         for (island, subscriber, _) in &self.migrants {
             while let Some(s) = subscriber.receive().map_err(|e| io_error("receiving a migrant", e))? {
-                out.push(Frame { kind: FrameKind::Migrant(*island), bytes: migrant_frame(s.user_header(), s.payload()) });
+                out.push(Frame {
+                    kind: FrameKind::Migrant(*island),
+                    bytes: migrant_frame(s.user_header(), s.payload()),
+                });
             }
         }
         if let Some((subscriber, _)) = &self.progress {
@@ -469,7 +476,9 @@ impl Inlet {
                 };
                 check_len("migrant", &frame.bytes, MIGRANT_HEADER_BYTES, self.genome_len)?;
                 let header = migrant_unframe(&frame.bytes, &mut self.genes);
-                let mut sample = publisher.loan_slice_uninit(self.genes.len()).map_err(|e| io_error("publishing a remote sample", e))?;
+                let mut sample = publisher
+                    .loan_slice_uninit(self.genes.len())
+                    .map_err(|e| io_error("publishing a remote sample", e))?;
                 *sample.user_header_mut() = header;
                 sample.write_from_slice(&self.genes).send().map_err(|e| io_error("publishing a remote sample", e))?;
                 self.wake_workers.wake(WakeReason::Migrants)
@@ -480,7 +489,9 @@ impl Inlet {
                 };
                 check_len("progress", &frame.bytes, PROGRESS_HEADER_BYTES, self.genome_len)?;
                 let header = progress_unframe(&frame.bytes, &mut self.genes);
-                let mut sample = publisher.loan_slice_uninit(self.genes.len()).map_err(|e| io_error("publishing a remote sample", e))?;
+                let mut sample = publisher
+                    .loan_slice_uninit(self.genes.len())
+                    .map_err(|e| io_error("publishing a remote sample", e))?;
                 *sample.user_header_mut() = header;
                 sample.write_from_slice(&self.genes).send().map_err(|e| io_error("publishing a remote sample", e))?;
                 match &self.wake_coordinator {
@@ -498,7 +509,9 @@ impl Inlet {
                         frame.bytes.len()
                     )));
                 }
-                publisher.send_copy(control_unframe(&frame.bytes)).map_err(|e| io_error("publishing a remote sample", e))?;
+                publisher
+                    .send_copy(control_unframe(&frame.bytes))
+                    .map_err(|e| io_error("publishing a remote sample", e))?;
                 self.wake_workers.wake(WakeReason::Control)
             }
         }

@@ -268,3 +268,62 @@ fn a_second_sizing_that_asks_for_more_is_refused() {
     let b = Endpoint::open(&big, Role::Worker(1)).unwrap();
     assert!(matches!(b.migrant_sender(1, 1, &[]), Err(TransportError::Service { .. })));
 }
+
+#[test]
+fn tapped_samples_are_delivered_again_unchanged() {
+    let space = space("tap", 2, 2);
+    let host = Endpoint::open(&space, Role::Worker(0)).unwrap();
+    // The coordinator's host exports island 0's migrants and the control state…
+    let outlet_end = Endpoint::open(&space, Role::Observer).unwrap();
+    let mut outlet = outlet_end.outlet(&TapSide::Coordinator { local: vec![0] }).unwrap();
+    // …which a remote host (island 1 there) imports: here the same space plays it.
+    let inlet_end = Endpoint::open(&space, Role::Observer).unwrap();
+    let mut inlet = inlet_end.inlet(&TapSide::Remote { local: vec![1] }, 3).unwrap();
+    let receiver = Endpoint::open(&space, Role::Worker(1)).unwrap();
+    let wake = receiver.wake_listener().unwrap();
+    let mut rx = receiver.migrant_receiver(&[0], 3).unwrap();
+    let mut tx = host.migrant_sender(0, 3, &[]).unwrap();
+    let g = [0.125, 0.5, 1.0];
+    tx.send_batch(2, 20, &[Emigrant { feasible: false, violation: 0.25, ..emigrant(&g, -4.5) }]).unwrap();
+    let mut control = outlet_end.control_sender(ControlState { epoch_limit: 9, ..Default::default() }).unwrap();
+    control.set_dead(1, true).unwrap();
+
+    // The outlet was woken (island 1 is elsewhere) and takes both services' samples.
+    outlet.wait(Duration::from_secs(1)).unwrap();
+    let mut frames = Vec::new();
+    outlet.drain(&mut frames).unwrap();
+    let kinds: Vec<FrameKind> = frames.iter().map(|f| f.kind).collect();
+    assert_eq!(kinds, [FrameKind::Migrant(0), FrameKind::Control, FrameKind::Control]);
+    assert_eq!(frames[0].island(), Some(0));
+    assert_eq!(outlet.last_control(), Some(frames[2].clone()));
+
+    let direct = accepted(rx.receive().unwrap());
+    while wake.try_wait().unwrap().any() {}
+    inlet.deliver(&frames[0]).unwrap();
+    assert!(wake.wait(Duration::from_secs(1)).unwrap().contains(WakeReason::Migrants));
+    let again = accepted(rx.receive().unwrap());
+    assert_eq!(again, direct, "a migrant carried through a tap is the one sent");
+    assert_eq!((again.epoch, again.generation, again.violation, again.feasible), (2, 20, 0.25, false));
+
+    // Frames of the wrong shape or of a service not imported are refused.
+    let mut short = frames[0].clone();
+    short.bytes.pop();
+    assert!(matches!(inlet.deliver(&short), Err(TransportError::Frame { .. })));
+    let foreign = Frame { kind: FrameKind::Migrant(1), bytes: frames[0].bytes.clone() };
+    assert!(matches!(inlet.deliver(&foreign), Err(TransportError::Frame { .. })));
+    let progress = Frame { kind: FrameKind::Progress, bytes: frames[0].bytes.clone() };
+    assert!(matches!(inlet.deliver(&progress), Err(TransportError::Frame { .. })));
+
+    // The control state arrives whole: a worker that subscribes after the delivery
+    // gets it from the history.
+    drop(control);
+    drop(outlet);
+    drop(outlet_end);
+    inlet.deliver(&frames[2]).unwrap();
+    let mut worker_control = receiver.control_receiver().unwrap();
+    inlet.update_connections().unwrap();
+    let state = *worker_control.poll().unwrap();
+    assert_eq!(state.epoch_limit, 9);
+    assert!(state.dead.contains(1));
+    assert_eq!(state.seq, 2);
+}
