@@ -4,8 +4,8 @@
 //! with the run's token, receives the plan (scenario, settings, which islands), starts
 //! the bridge of this host and one `skyisles worker` per island, and exits when they
 //! have: after each worker, its island's files (history, migrations, log) go back to the
-//! coordinator. Exit codes: 0 every island finished; 1 a worker failed or the
-//! coordinator's host went away; 2 bad flags, a refused token, or nothing left to join;
+//! coordinator. Exit codes: 0 every island finished; 1 a worker failed, the
+//! coordinator's host went away, or no coordinator answered; 2 bad flags, a refused token, or nothing left to join;
 //! 130 interrupted (the workers send their final reports first).
 
 use std::path::PathBuf;
@@ -70,6 +70,7 @@ pub fn run(args: JoinArgs) -> anyhow::Result<ExitCode> {
     let (mut spoke, grant) = match Spoke::connect(&options, &token, args.islands.unwrap_or(0), host, wait) {
         Ok(joined) => joined,
         Err(BridgeError::Refused(reason)) => return Err(input_error(format!("{}: {reason}", args.endpoint))),
+        Err(BridgeError::NoAnswer(reason)) => anyhow::bail!("{}: {reason}", args.endpoint),
         Err(e) => return Err(anyhow::Error::new(e).context(format!("cannot join {}", args.endpoint))),
     };
     let mut plan: WorkerPlan = serde_json::from_slice(&grant.plan_json).context("the coordinator's plan")?;

@@ -370,3 +370,39 @@ fn the_gnu_parallel_line_of_the_docs_runs_every_shard_then_merges() {
     assert_eq!(finished(&out), runs_of(&all, 0, 1));
     assert_eq!(csv_rows(&out.join("tiny/runs.csv")).len(), all.len());
 }
+
+#[test]
+fn the_join_unit_verifies_and_its_command_line_is_the_commands() {
+    let unit = read(&root().join("deploy/systemd/skyisles-join.service"));
+    let sb = Sandbox::new();
+    let env =
+        sb.write("join.env", "SKYISLES_COORDINATOR=tcp/127.0.0.1:9\nSKYISLES_TOKEN=0123456789abcdef0123456789abcdef\n");
+    let local = |text: &str| {
+        text.replace("/usr/local/bin/", &format!("{}/", bin_dir().display()))
+            .replace("/etc/skyisles/join.env", &env.display().to_string())
+            .replace("/var/lib/skyisles", &sb.path().join("state").display().to_string())
+    };
+    if have("systemd-analyze") {
+        let path = sb.path().join("skyisles-join.service");
+        std::fs::write(&path, local(&unit)).unwrap();
+        let verified = run(Command::new("systemd-analyze").args(["verify", "--man=no"]).arg(&path));
+        assert_eq!(verified.code, Some(0), "{}", verified.stderr);
+        assert!(verified.stderr.trim().is_empty(), "systemd-analyze verify warns:\n{}", verified.stderr);
+    } else {
+        skip("systemd-analyze verify", "systemd-analyze is not installed");
+    }
+    // Its command, as systemd would run it with the environment file's values: every
+    // flag is one `join` takes (nobody listens on port 9, so it gives up, exit 1).
+    let exec = unit_values(&unit, "ExecStart");
+    assert_eq!(exec.len(), 1);
+    std::fs::create_dir_all(sb.path().join("state")).unwrap();
+    let out = run(command(&sb, "sh")
+        .arg("-c")
+        .arg(local(exec[0]))
+        .current_dir(sb.path())
+        .env("SKYISLES_COORDINATOR", "tcp/127.0.0.1:9")
+        .env("SKYISLES_TOKEN", "0123456789abcdef0123456789abcdef")
+        .env("SKYISLES_JOIN_FLAGS", "--wait 1 --islands 1"));
+    assert_eq!(out.code, Some(1), "{}", out.stderr);
+    assert!(out.stderr.contains("no coordinator answered within 1 s"), "{}", out.stderr);
+}

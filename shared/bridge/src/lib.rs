@@ -71,9 +71,12 @@ pub enum BridgeError {
         /// Why.
         reason: String,
     },
-    /// The coordinator refused, or never answered.
+    /// The coordinator refused (another run's token, no island left).
     #[error("{0}")]
     Refused(String),
+    /// No coordinator answered.
+    #[error("{0}")]
+    NoAnswer(String),
     /// The local side of the run (iceoryx2).
     #[error(transparent)]
     Transport(#[from] skyisles_transport::TransportError),

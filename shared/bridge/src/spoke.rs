@@ -244,7 +244,7 @@ fn ask(session: &zenoh::Session, seal: &Seal, request: &JoinRequest, wait: Durat
             return Err(BridgeError::Refused(format!("the coordinator {reason}")));
         }
         if Instant::now() >= until {
-            return Err(BridgeError::Refused(format!(
+            return Err(BridgeError::NoAnswer(format!(
                 "no coordinator answered within {:.0} s (is `skyisles run --listen …` running there, and reachable?)",
                 wait.as_secs_f64()
             )));
