@@ -1,6 +1,7 @@
 #!/bin/bash
 # Two hosts on one machine, and what crossing between them costs.
 #
+#   cargo build --release -p skyisles -p skyisles-bridge --example ping
 #   sudo deploy/hosts/measure.sh [SKYISLES] [REPETITIONS]
 #
 # Makes two network namespaces joined by a veth pair (10.78.0.1 and 10.78.0.2) and runs
@@ -11,18 +12,21 @@
 # the second), REPETITIONS times each, alternating, and prints the time per generation
 # of island 0 while both run: the span between the first and the last batch it
 # received, from its migrations.csv, divided by the generations between them (start-up
-# and the join are not in it). Needs root, ip, unshare and python3.
+# and the join are not in it). First, the zenoh leg alone: round trips of a sealed
+# migrant-sized sample between the namespaces (the `ping` example beside SKYISLES).
+# Needs root, ip, unshare and python3.
 set -euo pipefail
 BIN=$(realpath "${1:-target/release/skyisles}")
 REPS=${2:-3}
 T=skm$$
-WORK=$(mktemp -d /tmp/skyisles-hosts.XXXXXX)
+# Short: iceoryx2 keeps Unix sockets under TMPDIR, and their paths must fit 108 bytes.
+WORK=$(mktemp -d /tmp/skh.XXXXXX)
 teardown() {
   for h in a b; do
     for p in $(ip netns pids "$T$h" 2>/dev/null); do kill -9 "$p" 2>/dev/null || true; done
     ip netns del "$T$h" 2>/dev/null || true
   done
-  rm -rf "$WORK"
+  [ -n "${KEEP:-}" ] || rm -rf "$WORK"
 }
 trap teardown EXIT
 ip netns add "${T}a"; ip netns add "${T}b"
@@ -70,6 +74,15 @@ two_hosts() { # OUT ARGS…
   per_generation "$out"
 }
 
+PING="$(dirname "$BIN")/examples/ping"
+if [ -x "$PING" ]; then
+  ip netns exec "${T}a" "$PING" serve tcp/10.78.0.1:7448 > /dev/null 2>&1 &
+  sleep 0.5
+  ip netns exec "${T}b" "$PING" tcp/10.78.0.1:7448 3000
+else
+  echo "($PING not built: no round-trip measurement)"
+fi
+
 printf '%-58s %12s %12s %8s\n' "case (2 islands, µs per generation)" "one host" "two hosts" "ratio"
 while IFS='|' read -r name args; do
   best1=""; best2=""
@@ -82,7 +95,6 @@ while IFS='|' read -r name args; do
   done
   printf '%-58s %12s %12s %8s\n' "$name" "$best1" "$best2" "$(python3 -c "print(f'{$best2 / $best1:.3f}')")"
 done <<'CASES'
---sync, population 4, a batch every generation (latency)|--islands ga:1,ga:1 --population 4 --migration-interval 1 --max-generations 3000 --stagnation 0 --sync --seed 1
 --sync, the default GA, a batch every 10 generations|--islands ga:1,ga:1 --max-generations 6000 --stagnation 0 --sync --seed 1
 asynchronous, the default GA, a batch every 10 generations|--islands ga:1,ga:1 --max-generations 6000 --stagnation 0 --seed 1
 CASES

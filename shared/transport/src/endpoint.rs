@@ -304,7 +304,21 @@ fn port_error(
     name: &Result<ServiceName, TransportError>,
     e: impl core::fmt::Debug,
 ) -> TransportError {
-    TransportError::Port { port, service: service_label(name), reason: format!("{e:?}") }
+    TransportError::Port { port, service: service_label(name), reason: listener_hint(port, format!("{e:?}")) }
+}
+
+/// A listener is a Unix socket under the user's root: a long temporary folder makes
+/// its path exceed what the kernel allows (108 bytes), which iceoryx2 reports only as
+/// a failed creation.
+pub(crate) fn listener_hint(port: &str, reason: String) -> String {
+    if port != "listener" || !reason.contains("ResourceCreationFailed") {
+        return reason;
+    }
+    let root = crate::space::user_root().map(|r| r.display().to_string()).unwrap_or_default();
+    format!(
+        "{reason} (its socket lives under {root}; with a temporary folder that long the socket's path \
+         can exceed the 108 bytes Unix allows: set TMPDIR to a shorter folder, e.g. /tmp)"
+    )
 }
 
 fn send_error(service: &str, e: impl core::fmt::Debug) -> TransportError {

@@ -351,7 +351,7 @@ impl Endpoint {
             let listener = service.listener_builder().create().map_err(|e| TransportError::Port {
                 port: "listener",
                 service: names::wake(role).map(|n| n.as_str().to_owned()).unwrap_or_default(),
-                reason: format!("{e:?}"),
+                reason: crate::endpoint::listener_hint("listener", format!("{e:?}")),
             })?;
             listeners.push((listener, service));
         }
