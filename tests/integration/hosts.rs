@@ -220,14 +220,7 @@ fn a_remote_host_that_dies_counts_as_lost_and_the_run_completes() {
     let Some(hosts) = TwoHosts::new() else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
-    let coordinator = timed_run(&hosts, dir);
-    let token = token_of(&coordinator);
-    let join = Spawned::start(
-        &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
-        dir,
-        "join",
-    );
-    remote_is_running(dir, &join);
+    let (coordinator, join) = timed_run_with_its_remote_island_running(&hosts, dir);
     hosts.kill_host('b');
     drop(join);
     let finished = coordinator.wait(Duration::from_secs(60));
@@ -316,12 +309,20 @@ fn timed_run(hosts: &TwoHosts, dir: &Path) -> Spawned {
     )
 }
 
-/// Waits until the remote island has written a few generations.
-fn remote_is_running(dir: &Path, join: &Spawned) {
+/// [`timed_run`] and host b's `join`, once the remote island has written a few generations.
+fn timed_run_with_its_remote_island_running(hosts: &TwoHosts, dir: &Path) -> (Spawned, Spawned) {
+    let coordinator = timed_run(hosts, dir);
+    let token = token_of(&coordinator);
+    let join = Spawned::start(
+        &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
+        dir,
+        "join",
+    );
     let running = wait_until(Duration::from_secs(30), || {
         std::fs::read_to_string(dir.join("b/islands/island-1/history.csv")).is_ok_and(|h| h.lines().count() > 3)
     });
     assert!(running, "the remote island never ran:\n{}", join.stderr_so_far());
+    (coordinator, join)
 }
 
 #[test]
@@ -329,14 +330,7 @@ fn a_network_cut_is_seen_on_both_sides() {
     let Some(hosts) = TwoHosts::new() else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
-    let coordinator = timed_run(&hosts, dir);
-    let token = token_of(&coordinator);
-    let join = Spawned::start(
-        &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
-        dir,
-        "join",
-    );
-    remote_is_running(dir, &join);
+    let (coordinator, join) = timed_run_with_its_remote_island_running(&hosts, dir);
     // The cable is cut: no packet passes, no connection is closed.
     assert!(ip(&["-n", &hosts.ns('b'), "link", "set", &format!("{}b", hosts.tag), "down"]));
     // The joined host stops its islands once the coordinator's lease runs out.
@@ -355,14 +349,7 @@ fn a_joined_host_ends_when_the_coordinators_host_dies() {
     let Some(hosts) = TwoHosts::new() else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
-    let coordinator = timed_run(&hosts, dir);
-    let token = token_of(&coordinator);
-    let join = Spawned::start(
-        &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
-        dir,
-        "join",
-    );
-    remote_is_running(dir, &join);
+    let (coordinator, join) = timed_run_with_its_remote_island_running(&hosts, dir);
     hosts.kill_host('a');
     drop(coordinator);
     let joined = join.wait(Duration::from_secs(40));
