@@ -388,3 +388,51 @@ fn bad_remote_flags_are_named() {
         assert!(out.stderr.contains(message), "{args:?}: {}", out.stderr);
     }
 }
+
+#[test]
+fn a_host_that_comes_after_its_island_was_lost_gets_nothing() {
+    let Some(hosts) = TwoHosts::new() else { return };
+    let sb = Sandbox::new();
+    let dir = sb.path();
+    let coordinator = Spawned::start(
+        &mut hosts.skyisles(
+            'a',
+            dir,
+            &[
+                "run",
+                "--islands",
+                "ga:1,ga:1",
+                "--remote-islands",
+                "1",
+                "--listen",
+                &listen(),
+                "--join-timeout",
+                "1",
+                "--time-limit",
+                "6",
+                "--max-generations",
+                "1000000",
+                "--stagnation",
+                "0",
+                "--no-polish",
+                "--quiet",
+                "--out",
+                "a",
+            ],
+        ),
+        dir,
+        "coordinator",
+    );
+    let token = token_of(&coordinator);
+    assert!(
+        wait_until(Duration::from_secs(20), || coordinator.stderr_so_far().contains("island 1 lost")),
+        "{}",
+        coordinator.stderr_so_far()
+    );
+    let late =
+        run(&mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"])).expect_code(2);
+    assert!(late.stderr.contains("no remote island of the run is left to join"), "{}", late.stderr);
+    coordinator.wait(Duration::from_secs(30)).expect_code(0);
+    let result = json(&dir.join("a/result.json"));
+    assert_eq!(result["islands"][1]["status"], "never joined", "{}", result["islands"]);
+}

@@ -36,6 +36,14 @@
 //!   [`EPOCH_WINDOW`] epochs ahead of the slowest; what they do after the stop epoch is
 //!   not part of the result.
 //!
+//! Remote islands (`--remote-islands K`): the last K islands run on other hosts, each
+//! started there by `skyisles join`; a bridge (`skyisles_bridge::Hub`) carries the
+//! run's services to them over zenoh. They join, report and stop like local ones; one
+//! whose host dies or is cut off (its liveliness token goes) is lost like a dead
+//! local worker and never respawned; after the stop, the coordinator waits (at most
+//! [`UPLOAD_WAIT`]) for each finished remote island's files, so history.csv and
+//! migrations.csv hold them.
+//!
 //! Faults: a worker that ends before the run does, for any reason but the
 //! coordinator's stop, is lost: a dead one is seen at once through its exit status
 //! (spawned workers) or by the dead-node scan (every [`REAP_EVERY`]); one that leaves
@@ -678,7 +686,11 @@ impl Coordinator<'_> {
 
     fn island_died(&mut self, id: u32, control: &mut ControlSender) -> anyhow::Result<()> {
         let stopping = self.tally.stopping() || self.stop_sent;
-        let respawn = self.config.respawn && !stopping && self.config.local_islands().contains(&id);
+        let local = self.config.local_islands().contains(&id);
+        let respawn = self.config.respawn && !stopping && local;
+        if let Some(hub) = self.hub.as_ref().filter(|_| !local) {
+            hub.retire(id);
+        }
         let slot = &mut self.slots[id as usize];
         slot.status = Status::Died;
         // Nobody waits for it any more (a respawned island stays out of the barrier).

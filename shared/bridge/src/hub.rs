@@ -69,6 +69,7 @@ pub struct Hub {
     zenoh: Option<HubZenoh>,
     events: Receiver<HubEvent>,
     refused: Arc<AtomicU64>,
+    unassigned: Arc<Mutex<Vec<u32>>>,
 }
 
 struct HubZenoh {
@@ -109,8 +110,11 @@ impl Hub {
         let alive = Arc::new(Mutex::new(HashSet::new()));
         let (inbox_tx, inbox) = std::sync::mpsc::sync_channel(INBOX);
         let remote: Arc<BTreeSet<u32>> = Arc::new(setup.remote.iter().copied().collect());
-        let declared =
-            off_runtime(|| declare(&session, &keys, &seal, &setup, &remote, &alive, &events_tx, inbox_tx, &refused));
+        let unassigned = Arc::new(Mutex::new(setup.remote.clone()));
+        let declared = off_runtime(|| {
+            let shared = Shared { remote: &remote, unassigned: &unassigned, alive: &alive, events: &events_tx };
+            declare(&session, &keys, &seal, &setup, shared, inbox_tx, &refused)
+        });
         let zenoh = match declared {
             Ok(z) => z,
             Err(e) => {
@@ -136,7 +140,7 @@ impl Hub {
                 return Err(e);
             }
         };
-        Ok(Self { pumps: Some(pumps), zenoh: Some(zenoh), events, refused })
+        Ok(Self { pumps: Some(pumps), zenoh: Some(zenoh), events, refused, unassigned })
     }
 
     /// The events since the last call.
@@ -147,6 +151,14 @@ impl Hub {
     /// Data samples dropped so far because they were not sealed with the run's token.
     pub fn refused(&self) -> u64 {
         self.refused.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// No host is granted `island` from now on (it was lost before any host joined
+    /// with it).
+    pub fn retire(&self, island: u32) {
+        if let Ok(mut pool) = self.unassigned.lock() {
+            pool.retain(|&i| i != island);
+        }
     }
 
     /// Stops the pumps (after a last drain of the local services) and closes the session.
@@ -170,18 +182,24 @@ impl Drop for Hub {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What the hub's callbacks share with it.
+struct Shared<'a> {
+    remote: &'a Arc<BTreeSet<u32>>,
+    unassigned: &'a Arc<Mutex<Vec<u32>>>,
+    alive: &'a Arc<Mutex<HashSet<u32>>>,
+    events: &'a Sender<HubEvent>,
+}
+
 fn declare(
     session: &zenoh::Session,
     keys: &Keys,
     seal: &Seal,
     setup: &HubSetup,
-    remote: &Arc<BTreeSet<u32>>,
-    alive: &Arc<Mutex<HashSet<u32>>>,
-    events: &Sender<HubEvent>,
+    shared: Shared<'_>,
     inbox: std::sync::mpsc::SyncSender<Frame>,
     refused: &Arc<AtomicU64>,
 ) -> Result<HubZenoh, BridgeError> {
+    let Shared { remote, unassigned, alive, events } = shared;
     let accept = {
         let remote = remote.clone();
         move |kind| match kind {
@@ -229,7 +247,7 @@ fn declare(
             .map_err(zenoh_error)?
     };
     let join = {
-        let unassigned = Mutex::new(setup.remote.clone());
+        let unassigned = unassigned.clone();
         let grant_base = (setup.space.id().as_str().to_owned(), setup.plan_json.clone());
         let (seal, events) = (seal.clone(), Mutex::new(events.clone()));
         session
@@ -260,8 +278,8 @@ fn declare(
                     pool.drain(..n).collect::<Vec<u32>>()
                 };
                 if islands.is_empty() {
-                    tracing::warn!(host = %request.host, "a join request, but every remote island has its host");
-                    let _ = query.reply_err("refused: every remote island of the run has its host").wait();
+                    tracing::warn!(host = %request.host, "a join request, but no remote island is left to join");
+                    let _ = query.reply_err("refused: no remote island of the run is left to join").wait();
                     return;
                 }
                 tracing::info!(host = %request.host, zid = %request.zid, ?islands, "a host joined");
