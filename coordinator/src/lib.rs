@@ -11,6 +11,7 @@ mod commands;
 pub mod embed;
 mod experiment;
 mod inputs;
+#[cfg(feature = "hosts")]
 mod join;
 mod output;
 mod plot;
@@ -46,6 +47,7 @@ enum Command {
     /// Draw the trajectory and time-splitting figure of a run's output directory.
     Plot(plot::PlotArgs),
     /// Run some islands of a run whose coordinator is on another host (over zenoh).
+    #[cfg(feature = "hosts")]
     Join(join::JoinArgs),
     /// Evolve one island of a run: what `skyisles run` starts per island, and what to
     /// start by hand for `skyisles run --external-workers`.
@@ -75,7 +77,13 @@ pub fn main_with(args: impl IntoIterator<Item = OsString>) -> ExitCode {
     // summary written to a closed pipe (the experiment that read it was killed, a `tee`
     // gone) fails and is lost, and the run still stops its workers and writes its
     // results instead of being killed half-way.
-    if !matches!(cli.command, Command::Run(_) | Command::Experiment(_) | Command::Worker(_) | Command::Join(_)) {
+    let long_running = match cli.command {
+        Command::Run(_) | Command::Experiment(_) | Command::Worker(_) => true,
+        #[cfg(feature = "hosts")]
+        Command::Join(_) => true,
+        _ => false,
+    };
+    if !long_running {
         default_sigpipe();
     }
     let result = match cli.command {
@@ -84,6 +92,7 @@ pub fn main_with(args: impl IntoIterator<Item = OsString>) -> ExitCode {
         Command::Run(args) => run::run(*args),
         Command::Experiment(args) => experiment::run(args),
         Command::Plot(args) => plot::run(args),
+        #[cfg(feature = "hosts")]
         Command::Join(args) => join::run(args),
         Command::Worker(args) => return skyisles_worker::cli::main(&args),
     };

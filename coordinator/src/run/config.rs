@@ -530,6 +530,7 @@ pub struct Remote {
     pub zenoh_config: Option<PathBuf>,
 }
 
+#[cfg(feature = "hosts")]
 impl Remote {
     /// The bridge's zenoh options.
     pub fn options(&self) -> skyisles_bridge::ZenohOptions {
@@ -563,6 +564,14 @@ fn remote(args: &RunArgs, islands: usize, method: Method) -> anyhow::Result<Opti
         return Err(input_error("--remote-islands: not with --external-workers"));
     }
     let remote = Remote { islands: k, listen: args.listen.clone(), zenoh_config: args.zenoh_config.clone() };
-    remote.options().config().map_err(|e| input_error(e.to_string()))?;
-    Ok(Some(remote))
+    #[cfg(feature = "hosts")]
+    {
+        remote.options().config().map_err(|e| input_error(e.to_string()))?;
+        Ok(Some(remote))
+    }
+    #[cfg(not(feature = "hosts"))]
+    {
+        drop(remote);
+        Err(input_error("--remote-islands: this build of skyisles has no cross-host support (the `hosts` feature)"))
+    }
 }

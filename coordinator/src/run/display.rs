@@ -45,7 +45,8 @@ impl Display {
     /// overriding; log lines are printed above the display.
     pub fn init_logging(&self, quiet: bool) {
         let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-            .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(if quiet { "warn" } else { "info" }));
+            // zenoh's own info lines (its id, its addresses) say nothing a user acts on.
+            .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(if quiet { "warn" } else { "info,zenoh=warn" }));
         let multi = self.multi.clone();
         let _ = tracing_subscriber::fmt()
             .with_env_filter(filter)

@@ -59,14 +59,15 @@ use std::path::PathBuf;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
+use super::remote::{Hub, HubEvent, start_hub};
 use anyhow::Context;
-use skyisles_bridge::{Hub, HubEvent, HubSetup, Token};
 use skyisles_evolve::{
     ConstraintHandling, Contender, Evaluation, IslandReport, Membership, Problem, Score, StopReason, Tally, UavProblem,
 };
 use skyisles_model::{Model, Solution};
 use skyisles_transport::{
-    ControlSender, ControlState, EPOCH_WINDOW, Endpoint, PeerState, Progress, ProgressReceiver, Received, Role, Signals,
+    ControlSender, ControlState, EPOCH_WINDOW, Endpoint, PeerState, Progress, ProgressReceiver, Received, Role,
+    Signals, WakeListener,
 };
 use skyisles_worker::WorkerPlan;
 use tokio::process::{Child, Command};
@@ -335,6 +336,7 @@ async fn supervise(
         let endpoint = Endpoint::open_with(&space, Role::Coordinator, Signals::LeftToCaller)?;
         let mut progress = endpoint.progress_receiver(genome_len)?;
         let mut control = endpoint.control_sender(ControlState::default())?;
+        let wake = endpoint.wake_listener()?;
         let hub = match &config.remote {
             Some(remote) => Some(start_hub(config, remote, &plan, &space, genome_len)?),
             None => None,
@@ -395,7 +397,7 @@ async fn supervise(
                 c.spawn(id, false)?;
             }
         }
-        let ending = c.main_loop(&endpoint, &mut progress, &mut control, &mut interrupts).await?;
+        let ending = c.main_loop(&endpoint, &wake, &mut progress, &mut control, &mut interrupts).await?;
         c.stop_workers(&endpoint, &mut progress, &mut control, &mut interrupts).await?;
         c.wait_for_uploads(&mut interrupts).await;
         if let Some(hub) = c.hub.take() {
@@ -425,50 +427,6 @@ async fn supervise(
     }
     let (ending, polished) = coordinator.final_polish(model, ending, &mut interrupts).await;
     coordinator.write_outputs(out, model, source, ending, polished, lost, summaries_source)
-}
-
-/// Starts the bridge to the other hosts and prints the command they run.
-fn start_hub(
-    config: &RunConfig,
-    remote: &super::config::Remote,
-    plan: &WorkerPlan,
-    space: &skyisles_transport::RunSpace,
-    genome_len: usize,
-) -> anyhow::Result<Hub> {
-    let token = Token::generate()?;
-    let n = plan.island_count();
-    let hub = Hub::start(HubSetup {
-        options: remote.options(),
-        token: token.clone(),
-        space: space.clone(),
-        local: config.local_islands().collect(),
-        remote: (n - remote.islands..n).collect(),
-        genome_len,
-        plan_json: serde_json::to_vec(plan).context("the plan")?,
-        files_dir: plan.dir.clone(),
-    })
-    .context("cannot start the bridge to the other hosts")?;
-    let host = host_name();
-    let mut text = format!(
-        "waiting for {} island(s) from other hosts (at most {:.0} s); on each host run:\n",
-        remote.islands,
-        config.join_timeout.as_secs_f64()
-    );
-    let endpoints: Vec<String> = if remote.listen.is_empty() {
-        vec!["<an endpoint of your --zenoh-config>".into()]
-    } else {
-        remote.listen.iter().map(|e| e.replace("0.0.0.0", &host).replace("[::]", &host)).collect()
-    };
-    for e in endpoints {
-        text += &format!("  skyisles join {e} --token {} [--islands K]\n", token.as_str());
-    }
-    crate::output::to_stderr(&text);
-    Ok(hub)
-}
-
-/// This machine's host name, for the printed join command.
-fn host_name() -> String {
-    std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_owned()).unwrap_or_else(|_| "HOST".into())
 }
 
 impl Coordinator<'_> {
@@ -506,21 +464,27 @@ impl Coordinator<'_> {
     async fn main_loop(
         &mut self,
         endpoint: &Endpoint,
+        wake: &WakeListener,
         progress: &mut ProgressReceiver,
         control: &mut ControlSender,
         interrupts: &mut Interrupts,
     ) -> anyhow::Result<Ending> {
-        let mut tick = tokio::time::interval(TICK);
-        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let mut last_reap = Instant::now();
         let mut last_draw = Instant::now() - DRAW_EVERY;
         loop {
-            tokio::select! {
-                _ = tick.tick() => {}
-                name = interrupts.recv() => {
-                    tracing::warn!("interrupted ({name}): stopping the workers");
-                    return Ok(Ending::Interrupted);
-                }
+            // Asleep until a report (or a peer's death) wakes the coordinator, at most a
+            // tick: a synchronous epoch is decided as soon as its last report is in.
+            wake.wait(TICK)?;
+            // The runtime's driver runs here, so a signal that arrived is seen now.
+            tokio::task::yield_now().await;
+            let signal = tokio::select! {
+                biased;
+                name = interrupts.recv() => Some(name),
+                () = std::future::ready(()) => None,
+            };
+            if let Some(name) = signal {
+                tracing::warn!("interrupted ({name}): stopping the workers");
+                return Ok(Ending::Interrupted);
             }
             control.update_connections()?;
             self.drain(progress, control)?;

@@ -1,0 +1,108 @@
+//! The coordinator's side of `--remote-islands`: the bridge to the other hosts
+//! ([`skyisles_bridge::Hub`]) and the command it prints for them. Builds without the
+//! `hosts` feature (the Python package's) have no bridge: their run config refuses the
+//! flag, so the stand-in here is never reached.
+
+#[cfg(feature = "hosts")]
+pub(crate) use bridge::*;
+#[cfg(not(feature = "hosts"))]
+pub(crate) use without::*;
+
+#[cfg(feature = "hosts")]
+mod bridge {
+    use anyhow::Context;
+    pub(crate) use skyisles_bridge::{Hub, HubEvent};
+    use skyisles_bridge::{HubSetup, Token};
+    use skyisles_worker::WorkerPlan;
+
+    use crate::run::config::{Remote, RunConfig};
+
+    /// Starts the bridge to the other hosts and prints the command they run.
+    pub(crate) fn start_hub(
+        config: &RunConfig,
+        remote: &Remote,
+        plan: &WorkerPlan,
+        space: &skyisles_transport::RunSpace,
+        genome_len: usize,
+    ) -> anyhow::Result<Hub> {
+        let token = Token::generate()?;
+        let n = plan.island_count();
+        let hub = Hub::start(HubSetup {
+            options: remote.options(),
+            token: token.clone(),
+            space: space.clone(),
+            local: config.local_islands().collect(),
+            remote: (n - remote.islands..n).collect(),
+            genome_len,
+            plan_json: serde_json::to_vec(plan).context("the plan")?,
+            files_dir: plan.dir.clone(),
+        })
+        .context("cannot start the bridge to the other hosts")?;
+        let host = host_name();
+        let mut text = format!(
+            "waiting for {} island(s) from other hosts (at most {:.0} s); on each host run:\n",
+            remote.islands,
+            config.join_timeout.as_secs_f64()
+        );
+        let endpoints: Vec<String> = if remote.listen.is_empty() {
+            vec!["<an endpoint of your --zenoh-config>".into()]
+        } else {
+            remote.listen.iter().map(|e| e.replace("0.0.0.0", &host).replace("[::]", &host)).collect()
+        };
+        for e in endpoints {
+            text += &format!("  skyisles join {e} --token {} [--islands K]\n", token.as_str());
+        }
+        crate::output::to_stderr(&text);
+        Ok(hub)
+    }
+
+    /// This machine's host name, for the printed join command.
+    fn host_name() -> String {
+        std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .map(|h| h.trim().to_owned())
+            .unwrap_or_else(|_| "HOST".into())
+    }
+}
+
+#[cfg(not(feature = "hosts"))]
+mod without {
+    use crate::run::config::{Remote, RunConfig};
+
+    /// What a hub reports (the bridge's events, as without the feature they would be).
+    #[allow(dead_code)]
+    pub(crate) enum HubEvent {
+        Joined { islands: Vec<u32>, host: String },
+        Refused { reason: String },
+        Up(u32),
+        Gone(u32),
+        Files(u32),
+    }
+
+    /// No hub can exist in this build.
+    pub(crate) struct Hub(std::convert::Infallible);
+
+    impl Hub {
+        pub(crate) fn events(&self) -> Vec<HubEvent> {
+            match self.0 {}
+        }
+        pub(crate) fn refused(&self) -> u64 {
+            match self.0 {}
+        }
+        pub(crate) fn retire(&self, _island: u32) {
+            match self.0 {}
+        }
+        pub(crate) fn close(self) {
+            match self.0 {}
+        }
+    }
+
+    pub(crate) fn start_hub(
+        _config: &RunConfig,
+        _remote: &Remote,
+        _plan: &skyisles_worker::WorkerPlan,
+        _space: &skyisles_transport::RunSpace,
+        _genome_len: usize,
+    ) -> anyhow::Result<Hub> {
+        anyhow::bail!("--remote-islands: this skyisles was built without the `hosts` feature")
+    }
+}
