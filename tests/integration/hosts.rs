@@ -237,31 +237,7 @@ fn a_peer_with_another_token_is_refused() {
     let Some(hosts) = TwoHosts::new() else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
-    let coordinator = Spawned::start(
-        &mut hosts.skyisles(
-            'a',
-            dir,
-            &[
-                "run",
-                "--islands",
-                "ga:1,ga:1",
-                "--remote-islands",
-                "1",
-                "--listen",
-                &listen(),
-                "--join-timeout",
-                "6",
-                "--max-generations",
-                "50",
-                "--no-polish",
-                "--quiet",
-                "--out",
-                "a",
-            ],
-        ),
-        dir,
-        "coordinator",
-    );
+    let coordinator = coordinator(&hosts, dir, &["--join-timeout", "6", "--max-generations", "50"]);
     let token = token_of(&coordinator);
     let wrong: String = token.chars().map(|c| if c == '0' { '1' } else { '0' }).collect();
     let refused =
@@ -276,37 +252,18 @@ fn a_peer_with_another_token_is_refused() {
     assert_eq!(result["islands"][1]["status"], "never joined", "{}", result["islands"]);
 }
 
+/// The coordinator on host a of a two-island run whose island 1 is remote, with `extra` flags.
+fn coordinator(hosts: &TwoHosts, dir: &Path, extra: &[&str]) -> Spawned {
+    let mut args = vec!["run", "--islands", "ga:1,ga:1", "--remote-islands", "1", "--no-polish", "--quiet"];
+    args.extend(["--out", "a"]);
+    args.extend(extra);
+    let listen = listen();
+    Spawned::start(hosts.skyisles('a', dir, &args).args(["--listen", &listen]), dir, "coordinator")
+}
+
 /// The coordinator of a run whose last island is remote, stopped by `--time-limit 10`.
 fn timed_run(hosts: &TwoHosts, dir: &Path) -> Spawned {
-    Spawned::start(
-        &mut hosts.skyisles(
-            'a',
-            dir,
-            &[
-                "run",
-                "--islands",
-                "ga:1,ga:1",
-                "--remote-islands",
-                "1",
-                "--listen",
-                &listen(),
-                "--seed",
-                "4",
-                "--time-limit",
-                "10",
-                "--max-generations",
-                "1000000",
-                "--stagnation",
-                "0",
-                "--no-polish",
-                "--quiet",
-                "--out",
-                "a",
-            ],
-        ),
-        dir,
-        "coordinator",
-    )
+    coordinator(hosts, dir, &["--seed", "4", "--time-limit", "10", "--max-generations", "1000000", "--stagnation", "0"])
 }
 
 /// [`timed_run`] and host b's `join`, once the remote island has written a few generations.
@@ -394,34 +351,10 @@ fn a_host_that_comes_after_its_island_was_lost_gets_nothing() {
     let Some(hosts) = TwoHosts::new() else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
-    let coordinator = Spawned::start(
-        &mut hosts.skyisles(
-            'a',
-            dir,
-            &[
-                "run",
-                "--islands",
-                "ga:1,ga:1",
-                "--remote-islands",
-                "1",
-                "--listen",
-                &listen(),
-                "--join-timeout",
-                "1",
-                "--time-limit",
-                "6",
-                "--max-generations",
-                "1000000",
-                "--stagnation",
-                "0",
-                "--no-polish",
-                "--quiet",
-                "--out",
-                "a",
-            ],
-        ),
+    let coordinator = coordinator(
+        &hosts,
         dir,
-        "coordinator",
+        &["--join-timeout", "1", "--time-limit", "6", "--max-generations", "1000000", "--stagnation", "0"],
     );
     let token = token_of(&coordinator);
     assert!(
