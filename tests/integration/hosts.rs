@@ -1,7 +1,8 @@
-//! Two hosts on one machine: network namespaces joined by a veth pair, each process in
-//! a mount namespace of its own with a private `/dev/shm` and its own temporary folder,
-//! so each "host" has its own iceoryx2 shared memory. The coordinator runs in one, with
-//! `--remote-islands`, and `skyisles join` in the other; only zenoh connects them.
+//! Several hosts on one machine: network namespaces joined by veth pairs, each process
+//! in a mount namespace of its own with a private `/dev/shm` and its own temporary
+//! folder, so each "host" has its own iceoryx2 shared memory. The coordinator runs in
+//! one, with `--remote-islands`, and `skyisles join` in the others; only zenoh
+//! connects them.
 //!
 //! Needs root (or CAP_NET_ADMIN and CAP_SYS_ADMIN), `ip` and `unshare`; where the
 //! namespaces cannot be created the tests say so on stderr and pass without running.
@@ -13,48 +14,75 @@ use std::time::Duration;
 
 use skyisles_tests::{Finished, Sandbox, Spawned, bin, kill9, run, wait_until};
 
-const COORDINATOR_ADDRESS: &str = "10.77.0.1";
 const PORT: u16 = 7447;
 
-/// Two namespaces `<tag>a` and `<tag>b` joined by a veth pair; removed when dropped
-/// (every process still in them is killed first).
-struct TwoHosts {
+/// Namespaces `<tag>a`, `<tag>b`, …: host a is the coordinator's, and every other host
+/// has a veth pair to it (host k's subnet is 10.77.(k − 1).0/24, a is .1 there, k is
+/// .2), routed through a so the joined hosts reach each other too. Removed when
+/// dropped (every process still in them is killed first).
+struct Hosts {
     tag: String,
+    count: u8,
 }
 
 fn ip(args: &[&str]) -> bool {
     Command::new("ip").args(args).output().map(|o| o.status.success()).unwrap_or(false)
 }
 
-impl TwoHosts {
-    /// The namespaces, or `None` (with the reason on stderr) where they cannot be made.
-    fn new() -> Option<Self> {
+impl Hosts {
+    /// `count` hosts, or `None` (with the reason on stderr) where they cannot be made.
+    fn new(count: u8) -> Option<Self> {
         static N: AtomicU32 = AtomicU32::new(0);
         let tag = format!("sk{}x{}", std::process::id() % 100_000, N.fetch_add(1, Ordering::Relaxed));
-        let hosts = TwoHosts { tag: tag.clone() };
-        let (a, b, va, vb) = (hosts.ns('a'), hosts.ns('b'), format!("{tag}a"), format!("{tag}b"));
-        let made = ip(&["netns", "add", &a])
-            && ip(&["netns", "add", &b])
-            && ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb])
-            && ip(&["link", "set", &va, "netns", &a])
-            && ip(&["link", "set", &vb, "netns", &b])
-            && ip(&["-n", &a, "addr", "add", &format!("{COORDINATOR_ADDRESS}/24"), "dev", &va])
-            && ip(&["-n", &b, "addr", "add", "10.77.0.2/24", "dev", &vb])
-            && ip(&["-n", &a, "link", "set", &va, "up"])
-            && ip(&["-n", &b, "link", "set", &vb, "up"])
-            && ip(&["-n", &a, "link", "set", "lo", "up"])
-            && ip(&["-n", &b, "link", "set", "lo", "up"]);
+        let hosts = Hosts { tag, count };
+        let a = hosts.ns('a');
+        let mut made = ip(&["netns", "add", &a]) && ip(&["-n", &a, "link", "set", "lo", "up"]);
+        made = made
+            && Command::new("ip")
+                .args(["netns", "exec", &a, "sysctl", "-qw", "net.ipv4.ip_forward=1"])
+                .status()
+                .is_ok_and(|s| s.success());
+        for host in hosts.others() {
+            let (ns, k) = (hosts.ns(host), host as u8 - b'b');
+            let (near, far) = (format!("{}a{k}", hosts.tag), hosts.link(host));
+            made = made
+                && ip(&["netns", "add", &ns])
+                && ip(&["link", "add", &near, "type", "veth", "peer", "name", &far])
+                && ip(&["link", "set", &near, "netns", &a])
+                && ip(&["link", "set", &far, "netns", &ns])
+                && ip(&["-n", &a, "addr", "add", &format!("10.77.{k}.1/24"), "dev", &near])
+                && ip(&["-n", &ns, "addr", "add", &format!("10.77.{k}.2/24"), "dev", &far])
+                && ip(&["-n", &a, "link", "set", &near, "up"])
+                && ip(&["-n", &ns, "link", "set", &far, "up"])
+                && ip(&["-n", &ns, "link", "set", "lo", "up"])
+                && ip(&["-n", &ns, "route", "add", "default", "via", &format!("10.77.{k}.1")]);
+        }
         let private_mounts = Command::new("unshare")
             .args(["-m", "--propagation", "private", "true"])
             .status()
             .is_ok_and(|s| s.success());
         if !made || !private_mounts {
             eprintln!(
-                "SKIPPED: network and mount namespaces cannot be created here (needs root, `ip` and `unshare`); the two-host tests did not run"
+                "SKIPPED: network and mount namespaces cannot be created here (needs root, `ip` and `unshare`); the multi-host tests did not run"
             );
             return None;
         }
         Some(hosts)
+    }
+
+    /// The hosts other than the coordinator's.
+    fn others(&self) -> impl Iterator<Item = char> + use<> {
+        (b'b'..b'a' + self.count).map(char::from)
+    }
+
+    /// Host `host`'s end of its link to host a.
+    fn link(&self, host: char) -> String {
+        format!("{}{host}", self.tag)
+    }
+
+    /// The coordinator's endpoint as host `host` reaches it.
+    fn endpoint(&self, host: char) -> String {
+        format!("tcp/10.77.{}.1:{PORT}", host as u8 - b'b')
     }
 
     fn ns(&self, host: char) -> String {
@@ -87,9 +115,9 @@ impl TwoHosts {
     }
 }
 
-impl Drop for TwoHosts {
+impl Drop for Hosts {
     fn drop(&mut self) {
-        for host in ['a', 'b'] {
+        for host in std::iter::once('a').chain(self.others()) {
             self.kill_host(host);
             ip(&["netns", "del", &self.ns(host)]);
             let _ = std::fs::remove_dir_all(self.tmp(host));
@@ -109,10 +137,6 @@ fn token_of(coordinator: &Spawned) -> String {
     });
     assert!(found, "no join command printed:\n{}", coordinator.stderr_so_far());
     token
-}
-
-fn endpoint() -> String {
-    format!("tcp/{COORDINATOR_ADDRESS}:{PORT}")
 }
 
 /// What the coordinator listens on (every address of its host).
@@ -154,7 +178,7 @@ const SYNC_RUN: [&str; 12] = [
 
 #[test]
 fn islands_on_two_hosts_migrate_both_ways_and_match_the_one_host_run() {
-    let Some(hosts) = TwoHosts::new() else { return };
+    let Some(hosts) = Hosts::new(2) else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
     let coordinator = Spawned::start(
@@ -167,7 +191,7 @@ fn islands_on_two_hosts_migrate_both_ways_and_match_the_one_host_run() {
     let config = sb.write("zenoh.json5", "{ mode: \"peer\", scouting: { multicast: { enabled: false } } }");
     let join = Spawned::start(
         hosts
-            .skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b", "--zenoh-config"])
+            .skyisles('b', dir, &["join", &hosts.endpoint('b'), "--token", &token, "--out", "b", "--zenoh-config"])
             .arg(&config),
         dir,
         "join",
@@ -217,7 +241,7 @@ fn islands_on_two_hosts_migrate_both_ways_and_match_the_one_host_run() {
 
 #[test]
 fn a_remote_host_that_dies_counts_as_lost_and_the_run_completes() {
-    let Some(hosts) = TwoHosts::new() else { return };
+    let Some(hosts) = Hosts::new(2) else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
     let (coordinator, join) = timed_run_with_its_remote_island_running(&hosts, dir);
@@ -234,15 +258,18 @@ fn a_remote_host_that_dies_counts_as_lost_and_the_run_completes() {
 
 #[test]
 fn a_peer_with_another_token_is_refused() {
-    let Some(hosts) = TwoHosts::new() else { return };
+    let Some(hosts) = Hosts::new(2) else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
     let coordinator = coordinator(&hosts, dir, &["--join-timeout", "6", "--max-generations", "50"]);
     let token = token_of(&coordinator);
     let wrong: String = token.chars().map(|c| if c == '0' { '1' } else { '0' }).collect();
-    let refused =
-        run(&mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &wrong, "--out", "b", "--wait", "20"]))
-            .expect_code(2);
+    let refused = run(&mut hosts.skyisles(
+        'b',
+        dir,
+        &["join", &hosts.endpoint('b'), "--token", &wrong, "--out", "b", "--wait", "20"],
+    ))
+    .expect_code(2);
     assert!(refused.stderr.contains("refused"), "{}", refused.stderr);
     assert!(!dir.join("b/islands/plan.json").exists(), "a refused host got the plan");
     // The coordinator logged the refusal; its remote island never joined.
@@ -253,7 +280,7 @@ fn a_peer_with_another_token_is_refused() {
 }
 
 /// The coordinator on host a of a two-island run whose island 1 is remote, with `extra` flags.
-fn coordinator(hosts: &TwoHosts, dir: &Path, extra: &[&str]) -> Spawned {
+fn coordinator(hosts: &Hosts, dir: &Path, extra: &[&str]) -> Spawned {
     let mut args = vec!["run", "--islands", "ga:1,ga:1", "--remote-islands", "1", "--no-polish", "--quiet"];
     args.extend(["--out", "a"]);
     args.extend(extra);
@@ -262,16 +289,16 @@ fn coordinator(hosts: &TwoHosts, dir: &Path, extra: &[&str]) -> Spawned {
 }
 
 /// The coordinator of a run whose last island is remote, stopped by `--time-limit 10`.
-fn timed_run(hosts: &TwoHosts, dir: &Path) -> Spawned {
+fn timed_run(hosts: &Hosts, dir: &Path) -> Spawned {
     coordinator(hosts, dir, &["--seed", "4", "--time-limit", "10", "--max-generations", "1000000", "--stagnation", "0"])
 }
 
 /// [`timed_run`] and host b's `join`, once the remote island has written a few generations.
-fn timed_run_with_its_remote_island_running(hosts: &TwoHosts, dir: &Path) -> (Spawned, Spawned) {
+fn timed_run_with_its_remote_island_running(hosts: &Hosts, dir: &Path) -> (Spawned, Spawned) {
     let coordinator = timed_run(hosts, dir);
     let token = token_of(&coordinator);
     let join = Spawned::start(
-        &mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"]),
+        &mut hosts.skyisles('b', dir, &["join", &hosts.endpoint('b'), "--token", &token, "--out", "b"]),
         dir,
         "join",
     );
@@ -284,12 +311,12 @@ fn timed_run_with_its_remote_island_running(hosts: &TwoHosts, dir: &Path) -> (Sp
 
 #[test]
 fn a_network_cut_is_seen_on_both_sides() {
-    let Some(hosts) = TwoHosts::new() else { return };
+    let Some(hosts) = Hosts::new(2) else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
     let (coordinator, join) = timed_run_with_its_remote_island_running(&hosts, dir);
     // The cable is cut: no packet passes, no connection is closed.
-    assert!(ip(&["-n", &hosts.ns('b'), "link", "set", &format!("{}b", hosts.tag), "down"]));
+    assert!(ip(&["-n", &hosts.ns('b'), "link", "set", &hosts.link('b'), "down"]));
     // The joined host stops its islands once the coordinator's lease runs out.
     let joined = join.wait(Duration::from_secs(40));
     assert_eq!(joined.code, Some(1), "join:\n{}", joined.stderr);
@@ -303,7 +330,7 @@ fn a_network_cut_is_seen_on_both_sides() {
 
 #[test]
 fn a_joined_host_ends_when_the_coordinators_host_dies() {
-    let Some(hosts) = TwoHosts::new() else { return };
+    let Some(hosts) = Hosts::new(2) else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
     let (coordinator, join) = timed_run_with_its_remote_island_running(&hosts, dir);
@@ -348,7 +375,7 @@ fn bad_remote_flags_are_named() {
 
 #[test]
 fn a_host_that_comes_after_its_island_was_lost_gets_nothing() {
-    let Some(hosts) = TwoHosts::new() else { return };
+    let Some(hosts) = Hosts::new(2) else { return };
     let sb = Sandbox::new();
     let dir = sb.path();
     let coordinator = coordinator(
@@ -362,10 +389,74 @@ fn a_host_that_comes_after_its_island_was_lost_gets_nothing() {
         "{}",
         coordinator.stderr_so_far()
     );
-    let late =
-        run(&mut hosts.skyisles('b', dir, &["join", &endpoint(), "--token", &token, "--out", "b"])).expect_code(2);
+    let late = run(&mut hosts.skyisles('b', dir, &["join", &hosts.endpoint('b'), "--token", &token, "--out", "b"]))
+        .expect_code(2);
     assert!(late.stderr.contains("no remote island of the run is left to join"), "{}", late.stderr);
     coordinator.wait(Duration::from_secs(30)).expect_code(0);
     let result = json(&dir.join("a/result.json"));
     assert_eq!(result["islands"][1]["status"], "never joined", "{}", result["islands"]);
+}
+
+#[test]
+fn three_hosts_share_a_run_and_the_joined_hosts_migrate_to_each_other() {
+    let Some(hosts) = Hosts::new(3) else { return };
+    let sb = Sandbox::new();
+    let dir = sb.path();
+    let coordinator = Spawned::start(
+        hosts
+            .skyisles(
+                'a',
+                dir,
+                &[
+                    "run",
+                    "--islands",
+                    "ga:1,ga:1,ipso:1",
+                    "--remote-islands",
+                    "2",
+                    "--sync",
+                    "--seed",
+                    "5",
+                    "--max-generations",
+                    "200",
+                    "--stagnation",
+                    "0",
+                    "--no-polish",
+                    "--quiet",
+                    "--out",
+                    "a",
+                ],
+            )
+            .args(["--listen", &listen()]),
+        dir,
+        "coordinator",
+    );
+    let token = token_of(&coordinator);
+    let joins: Vec<(char, Spawned)> = hosts
+        .others()
+        .map(|h| {
+            let (endpoint, out) = (hosts.endpoint(h), h.to_string());
+            let args = ["join", &endpoint, "--token", &token, "--islands", "1", "--out", &out];
+            (h, Spawned::start(&mut hosts.skyisles(h, dir, &args), dir, &format!("join-{h}")))
+        })
+        .collect();
+    let mut ran = Vec::new();
+    for (h, join) in joins {
+        let joined = join.wait(Duration::from_secs(120));
+        assert_eq!(joined.code, Some(0), "join on {h}:\n{}", joined.stderr);
+        // Each joined host ran exactly one of the two remote islands.
+        let mine: Vec<u32> =
+            (1..3).filter(|i| dir.join(format!("{h}/islands/island-{i}/history.csv")).exists()).collect();
+        assert_eq!(mine.len(), 1, "host {h} ran islands {mine:?}");
+        ran.extend(mine);
+    }
+    ran.sort_unstable();
+    assert_eq!(ran, [1, 2]);
+    coordinator.wait(Duration::from_secs(120)).expect_code(0);
+    let result = json(&dir.join("a/result.json"));
+    assert!(result["islands"].as_array().unwrap().iter().all(|i| i["status"] == "finished"), "{}", result["islands"]);
+    // The ring 0 → 1 → 2 → 0: 1 → 2 goes from one joined host to the other.
+    let e = edges(&dir.join("a/migrations.csv"));
+    for edge in [(0, 1), (1, 2), (2, 0)] {
+        assert!(e.contains(&edge), "no migrants on {edge:?}: {e:?}");
+    }
 }

@@ -681,7 +681,7 @@ impl Coordinator<'_> {
         for event in hub.events() {
             match event {
                 HubEvent::Joined { islands, host } => {
-                    tracing::info!(?islands, %host, "host {host} runs island(s) {islands:?}");
+                    tracing::info!("host {host} runs island(s) {islands:?}");
                     for i in islands {
                         // Its join timeout counts from now.
                         self.slots[i as usize].since = Instant::now();

@@ -282,7 +282,7 @@ fn declare(
                     let _ = query.reply_err("refused: no remote island of the run is left to join").wait();
                     return;
                 }
-                tracing::info!(host = %request.host, zid = %request.zid, ?islands, "a host joined");
+                tracing::debug!(host = %request.host, zid = %request.zid, ?islands, "a host joined");
                 let grant = JoinGrant { run_id: grant_base.0.clone(), plan_json: grant_base.1.clone(), islands };
                 send(HubEvent::Joined { islands: grant.islands.clone(), host: request.host.clone() });
                 let _ = query.reply(JOIN, seal.seal(JOIN, &encode(&grant))).wait();

@@ -52,7 +52,10 @@ impl ZenohOptions {
             for item in items {
                 item.parse::<zenoh::config::EndPoint>().map_err(|e| BridgeError::Input {
                     field,
-                    reason: format!("{item:?} is not a zenoh endpoint (e.g. tcp/0.0.0.0:7447): {e}"),
+                    reason: format!(
+                        "{item:?} is not a zenoh endpoint (e.g. tcp/0.0.0.0:7447): {}",
+                        without_location(&e)
+                    ),
                 })?;
             }
             config
@@ -67,6 +70,15 @@ impl ZenohOptions {
     pub fn open(&self) -> Result<zenoh::Session, BridgeError> {
         let config = self.config()?;
         off_runtime(move || zenoh::open(config).wait().map_err(zenoh_error))
+    }
+}
+
+/// zenoh's error text without the source location it appends (" at /…/file.rs:line.").
+fn without_location(e: &impl std::fmt::Display) -> String {
+    let text = e.to_string();
+    match text.find(" at /") {
+        Some(at) => text[..at].to_owned(),
+        None => text,
     }
 }
 
