@@ -64,7 +64,7 @@ pub fn run(args: JoinArgs) -> anyhow::Result<ExitCode> {
     let options =
         ZenohOptions { listen: Vec::new(), connect: vec![args.endpoint.clone()], config_file: args.zenoh_config };
     options.config().map_err(|e| input_error(e.to_string()))?;
-    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_owned()).unwrap_or_default();
+    let host = crate::run::remote::host_name();
     let interrupted = Arc::new(AtomicBool::new(false));
     on_interrupt(interrupted.clone())?;
     let (mut spoke, grant) = match Spoke::connect(&options, &token, args.islands.unwrap_or(0), host, wait) {

@@ -22,7 +22,7 @@ pub(crate) mod config;
 pub(crate) mod display;
 mod outputs;
 pub(crate) mod polish;
-mod remote;
+pub(crate) mod remote;
 pub(crate) mod supervise;
 
 pub use supervise::die_with_parent;

@@ -56,8 +56,8 @@ mod bridge {
         Ok(hub)
     }
 
-    /// This machine's host name, for the printed join command.
-    fn host_name() -> String {
+    /// This machine's host name, for the printed join command and a join's request.
+    pub(crate) fn host_name() -> String {
         std::fs::read_to_string("/proc/sys/kernel/hostname")
             .map(|h| h.trim().to_owned())
             .unwrap_or_else(|_| "HOST".into())

@@ -162,23 +162,19 @@ impl Hub {
     }
 
     /// Stops the pumps (after a last drain of the local services) and closes the session.
-    pub fn close(mut self) {
-        self.shut();
+    pub fn close(self) {
+        drop(self);
     }
+}
 
-    fn shut(&mut self) {
+impl Drop for Hub {
+    fn drop(&mut self) {
         if let Some(mut p) = self.pumps.take() {
             p.stop();
         }
         if let Some(z) = self.zenoh.take() {
             z.close();
         }
-    }
-}
-
-impl Drop for Hub {
-    fn drop(&mut self) {
-        self.shut();
     }
 }
 

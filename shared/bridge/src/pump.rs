@@ -191,22 +191,21 @@ fn inlet_loop(
         // Reports of an island whose token is not seen yet wait: the token is declared
         // after its host's subscriptions, so from then on this host's migrants and
         // control state reach it.
-        let open: Option<HashSet<u32>> = gate.map(|g| g.lock().map(|s| s.clone()).unwrap_or_default());
-        if let Some(open) = &open {
-            held.retain(|island, frames| {
-                if open.contains(island) {
-                    for f in frames.drain(..) {
-                        deliver(&mut inlet, &f);
-                    }
-                    false
-                } else {
-                    true
+        let is_open = |island: u32| gate.is_none_or(|g| g.lock().is_ok_and(|open| open.contains(&island)));
+        if !held.is_empty() {
+            held.retain(|&island, frames| {
+                if !is_open(island) {
+                    return true;
                 }
+                for f in frames.drain(..) {
+                    deliver(&mut inlet, &f);
+                }
+                false
             });
         }
         let Some(frame) = frame else { continue };
-        match (&open, frame.kind, frame.island()) {
-            (Some(open), FrameKind::Progress, Some(island)) if !open.contains(&island) => {
+        match (frame.kind, frame.island()) {
+            (FrameKind::Progress, Some(island)) if !is_open(island) => {
                 let q = held.entry(island).or_default();
                 if q.len() == HELD_PER_ISLAND {
                     q.remove(0);

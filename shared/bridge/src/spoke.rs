@@ -198,11 +198,13 @@ impl Spoke {
     }
 
     /// Stops the pumps (after a last drain) and closes the session.
-    pub fn close(mut self) {
-        self.shut();
+    pub fn close(self) {
+        drop(self);
     }
+}
 
-    fn shut(&mut self) {
+impl Drop for Spoke {
+    fn drop(&mut self) {
         if let Some(mut p) = self.pumps.take() {
             p.stop();
         }
@@ -214,12 +216,6 @@ impl Spoke {
             drop(coordinator);
             let _ = session.close().wait();
         });
-    }
-}
-
-impl Drop for Spoke {
-    fn drop(&mut self) {
-        self.shut();
     }
 }
 
