@@ -50,23 +50,20 @@ pub struct StepContext {
 }
 
 impl StepContext {
-    /// The individual adjustment into `[0, 1]`, then the optional repair. The one
-    /// place every algorithm brings a new genome back into shape.
-    pub fn adjust(&self, problem: &dyn Problem, genome: &mut [f64]) {
+    /// The individual adjustment into `[0, 1]`, then the optional repair, then the
+    /// evaluation: the one place every algorithm brings a new genome back into shape
+    /// (see [`Problem::repair_and_evaluate`]).
+    pub fn adjust_and_evaluate(&self, problem: &dyn Problem, genome: &mut [f64]) -> Evaluation {
         clamp_unit(genome);
-        if self.repair {
-            problem.repair(genome);
-            // A repair must stay inside the box; enforce it rather than trust it.
-            clamp_unit(genome);
-        }
+        if self.repair { problem.repair_and_evaluate(genome) } else { problem.evaluate(genome) }
     }
 
     /// A heuristic start: the problem's initial genome, adjusted and evaluated.
     pub fn start(&self, problem: &dyn Problem, rng: &mut dyn RngCore) -> Individual {
         let mut genome = problem.initial(rng);
         assert_eq!(genome.len(), problem.dimension(), "Problem::initial returned a genome of the wrong length");
-        self.adjust(problem, &mut genome);
-        Individual::evaluated(problem, genome)
+        let evaluation = self.adjust_and_evaluate(problem, &mut genome);
+        Individual { genome, evaluation }
     }
 }
 

@@ -177,14 +177,12 @@ impl Population for GaState {
             let second_genome = if has_second { &mut tail[0].genome } else { &mut sc.spare };
             arithmetic_crossover(a, b, config.crossover_rate, rng, &mut first.genome, second_genome);
             gaussian_mutation(&mut first.genome, config.mutation_rate, &noise, rng);
-            ctx.adjust(problem, &mut first.genome);
-            first.evaluation = problem.evaluate(&first.genome);
+            first.evaluation = ctx.adjust_and_evaluate(problem, &mut first.genome);
             evaluations += 1;
             if has_second {
                 let second = &mut tail[0];
                 gaussian_mutation(&mut second.genome, config.mutation_rate, &noise, rng);
-                ctx.adjust(problem, &mut second.genome);
-                second.evaluation = problem.evaluate(&second.genome);
+                second.evaluation = ctx.adjust_and_evaluate(problem, &mut second.genome);
                 evaluations += 1;
             }
             slot += 2;

@@ -156,8 +156,8 @@ impl MemeticPopulation {
         if genome.len() != problem.dimension() {
             return 0;
         }
-        ctx.adjust(problem, &mut genome);
-        let climbed = Individual::evaluated(problem, genome);
+        let evaluation = ctx.adjust_and_evaluate(problem, &mut genome);
+        let climbed = Individual { genome, evaluation };
         let slot = self.worst_slot(ctx.handling);
         if ctx.handling.better(&climbed.evaluation, &self.base.member(slot).evaluation) {
             self.base.replace(slot, &climbed, ctx);

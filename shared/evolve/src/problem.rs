@@ -16,6 +16,8 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use rand::{Rng, RngCore};
+
+use crate::operators::clamp_unit;
 use serde::{Deserialize, Serialize};
 
 /// What evaluating one genome yields. All values are for minimization.
@@ -63,6 +65,17 @@ pub trait Problem {
     /// gene in `[0, 1]`. Default: no repair.
     fn repair(&self, _genome: &mut [f64]) {}
 
+    /// [`Problem::repair`], the genes clamped back into `[0, 1]` (a repair must stay in
+    /// the box; this enforces it rather than trusts it), then [`Problem::evaluate`]. A
+    /// problem whose repair already computes what its evaluation needs overrides this to
+    /// do that work once; the evaluation it returns must be exactly what `evaluate`
+    /// returns for the genome it leaves.
+    fn repair_and_evaluate(&self, genome: &mut [f64]) -> Evaluation {
+        self.repair(genome);
+        clamp_unit(genome);
+        self.evaluate(genome)
+    }
+
     /// A starting genome. Default: uniform in `[0, 1]^d`. Problems with a good
     /// heuristic (the UAV's straight path) override this.
     fn initial(&self, rng: &mut dyn RngCore) -> Vec<f64> {
@@ -94,6 +107,9 @@ impl<P: Problem + ?Sized> Problem for &P {
     }
     fn repair(&self, genome: &mut [f64]) {
         (**self).repair(genome)
+    }
+    fn repair_and_evaluate(&self, genome: &mut [f64]) -> Evaluation {
+        (**self).repair_and_evaluate(genome)
     }
     fn initial(&self, rng: &mut dyn RngCore) -> Vec<f64> {
         (**self).initial(rng)

@@ -623,8 +623,7 @@ impl Swarm {
             let i = rng.random_range(0..genome.len());
             genome[i] += noise.sample(rng);
         }
-        ctx.adjust(problem, &mut genome);
-        let evaluation = problem.evaluate(&genome);
+        let evaluation = ctx.adjust_and_evaluate(problem, &mut genome);
         let handling = ctx.handling;
         let particles = &mut self.state.particles;
         let worst = (0..particles.len())
@@ -687,8 +686,7 @@ impl Population for Swarm {
                     *v = 0.0;
                 }
             }
-            ctx.adjust(problem, &mut p.position);
-            p.current = problem.evaluate(&p.position);
+            p.current = ctx.adjust_and_evaluate(problem, &mut p.position);
             evaluations += 1;
             if params.personal_best.moves(ctx.handling, &p.current, &p.best.evaluation) {
                 p.best.genome.clone_from(&p.position);

@@ -44,6 +44,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 use skyisles_model::{Fitness, Model, Scenario, ScenarioErrors, Solution};
 
+use crate::operators::clamp_unit;
 use crate::problem::{Evaluation, LocalSearch, Problem};
 
 /// Parameters of the heuristic initialization.
@@ -223,6 +224,18 @@ impl Problem for UavProblem {
         }
     }
 
+    /// With the exact split, the split's coefficients are the slots' values the fitness
+    /// is made of, so the kernel runs once: the same bits as `repair`, then `evaluate`.
+    fn repair_and_evaluate(&self, genome: &mut [f64]) -> Evaluation {
+        self.model.repair_genome(genome);
+        clamp_unit(genome);
+        if self.split == Split::Exact {
+            Self::evaluation(&self.model.split_genome_fitness(genome).1)
+        } else {
+            self.evaluate(genome)
+        }
+    }
+
     fn initial(&self, rng: &mut dyn RngCore) -> Vec<f64> {
         // Draw nothing for an option that is off, so the default stream is the seed's.
         let v = self.init.v_shape_fraction > 0.0 && rng.random::<f64>() < self.init.v_shape_fraction;
@@ -326,6 +339,29 @@ mod tests {
         p.model().repair_genome(&mut expected);
         p.repair(&mut g);
         assert_eq!(g, expected);
+    }
+
+    /// The fused repair and evaluation leaves the genome `repair` leaves and returns what
+    /// `evaluate` returns for it, bit for bit, with either split.
+    #[test]
+    fn repair_and_evaluate_is_repair_then_evaluate() {
+        for split in [Split::Exact, Split::Genome] {
+            for p_wpt in ["40 dBW", "34 dBW", "10 dBW"] {
+                let mut b = skyisles_model::ScenarioBuilder::new(Scenario::default());
+                b.set(&format!("power.p_wpt_w=\"{p_wpt}\"")).unwrap();
+                let scenario = b.build().unwrap();
+                let p = UavProblem::new(&scenario).unwrap().with_split(split);
+                let mut rng = Pcg64::seed_from_u64(5);
+                for _ in 0..30 {
+                    let mut g: Vec<f64> = (0..p.dimension()).map(|_| rand::Rng::random(&mut rng)).collect();
+                    let mut expected = g.clone();
+                    p.repair(&mut expected);
+                    let evaluation = p.repair_and_evaluate(&mut g);
+                    assert_eq!(g, expected, "{split:?} {p_wpt}");
+                    assert_eq!(evaluation, p.evaluate(&g), "{split:?} {p_wpt}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -1,10 +1,10 @@
 //! One evaluation of the fitness (the algorithms' hot path) at N = 40 and N = 140, and
-//! one exact split; the fitness at N = 20 … 280 in both builds (the one this CPU runs,
-//! AVX2 where it has it, and the portable one), for the cost's growth in N.
+//! one exact split; the fitness at N = 20 … 280 in every build of the kernel this CPU
+//! runs (AVX-512, AVX2, portable), for the cost's growth in N.
 #![allow(missing_docs)] // criterion's macros generate undocumented items
 
 use criterion::{BatchSize, BenchmarkId, Criterion, criterion_group, criterion_main};
-use skyisles_model::{Model, Scenario, ScenarioBuilder};
+use skyisles_model::{Model, Scenario, ScenarioBuilder, Simd};
 use std::hint::black_box;
 
 fn fitness(c: &mut Criterion) {
@@ -58,12 +58,12 @@ fn fitness_by_n(c: &mut Criterion) {
         let model = Model::new(&b.build().unwrap()).unwrap();
         let n = model.slots();
         let genome: Vec<f64> = (0..model.genome_len()).map(|i| 0.5 + 0.4 * ((i as f64) * 0.37).sin()).collect();
-        group.bench_with_input(BenchmarkId::new("dispatched N", n), &genome, |bench, g| {
-            bench.iter(|| model.fitness(black_box(g)))
-        });
-        group.bench_with_input(BenchmarkId::new("portable N", n), &genome, |bench, g| {
-            bench.iter(|| model.fitness_portable(black_box(g)))
-        });
+        for simd in Simd::available() {
+            let model = model.clone().with_simd(simd).unwrap();
+            group.bench_with_input(BenchmarkId::new(format!("{simd} N"), n), &genome, |bench, g| {
+                bench.iter(|| model.fitness(black_box(g)))
+            });
+        }
     }
     group.finish();
 }

@@ -7,6 +7,8 @@
 //! less than the general-purpose algorithm; beyond 3 the `libm` port of the FreeBSD
 //! implementation takes over.
 
+use crate::fastmath::{MulAdd, Separate};
+
 /// Coefficients (−1)^k / (k!)² of the series in y = x²/4, k = 0..=17.
 const SERIES: [f64; 18] = {
     let mut c = [0.0; 18];
@@ -29,20 +31,31 @@ pub const SERIES_MAX: f64 = 3.0;
 /// J0(x).
 #[inline]
 pub fn j0(x: f64) -> f64 {
+    j0_with::<Separate>(x)
+}
+
+/// [`j0`] with the series' multiply-adds computed the `A` way.
+#[inline]
+pub fn j0_with<A: MulAdd>(x: f64) -> f64 {
     let ax = x.abs();
-    if ax <= SERIES_MAX { j0_series(ax) } else { libm::j0(ax) }
+    if ax <= SERIES_MAX { j0_series_with::<A>(ax) } else { libm::j0(ax) }
 }
 
 /// J0(x) by its series: accurate for |x| ≤ [`SERIES_MAX`] only; branch-free.
 #[inline(always)]
 pub fn j0_series(x: f64) -> f64 {
+    j0_series_with::<Separate>(x)
+}
+
+/// [`j0_series`] with its multiply-adds computed the `A` way.
+#[inline(always)]
+pub fn j0_series_with<A: MulAdd>(x: f64) -> f64 {
     let y = 0.25 * x * x;
     let mut acc = SERIES[17];
     let mut k = 17;
     while k > 0 {
         k -= 1;
-        // A plain multiply-add: `mul_add` would call a software FMA on baseline x86-64.
-        acc = acc * y + SERIES[k];
+        acc = A::mul_add(acc, y, SERIES[k]);
     }
     acc
 }

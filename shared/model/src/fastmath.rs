@@ -16,10 +16,67 @@ const TWO52: f64 = 4_503_599_627_370_496.0;
 /// 1.5 · 2^52: adding it rounds to the nearest integer (round-to-nearest mode).
 const ROUNDER: f64 = 6_755_399_441_055_744.0;
 
+/// How a kernel computes `a * b + c`: as one fused operation (one rounding; the SIMD
+/// builds, whose CPUs have FMA) or as a multiply and an add (the portable build, where
+/// `f64::mul_add` would call a slow software routine). A kernel generic over it is
+/// written once and compiled both ways.
+pub trait MulAdd: Copy {
+    /// `a * b + c`.
+    fn mul_add(a: f64, b: f64, c: f64) -> f64;
+}
+
+/// `a * b + c` rounded once.
+#[derive(Debug, Clone, Copy)]
+pub struct Fused;
+
+/// `a * b + c` rounded twice.
+#[derive(Debug, Clone, Copy)]
+pub struct Separate;
+
+impl MulAdd for Fused {
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+}
+
+impl MulAdd for Separate {
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+}
+
 /// ln x for normal, positive, finite x. Other inputs give unspecified values: callers
 /// check their inputs (see [`is_normal_positive`]).
 #[inline(always)]
 pub fn ln(x: f64) -> f64 {
+    ln_with::<Separate>(x)
+}
+
+/// [`ln`] with its multiply-adds computed the `A` way.
+#[inline(always)]
+pub fn ln_with<A: MulAdd>(x: f64) -> f64 {
+    let (e, m) = reduce(x);
+    ln_finish::<A>(e, (m - 1.0) / (m + 1.0))
+}
+
+/// [`ln_with`] of two arguments with one division between them (a divider is the
+/// slowest unit of a vector core): s = (m − 1)/(m + 1) of each from one reciprocal of
+/// the product of the denominators, each in [1.7, 2.5]. The quotients lose two roundings
+/// more than a division would, a few ulp on the logarithm near 1 and less elsewhere.
+#[inline(always)]
+pub fn ln_pair_with<A: MulAdd>(x: f64, y: f64) -> (f64, f64) {
+    let ((ex, mx), (ey, my)) = (reduce(x), reduce(y));
+    let r = 1.0 / ((mx + 1.0) * (my + 1.0));
+    let sx = (mx - 1.0) * ((my + 1.0) * r);
+    let sy = (my - 1.0) * ((mx + 1.0) * r);
+    (ln_finish::<A>(ex, sx), ln_finish::<A>(ey, sy))
+}
+
+/// x = 2^e m with m ∈ [√½, √2), both as floats.
+#[inline(always)]
+fn reduce(x: f64) -> (f64, f64) {
     let bits = x.to_bits();
     // The biased exponent as a float without an int-to-float conversion (which has no
     // vector form before AVX-512): 2^52 + k has k in its low mantissa bits.
@@ -29,30 +86,38 @@ pub fn ln(x: f64) -> f64 {
     let big = m > std::f64::consts::SQRT_2;
     let m = if big { 0.5 * m } else { m };
     let e = biased - if big { 1022.0 } else { 1023.0 };
-    let s = (m - 1.0) / (m + 1.0);
+    (e, m)
+}
+
+/// e ln 2 + 2 atanh(s), s = (m − 1)/(m + 1).
+#[inline(always)]
+fn ln_finish<A: MulAdd>(e: f64, s: f64) -> f64 {
     let z = s * s;
     // 2 atanh(s) = 2s (1 + z/3 + z²/5 + …), |s| ≤ 0.1716, z ≤ 0.0295.
-    let p = 1.0 / 21.0;
-    let p = p * z + 1.0 / 19.0;
-    let p = p * z + 1.0 / 17.0;
-    let p = p * z + 1.0 / 15.0;
-    let p = p * z + 1.0 / 13.0;
-    let p = p * z + 1.0 / 11.0;
-    let p = p * z + 1.0 / 9.0;
-    let p = p * z + 1.0 / 7.0;
-    let p = p * z + 1.0 / 5.0;
-    let p = p * z + 1.0 / 3.0;
+    let mut p = 1.0 / 21.0;
+    for c in [1.0 / 19.0, 1.0 / 17.0, 1.0 / 15.0, 1.0 / 13.0, 1.0 / 11.0, 1.0 / 9.0, 1.0 / 7.0, 1.0 / 5.0, 1.0 / 3.0] {
+        p = A::mul_add(p, z, c);
+    }
     let tail = 2.0 * s * z * p;
-    e * LN2_HI + ((2.0 * s + tail) + e * LN2_LO)
+    // e·ln2_hi is exact (ln2_hi has 32 significant bits, |e| < 2^11).
+    e * LN2_HI + A::mul_add(e, LN2_LO, 2.0 * s + tail)
 }
 
 /// e^y for |y| ≤ 700 (arguments beyond are clamped).
 #[inline(always)]
 pub fn exp(y: f64) -> f64 {
+    exp_with::<Separate>(y)
+}
+
+/// [`exp`] with its multiply-adds computed the `A` way.
+#[inline(always)]
+pub fn exp_with<A: MulAdd>(y: f64) -> f64 {
     let y = y.clamp(-700.0, 700.0);
+    // The rounding to an integer needs the product rounded first, so no fused form here.
     let t = y * INV_LN2 + ROUNDER;
     let k = t - ROUNDER;
-    let r = (y - k * LN2_HI) - k * LN2_LO;
+    // k·ln2_hi is exact (|k| ≤ 1010).
+    let r = A::mul_add(-k, LN2_LO, y - k * LN2_HI);
     // e^r, |r| ≤ 0.347: Taylor to degree 13.
     let mut p = 1.0 / 6_227_020_800.0;
     for c in [
@@ -70,7 +135,7 @@ pub fn exp(y: f64) -> f64 {
         1.0,
         1.0,
     ] {
-        p = p * r + c;
+        p = A::mul_add(p, r, c);
     }
     // 2^k from t's low mantissa bits (2^51 + k, and 2^51 ≡ 0 mod 2^12): no float-to-int
     // conversion, so this vectorizes too.
@@ -111,6 +176,28 @@ mod tests {
         for v in [1.0 + 1e-12, 1.0 - 1e-9, 1.0005] {
             assert!((ln(v) - v.ln()).abs() < 1e-16 * 4.0, "{v}");
         }
+    }
+
+    #[test]
+    fn the_pair_is_within_four_ulp_of_std() {
+        let mut worst = 0.0f64;
+        let mut x = 1e-300;
+        while x < 1e300 {
+            for (f, g) in
+                [(1.0, 1.3), (1.000_000_1, 1.9999), (std::f64::consts::SQRT_2, 1.0), (1.2, 1.414_213_562_373_096)]
+            {
+                let (a, b) = (x * f, x * g * 3.7);
+                let (la, lb) = ln_pair_with::<Fused>(a, b);
+                let (sa, sb) = ln_pair_with::<Separate>(a, b);
+                for (got, v) in [(la, a), (lb, b), (sa, a), (sb, b)] {
+                    if (v - 1.0).abs() > 1e-3 {
+                        worst = worst.max(ulps(got, v.ln()));
+                    }
+                }
+            }
+            x *= 1.7;
+        }
+        assert!(worst <= 4.0, "worst {worst} ulp");
     }
 
     #[test]

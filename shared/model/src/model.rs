@@ -1,16 +1,21 @@
 //! The exact evaluation of a solution: per-slot quantities, the objective (delivered
 //! bits) and the four constraint slacks of problem P1 (docs/model.md §4, §5).
 //!
-//! [`Model`] holds the scenario's constants, combined once; [`Model::slot`] is the only
-//! place the per-slot formulas are written. The allocation-free [`Model::fitness`] (the
-//! algorithms' hot path) and the full [`Model::evaluate`] report both go through it.
+//! [`Model`] holds the scenario's constants, combined once. The per-slot formulas are
+//! written once, in `Model::extremes_with`: what a slot yields at δ = 1 (bits, flight
+//! energy) and δ = 0 (harvest), from which every total of the slot is affine in δ. The
+//! kernel runs them on a batch of slots at a time in one of the [`Simd`] builds; the
+//! allocation-free [`Model::fitness`] (the algorithms' hot path), [`Model::fitness_of`],
+//! the full [`Model::evaluate`] report and the exact split all go through it, so the
+//! number an island believes is the number a report prints.
 
 use serde::{Deserialize, Serialize};
 
 use crate::bessel::{self, j0};
-use crate::fastmath;
+use crate::fastmath::{self, Fused, MulAdd, Separate};
 use crate::propulsion::RotorPower;
 use crate::scenario::{Doppler, EnergyForm, Scenario, ScenarioErrors};
+use crate::simd::{Simd, Unsupported};
 use crate::solution::{ENDPOINT_TOLERANCE_M, Solution, SolutionError};
 
 /// Euler–Mascheroni constant E of the SNR expressions.
@@ -181,73 +186,94 @@ impl Acc {
         }
     }
 
+    /// Adds the next slot, in slot order.
     #[inline(always)]
-    fn add(&mut self, s: &Slot, step_max: f64) {
-        self.add_parts(&Lanes::of(s), 0, step_max);
-    }
-
-    /// Adds lane `k` of a batch; the order of the additions is that of [`Acc::add`], so
-    /// the batched and the per-slot paths give the same bits.
-    #[inline(always)]
-    fn add_parts(&mut self, l: &Lanes, k: usize, step_max: f64) {
-        self.totals.bits_u += l.bits_u[k];
-        self.totals.bits_d += l.bits_d[k];
-        self.totals.e_harvest_j += l.e_harvest[k];
-        self.totals.e_consumed_j += l.e_consumed[k];
-        self.totals.e_fly_j += l.e_fly[k];
-        self.min_step_slack = self.min_step_slack.min(step_max - l.step[k]);
-        self.energy_balance += l.e_harvest[k] - l.e_consumed[k];
+    fn add(&mut self, s: &Shares, step_max: f64) {
+        let e_consumed = s.e_consumed();
+        self.totals.bits_u += s.bits_u;
+        self.totals.bits_d += s.bits_d;
+        self.totals.e_harvest_j += s.e_harvest;
+        self.totals.e_consumed_j += e_consumed;
+        self.totals.e_fly_j += s.e_fly;
+        self.min_step_slack = self.min_step_slack.min(step_max - s.step);
+        self.energy_balance += s.e_harvest - e_consumed;
         self.min_energy_prefix = self.min_energy_prefix.min(self.energy_balance);
     }
 }
 
-/// What the exact split needs of slot i ([`Model::slots_extremes`]): its bits and flight
-/// energy at δ = 1, and its harvest at δ = 0.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What a slot yields before its split is known: its step, its bits and flight energy
+/// at δ = 1, and its harvest at δ = 0. Every total of the slot is affine in δ from these
+/// ([`Model::shares`]), which is what makes the exact split (crate::split) a linear
+/// program, and what lets a split trajectory's fitness reuse them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct Extremes {
+    /// Δ_i [m].
+    pub step: f64,
     /// D_u^i at δ = 1 [bit].
     pub bits_u: f64,
     /// D_d^i at δ = 1 [bit].
     pub bits_d: f64,
-    /// E_f^i [J].
+    /// E_fly^i [J].
     pub e_fly: f64,
     /// E_h^i at δ = 0 [J].
     pub harvest: f64,
 }
 
-/// Slots evaluated together by [`Model::fitness`]: short enough to live on the stack,
-/// long enough for the compiler to vectorize the per-slot arithmetic across them.
+/// A slot's totals at its δ (from its [`Extremes`]).
+#[derive(Debug, Clone, Copy)]
+struct Shares {
+    step: f64,
+    bits_u: f64,
+    bits_d: f64,
+    e_harvest: f64,
+    e_fly: f64,
+    e_back: f64,
+    e_cache: f64,
+}
+
+impl Shares {
+    #[inline(always)]
+    fn e_consumed(&self) -> f64 {
+        self.e_fly + self.e_back + self.e_cache
+    }
+}
+
+/// Slots evaluated together by the kernel: one AVX-512 vector of f64, two of AVX2.
 const LANES: usize = 8;
 
-/// The per-slot values the totals need, for a batch of slots (structure of arrays).
+/// [`Extremes`] of a batch of slots (structure of arrays), and which lanes left the
+/// ranges of the kernel's branch-free forms.
 #[derive(Debug, Clone, Copy, Default)]
 struct Lanes {
     step: [f64; LANES],
     bits_u: [f64; LANES],
     bits_d: [f64; LANES],
-    e_harvest: [f64; LANES],
     e_fly: [f64; LANES],
-    e_consumed: [f64; LANES],
-    /// Non-zero where the batch's fast forms do not apply (see [`Model::slot_with`]).
+    harvest: [f64; LANES],
+    /// Non-zero where the branch-free forms do not apply (see [`Model::extremes_with`]).
     exact: [f64; LANES],
 }
 
 impl Lanes {
     #[inline(always)]
-    fn of(s: &Slot) -> Self {
-        let mut l = Lanes::default();
-        l.set(0, s);
-        l
+    fn set(&mut self, k: usize, x: &Extremes, exact: bool) {
+        self.step[k] = x.step;
+        self.bits_u[k] = x.bits_u;
+        self.bits_d[k] = x.bits_d;
+        self.e_fly[k] = x.e_fly;
+        self.harvest[k] = x.harvest;
+        self.exact[k] = if exact { 1.0 } else { 0.0 };
     }
 
     #[inline(always)]
-    fn set(&mut self, k: usize, s: &Slot) {
-        self.step[k] = s.step;
-        self.bits_u[k] = s.bits_u;
-        self.bits_d[k] = s.bits_d;
-        self.e_harvest[k] = s.e_harvest;
-        self.e_fly[k] = s.e_fly;
-        self.e_consumed[k] = s.e_consumed();
+    fn get(&self, k: usize) -> Extremes {
+        Extremes {
+            step: self.step[k],
+            bits_u: self.bits_u[k],
+            bits_d: self.bits_d[k],
+            e_fly: self.e_fly[k],
+            harvest: self.harvest[k],
+        }
     }
 }
 
@@ -285,6 +311,10 @@ pub struct Model {
     demand: f64,
     demand_scale: f64,
     energy: EnergyForm,
+    inv_slot_s: f64,
+    dz_sq_gbs: f64,
+    dz_sq_user: f64,
+    simd: Simd,
 }
 
 impl Model {
@@ -331,6 +361,10 @@ impl Model {
             demand: l.demand_bits,
             demand_scale: l.demand_bits.max(1.0),
             energy: l.energy,
+            inv_slot_s: 1.0 / slot_s,
+            dz_sq_gbs: sq(g.altitude_m - g.gbs[2]),
+            dz_sq_user: sq(g.altitude_m - g.user[2]),
+            simd: Simd::detected(),
         })
     }
 
@@ -383,7 +417,14 @@ impl Model {
     #[inline(always)]
     pub fn dist_sq(&self, at: [f64; 2], node: [f64; 3]) -> f64 {
         let dz = self.altitude - node[2];
-        sq(at[0] - node[0]) + sq(at[1] - node[1]) + dz * dz
+        self.dist_sq_with::<Separate>(at, node, dz * dz)
+    }
+
+    /// The squared distance with (H − z)² given.
+    #[inline(always)]
+    fn dist_sq_with<A: MulAdd>(&self, at: [f64; 2], node: [f64; 3], dz_sq: f64) -> f64 {
+        let (dx, dy) = (at[0] - node[0], at[1] - node[1]);
+        A::mul_add(dx, dx, A::mul_add(dy, dy, dz_sq))
     }
 
     /// d^{−α} from d², computed as exp(−α/2 · ln d²). d² ≥ (H − z)² > 0 always.
@@ -395,12 +436,17 @@ impl Model {
     /// (SNR_u, SNR_d) from the path gains d_su^{−α}, d_du^{−α} and ζ.
     #[inline(always)]
     pub fn snrs(&self, gain_su: f64, gain_du: f64, zeta: f64) -> (f64, f64) {
+        self.snrs_with::<Separate>(gain_su, gain_du, zeta)
+    }
+
+    #[inline(always)]
+    fn snrs_with<A: MulAdd>(&self, gain_su: f64, gain_du: f64, zeta: f64) -> (f64, f64) {
         let z2 = zeta * zeta;
         let decor = 1.0 - z2;
-        let noise_u = self.noise_u + decor * self.noise_n;
-        let noise_d = self.noise_d + decor * self.noise_n + decor * decor * self.noise_n_sq;
+        let noise_u = A::mul_add(decor, self.noise_n, self.noise_u);
+        let noise_d = A::mul_add(decor * decor, self.noise_n_sq, A::mul_add(decor, self.noise_n, self.noise_d));
         let snr_u = self.snr_u * z2 * gain_su / noise_u;
-        let snr_d = (self.snr_d_backscatter * z2 * z2 * gain_su + self.snr_d_cache * z2) * gain_du / noise_d;
+        let snr_d = A::mul_add(self.snr_d_backscatter * z2 * z2, gain_su, self.snr_d_cache * z2) * gain_du / noise_d;
         (snr_u, snr_d)
     }
 
@@ -410,79 +456,115 @@ impl Model {
     /// far more; below it, ln_1p keeps full accuracy.
     #[inline(always)]
     pub fn bits_per_slot(&self, snr: f64) -> f64 {
-        self.bits_per_rate * if snr > LN1P_BELOW { fastmath::ln(1.0 + snr) } else { snr.ln_1p() }
+        self.bits_per_slot_with::<Separate>(snr)
+    }
+
+    #[inline(always)]
+    fn bits_per_slot_with<A: MulAdd>(&self, snr: f64) -> f64 {
+        self.bits_per_rate * if snr > LN1P_BELOW { fastmath::ln_with::<A>(1.0 + snr) } else { snr.ln_1p() }
+    }
+
+    /// The bits per slot of (SNR_u, SNR_d) by the kernel's branch-free form, right for
+    /// SNRs above 1e-3.
+    #[inline(always)]
+    fn bits_pair_fast<A: MulAdd>(&self, snr_u: f64, snr_d: f64) -> (f64, f64) {
+        let (u, d) = fastmath::ln_pair_with::<A>(1.0 + snr_u, 1.0 + snr_d);
+        (self.bits_per_rate * u, self.bits_per_rate * d)
+    }
+
+    /// [`Model::bits_pair_fast`] where it is right, [`Model::bits_per_slot`] elsewhere.
+    #[inline(always)]
+    fn bits_pair_exact<A: MulAdd>(&self, snr_u: f64, snr_d: f64) -> (f64, f64) {
+        if snr_u > LN1P_BELOW && snr_d > LN1P_BELOW {
+            self.bits_pair_fast::<A>(snr_u, snr_d)
+        } else {
+            (self.bits_per_slot_with::<A>(snr_u), self.bits_per_slot_with::<A>(snr_d))
+        }
     }
 
     /// The quantities of the slot that starts at waypoint `from`, ends at `to`, and
-    /// transmits a fraction `delta` of its time.
-    #[inline(always)]
+    /// transmits a fraction `delta` of its time, one slot alone (the portable build of
+    /// the formulas, with the exact J0 and logarithm).
     pub fn slot(&self, from: [f64; 2], to: [f64; 2], delta: f64) -> Slot {
-        self.slot_with(from, to, delta, j0, |snr| self.bits_per_slot(snr)).0
+        self.slot_from(from, &self.extremes_exact::<Separate>(from, to), delta)
     }
 
-    /// [`Model::slot`] with the J0 and the bits-per-slot functions passed in, whether
-    /// the argument ranges of the batch's branch-free forms (J0's series for x ≤ 3,
-    /// ln(1 + SNR) for SNR > 1e-3) were left, and the path gain d_su^{−α} (the exact
-    /// split's harvest at δ = 0 needs it). Where the ranges were not left, the
-    /// branch-free forms compute exactly what the general ones do, so both paths give
-    /// the same bits.
+    /// A slot's report row from its [`Extremes`] and δ; the geometry the kernel does not
+    /// need (the distances, ζ) is computed here.
+    fn slot_from(&self, from: [f64; 2], x: &Extremes, delta: f64) -> Slot {
+        let s = self.shares(x, delta);
+        let speed = x.step / self.slot_s;
+        Slot {
+            speed,
+            step: x.step,
+            d_su: self.dist_sq(from, self.gbs).sqrt(),
+            d_du: self.dist_sq(from, self.user).sqrt(),
+            zeta: self.zeta(speed),
+            rate_u: x.bits_u / self.slot_s,
+            rate_d: x.bits_d / self.slot_s,
+            bits_u: s.bits_u,
+            bits_d: s.bits_d,
+            e_harvest: s.e_harvest,
+            e_fly: s.e_fly,
+            e_back: s.e_back,
+            e_cache: s.e_cache,
+        }
+    }
+
+    /// The per-slot formulas (docs/model.md §4), the only copy: the [`Extremes`] of the
+    /// slot from `from` to `to`, with the J0 and bits-per-slot functions passed in, and
+    /// whether the ranges of the kernel's branch-free forms (J0's series for x ≤ 3,
+    /// ln(1 + SNR) for SNR > 1e-3) were left.
     #[inline(always)]
-    fn slot_with(
+    fn extremes_with<A: MulAdd>(
         &self,
         from: [f64; 2],
         to: [f64; 2],
-        delta: f64,
         j0: impl Fn(f64) -> f64,
-        bits_per_slot: impl Fn(f64) -> f64,
-    ) -> (Slot, bool, f64) {
+        bits_per_slot: impl Fn(f64, f64) -> (f64, f64),
+    ) -> (Extremes, bool) {
         let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
-        let step = (dx * dx + dy * dy).sqrt();
-        let speed = step / self.slot_s;
-        let d_su_sq = self.dist_sq(from, self.gbs);
-        let d_du_sq = self.dist_sq(from, self.user);
-        let gain_su = self.path_gain(d_su_sq);
-        let gain_du = self.path_gain(d_du_sq);
+        let step = A::mul_add(dx, dx, dy * dy).sqrt();
+        let speed = step * self.inv_slot_s;
+        let (ln_su, ln_du) = fastmath::ln_pair_with::<A>(
+            self.dist_sq_with::<A>(from, self.gbs, self.dz_sq_gbs),
+            self.dist_sq_with::<A>(from, self.user, self.dz_sq_user),
+        );
+        let gain_su = fastmath::exp_with::<A>(-self.half_alpha * ln_su);
+        let gain_du = fastmath::exp_with::<A>(-self.half_alpha * ln_du);
         let x = self.doppler_x_per_speed * speed;
         let zeta = self.zeta_with(x, j0);
-        let (snr_u, snr_d) = self.snrs(gain_su, gain_du, zeta);
-        let bits_u_full = bits_per_slot(snr_u);
-        let bits_d_full = bits_per_slot(snr_d);
+        let (snr_u, snr_d) = self.snrs_with::<A>(gain_su, gain_du, zeta);
         let outside = (x > bessel::SERIES_MAX) | (snr_u <= LN1P_BELOW) | (snr_d <= LN1P_BELOW);
-        let slot = Slot {
-            speed,
+        let (bits_u, bits_d) = bits_per_slot(snr_u, snr_d);
+        let extremes = Extremes {
             step,
-            d_su: d_su_sq.sqrt(),
-            d_du: d_du_sq.sqrt(),
-            zeta,
-            rate_u: bits_u_full / self.slot_s,
-            rate_d: bits_d_full / self.slot_s,
-            bits_u: delta * bits_u_full,
-            bits_d: delta * bits_d_full,
-            e_harvest: self.harvest_with(gain_su, delta),
+            bits_u,
+            bits_d,
             e_fly: self.fly * self.rotor.power(speed),
+            harvest: self.harvest * gain_su,
+        };
+        (extremes, outside)
+    }
+
+    /// [`Model::extremes_with`] with the general J0 and logarithm: right everywhere.
+    #[inline(always)]
+    pub(crate) fn extremes_exact<A: MulAdd>(&self, from: [f64; 2], to: [f64; 2]) -> Extremes {
+        self.extremes_with::<A>(from, to, bessel::j0_with::<A>, |u, d| self.bits_pair_exact::<A>(u, d)).0
+    }
+
+    /// A slot's totals at δ from its [`Extremes`] (M17, M18, M25).
+    #[inline(always)]
+    fn shares(&self, x: &Extremes, delta: f64) -> Shares {
+        Shares {
+            step: x.step,
+            bits_u: delta * x.bits_u,
+            bits_d: delta * x.bits_d,
+            e_harvest: (1.0 - delta) * x.harvest,
+            e_fly: x.e_fly,
             e_back: delta * self.e_back,
             e_cache: delta * self.e_cache,
-        };
-        (slot, outside, gain_su)
-    }
-
-    /// E_h^i (M18) from the path gain d_su^{−α} and δ_i.
-    #[inline(always)]
-    fn harvest_with(&self, gain_su: f64, delta: f64) -> f64 {
-        self.harvest * (1.0 - delta) * gain_su
-    }
-
-    /// Slot i's [`Extremes`] one slot at a time: what [`Model::slots_extremes`] must
-    /// equal bit for bit (a test holds it to it).
-    #[cfg(test)]
-    pub(crate) fn slot_extremes(&self, from: [f64; 2], to: [f64; 2]) -> Extremes {
-        let (mut s, outside, _) =
-            self.slot_with(from, to, 1.0, bessel::j0_series, |snr| self.bits_per_rate * fastmath::ln(1.0 + snr));
-        if outside {
-            s = self.slot(from, to, 1.0);
         }
-        let harvest = self.harvest_with(self.path_gain(self.dist_sq(from, self.gbs)), 0.0);
-        Extremes { bits_u: s.bits_u, bits_d: s.bits_d, e_fly: s.e_fly, harvest }
     }
 
     /// E_b + E_c at δ = 1 [J]: the circuit energy of a slot spent backscattering.
@@ -490,39 +572,64 @@ impl Model {
         self.e_back + self.e_cache
     }
 
-    /// Each slot `i` of `0..N` along `waypoint(0..=N)` at δ = 1 and its harvest E_h^i at
-    /// δ = 0 (for [`crate::split`]), with the fast forms where they apply, batched and
-    /// vectorized as [`Model::fitness`] is: `each(i, extremes)` in slot order.
-    pub(crate) fn slots_extremes<W, E>(&self, waypoint: W, mut each: E)
-    where
-        W: Fn(usize) -> [f64; 2],
-        E: FnMut(usize, &Extremes),
-    {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            #[allow(unsafe_code)]
-            unsafe {
-                self.slots_extremes_avx2(&waypoint, &mut each)
-            };
-            return;
-        }
-        self.slots_extremes_batched(&waypoint, &mut each);
+    /// The build of the evaluation kernel this model runs.
+    pub fn simd(&self) -> Simd {
+        self.simd
     }
 
-    /// [`Model::slots_extremes_batched`] compiled for AVX2 (no fused multiply-adds).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn slots_extremes_avx2<W, E>(&self, waypoint: &W, each: &mut E)
+    /// This model with another build of its kernel, for comparing builds on one machine
+    /// (tests, benchmarks). [`Model::new`] picks the widest build the CPU runs.
+    pub fn with_simd(mut self, simd: Simd) -> Result<Model, Unsupported> {
+        if !simd.supported() {
+            return Err(Unsupported(simd));
+        }
+        self.simd = simd;
+        Ok(self)
+    }
+
+    /// The kernel: the [`Extremes`] of each slot `i` of `0..N` along `waypoint(0..=N)`,
+    /// `each(i, extremes)` in slot order, on this model's [`Simd`] build.
+    #[inline]
+    pub(crate) fn extremes<W, E>(&self, waypoint: W, mut each: E)
     where
         W: Fn(usize) -> [f64; 2],
         E: FnMut(usize, &Extremes),
     {
-        self.slots_extremes_batched(waypoint, each);
+        match self.simd {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd` is only ever a build the CPU runs (Model::new, Model::with_simd).
+            #[allow(unsafe_code)]
+            Simd::Avx512 => unsafe { self.extremes_avx512(&waypoint, &mut each) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            #[allow(unsafe_code)]
+            Simd::Avx2 => unsafe { self.extremes_avx2(&waypoint, &mut each) },
+            _ => self.extremes_batched::<Separate, W, E>(&waypoint, &mut each),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,fma")]
+    fn extremes_avx512<W, E>(&self, waypoint: &W, each: &mut E)
+    where
+        W: Fn(usize) -> [f64; 2],
+        E: FnMut(usize, &Extremes),
+    {
+        self.extremes_batched::<Fused, W, E>(waypoint, each);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn extremes_avx2<W, E>(&self, waypoint: &W, each: &mut E)
+    where
+        W: Fn(usize) -> [f64; 2],
+        E: FnMut(usize, &Extremes),
+    {
+        self.extremes_batched::<Fused, W, E>(waypoint, each);
     }
 
     #[inline(always)]
-    fn slots_extremes_batched<W, E>(&self, waypoint: &W, each: &mut E)
+    fn extremes_batched<A: MulAdd, W, E>(&self, waypoint: &W, each: &mut E)
     where
         W: Fn(usize) -> [f64; 2],
         E: FnMut(usize, &Extremes),
@@ -530,33 +637,19 @@ impl Model {
         let mut first = 0;
         while first < self.n {
             let len = LANES.min(self.n - first);
-            // Lanes past the end repeat the last slot.
-            let from: [[f64; 2]; LANES] = std::array::from_fn(|k| waypoint(first + k.min(len - 1)));
-            let to: [[f64; 2]; LANES] = std::array::from_fn(|k| waypoint(first + k.min(len - 1) + 1));
+            // Lanes past the end hover at the last waypoint (and are not reported).
+            let at: [[f64; 2]; LANES + 1] = std::array::from_fn(|k| waypoint(first + k.min(len)));
+            // Branch-free per-slot arithmetic, vectorized across the lanes.
             let mut lanes = Lanes::default();
-            let mut harvest = [0.0; LANES];
-            // Branch-free per-slot arithmetic, vectorizable across the lanes.
             for k in 0..LANES {
-                let (s, outside, gain_su) = self.slot_with(from[k], to[k], 1.0, bessel::j0_series, |snr| {
-                    self.bits_per_rate * fastmath::ln(1.0 + snr)
+                let (x, outside) = self.extremes_with::<A>(at[k], at[k + 1], bessel::j0_series_with::<A>, |u, d| {
+                    self.bits_pair_fast::<A>(u, d)
                 });
-                lanes.set(k, &s);
-                lanes.exact[k] = if outside { 1.0 } else { 0.0 };
-                harvest[k] = self.harvest_with(gain_su, 0.0);
+                lanes.set(k, &x, outside);
             }
             for k in 0..len {
-                let at_one = if lanes.exact[k] != 0.0 {
-                    let s = self.slot(from[k], to[k], 1.0);
-                    Extremes { bits_u: s.bits_u, bits_d: s.bits_d, e_fly: s.e_fly, harvest: harvest[k] }
-                } else {
-                    Extremes {
-                        bits_u: lanes.bits_u[k],
-                        bits_d: lanes.bits_d[k],
-                        e_fly: lanes.e_fly[k],
-                        harvest: harvest[k],
-                    }
-                };
-                each(first + k, &at_one);
+                let x = if lanes.exact[k] != 0.0 { self.extremes_exact::<A>(at[k], at[k + 1]) } else { lanes.get(k) };
+                each(first + k, &x);
             }
             first += len;
         }
@@ -624,113 +717,85 @@ impl Model {
         (Fitness { delivered_bits: t.bits_d, slack, violation, feasible }, scale)
     }
 
+    /// The fitness of slots given by their [`Extremes`] and ratios δ, in slot order.
+    pub(crate) fn fitness_of_extremes(&self, slots: impl Iterator<Item = (Extremes, f64)>) -> Fitness {
+        let mut acc = Acc::new();
+        for (x, delta) in slots {
+            acc.add(&self.shares(&x, delta), self.step_max);
+        }
+        self.finish(&acc).0
+    }
+
+    /// What a genome with a NaN or infinite gene evaluates to.
+    fn degenerate() -> Fitness {
+        Fitness {
+            delivered_bits: 0.0,
+            slack: Slacks { relay: f64::NAN, demand: f64::NAN, energy: f64::NAN, speed: f64::NAN },
+            violation: f64::INFINITY,
+            feasible: false,
+        }
+    }
+
+    /// Whether every gene is finite (else the genome is [`Model::degenerate`]).
+    pub(crate) fn all_finite(genome: &[f64]) -> bool {
+        genome.iter().fold(true, |ok, g| ok & g.is_finite())
+    }
+
     /// The fitness of a genome (see [`crate::genome`]): allocation-free, the hot path.
     ///
     /// The genome must have [`Model::genome_len`] values in [0, 1].
     /// A genome with a NaN or infinite value is infeasible with infinite violation.
-    /// The result is bit for bit that of [`Model::fitness_of`] on the decoded solution.
+    /// The result is bit for bit that of [`Model::fitness_of`] on the decoded solution
+    /// and of [`Model::evaluate`]'s totals (one kernel, this model's [`Simd`] build).
     pub fn fitness(&self, genome: &[f64]) -> Fitness {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            #[allow(unsafe_code)]
-            return unsafe { self.fitness_avx2(genome) };
+        debug_assert_eq!(genome.len(), self.genome_len());
+        if !Model::all_finite(genome) {
+            return Model::degenerate();
         }
-        self.fitness_batched(genome)
-    }
-
-    /// [`Model::fitness`] as a CPU without AVX2 runs it (the portable build of the same
-    /// kernel), for the tests that hold the two builds to the same bits on any machine.
-    #[doc(hidden)]
-    pub fn fitness_portable(&self, genome: &[f64]) -> Fitness {
-        self.fitness_batched(genome)
-    }
-
-    /// [`Model::fitness_batched`] compiled for AVX2's four-wide vectors. Without fused
-    /// multiply-adds (Rust never contracts `a * b + c`) the results are the same bits.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn fitness_avx2(&self, genome: &[f64]) -> Fitness {
-        self.fitness_batched(genome)
+        let deltas = &genome[2 * (self.n - 1)..];
+        self.fitness_along(|j| self.genome_waypoint(genome, j), |i| deltas[i])
     }
 
     #[inline(always)]
-    fn fitness_batched(&self, genome: &[f64]) -> Fitness {
-        debug_assert_eq!(genome.len(), self.genome_len());
-        if !genome.iter().fold(true, |ok, g| ok & g.is_finite()) {
-            return Fitness {
-                delivered_bits: 0.0,
-                slack: Slacks { relay: f64::NAN, demand: f64::NAN, energy: f64::NAN, speed: f64::NAN },
-                violation: f64::INFINITY,
-                feasible: false,
-            };
-        }
-        let deltas = &genome[2 * (self.n - 1)..];
+    fn fitness_along(&self, waypoint: impl Fn(usize) -> [f64; 2], delta: impl Fn(usize) -> f64) -> Fitness {
         let mut acc = Acc::new();
-        let mut first = 0;
-        while first < self.n {
-            let len = LANES.min(self.n - first);
-            // Gather the batch's waypoints; lanes past the end repeat the last slot.
-            let mut from = [[0.0; 2]; LANES];
-            let mut to = [[0.0; 2]; LANES];
-            let mut delta = [0.0; LANES];
-            for k in 0..LANES {
-                let i = first + k.min(len - 1);
-                from[k] = self.genome_waypoint(genome, i);
-                to[k] = self.genome_waypoint(genome, i + 1);
-                delta[k] = deltas[i];
-            }
-            // Branch-free per-slot arithmetic, vectorizable across the lanes.
-            let mut lanes = Lanes::default();
-            for k in 0..LANES {
-                let (s, outside, _) = self.slot_with(from[k], to[k], delta[k], bessel::j0_series, |snr| {
-                    self.bits_per_rate * fastmath::ln(1.0 + snr)
-                });
-                lanes.set(k, &s);
-                lanes.exact[k] = if outside { 1.0 } else { 0.0 };
-            }
-            for k in 0..len {
-                if lanes.exact[k] != 0.0 {
-                    let s = self.slot(from[k], to[k], delta[k]);
-                    lanes.set(k, &s);
-                }
-                acc.add_parts(&lanes, k, self.step_max);
-            }
-            first += len;
-        }
+        self.extremes(waypoint, |i, x| acc.add(&self.shares(x, delta(i)), self.step_max));
         self.finish(&acc).0
     }
 
     /// The fitness of a solution; it must have passed [`Model::check_solution`].
     pub fn fitness_of(&self, solution: &Solution) -> Fitness {
-        let mut acc = Acc::new();
-        for (i, &delta) in solution.delta.iter().enumerate() {
-            acc.add(&self.slot(solution.waypoints[i], solution.waypoints[i + 1], delta), self.step_max);
-        }
-        self.finish(&acc).0
+        self.fitness_along(|j| solution.waypoints[j], |i| solution.delta[i])
     }
 
     /// The full report of a solution; it must have passed [`Model::check_solution`].
+    /// Its objective, slacks and totals are [`Model::fitness_of`]'s, and its per-slot
+    /// bits and energies sum to its totals.
     pub fn evaluate(&self, solution: &Solution) -> Report {
         let mut acc = Acc::new();
         let mut t = SlotTable::default();
-        for (i, &delta) in solution.delta.iter().enumerate() {
-            let s = self.slot(solution.waypoints[i], solution.waypoints[i + 1], delta);
-            acc.add(&s, self.step_max);
-            t.speed_mps.push(s.speed);
-            t.d_su_m.push(s.d_su);
-            t.d_du_m.push(s.d_du);
-            t.zeta.push(s.zeta);
-            t.delta.push(delta);
-            t.rate_u_bps.push(s.rate_u);
-            t.rate_d_bps.push(s.rate_d);
-            t.bits_u.push(s.bits_u);
-            t.bits_d.push(s.bits_d);
-            t.e_harvest_j.push(s.e_harvest);
-            t.e_fly_j.push(s.e_fly);
-            t.e_back_j.push(s.e_back);
-            t.e_cache_j.push(s.e_cache);
-        }
+        let w = &solution.waypoints;
+        self.extremes(
+            |j| w[j],
+            |i, x| {
+                let delta = solution.delta[i];
+                acc.add(&self.shares(x, delta), self.step_max);
+                let s = self.slot_from(w[i], x, delta);
+                t.speed_mps.push(s.speed);
+                t.d_su_m.push(s.d_su);
+                t.d_du_m.push(s.d_du);
+                t.zeta.push(s.zeta);
+                t.delta.push(delta);
+                t.rate_u_bps.push(s.rate_u);
+                t.rate_d_bps.push(s.rate_d);
+                t.bits_u.push(s.bits_u);
+                t.bits_d.push(s.bits_d);
+                t.e_harvest_j.push(s.e_harvest);
+                t.e_fly_j.push(s.e_fly);
+                t.e_back_j.push(s.e_back);
+                t.e_cache_j.push(s.e_cache);
+            },
+        );
         let (fitness, slack_scale) = self.finish(&acc);
         Report {
             delivered_bits: fitness.delivered_bits,
@@ -743,7 +808,6 @@ impl Model {
             slots: t,
         }
     }
-
     pub(crate) fn area_lo(&self) -> [f64; 2] {
         self.area_lo
     }
@@ -819,28 +883,60 @@ impl Model {
 mod tests {
     use super::*;
 
-    /// The portable build of the split's coefficients equals the AVX2 build (the one
-    /// this machine runs when it has AVX2) bit for bit, at every Doppler form, for a
-    /// slot count that is not a multiple of the batch.
-    #[test]
-    fn the_split_coefficients_of_both_builds_are_the_same_bits() {
-        for doppler in ["j0-squared", "j0", "none"] {
-            let m = Model::seed_with(&["time.flight_s=6.5", &format!("channel.doppler={doppler}")]).unwrap();
-            let n = m.slots();
-            let wiggle = |i: usize| -> [f64; 2] {
+    fn wiggle(n: usize) -> Solution {
+        let waypoints = (0..=n)
+            .map(|i| {
                 let t = i as f64 / n as f64;
                 [10.0 + 40.0 * t + (7.0 * t).sin(), 15.0 + 10.0 * (3.0 * t).cos()]
-            };
-            let mut fast = Vec::new();
-            m.slots_extremes(wiggle, |i, x| fast.push((i, *x)));
-            let mut portable = Vec::new();
-            m.slots_extremes_batched(&wiggle, &mut |i, x: &Extremes| portable.push((i, *x)));
-            assert_eq!(fast.len(), n);
-            for ((i, a), (k, b)) in fast.iter().zip(&portable) {
-                assert_eq!(i, k);
-                let bits = |x: &Extremes| [x.bits_u, x.bits_d, x.e_fly, x.harvest].map(f64::to_bits);
-                assert_eq!(bits(a), bits(b), "{doppler}, slot {i}");
+            })
+            .collect();
+        let delta = (0..n).map(|i| 0.5 + 0.4 * (i as f64 * 0.37).sin()).collect();
+        Solution { waypoints, delta }
+    }
+
+    /// The AVX2 and AVX-512 builds run the same operations (with fused multiply-adds) on
+    /// vectors of different widths, so they give the same bits, at every Doppler form,
+    /// for a slot count that is not a multiple of the lanes.
+    #[test]
+    fn both_fma_builds_give_the_same_bits() {
+        let fma: Vec<Simd> = Simd::available().into_iter().filter(|s| *s != Simd::Portable).collect();
+        for doppler in ["j0-squared", "j0", "none"] {
+            let m = Model::seed_with(&["time.flight_s=6.5", &format!("channel.doppler={doppler}")]).unwrap();
+            let s = wiggle(m.slots());
+            let all: Vec<Fitness> = fma.iter().map(|&b| m.clone().with_simd(b).unwrap().fitness_of(&s)).collect();
+            for f in &all[1..] {
+                assert_eq!(f, &all[0], "{doppler}");
             }
+        }
+    }
+
+    /// On every build, the report's objective and slacks are the fitness's, and its
+    /// per-slot bits and energies add up to its totals.
+    #[test]
+    fn the_report_agrees_with_the_fitness_exactly() {
+        for simd in Simd::available() {
+            let m = Model::seed_with(&["time.flight_s=6.5"]).unwrap().with_simd(simd).unwrap();
+            let s = wiggle(m.slots());
+            let f = m.fitness_of(&s);
+            let r = m.evaluate(&s);
+            assert_eq!(
+                (r.delivered_bits, r.slack, r.feasible, r.violation),
+                (f.delivered_bits, f.slack, f.feasible, f.violation)
+            );
+            let sum = |v: &[f64]| v.iter().fold(0.0, |a, b| a + b);
+            assert_eq!(sum(&r.slots.bits_d), r.totals.bits_d, "{simd}");
+            assert_eq!(sum(&r.slots.bits_u), r.totals.bits_u, "{simd}");
+            assert_eq!(sum(&r.slots.e_harvest_j), r.totals.e_harvest_j, "{simd}");
+            assert_eq!(sum(&r.slots.e_fly_j), r.totals.e_fly_j, "{simd}");
+        }
+    }
+
+    #[test]
+    fn a_build_the_cpu_lacks_is_refused() {
+        let m = Model::seed_with(&[]).unwrap();
+        assert_eq!(m.simd(), Simd::detected());
+        for simd in Simd::ALL {
+            assert_eq!(m.clone().with_simd(simd).is_ok(), simd.supported(), "{simd}");
         }
     }
 }

@@ -30,7 +30,7 @@
 //! The rows are scaled by the model's slack scales (ξ for the bits, Σ E_con at δ = 1 for
 //! the energy), so the tolerances below are relative ones.
 
-use crate::model::{FEASIBILITY_TOLERANCE, Model};
+use crate::model::{Extremes, FEASIBILITY_TOLERANCE, Fitness, Model};
 use crate::scenario::EnergyForm;
 
 /// A reduced cost counts as improving above this (scaled units).
@@ -41,6 +41,8 @@ const PIVOT_TOLERANCE: f64 = 1e-11;
 /// The linear program of one trajectory's split: the model's per-slot coefficients.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SplitTerms {
+    /// Δ_i, each slot's step \[m\] (not a coefficient: the fitness of a split needs it).
+    pub step: Vec<f64>,
     /// a_i = D_d^i at δ_i = 1 \[bit\].
     pub bits_d: Vec<f64>,
     /// u_i = D_u^i at δ_i = 1 \[bit\].
@@ -176,6 +178,33 @@ impl Model {
     /// Replaces the δ genes of a genome (see [`crate::genome`]) by the best split of its
     /// trajectory, when the status says one was written.
     pub fn split_genome(&self, genome: &mut [f64]) -> SplitStatus {
+        self.split_genome_terms(genome).0
+    }
+
+    /// [`Model::split_genome`], and the genome's fitness after it: bit for bit
+    /// [`Model::fitness`] of the split genome, from the split's own coefficients (the
+    /// kernel runs once, not twice).
+    pub fn split_genome_fitness(&self, genome: &mut [f64]) -> (SplitStatus, Fitness) {
+        assert_eq!(genome.len(), self.genome_len(), "a genome of 3N − 2 genes");
+        if !Model::all_finite(genome) {
+            return (SplitStatus::Unsolved, self.fitness(genome));
+        }
+        let (status, t) = self.split_genome_terms(genome);
+        let delta = &genome[2 * (self.slots() - 1)..];
+        let slots = (0..t.slots()).map(|i| {
+            let x = Extremes {
+                step: t.step[i],
+                bits_u: t.bits_u[i],
+                bits_d: t.bits_d[i],
+                e_fly: t.fly[i],
+                harvest: t.harvest[i],
+            };
+            (x, delta[i])
+        });
+        (status, self.fitness_of_extremes(slots))
+    }
+
+    fn split_genome_terms(&self, genome: &mut [f64]) -> (SplitStatus, SplitTerms) {
         assert_eq!(genome.len(), self.genome_len(), "a genome of 3N − 2 genes");
         let terms = self.split_terms_with(|j| self.genome_waypoint(genome, j));
         let m = self.slots() - 1;
@@ -184,7 +213,7 @@ impl Model {
         for g in &mut genome[2 * m..] {
             *g = g.clamp(0.0, 1.0);
         }
-        status
+        (status, terms)
     }
 }
 
@@ -193,6 +222,7 @@ impl Model {
     fn split_terms_with(&self, waypoint: impl Fn(usize) -> [f64; 2]) -> SplitTerms {
         let n = self.slots();
         let mut t = SplitTerms {
+            step: Vec::with_capacity(n),
             bits_d: Vec::with_capacity(n),
             bits_u: Vec::with_capacity(n),
             harvest: Vec::with_capacity(n),
@@ -202,7 +232,8 @@ impl Model {
             demand: self.demand(),
             energy: self.scenario().link.energy,
         };
-        self.slots_extremes(waypoint, |_, x| {
+        self.extremes(waypoint, |_, x| {
+            t.step.push(x.step);
             t.bits_d.push(x.bits_d);
             t.bits_u.push(x.bits_u);
             t.fly.push(x.e_fly);
@@ -489,16 +520,49 @@ mod tests {
                     [lo[0] + u * (hi[0] - lo[0]), lo[1] + (1.0 - u) * (hi[1] - lo[1])]
                 })
                 .collect();
-            let mut seen = 0;
-            m.slots_extremes(
-                |j| w[j],
-                |i, x| {
-                    assert_eq!(i, seen);
-                    assert_eq!(*x, m.slot_extremes(w[i], w[i + 1]), "{sets:?}, slot {i}");
-                    seen += 1;
-                },
-            );
-            assert_eq!(seen, n);
+            // Each build's batch equals the same build's formulas one slot at a time, with
+            // the general J0 and logarithm (the fast forms agree with them in their ranges).
+            for simd in crate::Simd::available() {
+                let m = m.clone().with_simd(simd).unwrap();
+                let mut seen = 0;
+                m.extremes(
+                    |j| w[j],
+                    |i, x| {
+                        assert_eq!(i, seen);
+                        let one = if simd == crate::Simd::Portable {
+                            m.extremes_exact::<crate::fastmath::Separate>(w[i], w[i + 1])
+                        } else {
+                            m.extremes_exact::<crate::fastmath::Fused>(w[i], w[i + 1])
+                        };
+                        assert_eq!(*x, one, "{sets:?}, {simd}, slot {i}");
+                        seen += 1;
+                    },
+                );
+                assert_eq!(seen, n);
+            }
+        }
+    }
+
+    /// The fused split and fitness equals the split, then the fitness, bit for bit, on
+    /// every build, whether or not the split wrote a δ.
+    #[test]
+    fn the_fitness_of_a_split_is_the_fitness_of_the_split_genome() {
+        for sets in [&[][..], &["power.p_wpt_w=\"34 dBW\""][..], &["power.p_wpt_w=\"10 dBW\""][..]] {
+            for simd in crate::Simd::available() {
+                let m = model(sets).with_simd(simd).unwrap();
+                for k in 0..20 {
+                    let mut g: Vec<f64> = (0..m.genome_len())
+                        .map(|i| (0.5 + 0.45 * ((i * (k + 3)) as f64 * 0.37).sin()).clamp(0.0, 1.0))
+                        .collect();
+                    m.repair_genome(&mut g);
+                    let mut split = g.clone();
+                    let status = m.split_genome(&mut split);
+                    let (fused_status, fitness) = m.split_genome_fitness(&mut g);
+                    assert_eq!(g, split);
+                    assert_eq!(fused_status, status);
+                    assert_eq!(fitness, m.fitness(&split), "{sets:?}, {simd}, genome {k}");
+                }
+            }
         }
     }
 

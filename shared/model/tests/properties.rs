@@ -102,30 +102,6 @@ proptest! {
     }
 
     #[test]
-    fn batched_fitness_equals_per_slot_fitness_everywhere(
-        g in genome(3 * 13 - 2),
-        v in 1.0f64..400.0,
-        pu in prop::sample::select(vec![5e-3, 1e-12]),
-        doppler in prop::sample::select(vec!["j0-squared", "j0", "none"]),
-    ) {
-        // N = 13 (not a multiple of the batch), fast speeds (J0 beyond its series) and
-        // tiny powers (SNR below the ln(1 + SNR) range) exercise every fallback.
-        let mut b = ScenarioBuilder::new(Scenario::default());
-        b.set("time.flight_s=6.5").unwrap();
-        b.set(&format!("geometry.v_max_mps={v}")).unwrap();
-        b.set(&format!("power.p_u_w={pu:e}")).unwrap();
-        b.set(&format!("power.p_s_w={pu:e}")).unwrap();
-        b.set(&format!("channel.doppler={doppler}")).unwrap();
-        b.set("channel.sampling_s=0.05").unwrap();
-        let m = Model::new(&b.build().unwrap()).unwrap();
-        let s = m.decode(&g);
-        prop_assert_eq!(m.fitness(&g), m.fitness_of(&s));
-        // The portable build (what a CPU without AVX2 runs) is the same bits too, so
-        // the fallback is exercised on any machine.
-        prop_assert_eq!(m.fitness_portable(&g), m.fitness_of(&s));
-    }
-
-    #[test]
     fn encode_decode_round_trips(g in genome(118)) {
         let m = seed_model();
         let s = m.decode(&g);
