@@ -21,6 +21,7 @@ use rand_distr::Normal;
 use serde::{Deserialize, Serialize};
 
 use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_state, save_state};
+use crate::draws::Draws;
 use crate::limits::MAX_POPULATION;
 use crate::operators::{arithmetic_crossover, cumulate, gaussian_mutation, roulette_pick, roulette_weights};
 use crate::problem::{ConstraintHandling, Evaluation, Individual, Problem};
@@ -141,6 +142,7 @@ pub struct GaState {
 
 impl Population for GaState {
     fn step(&mut self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> u64 {
+        let rng = &mut Draws::new(rng);
         let config = &self.config;
         let s = self.members.len();
         let d = problem.dimension();
@@ -154,8 +156,16 @@ impl Population for GaState {
         sc.order.clear();
         sc.order.extend(0..s);
         let members = &self.members;
-        sc.order.sort_by(|&a, &b| ctx.handling.compare(&members[a].evaluation, &members[b].evaluation));
+        // The elite as a stable sort would rank them (ties by index), without sorting the
+        // rest.
+        let rank = |a: &usize, b: &usize| {
+            ctx.handling.compare(&members[*a].evaluation, &members[*b].evaluation).then(a.cmp(b))
+        };
         let elite = config.elite.min(s);
+        if elite > 0 && elite < s {
+            sc.order.select_nth_unstable_by(elite - 1, rank);
+        }
+        sc.order[..elite].sort_unstable_by(rank);
         for (slot, &k) in sc.order[..elite].iter().enumerate() {
             sc.next[slot].clone_from(&members[k]);
         }

@@ -44,6 +44,7 @@
 pub mod algorithm;
 pub mod archipelago;
 pub mod benchmarks;
+pub mod draws;
 pub mod driver;
 pub mod exchange;
 pub mod executor;

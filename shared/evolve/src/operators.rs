@@ -2,13 +2,20 @@
 //! crossover, Gaussian mutation, the individual adjustment back into `[0, 1]`, and
 //! roulette-wheel selection with the seed's weights p_k = F_k / Σ F_j.
 
-use rand::{Rng, RngCore};
+use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
 /// Gene-wise arithmetic crossover (Algorithm 1): with probability `rate` per gene,
 /// draw φ ~ U(0, 1) and set c¹ = φ a + (1 − φ) b, c² = φ b + (1 − φ) a; otherwise
 /// copy the parents' genes. Children are written into `c1`, `c2`.
-pub fn arithmetic_crossover(a: &[f64], b: &[f64], rate: f64, rng: &mut dyn RngCore, c1: &mut [f64], c2: &mut [f64]) {
+pub fn arithmetic_crossover<R: Rng + ?Sized>(
+    a: &[f64],
+    b: &[f64],
+    rate: f64,
+    rng: &mut R,
+    c1: &mut [f64],
+    c2: &mut [f64],
+) {
     debug_assert!(a.len() == b.len() && c1.len() == a.len() && c2.len() == a.len());
     for j in 0..a.len() {
         if rng.random::<f64>() < rate {
@@ -24,7 +31,7 @@ pub fn arithmetic_crossover(a: &[f64], b: &[f64], rate: f64, rng: &mut dyn RngCo
 
 /// Adds N(0, σ²) to each gene with probability `rate`; returns how many genes
 /// were mutated.
-pub fn gaussian_mutation(genome: &mut [f64], rate: f64, noise: &Normal<f64>, rng: &mut dyn RngCore) -> usize {
+pub fn gaussian_mutation<R: Rng + ?Sized>(genome: &mut [f64], rate: f64, noise: &Normal<f64>, rng: &mut R) -> usize {
     let mut mutated = 0;
     for g in genome.iter_mut() {
         if rng.random::<f64>() < rate {
@@ -84,7 +91,7 @@ pub fn roulette_weights(fitness: &[f64], out: &mut Vec<f64>) {
 
 /// Draws an index with probability proportional to `weights` (non-negative, not
 /// all zero), using a cumulative table kept in `cumulative` to avoid allocating.
-pub fn roulette_pick(cumulative: &[f64], rng: &mut dyn RngCore) -> usize {
+pub fn roulette_pick<R: Rng + ?Sized>(cumulative: &[f64], rng: &mut R) -> usize {
     let total = *cumulative.last().expect("roulette over an empty population");
     let r = rng.random::<f64>() * total;
     cumulative.partition_point(|&c| c <= r).min(cumulative.len() - 1)

@@ -68,6 +68,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_state, save_state};
+use crate::draws::Draws;
 use crate::ga::check_rate;
 use crate::limits::MAX_POPULATION;
 use crate::operators::clamp_unit;
@@ -661,6 +662,7 @@ impl Swarm {
 impl Population for Swarm {
     /// Advances one generation at generation index `ctx.generation`.
     fn step(&mut self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> u64 {
+        let rng = &mut Draws::new(rng);
         let params = self.params;
         let w = params.inertia.at(ctx.generation);
         let vmax = params.velocity_limit.unwrap_or(f64::INFINITY);

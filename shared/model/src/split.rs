@@ -86,6 +86,21 @@ impl SplitStatus {
 }
 
 impl SplitTerms {
+    /// No slots.
+    fn empty() -> SplitTerms {
+        SplitTerms {
+            step: Vec::new(),
+            bits_d: Vec::new(),
+            bits_u: Vec::new(),
+            harvest: Vec::new(),
+            fly: Vec::new(),
+            circuit: 0.0,
+            relay_base: 0.0,
+            demand: 0.0,
+            energy: EnergyForm::Total,
+        }
+    }
+
     /// Number of slots N.
     pub fn slots(&self) -> usize {
         self.bits_d.len()
@@ -98,6 +113,11 @@ impl SplitTerms {
 
     /// The best split, written into `delta` (length N) unless the status says otherwise.
     pub fn solve(&self, delta: &mut [f64]) -> SplitStatus {
+        self.solve_in(delta, &mut Work::default())
+    }
+
+    /// [`SplitTerms::solve`] with its buffers passed in.
+    fn solve_in(&self, delta: &mut [f64], work: &mut Work) -> SplitStatus {
         let n = self.slots();
         assert_eq!(delta.len(), n, "one ratio per slot");
         let bit_scale = self.demand.max(1.0);
@@ -106,8 +126,11 @@ impl SplitTerms {
             EnergyForm::Total => 2,
             EnergyForm::Causal => n + 1,
         };
-        let mut a = vec![0.0; rows * n];
-        let mut b = vec![0.0; rows];
+        let Work { a, b, order } = work;
+        a.clear();
+        a.resize(rows * n, 0.0);
+        b.clear();
+        b.resize(rows, 0.0);
         b[0] = self.relay_base / bit_scale;
         for (ai, (d, u)) in a[..n].iter_mut().zip(self.bits_d.iter().zip(&self.bits_u)) {
             *ai = (d - u) / bit_scale;
@@ -143,12 +166,12 @@ impl SplitTerms {
         // greedy optimum also meets the relay row, it is the optimum of the whole program
         // (a relaxation's optimum that is feasible). Otherwise the simplex method decides.
         let greedy = self.energy == EnergyForm::Total && {
-            energy_knapsack(&self.bits_d, &a[n..], b[1], delta);
+            energy_knapsack(&self.bits_d, &a[n..], b[1], delta, order);
             (0..n).map(|i| a[i] * delta[i]).sum::<f64>() <= b[0]
         };
         if !greedy {
             let c: Vec<f64> = self.bits_d.iter().map(|a| a / bit_scale).collect();
-            if !bounded_simplex(&Lp { rows, cols: n, a: &a, b: &b, c: &c }, delta) {
+            if !bounded_simplex(&Lp { rows, cols: n, a, b, c: &c }, delta) {
                 return SplitStatus::Unsolved;
             }
         }
@@ -178,7 +201,7 @@ impl Model {
     /// Replaces the δ genes of a genome (see [`crate::genome`]) by the best split of its
     /// trajectory, when the status says one was written.
     pub fn split_genome(&self, genome: &mut [f64]) -> SplitStatus {
-        self.split_genome_terms(genome).0
+        self.split_genome_with(genome, |status, _, _| status)
     }
 
     /// [`Model::split_genome`], and the genome's fitness after it: bit for bit
@@ -189,49 +212,69 @@ impl Model {
         if !Model::all_finite(genome) {
             return (SplitStatus::Unsolved, self.fitness(genome));
         }
-        let (status, t) = self.split_genome_terms(genome);
-        let delta = &genome[2 * (self.slots() - 1)..];
-        let slots = (0..t.slots()).map(|i| {
-            let x = Extremes {
-                step: t.step[i],
-                bits_u: t.bits_u[i],
-                bits_d: t.bits_d[i],
-                e_fly: t.fly[i],
-                harvest: t.harvest[i],
-            };
-            (x, delta[i])
-        });
-        (status, self.fitness_of_extremes(slots))
+        self.split_genome_with(genome, |status, t, delta| {
+            let slots = (0..t.slots()).map(|i| {
+                let x = Extremes {
+                    step: t.step[i],
+                    bits_u: t.bits_u[i],
+                    bits_d: t.bits_d[i],
+                    e_fly: t.fly[i],
+                    harvest: t.harvest[i],
+                };
+                (x, delta[i])
+            });
+            (status, self.fitness_of_extremes(slots))
+        })
     }
 
-    fn split_genome_terms(&self, genome: &mut [f64]) -> (SplitStatus, SplitTerms) {
+    /// The split of a genome, then `then(status, terms, δ)`, in this thread's buffers (the
+    /// islands split a genome per evaluation; the buffers outlive it).
+    fn split_genome_with<T>(&self, genome: &mut [f64], then: impl FnOnce(SplitStatus, &SplitTerms, &[f64]) -> T) -> T {
         assert_eq!(genome.len(), self.genome_len(), "a genome of 3N − 2 genes");
-        let terms = self.split_terms_with(|j| self.genome_waypoint(genome, j));
-        let m = self.slots() - 1;
-        let status = terms.solve(&mut genome[2 * m..]);
-        // A genome's genes stay in [0, 1] exactly.
-        for g in &mut genome[2 * m..] {
-            *g = g.clamp(0.0, 1.0);
-        }
-        (status, terms)
+        SCRATCH.with_borrow_mut(|(terms, work)| {
+            self.split_terms_into(|j| self.genome_waypoint(genome, j), terms);
+            let m = self.slots() - 1;
+            let status = terms.solve_in(&mut genome[2 * m..], work);
+            // A genome's genes stay in [0, 1] exactly.
+            for g in &mut genome[2 * m..] {
+                *g = g.clamp(0.0, 1.0);
+            }
+            then(status, terms, &genome[2 * m..])
+        })
     }
+}
+
+/// The buffers of [`SplitTerms::solve`].
+#[derive(Debug, Default)]
+struct Work {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    order: Vec<(f64, usize)>,
+}
+
+thread_local! {
+    /// Each thread's buffers for splitting genomes: allocation only, never state (every
+    /// use overwrites what it reads).
+    static SCRATCH: std::cell::RefCell<(SplitTerms, Work)> = std::cell::RefCell::new((SplitTerms::empty(), Work::default()));
 }
 
 impl Model {
     /// The coefficients along the waypoints `waypoint(0..=N)`.
     fn split_terms_with(&self, waypoint: impl Fn(usize) -> [f64; 2]) -> SplitTerms {
-        let n = self.slots();
-        let mut t = SplitTerms {
-            step: Vec::with_capacity(n),
-            bits_d: Vec::with_capacity(n),
-            bits_u: Vec::with_capacity(n),
-            harvest: Vec::with_capacity(n),
-            fly: Vec::with_capacity(n),
-            circuit: self.circuit_at_one(),
-            relay_base: self.relay_base(),
-            demand: self.demand(),
-            energy: self.scenario().link.energy,
-        };
+        let mut t = SplitTerms::empty();
+        self.split_terms_into(waypoint, &mut t);
+        t
+    }
+
+    /// [`Model::split_terms_with`] into `t`'s buffers.
+    fn split_terms_into(&self, waypoint: impl Fn(usize) -> [f64; 2], t: &mut SplitTerms) {
+        for v in [&mut t.step, &mut t.bits_d, &mut t.bits_u, &mut t.harvest, &mut t.fly] {
+            v.clear();
+        }
+        t.circuit = self.circuit_at_one();
+        t.relay_base = self.relay_base();
+        t.demand = self.demand();
+        t.energy = self.scenario().link.energy;
         self.extremes(waypoint, |_, x| {
             t.step.push(x.step);
             t.bits_d.push(x.bits_d);
@@ -239,22 +282,22 @@ impl Model {
             t.fly.push(x.e_fly);
             t.harvest.push(x.harvest);
         });
-        t
     }
 }
 
 /// `maximize value·x subject to weight·x ≤ budget, 0 ≤ x ≤ 1` with `weight ≥ 0` and
 /// `budget ≥ 0`: the items by value per weight, each taken whole while the budget lasts,
 /// the first that does not fit in part (Dantzig's greedy rule, optimal for one row).
-fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64]) {
+fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64], order: &mut Vec<(f64, usize)>) {
     // Weightless items first (their ratio is infinite), then by falling ratio; each key
     // is computed once rather than in every comparison.
-    let mut order: Vec<(f64, usize)> = (value.iter().zip(weight).enumerate())
-        .map(|(i, (&v, &w))| (if w > 0.0 { v / w } else { f64::INFINITY }, i))
-        .collect();
+    order.clear();
+    order.extend(
+        (value.iter().zip(weight).enumerate()).map(|(i, (&v, &w))| (if w > 0.0 { v / w } else { f64::INFINITY }, i)),
+    );
     order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
     let mut left = budget;
-    for (_, i) in order {
+    for &(_, i) in order.iter() {
         x[i] = if weight[i] <= left {
             1.0
         } else if left > 0.0 {
