@@ -295,17 +295,40 @@ fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64], or
     order.extend(
         (value.iter().zip(weight).enumerate()).map(|(i, (&v, &w))| (if w > 0.0 { v / w } else { f64::INFINITY }, i)),
     );
-    order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+    let weight_of = |part: &[(f64, usize)]| part.iter().map(|&(_, i)| weight[i]).sum::<f64>();
+    let set = |part: &[(f64, usize)], to: f64, x: &mut [f64]| part.iter().for_each(|&(_, i)| x[i] = to);
+    // The item the budget runs out in, found by halving at the median ratio (expected
+    // O(N), not a sort): what ranks above it is taken whole, what ranks below not at all.
     let mut left = budget;
-    for &(_, i) in order.iter() {
-        x[i] = if weight[i] <= left {
-            1.0
-        } else if left > 0.0 {
-            left / weight[i]
+    let mut part = &mut order[..];
+    while !part.is_empty() {
+        let total = weight_of(part);
+        if total <= left {
+            set(part, 1.0, x);
+            break;
+        }
+        let mid = part.len() / 2;
+        part.select_nth_unstable_by(mid, |a, b| b.0.total_cmp(&a.0));
+        let (high, rest) = part.split_at_mut(mid);
+        let above = weight_of(high);
+        if above > left {
+            set(rest, 0.0, x);
+            part = high;
+            continue;
+        }
+        set(high, 1.0, x);
+        left -= above;
+        let (pivot, below) = rest.split_first_mut().expect("mid < len");
+        let w = weight[pivot.1];
+        if w <= left {
+            x[pivot.1] = 1.0;
+            left -= w;
+            part = below;
         } else {
-            0.0
-        };
-        left = (left - x[i] * weight[i]).max(0.0);
+            x[pivot.1] = if left > 0.0 { left / w } else { 0.0 };
+            set(below, 0.0, x);
+            break;
+        }
     }
 }
 
@@ -645,6 +668,41 @@ mod tests {
         let got = t.delivered(&delta);
         assert!((got - greedy).abs() <= 1e-12 * greedy, "simplex {got} vs greedy {greedy}");
         assert!(delta.iter().filter(|&&d| d > 0.0 && d < 1.0).count() <= 1, "{delta:?}");
+    }
+
+    /// The halving knapsack reaches the sorted greedy rule's value, within the budget,
+    /// with at most one item in part: on random items with ties and weightless ones.
+    #[test]
+    fn the_knapsack_by_halving_is_the_greedy_optimum() {
+        let mut state = 11u64;
+        let mut uniform = || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for case in 0..2000 {
+            let n = 1 + case % 45;
+            let value: Vec<f64> = (0..n).map(|_| (uniform() * 4.0).floor() + 1.0).collect();
+            let weight: Vec<f64> =
+                (0..n).map(|_| if uniform() < 0.1 { 0.0 } else { (uniform() * 3.0).floor() + 1.0 }).collect();
+            let budget = uniform() * weight.iter().sum::<f64>() * 1.2;
+            let mut x = vec![f64::NAN; n];
+            energy_knapsack(&value, &weight, budget, &mut x, &mut Vec::new());
+            let mut order: Vec<usize> = (0..n).collect();
+            let ratio = |i: usize| if weight[i] > 0.0 { value[i] / weight[i] } else { f64::INFINITY };
+            order.sort_by(|&a, &b| ratio(b).total_cmp(&ratio(a)));
+            let (mut left, mut greedy) = (budget, 0.0);
+            for i in order {
+                let take = if weight[i] <= left { 1.0 } else { (left / weight[i]).max(0.0) };
+                greedy += take * value[i];
+                left = (left - take * weight[i]).max(0.0);
+            }
+            let got: f64 = value.iter().zip(&x).map(|(v, x)| v * x).sum();
+            let used: f64 = weight.iter().zip(&x).map(|(w, x)| w * x).sum();
+            assert!((got - greedy).abs() <= 1e-12 * greedy.max(1.0), "case {case}: {got} vs {greedy}");
+            assert!(used <= budget * (1.0 + 1e-12), "case {case}: {used} > {budget}");
+            assert!(x.iter().all(|v| (0.0..=1.0).contains(v)), "case {case}: {x:?}");
+            assert!(x.iter().filter(|&&v| v > 0.0 && v < 1.0).count() <= 1, "case {case}: {x:?}");
+        }
     }
 
     #[test]
