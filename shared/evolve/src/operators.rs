@@ -18,8 +18,10 @@ pub fn arithmetic_crossover<R: Rng + ?Sized>(
 ) {
     debug_assert!(a.len() == b.len() && c1.len() == a.len() && c2.len() == a.len());
     for j in 0..a.len() {
-        if rng.random::<f64>() < rate {
-            let phi: f64 = rng.random();
+        // One draw decides and, given u < rate, u / rate is uniform on [0, 1): φ.
+        let u: f64 = rng.random();
+        if u < rate {
+            let phi = u / rate;
             c1[j] = phi * a[j] + (1.0 - phi) * b[j];
             c2[j] = phi * b[j] + (1.0 - phi) * a[j];
         } else {
@@ -33,13 +35,33 @@ pub fn arithmetic_crossover<R: Rng + ?Sized>(
 /// were mutated.
 pub fn gaussian_mutation<R: Rng + ?Sized>(genome: &mut [f64], rate: f64, noise: &Normal<f64>, rng: &mut R) -> usize {
     let mut mutated = 0;
-    for g in genome.iter_mut() {
-        if rng.random::<f64>() < rate {
-            *g += noise.sample(rng);
-            mutated += 1;
-        }
-    }
+    each_with_rate(genome.len(), rate, rng, |i, rng| {
+        genome[i] += noise.sample(rng);
+        mutated += 1;
+    });
     mutated
+}
+
+/// Calls `chosen(i, rng)` for each index of `0..len` picked independently with
+/// probability `rate` (in `[0, 1]`), in increasing order. The gaps between picks are
+/// drawn instead of one number per index: a gap is geometric, P(gap ≥ k) = (1 − rate)^k,
+/// so a rate of 0.1 costs a tenth of the draws.
+pub fn each_with_rate<R: Rng + ?Sized>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(usize, &mut R)) {
+    if !(rate > 0.0) {
+        return;
+    }
+    if rate >= 1.0 {
+        (0..len).for_each(|i| chosen(i, rng));
+        return;
+    }
+    let ln_keep = (-rate).ln_1p();
+    // ln(1 − U) ≤ 0 with U ∈ [0, 1); the gap saturates to usize::MAX when huge.
+    let gap = |rng: &mut R| ((-rng.random::<f64>()).ln_1p() / ln_keep) as usize;
+    let mut i = gap(rng);
+    while i < len {
+        chosen(i, rng);
+        i = i.saturating_add(1).saturating_add(gap(rng));
+    }
 }
 
 /// The individual adjustment: brings every gene back into `[0, 1]`. A NaN gene
@@ -161,6 +183,54 @@ mod tests {
         let rate = total as f64 / (trials * d) as f64;
         // n = 200 000 Bernoulli(0.1): σ = 0.00067; allow 5σ.
         assert!((rate - 0.1).abs() < 0.0034, "{rate}");
+    }
+
+    /// The picks are independent with the given rate: their share, and the share of
+    /// each index, at small and large rates; none at 0, all at 1.
+    #[test]
+    fn picks_follow_the_rate_at_every_index() {
+        let mut rng = Pcg64::seed_from_u64(5);
+        for rate in [0.003, 0.1, 0.5, 0.97] {
+            let (trials, len) = (20_000, 50);
+            let mut per_index = vec![0u32; len];
+            for _ in 0..trials {
+                let mut last = None;
+                each_with_rate(len, rate, &mut rng, |i, _| {
+                    assert!(last.is_none_or(|l| l < i), "increasing");
+                    last = Some(i);
+                    per_index[i] += 1;
+                });
+            }
+            let share = per_index.iter().sum::<u32>() as f64 / (trials * len) as f64;
+            let sigma = (rate * (1.0 - rate) / (trials * len) as f64).sqrt();
+            assert!((share - rate).abs() < 5.0 * sigma, "rate {rate}: {share}");
+            let sigma_one = (rate * (1.0 - rate) / trials as f64).sqrt();
+            for (i, &c) in per_index.iter().enumerate() {
+                let s = c as f64 / trials as f64;
+                assert!((s - rate).abs() < 5.0 * sigma_one + 1e-9, "rate {rate}, index {i}: {s}");
+            }
+        }
+        let mut count = 0;
+        each_with_rate(100, 0.0, &mut rng, |_, _| count += 1);
+        each_with_rate(100, f64::NAN, &mut rng, |_, _| count += 1);
+        assert_eq!(count, 0);
+        each_with_rate(100, 1.0, &mut rng, |_, _| count += 1);
+        assert_eq!(count, 100);
+    }
+
+    /// A crossed gene's φ is uniform: c¹ = φ a + (1 − φ) b with a = 1, b = 0 is φ itself.
+    #[test]
+    fn crossover_weights_are_uniform() {
+        let mut rng = Pcg64::seed_from_u64(6);
+        let d = 200_000;
+        let (a, b) = (vec![1.0; d], vec![0.0; d]);
+        let (mut c1, mut c2) = (vec![0.0; d], vec![0.0; d]);
+        arithmetic_crossover(&a, &b, 0.3, &mut rng, &mut c1, &mut c2);
+        let phis: Vec<f64> = c1.iter().copied().filter(|&v| v != 1.0 && v != 0.0).collect();
+        let mean = phis.iter().sum::<f64>() / phis.len() as f64;
+        let below_quarter = phis.iter().filter(|&&p| p < 0.25).count() as f64 / phis.len() as f64;
+        assert!((mean - 0.5).abs() < 0.005, "{mean}");
+        assert!((below_quarter - 0.25).abs() < 0.006, "{below_quarter}");
     }
 
     #[test]

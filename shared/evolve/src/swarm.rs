@@ -71,7 +71,7 @@ use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_
 use crate::draws::Draws;
 use crate::ga::check_rate;
 use crate::limits::MAX_POPULATION;
-use crate::operators::clamp_unit;
+use crate::operators::{clamp_unit, gaussian_mutation};
 use crate::problem::{ConstraintHandling, Evaluation, Individual, Problem};
 
 /// The smallest velocity component a swarm keeps: a component of smaller magnitude
@@ -613,13 +613,7 @@ impl Swarm {
         noise: &Normal<f64>,
     ) {
         let mut genome = self.state.global.genome.clone();
-        let mut mutated = false;
-        for g in genome.iter_mut() {
-            if rng.random::<f64>() < rate {
-                *g += noise.sample(rng);
-                mutated = true;
-            }
-        }
+        let mutated = gaussian_mutation(&mut genome, rate, noise, rng) > 0;
         if !mutated && !genome.is_empty() {
             let i = rng.random_range(0..genome.len());
             genome[i] += noise.sample(rng);
@@ -701,11 +695,7 @@ impl Population for Swarm {
             match m.target {
                 MutationTarget::Position => {
                     for p in &mut self.state.particles {
-                        for g in p.position.iter_mut() {
-                            if rng.random::<f64>() < m.rate {
-                                *g += noise.sample(rng);
-                            }
-                        }
+                        gaussian_mutation(&mut p.position, m.rate, &noise, rng);
                         clamp_unit(&mut p.position);
                     }
                 }

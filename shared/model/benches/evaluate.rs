@@ -68,5 +68,58 @@ fn fitness_by_n(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, fitness, fitness_by_n);
+/// The machine's ceiling for the kernel: 4096 fused multiply-adds per call in 64
+/// independent chains (so latency never limits them), in the widest FMA build; the time
+/// per call over 4096 is the cost of one lane-FMA at full throughput.
+fn machine(c: &mut Criterion) {
+    let mut group = c.benchmark_group("machine");
+    #[cfg(target_arch = "x86_64")]
+    for simd in Simd::available() {
+        let f: fn(&mut [f64; 64], f64) = match simd {
+            Simd::Avx512 => |acc, x| {
+                // SAFETY: only called where the CPU runs the AVX-512 build.
+                #[allow(unsafe_code)]
+                unsafe {
+                    fma_chains_avx512(acc, x)
+                }
+            },
+            Simd::Avx2 => |acc, x| {
+                // SAFETY: only called where the CPU runs the AVX2 build.
+                #[allow(unsafe_code)]
+                unsafe {
+                    fma_chains_avx2(acc, x)
+                }
+            },
+            Simd::Portable => continue,
+        };
+        group.bench_function(BenchmarkId::new("4096 lane-FMAs", simd), |b| {
+            let mut acc = [1.0; 64];
+            b.iter(|| f(black_box(&mut acc), black_box(0.999_999)))
+        });
+    }
+    group.finish();
+}
+
+#[inline(always)]
+fn fma_chains(acc: &mut [f64; 64], x: f64) {
+    for _ in 0..64 {
+        for a in acc.iter_mut() {
+            *a = a.mul_add(x, 1e-9);
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+fn fma_chains_avx512(acc: &mut [f64; 64], x: f64) {
+    fma_chains(acc, x);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn fma_chains_avx2(acc: &mut [f64; 64], x: f64) {
+    fma_chains(acc, x);
+}
+
+criterion_group!(benches, fitness, fitness_by_n, machine);
 criterion_main!(benches);
