@@ -47,7 +47,7 @@ pub fn gaussian_mutation<R: Rng + ?Sized>(genome: &mut [f64], rate: f64, noise: 
 /// drawn instead of one number per index: a gap is geometric, P(gap ≥ k) = (1 − rate)^k,
 /// so a rate of 0.1 costs a tenth of the draws.
 pub fn each_with_rate<R: Rng + ?Sized>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(usize, &mut R)) {
-    if !(rate > 0.0) {
+    if rate.is_nan() || rate <= 0.0 {
         return;
     }
     if rate >= 1.0 {
