@@ -238,41 +238,46 @@ impl Shares {
     }
 }
 
-/// Slots evaluated together by the kernel: one AVX-512 vector of f64, two of AVX2.
-const LANES: usize = 8;
+/// Slots evaluated together by the kernel, at most: eight AVX-512 vectors of f64.
+const LANES: usize = 64;
 
-/// [`Extremes`] of a batch of slots (structure of arrays), and which lanes left the
-/// ranges of the kernel's branch-free forms.
-#[derive(Debug, Clone, Copy, Default)]
-struct Lanes {
+/// The lanes of one AVX-512 vector of f64 (two of AVX2).
+const VECTOR: usize = 8;
+
+/// A batch's values between the kernel's stages (structure of arrays, on the stack).
+#[derive(Debug, Clone, Copy)]
+struct Batch {
     step: [f64; LANES],
+    ln_su: [f64; LANES],
+    ln_du: [f64; LANES],
+    gain_su: [f64; LANES],
+    gain_du: [f64; LANES],
+    snr_u: [f64; LANES],
+    snr_d: [f64; LANES],
+    /// Non-zero where the branch-free forms do not apply (see [`Model::extremes_with`]).
+    exact: [f64; LANES],
     bits_u: [f64; LANES],
     bits_d: [f64; LANES],
     e_fly: [f64; LANES],
     harvest: [f64; LANES],
-    /// Non-zero where the branch-free forms do not apply (see [`Model::extremes_with`]).
-    exact: [f64; LANES],
 }
 
-impl Lanes {
-    #[inline(always)]
-    fn set(&mut self, k: usize, x: &Extremes, exact: bool) {
-        self.step[k] = x.step;
-        self.bits_u[k] = x.bits_u;
-        self.bits_d[k] = x.bits_d;
-        self.e_fly[k] = x.e_fly;
-        self.harvest[k] = x.harvest;
-        self.exact[k] = if exact { 1.0 } else { 0.0 };
-    }
-
-    #[inline(always)]
-    fn get(&self, k: usize) -> Extremes {
-        Extremes {
-            step: self.step[k],
-            bits_u: self.bits_u[k],
-            bits_d: self.bits_d[k],
-            e_fly: self.e_fly[k],
-            harvest: self.harvest[k],
+impl Default for Batch {
+    fn default() -> Self {
+        let zero = [0.0; LANES];
+        Batch {
+            step: zero,
+            ln_su: zero,
+            ln_du: zero,
+            gain_su: zero,
+            gain_du: zero,
+            snr_u: zero,
+            snr_d: zero,
+            exact: zero,
+            bits_u: zero,
+            bits_d: zero,
+            e_fly: zero,
+            harvest: zero,
         }
     }
 }
@@ -514,7 +519,10 @@ impl Model {
     /// The per-slot formulas (docs/model.md §4), the only copy: the [`Extremes`] of the
     /// slot from `from` to `to`, with the J0 and bits-per-slot functions passed in, and
     /// whether the ranges of the kernel's branch-free forms (J0's series for x ≤ 3,
-    /// ln(1 + SNR) for SNR > 1e-3) were left.
+    /// ln(1 + SNR) for SNR > 1e-3) were left. The formulas are written as five stages,
+    /// which the batch runs one at a time over all its slots (short independent loop
+    /// bodies keep the vector units busy; one long chain per slot would wait on its own
+    /// latencies).
     #[inline(always)]
     fn extremes_with<A: MulAdd>(
         &self,
@@ -523,28 +531,54 @@ impl Model {
         j0: impl Fn(f64) -> f64,
         bits_per_slot: impl Fn(f64, f64) -> (f64, f64),
     ) -> (Extremes, bool) {
+        let (step, ln_su, ln_du) = self.stage_geometry::<A>(from, to);
+        let (gain_su, gain_du) = self.stage_gains::<A>(ln_su, ln_du);
+        let (snr_u, snr_d, outside) = self.stage_snrs::<A>(step, gain_su, gain_du, j0);
+        let (bits_u, bits_d) = bits_per_slot(snr_u, snr_d);
+        let (e_fly, harvest) = self.stage_energy(step, gain_su);
+        (Extremes { step, bits_u, bits_d, e_fly, harvest }, outside)
+    }
+
+    /// Stage 1: the step Δ_i (M5) and ln d², to the GBS and to the user (M7).
+    #[inline(always)]
+    fn stage_geometry<A: MulAdd>(&self, from: [f64; 2], to: [f64; 2]) -> (f64, f64, f64) {
         let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
         let step = A::mul_add(dx, dx, dy * dy).sqrt();
-        let speed = step * self.inv_slot_s;
         let (ln_su, ln_du) = fastmath::ln_pair_with::<A>(
             self.dist_sq_with::<A>(from, self.gbs, self.dz_sq_gbs),
             self.dist_sq_with::<A>(from, self.user, self.dz_sq_user),
         );
-        let gain_su = fastmath::exp_with::<A>(-self.half_alpha * ln_su);
-        let gain_du = fastmath::exp_with::<A>(-self.half_alpha * ln_du);
-        let x = self.doppler_x_per_speed * speed;
+        (step, ln_su, ln_du)
+    }
+
+    /// Stage 2: the path gains d^{−α} = exp(−α/2 · ln d²).
+    #[inline(always)]
+    fn stage_gains<A: MulAdd>(&self, ln_su: f64, ln_du: f64) -> (f64, f64) {
+        (fastmath::exp_with::<A>(-self.half_alpha * ln_su), fastmath::exp_with::<A>(-self.half_alpha * ln_du))
+    }
+
+    /// Stage 3: ζ at the slot's speed (M6, M8–M10), the SNRs (M11–M14), and whether the
+    /// fast forms' ranges were left.
+    #[inline(always)]
+    fn stage_snrs<A: MulAdd>(
+        &self,
+        step: f64,
+        gain_su: f64,
+        gain_du: f64,
+        j0: impl Fn(f64) -> f64,
+    ) -> (f64, f64, bool) {
+        let x = self.doppler_x_per_speed * (step * self.inv_slot_s);
         let zeta = self.zeta_with(x, j0);
         let (snr_u, snr_d) = self.snrs_with::<A>(gain_su, gain_du, zeta);
         let outside = (x > bessel::SERIES_MAX) | (snr_u <= LN1P_BELOW) | (snr_d <= LN1P_BELOW);
-        let (bits_u, bits_d) = bits_per_slot(snr_u, snr_d);
-        let extremes = Extremes {
-            step,
-            bits_u,
-            bits_d,
-            e_fly: self.fly * self.rotor.power(speed),
-            harvest: self.harvest * gain_su,
-        };
-        (extremes, outside)
+        (snr_u, snr_d, outside)
+    }
+
+    /// Stage 5 (stage 4 is the bits per slot, M16–M17 at δ = 1): E_fly^i (M19, M24) and
+    /// E_h^i at δ = 0 (M18).
+    #[inline(always)]
+    fn stage_energy(&self, step: f64, gain_su: f64) -> (f64, f64) {
+        (self.fly * self.rotor.power(step * self.inv_slot_s), self.harvest * gain_su)
     }
 
     /// [`Model::extremes_with`] with the general J0 and logarithm: right everywhere.
@@ -637,18 +671,55 @@ impl Model {
         let mut first = 0;
         while first < self.n {
             let len = LANES.min(self.n - first);
-            // Lanes past the end hover at the last waypoint (and are not reported).
-            let at: [[f64; 2]; LANES + 1] = std::array::from_fn(|k| waypoint(first + k.min(len)));
-            // Branch-free per-slot arithmetic, vectorized across the lanes.
-            let mut lanes = Lanes::default();
-            for k in 0..LANES {
-                let (x, outside) = self.extremes_with::<A>(at[k], at[k + 1], bessel::j0_series_with::<A>, |u, d| {
-                    self.bits_pair_fast::<A>(u, d)
-                });
-                lanes.set(k, &x, outside);
+            // Whole vectors of eight; lanes past the end hover at the last waypoint (and
+            // are not reported).
+            let vectors = len.div_ceil(VECTOR);
+            let mut at = [[0.0; 2]; LANES + 1];
+            for (k, a) in at[..=vectors * VECTOR].iter_mut().enumerate() {
+                *a = waypoint(first + k.min(len));
+            }
+            let mut b = Batch::default();
+            // The five stages of `extremes_with`, each over the whole batch, a vector of
+            // eight lanes at a time (a fixed trip count: no scalar remainder).
+            for v in 0..vectors {
+                for k in v * VECTOR..(v + 1) * VECTOR {
+                    (b.step[k], b.ln_su[k], b.ln_du[k]) = self.stage_geometry::<A>(at[k], at[k + 1]);
+                }
+            }
+            for v in 0..vectors {
+                for k in v * VECTOR..(v + 1) * VECTOR {
+                    (b.gain_su[k], b.gain_du[k]) = self.stage_gains::<A>(b.ln_su[k], b.ln_du[k]);
+                }
+            }
+            for v in 0..vectors {
+                for k in v * VECTOR..(v + 1) * VECTOR {
+                    let (u, d, outside) =
+                        self.stage_snrs::<A>(b.step[k], b.gain_su[k], b.gain_du[k], bessel::j0_series_with::<A>);
+                    (b.snr_u[k], b.snr_d[k], b.exact[k]) = (u, d, if outside { 1.0 } else { 0.0 });
+                }
+            }
+            for v in 0..vectors {
+                for k in v * VECTOR..(v + 1) * VECTOR {
+                    (b.bits_u[k], b.bits_d[k]) = self.bits_pair_fast::<A>(b.snr_u[k], b.snr_d[k]);
+                }
+            }
+            for v in 0..vectors {
+                for k in v * VECTOR..(v + 1) * VECTOR {
+                    (b.e_fly[k], b.harvest[k]) = self.stage_energy(b.step[k], b.gain_su[k]);
+                }
             }
             for k in 0..len {
-                let x = if lanes.exact[k] != 0.0 { self.extremes_exact::<A>(at[k], at[k + 1]) } else { lanes.get(k) };
+                let x = if b.exact[k] != 0.0 {
+                    self.extremes_exact::<A>(at[k], at[k + 1])
+                } else {
+                    Extremes {
+                        step: b.step[k],
+                        bits_u: b.bits_u[k],
+                        bits_d: b.bits_d[k],
+                        e_fly: b.e_fly[k],
+                        harvest: b.harvest[k],
+                    }
+                };
                 each(first + k, &x);
             }
             first += len;

@@ -101,12 +101,12 @@ fn within(what: &str, simd: Simd, got: f64, want: f64, scale: f64) -> Result<(),
 proptest! {
     #![proptest_config(ProptestConfig { cases: 160, ..ProptestConfig::default() })]
 
-    /// Random genomes at N from 2 to 45 (mostly not multiples of the lanes), every Doppler
+    /// Random genomes at N from 2 to 150 (one to three batches, mostly not whole vectors), every Doppler
     /// form, both energy forms, speeds up to 400 m/s (J0 beyond its series, past its first
     /// zero) and tiny powers (SNR below the ln(1 + SNR) range).
     #[test]
     fn every_build_is_within_the_bound_of_the_plain_formulas(
-        n in 2usize..=45,
+        n in 2usize..=150,
         seed in any::<u64>(),
         v_max in prop::sample::select(vec![1.0, 20.0, 120.0, 400.0]),
         power in prop::sample::select(vec![5e-3, 1.0, 1e-9, 1e-14]),
