@@ -4,6 +4,7 @@
 
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
+use skyisles_model::fastmath;
 
 /// Gene-wise arithmetic crossover (Algorithm 1): with probability `rate` per gene,
 /// draw φ ~ U(0, 1) and set c¹ = φ a + (1 − φ) b, c² = φ b + (1 − φ) a; otherwise
@@ -17,17 +18,14 @@ pub fn arithmetic_crossover<R: Rng + ?Sized>(
     c2: &mut [f64],
 ) {
     debug_assert!(a.len() == b.len() && c1.len() == a.len() && c2.len() == a.len());
+    let per_rate = 1.0 / rate;
     for j in 0..a.len() {
-        // One draw decides and, given u < rate, u / rate is uniform on [0, 1): φ.
+        // One draw decides and, given u < rate, u / rate is uniform on [0, 1): φ. An
+        // uncrossed gene is φ = 1 (c¹ = a, c² = b exactly), so there is no branch.
         let u: f64 = rng.random();
-        if u < rate {
-            let phi = u / rate;
-            c1[j] = phi * a[j] + (1.0 - phi) * b[j];
-            c2[j] = phi * b[j] + (1.0 - phi) * a[j];
-        } else {
-            c1[j] = a[j];
-            c2[j] = b[j];
-        }
+        let phi = if u < rate { u * per_rate } else { 1.0 };
+        c1[j] = phi * a[j] + (1.0 - phi) * b[j];
+        c2[j] = phi * b[j] + (1.0 - phi) * a[j];
     }
 }
 
@@ -54,9 +52,10 @@ pub fn each_with_rate<R: Rng + ?Sized>(len: usize, rate: f64, rng: &mut R, mut c
         (0..len).for_each(|i| chosen(i, rng));
         return;
     }
-    let ln_keep = (-rate).ln_1p();
-    // ln(1 − U) ≤ 0 with U ∈ [0, 1); the gap saturates to usize::MAX when huge.
-    let gap = |rng: &mut R| ((-rng.random::<f64>()).ln_1p() / ln_keep) as usize;
+    let per_ln = 1.0 / (-rate).ln_1p();
+    // ln(1 − U) ≤ 0 with 1 − U ∈ [2^−53, 1], a normal number (the model's fast ln); the
+    // gap saturates to usize::MAX when huge.
+    let gap = |rng: &mut R| (fastmath::ln(1.0 - rng.random::<f64>()) * per_ln) as usize;
     let mut i = gap(rng);
     while i < len {
         chosen(i, rng);

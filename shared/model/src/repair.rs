@@ -31,7 +31,11 @@ struct Limits {
 }
 
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+    dist_sq(a, b).sqrt()
+}
+
+fn dist_sq(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
 }
 
 fn toward(from: [f64; 2], to: [f64; 2], length: f64) -> [f64; 2] {
@@ -52,7 +56,9 @@ impl Limits {
     /// The repaired position of a waypoint `p` after `prev`, `k` steps before the end.
     fn project(&self, prev: [f64; 2], p: [f64; 2], k: usize) -> [f64; 2] {
         let reach = k as f64 * self.step;
-        if dist(prev, p) <= self.step && dist(self.end, p) <= reach && self.in_box(p) {
+        // Squared distances on the common path (no square roots): the margins below are
+        // 1e-12 relative, far above the round-off either way.
+        if dist_sq(prev, p) <= self.step * self.step && dist_sq(self.end, p) <= reach * reach && self.in_box(p) {
             return p;
         }
         let (ra, rb) = (self.step * SHRINK, reach * SHRINK);

@@ -131,15 +131,17 @@ impl SplitTerms {
         a.resize(rows * n, 0.0);
         b.clear();
         b.resize(rows, 0.0);
-        b[0] = self.relay_base / bit_scale;
+        // Reciprocals once: a division per slot and row would cost more than the rest.
+        let (per_bit, per_joule) = (1.0 / bit_scale, 1.0 / energy_scale);
+        b[0] = self.relay_base * per_bit;
         for (ai, (d, u)) in a[..n].iter_mut().zip(self.bits_d.iter().zip(&self.bits_u)) {
-            *ai = (d - u) / bit_scale;
+            *ai = (d - u) * per_bit;
         }
         // The energy rows: one total, or every prefix.
         let mut prefix = 0.0;
         for i in 0..n {
-            prefix += (self.harvest[i] - self.fly[i]) / energy_scale;
-            let weight = (self.harvest[i] + self.circuit) / energy_scale;
+            prefix += (self.harvest[i] - self.fly[i]) * per_joule;
+            let weight = (self.harvest[i] + self.circuit) * per_joule;
             match self.energy {
                 EnergyForm::Total => a[n + i] = weight,
                 EnergyForm::Causal => {
