@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use skyisles_model::{Model, Report, Scenario, Solution};
+use skyisles_model::{Model, Report, Scenario, Simd, Solution};
 
 /// What `result.json` holds.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -47,6 +47,11 @@ pub struct RunResult {
     /// results).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub polish: Option<PolishSummary>,
+    /// The build of the evaluation kernel that evaluated the result (`avx512`, `avx2`,
+    /// `portable`; docs/model.md §4.10): runs are bit-reproducible on the same build.
+    /// Absent in older results.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernel: Option<Simd>,
 }
 
 /// What the final polish (BCD from the islands' best) did.
@@ -149,6 +154,7 @@ impl RunResult {
             islands: Vec::new(),
             interrupted: false,
             polish: None,
+            kernel: Some(model.simd()),
         }
     }
 }
