@@ -68,57 +68,69 @@ fn fitness_by_n(c: &mut Criterion) {
     group.finish();
 }
 
-/// The machine's ceiling for the kernel: 4096 fused multiply-adds per call in 64
-/// independent chains (so latency never limits them), in the widest FMA build; the time
-/// per call over 4096 is the cost of one lane-FMA at full throughput.
+/// The machine's ceilings for the kernel, in the widest FMA build: 4096 lane-operations
+/// per call (fused multiply-adds, divisions, square roots) in 64 independent chains, so
+/// latency never limits them; the time per call over 4096 is the cost of one lane-operation
+/// at full throughput.
 fn machine(c: &mut Criterion) {
     let mut group = c.benchmark_group("machine");
     #[cfg(target_arch = "x86_64")]
     for simd in Simd::available() {
-        let f: fn(&mut [f64; 64], f64) = match simd {
-            Simd::Avx512 => |acc, x| {
+        let run: fn(&mut [f64; 64], u8) = match simd {
+            Simd::Avx512 => |acc, op| {
                 // SAFETY: only called where the CPU runs the AVX-512 build.
                 #[allow(unsafe_code)]
                 unsafe {
-                    fma_chains_avx512(acc, x)
+                    chains_avx512(acc, op)
                 }
             },
-            Simd::Avx2 => |acc, x| {
+            Simd::Avx2 => |acc, op| {
                 // SAFETY: only called where the CPU runs the AVX2 build.
                 #[allow(unsafe_code)]
                 unsafe {
-                    fma_chains_avx2(acc, x)
+                    chains_avx2(acc, op)
                 }
             },
             Simd::Portable => continue,
         };
-        group.bench_function(BenchmarkId::new("4096 lane-FMAs", simd), |b| {
-            let mut acc = [1.0; 64];
-            b.iter(|| f(black_box(&mut acc), black_box(0.999_999)))
-        });
+        for (op, name) in [(0, "4096 lane-FMAs"), (1, "4096 lane-divisions"), (2, "4096 lane-square-roots")] {
+            group.bench_function(BenchmarkId::new(name, simd), |b| {
+                let mut acc = [1.5; 64];
+                b.iter(|| run(black_box(&mut acc), black_box(op)))
+            });
+        }
     }
     group.finish();
 }
 
 #[inline(always)]
-fn fma_chains(acc: &mut [f64; 64], x: f64) {
+fn chains(acc: &mut [f64; 64], op: u8) {
+    match op {
+        0 => each_64_times(acc, |x| x.mul_add(0.999_999, 1e-9)),
+        1 => each_64_times(acc, |x| 1.000_001 / x),
+        _ => each_64_times(acc, |x| x.sqrt() + 0.5),
+    }
+}
+
+#[inline(always)]
+fn each_64_times(acc: &mut [f64; 64], f: impl Fn(f64) -> f64) {
     for _ in 0..64 {
-        for a in acc.iter_mut() {
-            *a = a.mul_add(x, 1e-9);
+        for x in acc.iter_mut() {
+            *x = f(*x);
         }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,fma")]
-fn fma_chains_avx512(acc: &mut [f64; 64], x: f64) {
-    fma_chains(acc, x);
+fn chains_avx512(acc: &mut [f64; 64], op: u8) {
+    chains(acc, op);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn fma_chains_avx2(acc: &mut [f64; 64], x: f64) {
-    fma_chains(acc, x);
+fn chains_avx2(acc: &mut [f64; 64], op: u8) {
+    chains(acc, op);
 }
 
 criterion_group!(benches, fitness, fitness_by_n, machine);

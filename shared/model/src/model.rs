@@ -498,7 +498,8 @@ impl Model {
     /// need (the distances, ζ) is computed here.
     fn slot_from(&self, from: [f64; 2], x: &Extremes, delta: f64) -> Slot {
         let s = self.shares(x, delta);
-        let speed = x.step / self.slot_s;
+        // The speed as the kernel computes it, so ζ here is the kernel's.
+        let speed = x.step * self.inv_slot_s;
         Slot {
             speed,
             step: x.step,

@@ -251,7 +251,7 @@ impl Model {
 struct Work {
     a: Vec<f64>,
     b: Vec<f64>,
-    order: Vec<(f64, usize)>,
+    order: Vec<u128>,
 }
 
 thread_local! {
@@ -290,46 +290,29 @@ impl Model {
 /// `maximize value·x subject to weight·x ≤ budget, 0 ≤ x ≤ 1` with `weight ≥ 0` and
 /// `budget ≥ 0`: the items by value per weight, each taken whole while the budget lasts,
 /// the first that does not fit in part (Dantzig's greedy rule, optimal for one row).
-fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64], order: &mut Vec<(f64, usize)>) {
-    // Weightless items first (their ratio is infinite), then by falling ratio; each key
-    // is computed once rather than in every comparison.
+fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64], order: &mut Vec<u128>) {
+    // Weightless items first (their ratio is infinite), then by falling ratio: one
+    // integer per item, the ratio's bits in an order-preserving form above its index, so
+    // the sort compares integers (no closure, no float total order per comparison).
     order.clear();
-    order.extend(
-        (value.iter().zip(weight).enumerate()).map(|(i, (&v, &w))| (if w > 0.0 { v / w } else { f64::INFINITY }, i)),
-    );
-    let weight_of = |part: &[(f64, usize)]| part.iter().map(|&(_, i)| weight[i]).sum::<f64>();
-    let set = |part: &[(f64, usize)], to: f64, x: &mut [f64]| part.iter().for_each(|&(_, i)| x[i] = to);
-    // The item the budget runs out in, found by halving at the median ratio (expected
-    // O(N), not a sort): what ranks above it is taken whole, what ranks below not at all.
+    order.extend(value.iter().zip(weight).enumerate().map(|(i, (&v, &w))| {
+        let ratio = if w > 0.0 { v / w } else { f64::INFINITY };
+        let bits = ratio.to_bits();
+        // IEEE bits ordered as the values (total order), then reversed: the largest first.
+        let ascending = if bits >> 63 == 1 { !bits } else { bits | 1 << 63 };
+        (u128::from(!ascending) << 64) | i as u128
+    }));
+    order.sort_unstable();
     let mut left = budget;
-    let mut part = &mut order[..];
-    while !part.is_empty() {
-        let total = weight_of(part);
-        if total <= left {
-            set(part, 1.0, x);
-            break;
-        }
-        let mid = part.len() / 2;
-        part.select_nth_unstable_by(mid, |a, b| b.0.total_cmp(&a.0));
-        let (high, rest) = part.split_at_mut(mid);
-        let above = weight_of(high);
-        if above > left {
-            set(rest, 0.0, x);
-            part = high;
-            continue;
-        }
-        set(high, 1.0, x);
-        left -= above;
-        let (pivot, below) = rest.split_first_mut().expect("mid < len");
-        let w = weight[pivot.1];
-        if w <= left {
-            x[pivot.1] = 1.0;
-            left -= w;
-            part = below;
+    for &key in order.iter() {
+        let i = key as u64 as usize;
+        if weight[i] <= left {
+            x[i] = 1.0;
+            left -= weight[i];
         } else {
-            x[pivot.1] = if left > 0.0 { left / w } else { 0.0 };
-            set(below, 0.0, x);
-            break;
+            // The break item takes what is left; every later one nothing.
+            x[i] = if left > 0.0 { left / weight[i] } else { 0.0 };
+            left = 0.0;
         }
     }
 }
@@ -672,10 +655,10 @@ mod tests {
         assert!(delta.iter().filter(|&&d| d > 0.0 && d < 1.0).count() <= 1, "{delta:?}");
     }
 
-    /// The halving knapsack reaches the sorted greedy rule's value, within the budget,
+    /// The knapsack reaches the sorted greedy rule's value, within the budget,
     /// with at most one item in part: on random items with ties and weightless ones.
     #[test]
-    fn the_knapsack_by_halving_is_the_greedy_optimum() {
+    fn the_knapsack_is_the_greedy_optimum() {
         let mut state = 11u64;
         let mut uniform = || {
             state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
