@@ -53,15 +53,34 @@ pub fn each_with_rate<R: Rng + ?Sized>(len: usize, rate: f64, rng: &mut R, mut c
         return;
     }
     let per_ln = 1.0 / (-rate).ln_1p();
-    // ln(1 − U) ≤ 0 with 1 − U ∈ [2^−53, 1], a normal number (the model's fast ln); the
-    // gap saturates to usize::MAX when huge.
-    let gap = |rng: &mut R| (fastmath::ln(1.0 - rng.random::<f64>()) * per_ln) as usize;
-    let mut i = gap(rng);
-    while i < len {
-        chosen(i, rng);
-        i = i.saturating_add(1).saturating_add(gap(rng));
+    // The next index that may be picked.
+    let mut i = 0usize;
+    loop {
+        // Gaps are drawn GAPS at a time: their logarithms do not wait on each other (one
+        // at a time, each waited on the last). The draws a batch has left over when the
+        // end is reached are discarded.
+        let mut gaps = [0.0; GAPS];
+        for g in &mut gaps {
+            *g = 1.0 - rng.random::<f64>();
+        }
+        // ln(1 − U) ≤ 0 with 1 − U ∈ [2^−53, 1], a normal number (the model's fast ln).
+        for g in &mut gaps {
+            *g = fastmath::ln(*g) * per_ln;
+        }
+        for g in gaps {
+            // A huge gap saturates to usize::MAX.
+            i = i.saturating_add(g as usize);
+            if i >= len {
+                return;
+            }
+            chosen(i, rng);
+            i += 1;
+        }
     }
 }
+
+/// Gaps drawn together by [`each_with_rate`].
+const GAPS: usize = 8;
 
 /// The individual adjustment: brings every gene back into `[0, 1]`. A NaN gene
 /// (which no operator here produces) becomes 0.5 so the genome stays valid.

@@ -251,7 +251,14 @@ impl Model {
 struct Work {
     a: Vec<f64>,
     b: Vec<f64>,
-    order: Vec<u128>,
+    order: Order,
+}
+
+/// The knapsack's buffers: each item's rank key, and the sort keys.
+#[derive(Debug, Default)]
+struct Order {
+    rank: Vec<u64>,
+    keys: Vec<u64>,
 }
 
 thread_local! {
@@ -290,22 +297,38 @@ impl Model {
 /// `maximize value·x subject to weight·x ≤ budget, 0 ≤ x ≤ 1` with `weight ≥ 0` and
 /// `budget ≥ 0`: the items by value per weight, each taken whole while the budget lasts,
 /// the first that does not fit in part (Dantzig's greedy rule, optimal for one row).
-fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64], order: &mut Vec<u128>) {
-    // Weightless items first (their ratio is infinite), then by falling ratio: one
-    // integer per item, the ratio's bits in an order-preserving form above its index, so
-    // the sort compares integers (no closure, no float total order per comparison).
-    order.clear();
-    order.extend(value.iter().zip(weight).enumerate().map(|(i, (&v, &w))| {
+fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64], work: &mut Order) {
+    // Weightless items first (their ratio is infinite), then by falling ratio, ties by
+    // index. Each ratio becomes an integer, its IEEE bits in an order-preserving form,
+    // reversed so that the largest comes first; the sort compares 64-bit keys that hold
+    // such an integer's high bits with the item's index in the low ones (half the cost of
+    // sorting both whole), and runs whose high bits tie are then put in the full order.
+    let Order { rank, keys } = work;
+    let index_bits = usize::BITS - value.len().saturating_sub(1).leading_zeros();
+    let low = if index_bits >= 64 { u64::MAX } else { (1u64 << index_bits) - 1 };
+    rank.clear();
+    rank.extend(value.iter().zip(weight).map(|(&v, &w)| {
         let ratio = if w > 0.0 { v / w } else { f64::INFINITY };
         let bits = ratio.to_bits();
-        // IEEE bits ordered as the values (total order), then reversed: the largest first.
         let ascending = if bits >> 63 == 1 { !bits } else { bits | 1 << 63 };
-        (u128::from(!ascending) << 64) | i as u128
+        !ascending
     }));
-    order.sort_unstable();
+    keys.clear();
+    keys.extend(rank.iter().enumerate().map(|(i, &r)| (r & !low) | i as u64));
+    keys.sort_unstable();
+    let item = |key: u64| (key & low) as usize;
+    let mut start = 0;
+    while start < keys.len() {
+        let high = keys[start] & !low;
+        let end = start + keys[start..].iter().take_while(|&&k| k & !low == high).count();
+        if end - start > 1 {
+            keys[start..end].sort_unstable_by_key(|&k| (rank[item(k)], item(k)));
+        }
+        start = end;
+    }
+    let order = keys.iter().map(|&k| item(k));
     let mut left = budget;
-    for &key in order.iter() {
-        let i = key as u64 as usize;
+    for i in order {
         if weight[i] <= left {
             x[i] = 1.0;
             left -= weight[i];
@@ -671,7 +694,7 @@ mod tests {
                 (0..n).map(|_| if uniform() < 0.1 { 0.0 } else { (uniform() * 3.0).floor() + 1.0 }).collect();
             let budget = uniform() * weight.iter().sum::<f64>() * 1.2;
             let mut x = vec![f64::NAN; n];
-            energy_knapsack(&value, &weight, budget, &mut x, &mut Vec::new());
+            energy_knapsack(&value, &weight, budget, &mut x, &mut Order::default());
             let mut order: Vec<usize> = (0..n).collect();
             let ratio = |i: usize| if weight[i] > 0.0 { value[i] / weight[i] } else { f64::INFINITY };
             order.sort_by(|&a, &b| ratio(b).total_cmp(&ratio(a)));
@@ -687,6 +710,35 @@ mod tests {
             assert!(used <= budget * (1.0 + 1e-12), "case {case}: {used} > {budget}");
             assert!(x.iter().all(|v| (0.0..=1.0).contains(v)), "case {case}: {x:?}");
             assert!(x.iter().filter(|&&v| v > 0.0 && v < 1.0).count() <= 1, "case {case}: {x:?}");
+        }
+    }
+
+    /// The items are taken in the full order (falling ratio, ties by index) when ratios
+    /// differ only in their last bits, below the sort keys' resolution: the half-taken
+    /// item and the whole ones are exactly those of that order.
+    #[test]
+    fn ratios_a_few_ulp_apart_are_taken_in_order() {
+        let mut state = 5u64;
+        let mut next = || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            state >> 33
+        };
+        for case in 0..300 {
+            let n = 2 + case;
+            // Values 1 + k ulp with k < 2048: many share the keys' high bits, some tie.
+            let value: Vec<f64> = (0..n).map(|_| 1.0 + (next() % 2048) as f64 * f64::EPSILON).collect();
+            let weight = vec![1.0; n];
+            let whole = n / 2;
+            let mut x = vec![f64::NAN; n];
+            energy_knapsack(&value, &weight, whole as f64 + 0.5, &mut x, &mut Order::default());
+            let mut order: Vec<usize> = (0..n).collect();
+            order.sort_by(|&a, &b| value[b].total_cmp(&value[a]).then(a.cmp(&b)));
+            let mut want = vec![0.0; n];
+            for &i in &order[..whole] {
+                want[i] = 1.0;
+            }
+            want[order[whole]] = 0.5;
+            assert_eq!(x, want, "case {case}");
         }
     }
 
