@@ -238,6 +238,34 @@ impl Shares {
     }
 }
 
+/// Where the kernel puts each slot's [`Extremes`], in slot order (a closure
+/// `FnMut(usize, &Extremes)` is one).
+pub(crate) trait Sink {
+    /// Slot `i`'s extremes.
+    fn slot(&mut self, i: usize, x: &Extremes);
+}
+
+impl<F: FnMut(usize, &Extremes)> Sink for F {
+    #[inline(always)]
+    fn slot(&mut self, i: usize, x: &Extremes) {
+        self(i, x)
+    }
+}
+
+/// The fitness's sink: each slot's shares at its δ, added up.
+struct Sum<'a, D> {
+    model: &'a Model,
+    delta: D,
+    acc: Acc,
+}
+
+impl<D: Fn(usize) -> f64> Sink for Sum<'_, D> {
+    #[inline(always)]
+    fn slot(&mut self, i: usize, x: &Extremes) {
+        self.acc.add(&self.model.shares(x, (self.delta)(i)), self.model.step_max);
+    }
+}
+
 /// Slots evaluated together by the kernel, at most: eight AVX-512 vectors of f64.
 const LANES: usize = 64;
 
@@ -623,52 +651,55 @@ impl Model {
     }
 
     /// The kernel: the [`Extremes`] of each slot `i` of `0..N` along `waypoint(0..=N)`,
-    /// `each(i, extremes)` in slot order, on this model's [`Simd`] build.
+    /// given to `sink` in slot order, on this model's [`Simd`] build. The sink is moved in
+    /// and handed back, so that what it holds (a fitness's running sums) lives in the
+    /// kernel's registers, not behind a reference.
     #[inline]
-    pub(crate) fn extremes<W, E>(&self, waypoint: W, mut each: E)
+    pub(crate) fn extremes<W, S>(&self, waypoint: W, sink: S) -> S
     where
         W: Fn(usize) -> [f64; 2],
-        E: FnMut(usize, &Extremes),
+        S: Sink,
     {
         match self.simd {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: `simd` is only ever a build the CPU runs (Model::new, Model::with_simd).
             #[allow(unsafe_code)]
-            Simd::Avx512 => unsafe { self.extremes_avx512(&waypoint, &mut each) },
+            Simd::Avx512 => unsafe { self.extremes_avx512(&waypoint, sink) },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             #[allow(unsafe_code)]
-            Simd::Avx2 => unsafe { self.extremes_avx2(&waypoint, &mut each) },
-            _ => self.extremes_batched::<Separate, W, E>(&waypoint, &mut each),
+            Simd::Avx2 => unsafe { self.extremes_avx2(&waypoint, sink) },
+            _ => self.extremes_batched::<Separate, W, S>(&waypoint, sink),
         }
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,fma")]
-    fn extremes_avx512<W, E>(&self, waypoint: &W, each: &mut E)
+    fn extremes_avx512<W, S>(&self, waypoint: &W, sink: S) -> S
     where
         W: Fn(usize) -> [f64; 2],
-        E: FnMut(usize, &Extremes),
+        S: Sink,
     {
-        self.extremes_batched::<Fused, W, E>(waypoint, each);
+        self.extremes_batched::<Fused, W, S>(waypoint, sink)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn extremes_avx2<W, E>(&self, waypoint: &W, each: &mut E)
+    fn extremes_avx2<W, S>(&self, waypoint: &W, sink: S) -> S
     where
         W: Fn(usize) -> [f64; 2],
-        E: FnMut(usize, &Extremes),
+        S: Sink,
     {
-        self.extremes_batched::<Fused, W, E>(waypoint, each);
+        self.extremes_batched::<Fused, W, S>(waypoint, sink)
     }
 
     #[inline(always)]
-    fn extremes_batched<A: MulAdd, W, E>(&self, waypoint: &W, each: &mut E)
+    fn extremes_batched<A: MulAdd, W, S>(&self, waypoint: &W, sink: S) -> S
     where
         W: Fn(usize) -> [f64; 2],
-        E: FnMut(usize, &Extremes),
+        S: Sink,
     {
+        let mut sink = sink;
         let mut first = 0;
         while first < self.n {
             let len = LANES.min(self.n - first);
@@ -721,10 +752,11 @@ impl Model {
                         harvest: b.harvest[k],
                     }
                 };
-                each(first + k, &x);
+                sink.slot(first + k, &x);
             }
             first += len;
         }
+        sink
     }
 
     /// τξ, the relay slack at δ = 0 [bit].
@@ -830,9 +862,8 @@ impl Model {
 
     #[inline(always)]
     fn fitness_along(&self, waypoint: impl Fn(usize) -> [f64; 2], delta: impl Fn(usize) -> f64) -> Fitness {
-        let mut acc = Acc::new();
-        self.extremes(waypoint, |i, x| acc.add(&self.shares(x, delta(i)), self.step_max));
-        self.finish(&acc).0
+        let sum = self.extremes(waypoint, Sum { model: self, delta, acc: Acc::new() });
+        self.finish(&sum.acc).0
     }
 
     /// The fitness of a solution; it must have passed [`Model::check_solution`].
@@ -847,9 +878,9 @@ impl Model {
         let mut acc = Acc::new();
         let mut t = SlotTable::default();
         let w = &solution.waypoints;
-        self.extremes(
+        let _ = self.extremes(
             |j| w[j],
-            |i, x| {
+            |i, x: &Extremes| {
                 let delta = solution.delta[i];
                 acc.add(&self.shares(x, delta), self.step_max);
                 let s = self.slot_from(w[i], x, delta);

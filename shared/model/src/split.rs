@@ -277,19 +277,23 @@ impl Model {
 
     /// [`Model::split_terms_with`] into `t`'s buffers.
     fn split_terms_into(&self, waypoint: impl Fn(usize) -> [f64; 2], t: &mut SplitTerms) {
+        let n = self.slots();
         for v in [&mut t.step, &mut t.bits_d, &mut t.bits_u, &mut t.harvest, &mut t.fly] {
             v.clear();
+            v.resize(n, 0.0);
         }
         t.circuit = self.circuit_at_one();
         t.relay_base = self.relay_base();
         t.demand = self.demand();
         t.energy = self.scenario().link.energy;
-        self.extremes(waypoint, |_, x| {
-            t.step.push(x.step);
-            t.bits_d.push(x.bits_d);
-            t.bits_u.push(x.bits_u);
-            t.fly.push(x.e_fly);
-            t.harvest.push(x.harvest);
+        // Stores at the slot's index, not pushes: five pushes a slot would each wait on the
+        // length the last one stored.
+        let _ = self.extremes(waypoint, |i, x: &Extremes| {
+            t.step[i] = x.step;
+            t.bits_d[i] = x.bits_d;
+            t.bits_u[i] = x.bits_u;
+            t.fly[i] = x.e_fly;
+            t.harvest[i] = x.harvest;
         });
     }
 }
@@ -599,9 +603,9 @@ mod tests {
             for simd in crate::Simd::available() {
                 let m = m.clone().with_simd(simd).unwrap();
                 let mut seen = 0;
-                m.extremes(
+                let _ = m.extremes(
                     |j| w[j],
-                    |i, x| {
+                    |i, x: &Extremes| {
                         assert_eq!(i, seen);
                         let one = if simd == crate::Simd::Portable {
                             m.extremes_exact::<crate::fastmath::Separate>(w[i], w[i + 1])
