@@ -2,19 +2,19 @@
 //!
 //! The model needs J0(x) for x = 2π f_D T_b, which stays well below the first zero
 //! (2.4048…) at feasible speeds. On [0, 3] a Horner evaluation of the Maclaurin series
-//! Σ (−1)^k (x²/4)^k / (k!)² with 18 terms is accurate to a few 1e-16 absolute (the
-//! largest term is below 2.3, the truncation error below 1e-19) and costs 18 multiply-adds, far
+//! Σ (−1)^k (x²/4)^k / (k!)² with 14 terms is accurate to a few 1e-16 absolute (the
+//! largest term is below 2.3, the truncation error below 2e-17) and costs 13 multiply-adds, far
 //! less than the general-purpose algorithm; beyond 3 the `libm` port of the FreeBSD
 //! implementation takes over.
 
 use crate::fastmath::{MulAdd, Separate};
 
-/// Coefficients (−1)^k / (k!)² of the series in y = x²/4, k = 0..=17.
-const SERIES: [f64; 18] = {
-    let mut c = [0.0; 18];
+/// Coefficients (−1)^k / (k!)² of the series in y = x²/4, k = 0..=13.
+const SERIES: [f64; 14] = {
+    let mut c = [0.0; 14];
     let mut fact = 1.0f64;
     let mut k = 0;
-    while k < 18 {
+    while k < 14 {
         if k > 0 {
             fact *= k as f64;
         }
@@ -51,8 +51,8 @@ pub fn j0_series(x: f64) -> f64 {
 #[inline(always)]
 pub fn j0_series_with<A: MulAdd>(x: f64) -> f64 {
     let y = 0.25 * x * x;
-    let mut acc = SERIES[17];
-    let mut k = 17;
+    let mut acc = SERIES[13];
+    let mut k = 13;
     while k > 0 {
         k -= 1;
         acc = A::mul_add(acc, y, SERIES[k]);

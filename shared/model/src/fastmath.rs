@@ -93,9 +93,10 @@ fn reduce(x: f64) -> (f64, f64) {
 #[inline(always)]
 fn ln_finish<A: MulAdd>(e: f64, s: f64) -> f64 {
     let z = s * s;
-    // 2 atanh(s) = 2s (1 + z/3 + z²/5 + …), |s| ≤ 0.1716, z ≤ 0.0295.
-    let mut p = 1.0 / 21.0;
-    for c in [1.0 / 19.0, 1.0 / 17.0, 1.0 / 15.0, 1.0 / 13.0, 1.0 / 11.0, 1.0 / 9.0, 1.0 / 7.0, 1.0 / 5.0, 1.0 / 3.0] {
+    // 2 atanh(s) = 2s (1 + z/3 + z²/5 + …), |s| ≤ 0.1716, z ≤ 0.0295; the terms after
+    // z⁸/17 add less than z⁹/19 / (1 − z) < 9e-16 relative.
+    let mut p = 1.0 / 17.0;
+    for c in [1.0 / 15.0, 1.0 / 13.0, 1.0 / 11.0, 1.0 / 9.0, 1.0 / 7.0, 1.0 / 5.0, 1.0 / 3.0] {
         p = A::mul_add(p, z, c);
     }
     let tail = 2.0 * s * z * p;
@@ -118,10 +119,9 @@ pub fn exp_with<A: MulAdd>(y: f64) -> f64 {
     let k = t - ROUNDER;
     // k·ln2_hi is exact (|k| ≤ 1010).
     let r = A::mul_add(-k, LN2_LO, y - k * LN2_HI);
-    // e^r, |r| ≤ 0.347: Taylor to degree 13.
-    let mut p = 1.0 / 6_227_020_800.0;
+    // e^r, |r| ≤ 0.347: Taylor to degree 12 (the rest is below r¹³/13! < 1.7e-16).
+    let mut p = 1.0 / 479_001_600.0;
     for c in [
-        1.0 / 479_001_600.0,
         1.0 / 39_916_800.0,
         1.0 / 3_628_800.0,
         1.0 / 362_880.0,
