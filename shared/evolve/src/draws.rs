@@ -13,6 +13,7 @@ use rand::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// A generation's random numbers; see the module docs.
+#[derive(Clone)]
 pub struct Draws(Xoshiro256PlusPlus);
 
 impl Draws {

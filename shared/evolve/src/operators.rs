@@ -9,7 +9,11 @@ use skyisles_model::fastmath;
 /// Gene-wise arithmetic crossover (Algorithm 1): with probability `rate` per gene,
 /// draw φ ~ U(0, 1) and set c¹ = φ a + (1 − φ) b, c² = φ b + (1 − φ) a; otherwise
 /// copy the parents' genes. Children are written into `c1`, `c2`.
-pub fn arithmetic_crossover<R: Rng + ?Sized>(
+///
+/// The operators draw from a copy of the generator held in a local and store it back at
+/// the end: through the reference its state lives in memory (the children's stores might
+/// alias it), so each draw would wait on the state the last one stored.
+pub fn arithmetic_crossover<R: Rng + Clone>(
     a: &[f64],
     b: &[f64],
     rate: f64,
@@ -19,19 +23,21 @@ pub fn arithmetic_crossover<R: Rng + ?Sized>(
 ) {
     debug_assert!(a.len() == b.len() && c1.len() == a.len() && c2.len() == a.len());
     let per_rate = 1.0 / rate;
+    let mut draws = rng.clone();
     for j in 0..a.len() {
         // One draw decides and, given u < rate, u / rate is uniform on [0, 1): φ. An
         // uncrossed gene is φ = 1 (c¹ = a, c² = b exactly), so there is no branch.
-        let u: f64 = rng.random();
+        let u: f64 = draws.random();
         let phi = if u < rate { u * per_rate } else { 1.0 };
         c1[j] = phi * a[j] + (1.0 - phi) * b[j];
         c2[j] = phi * b[j] + (1.0 - phi) * a[j];
     }
+    *rng = draws;
 }
 
 /// Adds N(0, σ²) to each gene with probability `rate`; returns how many genes
 /// were mutated.
-pub fn gaussian_mutation<R: Rng + ?Sized>(genome: &mut [f64], rate: f64, noise: &Normal<f64>, rng: &mut R) -> usize {
+pub fn gaussian_mutation<R: Rng + Clone>(genome: &mut [f64], rate: f64, noise: &Normal<f64>, rng: &mut R) -> usize {
     let mut mutated = 0;
     each_with_rate(genome.len(), rate, rng, |i, rng| {
         genome[i] += noise.sample(rng);
@@ -44,7 +50,9 @@ pub fn gaussian_mutation<R: Rng + ?Sized>(genome: &mut [f64], rate: f64, noise: 
 /// probability `rate` (in `[0, 1]`), in increasing order. The gaps between picks are
 /// drawn instead of one number per index: a gap is geometric, P(gap ≥ k) = (1 − rate)^k,
 /// so a rate of 0.1 costs a tenth of the draws.
-pub fn each_with_rate<R: Rng + ?Sized>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(usize, &mut R)) {
+///
+/// `chosen` is given the local copy of the generator (see [`arithmetic_crossover`]).
+pub fn each_with_rate<R: Rng + Clone>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(usize, &mut R)) {
     if rate.is_nan() || rate <= 0.0 {
         return;
     }
@@ -52,6 +60,14 @@ pub fn each_with_rate<R: Rng + ?Sized>(len: usize, rate: f64, rng: &mut R, mut c
         (0..len).for_each(|i| chosen(i, rng));
         return;
     }
+    let mut draws = rng.clone();
+    each_gap(len, rate, &mut draws, chosen);
+    *rng = draws;
+}
+
+/// [`each_with_rate`] for a rate in (0, 1).
+#[inline(always)]
+fn each_gap<R: Rng>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(usize, &mut R)) {
     let per_ln = 1.0 / (-rate).ln_1p();
     // The next index that may be picked.
     let mut i = 0usize;

@@ -608,7 +608,7 @@ impl Swarm {
         &mut self,
         problem: &dyn Problem,
         ctx: &StepContext,
-        rng: &mut dyn RngCore,
+        rng: &mut Draws,
         rate: f64,
         noise: &Normal<f64>,
     ) {
@@ -663,25 +663,32 @@ impl Population for Swarm {
         self.ring_guides(ctx.handling);
         let state = &mut self.state;
         let d = state.global.genome.len();
+        let stop = params.at_bound == AtBound::Stop;
         let mut evaluations = 0;
         for (i, p) in state.particles.iter_mut().enumerate() {
             // The neighbourhood's best as it stood at the start of the generation.
             let lbest = self.guides.get(i * d..(i + 1) * d).unwrap_or(&state.global.genome);
             let genes = p.position.iter_mut().zip(p.velocity.iter_mut()).zip(&p.best.genome).zip(lbest);
+            // The generator in a local for the loop (see operators::arithmetic_crossover).
+            let mut draws = rng.clone();
             for (((x, v), pbest), lbest) in genes {
-                let r1: f64 = rng.random();
-                let r2: f64 = rng.random();
+                let r1: f64 = draws.random();
+                let r2: f64 = draws.random();
                 let next = w * *v + params.c1 * r1 * (pbest - *x) + params.c2 * r2 * (lbest - *x);
                 let next = if params.chi == 1.0 { next } else { params.chi * next };
                 // A velocity that has decayed below the normal range is zero: subnormal
                 // arithmetic is slow, and the step it makes is nothing (VELOCITY_FLOOR).
                 *v = flush_velocity(next.clamp(-vmax, vmax));
                 *x += *v;
-                if params.at_bound == AtBound::Stop && !(0.0..=1.0).contains(x) {
+                if stop {
+                    // Without a branch (genes reach the bounds at random, so a branch
+                    // would mispredict): a gene that left [0, 1] stops at the bound.
+                    let inside = (0.0..=1.0).contains(x);
                     *x = x.clamp(0.0, 1.0);
-                    *v = 0.0;
+                    *v = if inside { *v } else { 0.0 };
                 }
             }
+            *rng = draws;
             p.current = ctx.adjust_and_evaluate(problem, &mut p.position);
             evaluations += 1;
             if params.personal_best.moves(ctx.handling, &p.current, &p.best.evaluation) {

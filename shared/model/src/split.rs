@@ -322,25 +322,30 @@ fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64], wo
     keys.sort_unstable();
     let item = |key: u64| (key & low) as usize;
     let mut start = 0;
-    while start < keys.len() {
-        let high = keys[start] & !low;
-        let end = start + keys[start..].iter().take_while(|&&k| k & !low == high).count();
-        if end - start > 1 {
-            keys[start..end].sort_unstable_by_key(|&k| (rank[item(k)], item(k)));
+    for end in 1..=keys.len() {
+        if end == keys.len() || keys[end] & !low != keys[start] & !low {
+            if end - start > 1 {
+                keys[start..end].sort_unstable_by_key(|&k| (rank[item(k)], item(k)));
+            }
+            start = end;
         }
-        start = end;
     }
-    let order = keys.iter().map(|&k| item(k));
     let mut left = budget;
-    for i in order {
+    let mut taken = keys.len();
+    for (k, &key) in keys.iter().enumerate() {
+        let i = item(key);
         if weight[i] <= left {
             x[i] = 1.0;
             left -= weight[i];
         } else {
             // The break item takes what is left; every later one nothing.
             x[i] = if left > 0.0 { left / weight[i] } else { 0.0 };
-            left = 0.0;
+            taken = k + 1;
+            break;
         }
+    }
+    for &key in &keys[taken..] {
+        x[item(key)] = 0.0;
     }
 }
 
