@@ -68,37 +68,6 @@ fn fitness_by_n(c: &mut Criterion) {
     group.finish();
 }
 
-/// A population of 100 genomes per iteration, N = 40 and 140: one genome at a time (lanes
-/// across slots) against the batch (lanes across genomes), in every build; the time per
-/// iteration over 100 is the cost per genome.
-fn population(c: &mut Criterion) {
-    let mut group = c.benchmark_group("population-100");
-    for flight_s in [20.0, 70.0] {
-        let mut b = ScenarioBuilder::new(Scenario::default());
-        b.set(&format!("time.flight_s={flight_s}")).unwrap();
-        let model = Model::new(&b.build().unwrap()).unwrap();
-        let n = model.slots();
-        let genomes: Vec<Vec<f64>> = (0..100)
-            .map(|k| (0..model.genome_len()).map(|i| 0.5 + 0.4 * ((i as f64) * 0.37 + k as f64).sin()).collect())
-            .collect();
-        let refs: Vec<&[f64]> = genomes.iter().map(|g| g.as_slice()).collect();
-        for simd in Simd::available() {
-            let model = model.clone().with_simd(simd).unwrap();
-            group.bench_function(BenchmarkId::new(format!("{simd} one at a time N"), n), |bench| {
-                bench.iter(|| refs.iter().map(|g| model.fitness(black_box(g)).delivered_bits).sum::<f64>())
-            });
-            let mut out = vec![model.fitness(refs[0]); refs.len()];
-            group.bench_function(BenchmarkId::new(format!("{simd} batch N"), n), |bench| {
-                bench.iter(|| {
-                    model.fitness_batch(black_box(&refs), &mut out);
-                    out[0].delivered_bits
-                })
-            });
-        }
-    }
-    group.finish();
-}
-
 /// The machine's ceilings for the kernel, in the widest FMA build: 4096 lane-operations
 /// per call (fused multiply-adds, divisions, square roots) in 64 independent chains, so
 /// latency never limits them; the time per call over 4096 is the cost of one lane-operation
@@ -164,5 +133,5 @@ fn chains_avx2(acc: &mut [f64; 64], op: u8) {
     chains(acc, op);
 }
 
-criterion_group!(benches, fitness, fitness_by_n, population, machine);
+criterion_group!(benches, fitness, fitness_by_n, machine);
 criterion_main!(benches);

@@ -16,7 +16,6 @@ pub mod bessel;
 pub mod diagnose;
 pub mod fastmath;
 pub mod genome;
-pub mod lanes;
 pub mod model;
 pub mod propulsion;
 pub mod repair;

@@ -169,7 +169,7 @@ pub struct Report {
 
 /// Running sums over the slots.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Acc {
+struct Acc {
     totals: Totals,
     min_step_slack: f64,
     energy_balance: f64,
@@ -177,7 +177,7 @@ pub(crate) struct Acc {
 }
 
 impl Acc {
-    pub(crate) fn new() -> Self {
+    fn new() -> Self {
         Acc {
             totals: Totals::default(),
             min_step_slack: f64::INFINITY,
@@ -188,7 +188,7 @@ impl Acc {
 
     /// Adds the next slot, in slot order.
     #[inline(always)]
-    pub(crate) fn add(&mut self, s: &Shares, step_max: f64) {
+    fn add(&mut self, s: &Shares, step_max: f64) {
         let e_consumed = s.e_consumed();
         self.totals.bits_u += s.bits_u;
         self.totals.bits_d += s.bits_d;
@@ -221,7 +221,7 @@ pub(crate) struct Extremes {
 
 /// A slot's totals at its δ (from its [`Extremes`]).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Shares {
+struct Shares {
     step: f64,
     bits_u: f64,
     bits_d: f64,
@@ -500,7 +500,7 @@ impl Model {
     /// The bits per slot of (SNR_u, SNR_d) by the kernel's branch-free form, right for
     /// SNRs above 1e-3.
     #[inline(always)]
-    pub(crate) fn bits_pair_fast<A: MulAdd>(&self, snr_u: f64, snr_d: f64) -> (f64, f64) {
+    fn bits_pair_fast<A: MulAdd>(&self, snr_u: f64, snr_d: f64) -> (f64, f64) {
         let (u, d) = fastmath::ln_pair_with::<A>(1.0 + snr_u, 1.0 + snr_d);
         (self.bits_per_rate * u, self.bits_per_rate * d)
     }
@@ -553,7 +553,7 @@ impl Model {
     /// bodies keep the vector units busy; one long chain per slot would wait on its own
     /// latencies).
     #[inline(always)]
-    pub(crate) fn extremes_with<A: MulAdd>(
+    fn extremes_with<A: MulAdd>(
         &self,
         from: [f64; 2],
         to: [f64; 2],
@@ -570,7 +570,7 @@ impl Model {
 
     /// Stage 1: the step Δ_i (M5) and ln d², to the GBS and to the user (M7).
     #[inline(always)]
-    pub(crate) fn stage_geometry<A: MulAdd>(&self, from: [f64; 2], to: [f64; 2]) -> (f64, f64, f64) {
+    fn stage_geometry<A: MulAdd>(&self, from: [f64; 2], to: [f64; 2]) -> (f64, f64, f64) {
         let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
         let step = A::mul_add(dx, dx, dy * dy).sqrt();
         let (ln_su, ln_du) = fastmath::ln_pair_with::<A>(
@@ -582,14 +582,14 @@ impl Model {
 
     /// Stage 2: the path gains d^{−α} = exp(−α/2 · ln d²).
     #[inline(always)]
-    pub(crate) fn stage_gains<A: MulAdd>(&self, ln_su: f64, ln_du: f64) -> (f64, f64) {
+    fn stage_gains<A: MulAdd>(&self, ln_su: f64, ln_du: f64) -> (f64, f64) {
         (fastmath::exp_with::<A>(-self.half_alpha * ln_su), fastmath::exp_with::<A>(-self.half_alpha * ln_du))
     }
 
     /// Stage 3: ζ at the slot's speed (M6, M8–M10), the SNRs (M11–M14), and whether the
     /// fast forms' ranges were left.
     #[inline(always)]
-    pub(crate) fn stage_snrs<A: MulAdd>(
+    fn stage_snrs<A: MulAdd>(
         &self,
         step: f64,
         gain_su: f64,
@@ -606,7 +606,7 @@ impl Model {
     /// Stage 5 (stage 4 is the bits per slot, M16–M17 at δ = 1): E_fly^i (M19, M24) and
     /// E_h^i at δ = 0 (M18).
     #[inline(always)]
-    pub(crate) fn stage_energy(&self, step: f64, gain_su: f64) -> (f64, f64) {
+    fn stage_energy(&self, step: f64, gain_su: f64) -> (f64, f64) {
         (self.fly * self.rotor.power(step * self.inv_slot_s), self.harvest * gain_su)
     }
 
@@ -618,7 +618,7 @@ impl Model {
 
     /// A slot's totals at δ from its [`Extremes`] (M17, M18, M25).
     #[inline(always)]
-    pub(crate) fn shares(&self, x: &Extremes, delta: f64) -> Shares {
+    fn shares(&self, x: &Extremes, delta: f64) -> Shares {
         Shares {
             step: x.step,
             bits_u: delta * x.bits_u,
@@ -785,7 +785,7 @@ impl Model {
         }
     }
 
-    pub(crate) fn finish(&self, acc: &Acc) -> (Fitness, Slacks) {
+    fn finish(&self, acc: &Acc) -> (Fitness, Slacks) {
         let t = &acc.totals;
         let slack = Slacks {
             relay: self.relay_base + t.bits_u - t.bits_d,
@@ -831,7 +831,7 @@ impl Model {
     }
 
     /// What a genome with a NaN or infinite gene evaluates to.
-    pub(crate) fn degenerate() -> Fitness {
+    fn degenerate() -> Fitness {
         Fitness {
             delivered_bits: 0.0,
             slack: Slacks { relay: f64::NAN, demand: f64::NAN, energy: f64::NAN, speed: f64::NAN },
