@@ -42,6 +42,17 @@ impl RngCore for Draws {
     }
 }
 
+/// Two uniform numbers in [0, 1) from one 64-bit draw, its high and its low half, each
+/// a multiple of 2^−32: where an operator needs two numbers per gene (the swarm's r1, r2)
+/// or one per gene (the crossover), half the draws. 2^−32 is far finer than anything the
+/// operators resolve.
+#[inline(always)]
+pub fn unit_pair<R: RngCore + ?Sized>(rng: &mut R) -> (f64, f64) {
+    const PER: f64 = 1.0 / 4_294_967_296.0;
+    let bits = rng.next_u64();
+    ((bits >> 32) as f64 * PER, (bits as u32) as f64 * PER)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -69,5 +80,30 @@ mod tests {
         // Uniform in [0, 1): the mean of many draws is near ½.
         let mean = (0..100_000).map(|_| d.random::<f64>()).sum::<f64>() / 100_000.0;
         assert!((mean - 0.5).abs() < 0.005, "{mean}");
+    }
+
+    /// Both halves of a pair are uniform on [0, 1) (ten bins each, a χ² test) and do not
+    /// move together (their correlation is near 0).
+    #[test]
+    fn a_pair_is_two_independent_uniforms() {
+        let mut d = Draws::new(&mut Pcg64::seed_from_u64(3));
+        let n = 200_000;
+        let (mut bins, mut sum_xy, mut sum_x, mut sum_y) = ([[0u32; 10]; 2], 0.0, 0.0, 0.0);
+        for _ in 0..n {
+            let (x, y) = unit_pair(&mut d);
+            assert!((0.0..1.0).contains(&x) && (0.0..1.0).contains(&y));
+            bins[0][(x * 10.0) as usize] += 1;
+            bins[1][(y * 10.0) as usize] += 1;
+            (sum_xy, sum_x, sum_y) = (sum_xy + x * y, sum_x + x, sum_y + y);
+        }
+        for half in bins {
+            let expected = n as f64 / 10.0;
+            let chi2: f64 = half.iter().map(|&c| (c as f64 - expected).powi(2) / expected).sum();
+            // 9 degrees of freedom: P(χ² > 27.9) = 0.001.
+            assert!(chi2 < 27.9, "{half:?}");
+        }
+        let cov = sum_xy / n as f64 - (sum_x / n as f64) * (sum_y / n as f64);
+        // The covariance of independent uniforms is 0, with σ = 1/12 / √n ≈ 1.9e-4.
+        assert!(cov.abs() < 1e-3, "{cov}");
     }
 }

@@ -6,6 +6,8 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use skyisles_model::fastmath;
 
+use crate::draws::unit_pair;
+
 /// Gene-wise arithmetic crossover (Algorithm 1): with probability `rate` per gene,
 /// draw φ ~ U(0, 1) and set c¹ = φ a + (1 − φ) b, c² = φ b + (1 − φ) a; otherwise
 /// copy the parents' genes. Children are written into `c1`, `c2`.
@@ -24,13 +26,20 @@ pub fn arithmetic_crossover<R: Rng + Clone>(
     debug_assert!(a.len() == b.len() && c1.len() == a.len() && c2.len() == a.len());
     let per_rate = 1.0 / rate;
     let mut draws = rng.clone();
-    for j in 0..a.len() {
-        // One draw decides and, given u < rate, u / rate is uniform on [0, 1): φ. An
-        // uncrossed gene is φ = 1 (c¹ = a, c² = b exactly), so there is no branch.
-        let u: f64 = draws.random();
+    // One number decides and, given u < rate, u / rate is uniform on [0, 1): φ. An
+    // uncrossed gene is φ = 1 (c¹ = a, c² = b exactly), so there is no branch. Two genes
+    // share a draw (draws::unit_pair).
+    let cross = |j: usize, u: f64, c1: &mut [f64], c2: &mut [f64]| {
         let phi = if u < rate { u * per_rate } else { 1.0 };
         c1[j] = phi * a[j] + (1.0 - phi) * b[j];
         c2[j] = phi * b[j] + (1.0 - phi) * a[j];
+    };
+    for j in (0..a.len()).step_by(2) {
+        let (u, v) = unit_pair(&mut draws);
+        cross(j, u, c1, c2);
+        if j + 1 < a.len() {
+            cross(j + 1, v, c1, c2);
+        }
     }
     *rng = draws;
 }

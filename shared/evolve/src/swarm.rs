@@ -68,7 +68,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_state, save_state};
-use crate::draws::Draws;
+use crate::draws::{Draws, unit_pair};
 use crate::ga::check_rate;
 use crate::limits::MAX_POPULATION;
 use crate::operators::{clamp_unit, gaussian_mutation};
@@ -672,8 +672,7 @@ impl Population for Swarm {
             // The generator in a local for the loop (see operators::arithmetic_crossover).
             let mut draws = rng.clone();
             for (((x, v), pbest), lbest) in genes {
-                let r1: f64 = draws.random();
-                let r2: f64 = draws.random();
+                let (r1, r2) = unit_pair(&mut draws);
                 let next = w * *v + params.c1 * r1 * (pbest - *x) + params.c2 * r2 * (lbest - *x);
                 let next = if params.chi == 1.0 { next } else { params.chi * next };
                 // A velocity that has decayed below the normal range is zero: subnormal
