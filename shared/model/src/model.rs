@@ -266,8 +266,9 @@ impl<D: Fn(usize) -> f64> Sink for Sum<'_, D> {
     }
 }
 
-/// Slots evaluated together by the kernel, at most: eight AVX-512 vectors of f64.
-const LANES: usize = 64;
+/// Slots evaluated together by the kernel, at most: four AVX-512 vectors of f64 (64 measured
+/// no faster at N ≥ 40 and slower below, its buffers being twice as large to clear).
+const LANES: usize = 32;
 
 /// The lanes of one AVX-512 vector of f64 (two of AVX2).
 const VECTOR: usize = 8;
