@@ -51,5 +51,26 @@ fn generation(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, generation);
+/// The GA's operators on one pair of 118-gene genomes at the seed's rates: the
+/// crossover (two children), and the mutation of one child (ε_m = 0.1, N(0, 1/40²)).
+fn operators(c: &mut Criterion) {
+    use rand::SeedableRng;
+    use skyisles_evolve::draws::Draws;
+    use skyisles_evolve::operators::{arithmetic_crossover, gaussian_mutation};
+    let mut group = c.benchmark_group("operators");
+    let mut draws = Draws::new(&mut rand_pcg::Pcg64::seed_from_u64(1));
+    let a: Vec<f64> = (0..118).map(|i| (i as f64 * 0.37).sin() * 0.5 + 0.5).collect();
+    let b: Vec<f64> = (0..118).map(|i| (i as f64 * 0.11).cos() * 0.5 + 0.5).collect();
+    let (mut c1, mut c2) = (vec![0.0; 118], vec![0.0; 118]);
+    group.bench_function("crossover 118 genes", |bench| {
+        bench.iter(|| arithmetic_crossover(black_box(&a), black_box(&b), 0.8, &mut draws, &mut c1, &mut c2))
+    });
+    let noise = rand_distr::Normal::new(0.0, 1.0 / 40.0).unwrap();
+    group.bench_function("mutation 118 genes", |bench| {
+        bench.iter(|| gaussian_mutation(black_box(&mut c1), 0.1, &noise, &mut draws))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, generation, operators);
 criterion_main!(benches);

@@ -28,17 +28,21 @@ pub fn arithmetic_crossover<R: Rng + Clone>(
     let mut draws = rng.clone();
     // One number decides and, given u < rate, u / rate is uniform on [0, 1): φ. An
     // uncrossed gene is φ = 1 (c¹ = a, c² = b exactly), so there is no branch. Two genes
-    // share a draw (draws::unit_pair).
-    let cross = |j: usize, u: f64, c1: &mut [f64], c2: &mut [f64]| {
-        let phi = if u < rate { u * per_rate } else { 1.0 };
-        c1[j] = phi * a[j] + (1.0 - phi) * b[j];
-        c2[j] = phi * b[j] + (1.0 - phi) * a[j];
-    };
-    for j in (0..a.len()).step_by(2) {
-        let (u, v) = unit_pair(&mut draws);
-        cross(j, u, c1, c2);
-        if j + 1 < a.len() {
-            cross(j + 1, v, c1, c2);
+    // share a draw (draws::unit_pair). The numbers of a chunk of genes are drawn first,
+    // so that the arithmetic runs on vectors, not between the draws.
+    const CHUNK: usize = 64;
+    let mut u = [0.0; CHUNK];
+    for start in (0..a.len()).step_by(CHUNK) {
+        let len = CHUNK.min(a.len() - start);
+        for pair in u[..len.div_ceil(2) * 2].chunks_exact_mut(2) {
+            (pair[0], pair[1]) = unit_pair(&mut draws);
+        }
+        let genes = a[start..start + len].iter().zip(&b[start..start + len]);
+        let children = c1[start..start + len].iter_mut().zip(&mut c2[start..start + len]);
+        for ((u, (a, b)), (c1, c2)) in u.iter().zip(genes).zip(children) {
+            let phi = if *u < rate { u * per_rate } else { 1.0 };
+            *c1 = phi * a + (1.0 - phi) * b;
+            *c2 = phi * b + (1.0 - phi) * a;
         }
     }
     *rng = draws;
@@ -105,7 +109,7 @@ fn each_gap<R: Rng>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(u
 }
 
 /// Gaps drawn together by [`each_with_rate`].
-const GAPS: usize = 8;
+const GAPS: usize = 16;
 
 /// The individual adjustment: brings every gene back into `[0, 1]`. A NaN gene
 /// (which no operator here produces) becomes 0.5 so the genome stays valid.
