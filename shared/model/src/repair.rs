@@ -49,18 +49,26 @@ fn toward(from: [f64; 2], to: [f64; 2], length: f64) -> [f64; 2] {
 }
 
 impl Limits {
+    #[inline(always)]
     fn in_box(&self, p: [f64; 2]) -> bool {
-        self.lo[0] <= p[0] && p[0] <= self.hi[0] && self.lo[1] <= p[1] && p[1] <= self.hi[1]
+        (self.lo[0] <= p[0]) & (p[0] <= self.hi[0]) & (self.lo[1] <= p[1]) & (p[1] <= self.hi[1])
+    }
+
+    /// Whether waypoint `p` after `prev`, `k` steps before the end, needs no change: in
+    /// A ∩ B ∩ box, by squared distances (no square roots: the margins below are 1e-12
+    /// relative, far above the round-off either way). Branch-free, so it vectorizes.
+    #[inline(always)]
+    fn fits(&self, prev: [f64; 2], p: [f64; 2], k: usize) -> bool {
+        let reach = k as f64 * self.step;
+        (dist_sq(prev, p) <= self.step * self.step) & (dist_sq(self.end, p) <= reach * reach) & self.in_box(p)
     }
 
     /// The repaired position of a waypoint `p` after `prev`, `k` steps before the end.
     fn project(&self, prev: [f64; 2], p: [f64; 2], k: usize) -> [f64; 2] {
-        let reach = k as f64 * self.step;
-        // Squared distances on the common path (no square roots): the margins below are
-        // 1e-12 relative, far above the round-off either way.
-        if dist_sq(prev, p) <= self.step * self.step && dist_sq(self.end, p) <= reach * reach && self.in_box(p) {
+        if self.fits(prev, p, k) {
             return p;
         }
+        let reach = k as f64 * self.step;
         let (ra, rb) = (self.step * SHRINK, reach * SHRINK);
         // Aim at the shrunk radii, accept within the true ones.
         let in_a = |q: [f64; 2]| dist(prev, q) <= self.step;
@@ -141,16 +149,29 @@ impl Model {
         let n = self.slots();
         let m = n - 1;
         let (lo, w) = (self.area_lo(), self.area_width());
+        let decode = |genome: &[f64], j: usize| [lo[0] + genome[j - 1] * w[0], lo[1] + genome[m + j - 1] * w[1]];
+        if n < 2 {
+            return;
+        }
+        // Most genomes need no change: one pass over every waypoint, without the walk's
+        // dependence of each waypoint on the one before, finds out.
+        let mut fit = limits.fits(self.start(), decode(genome, 1), n - 1);
+        for j in 2..n {
+            fit &= limits.fits(decode(genome, j - 1), decode(genome, j), n - j);
+        }
+        if fit {
+            return;
+        }
         let mut prev = self.start();
         for j in 1..n {
-            let p = [lo[0] + genome[j - 1] * w[0], lo[1] + genome[m + j - 1] * w[1]];
+            let p = decode(genome, j);
             let q = limits.project(prev, p, n - j);
             if q != p {
                 for k in 0..2 {
                     genome[k * m + j - 1] = if w[k] > 0.0 { ((q[k] - lo[k]) / w[k]).clamp(0.0, 1.0) } else { 0.0 };
                 }
                 // Continue from the point the genome now decodes to.
-                prev = [lo[0] + genome[j - 1] * w[0], lo[1] + genome[m + j - 1] * w[1]];
+                prev = decode(genome, j);
             } else {
                 prev = p;
             }
