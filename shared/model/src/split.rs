@@ -312,7 +312,9 @@ fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64], wo
     let low = if index_bits >= 64 { u64::MAX } else { (1u64 << index_bits) - 1 };
     rank.clear();
     rank.extend(value.iter().zip(weight).map(|(&v, &w)| {
-        let ratio = if w > 0.0 { v / w } else { f64::INFINITY };
+        // Divided first and selected after, so the loop has no branch.
+        let ratio = v / w;
+        let ratio = if w > 0.0 { ratio } else { f64::INFINITY };
         let bits = ratio.to_bits();
         let ascending = if bits >> 63 == 1 { !bits } else { bits | 1 << 63 };
         !ascending
@@ -321,13 +323,17 @@ fn energy_knapsack(value: &[f64], weight: &[f64], budget: f64, x: &mut [f64], wo
     keys.extend(rank.iter().enumerate().map(|(i, &r)| (r & !low) | i as u64));
     keys.sort_unstable();
     let item = |key: u64| (key & low) as usize;
-    let mut start = 0;
-    for end in 1..=keys.len() {
-        if end == keys.len() || keys[end] & !low != keys[start] & !low {
-            if end - start > 1 {
-                keys[start..end].sort_unstable_by_key(|&k| (rank[item(k)], item(k)));
+    // Ties are rare: one pass without branches says whether there are any.
+    let tied = keys.windows(2).fold(false, |tied, w| tied | ((w[0] ^ w[1]) & !low == 0));
+    if tied {
+        let mut start = 0;
+        for end in 1..=keys.len() {
+            if end == keys.len() || keys[end] & !low != keys[start] & !low {
+                if end - start > 1 {
+                    keys[start..end].sort_unstable_by_key(|&k| (rank[item(k)], item(k)));
+                }
+                start = end;
             }
-            start = end;
         }
     }
     let mut left = budget;
