@@ -149,29 +149,25 @@ impl Model {
         let n = self.slots();
         let m = n - 1;
         let (lo, w) = (self.area_lo(), self.area_width());
-        let decode = |genome: &[f64], j: usize| [lo[0] + genome[j - 1] * w[0], lo[1] + genome[m + j - 1] * w[1]];
-        if n < 2 {
-            return;
-        }
         // Most genomes need no change: one pass over every waypoint, without the walk's
         // dependence of each waypoint on the one before, finds out.
-        let mut fit = limits.fits(self.start(), decode(genome, 1), n - 1);
-        for j in 2..n {
-            fit &= limits.fits(decode(genome, j - 1), decode(genome, j), n - j);
+        let mut fit = true;
+        for j in 1..n {
+            fit &= limits.fits(self.genome_waypoint(genome, j - 1), self.genome_waypoint(genome, j), n - j);
         }
         if fit {
             return;
         }
         let mut prev = self.start();
         for j in 1..n {
-            let p = decode(genome, j);
+            let p = self.genome_waypoint(genome, j);
             let q = limits.project(prev, p, n - j);
             if q != p {
                 for k in 0..2 {
                     genome[k * m + j - 1] = if w[k] > 0.0 { ((q[k] - lo[k]) / w[k]).clamp(0.0, 1.0) } else { 0.0 };
                 }
                 // Continue from the point the genome now decodes to.
-                prev = decode(genome, j);
+                prev = self.genome_waypoint(genome, j);
             } else {
                 prev = p;
             }
