@@ -108,7 +108,9 @@ impl SplitTerms {
 
     /// The bits Σ a_i δ_i a split delivers \[bit\].
     pub fn delivered(&self, delta: &[f64]) -> f64 {
-        self.bits_d.iter().zip(delta).map(|(a, d)| a * d).sum()
+        let n = self.slots().min(delta.len());
+        let (a, delta) = (&self.bits_d[..n], &delta[..n]);
+        sum4_by(n, |i| a[i] * delta[i])
     }
 
     /// The best split, written into `delta` (length N) unless the status says otherwise.
@@ -121,30 +123,70 @@ impl SplitTerms {
         let n = self.slots();
         assert_eq!(delta.len(), n, "one ratio per slot");
         let bit_scale = self.demand.max(1.0);
-        let energy_scale = self.fly.iter().map(|f| f + self.circuit).sum::<f64>().max(f64::MIN_POSITIVE);
+        // Sliced to N, so that the loops below need no bounds checks.
+        let (d, u, h, f) = (&self.bits_d[..n], &self.bits_u[..n], &self.harvest[..n], &self.fly[..n]);
+        let energy_scale = (sum4(f) + n as f64 * self.circuit).max(f64::MIN_POSITIVE);
+        // With the total form, the energy row alone is a fractional knapsack; when its
+        // greedy optimum also meets the relay row, it is the optimum of the whole program
+        // (a relaxation's optimum that is feasible), and no matrix is built. Otherwise the
+        // simplex method decides.
+        let budget = match self.energy {
+            EnergyForm::Total => {
+                let budget = sum4_by(n, |i| h[i] - f[i]);
+                // δ = 0 is where the energy row is loosest; within the model's tolerance it
+                // counts as met (and then the row is held at its bound). NaN counts as unmet.
+                if budget.is_nan() || budget / energy_scale < -FEASIBILITY_TOLERANCE {
+                    return SplitStatus::EnergyUnmet;
+                }
+                let budget = budget.max(0.0);
+                let Work { weight, order, .. } = work;
+                weight.clear();
+                weight.extend(h.iter().map(|h| h + self.circuit));
+                energy_knapsack(d, weight, budget, delta, order);
+                if sum4_by(n, |i| (d[i] - u[i]) * delta[i]) <= self.relay_base {
+                    return self.demand_status(delta, bit_scale);
+                }
+                Some(budget)
+            }
+            EnergyForm::Causal => None,
+        };
+        let (per_bit, per_joule) = (1.0 / bit_scale, 1.0 / energy_scale);
+        let Some(rows) = self.program_rows(work, per_bit, per_joule, budget.map(|b| b * per_joule)) else {
+            return SplitStatus::EnergyUnmet;
+        };
+        let c: Vec<f64> = d.iter().map(|a| a * per_bit).collect();
+        if !bounded_simplex(&Lp { rows, cols: n, a: &work.a, b: &work.b, c: &c }, delta) {
+            return SplitStatus::Unsolved;
+        }
+        self.demand_status(delta, bit_scale)
+    }
+
+    /// The rows of the whole program, scaled (`per_bit` = 1/ξ, `per_joule` = 1/Σ E_con at
+    /// δ = 1), into `work.a` (row-major) and `work.b`: the relay row, then the energy
+    /// row (its bound given when the total form's has been computed) or every prefix's.
+    /// The number of rows, or `None` when an energy row fails at δ = 0.
+    fn program_rows(&self, work: &mut Work, per_bit: f64, per_joule: f64, total_bound: Option<f64>) -> Option<usize> {
+        let n = self.slots();
         let rows = match self.energy {
             EnergyForm::Total => 2,
             EnergyForm::Causal => n + 1,
         };
-        let Work { a, b, order } = work;
+        let Work { a, b, .. } = work;
         a.clear();
         a.resize(rows * n, 0.0);
         b.clear();
         b.resize(rows, 0.0);
-        // Reciprocals once: a division per slot and row would cost more than the rest.
-        let (per_bit, per_joule) = (1.0 / bit_scale, 1.0 / energy_scale);
         b[0] = self.relay_base * per_bit;
         for (ai, (d, u)) in a[..n].iter_mut().zip(self.bits_d.iter().zip(&self.bits_u)) {
             *ai = (d - u) * per_bit;
         }
-        // The energy rows: one total, or every prefix.
         let mut prefix = 0.0;
         for i in 0..n {
-            prefix += (self.harvest[i] - self.fly[i]) * per_joule;
             let weight = (self.harvest[i] + self.circuit) * per_joule;
             match self.energy {
                 EnergyForm::Total => a[n + i] = weight,
                 EnergyForm::Causal => {
+                    prefix += (self.harvest[i] - self.fly[i]) * per_joule;
                     for r in (i + 1)..=n {
                         a[r * n + i] = weight;
                     }
@@ -152,37 +194,51 @@ impl SplitTerms {
                 }
             }
         }
-        if self.energy == EnergyForm::Total {
-            b[1] = prefix;
+        if let Some(bound) = total_bound {
+            b[1] = bound;
         }
         // δ = 0 is where every energy row is loosest; within the model's tolerance it
         // counts as met (and then the row is held at its bound).
         for row in &mut b[1..] {
             // NaN counts as unmet.
             if row.is_nan() || *row < -FEASIBILITY_TOLERANCE {
-                return SplitStatus::EnergyUnmet;
+                return None;
             }
             *row = row.max(0.0);
         }
-        // With the total form, the energy row alone is a fractional knapsack; when its
-        // greedy optimum also meets the relay row, it is the optimum of the whole program
-        // (a relaxation's optimum that is feasible). Otherwise the simplex method decides.
-        let greedy = self.energy == EnergyForm::Total && {
-            energy_knapsack(&self.bits_d, &a[n..], b[1], delta, order);
-            (0..n).map(|i| a[i] * delta[i]).sum::<f64>() <= b[0]
-        };
-        if !greedy {
-            let c: Vec<f64> = self.bits_d.iter().map(|a| a / bit_scale).collect();
-            if !bounded_simplex(&Lp { rows, cols: n, a, b, c: &c }, delta) {
-                return SplitStatus::Unsolved;
-            }
-        }
+        Some(rows)
+    }
+
+    /// Whether the split `delta` meets the demand.
+    fn demand_status(&self, delta: &[f64], bit_scale: f64) -> SplitStatus {
         if self.delivered(delta) - self.demand >= -FEASIBILITY_TOLERANCE * bit_scale {
             SplitStatus::Optimal
         } else {
             SplitStatus::DemandUnmet
         }
     }
+}
+
+/// Σ x, added in four interleaved partial sums (lane k takes the items ≡ k mod 4), so
+/// the additions do not wait on each other; deterministic, like any fixed order.
+fn sum4(x: &[f64]) -> f64 {
+    sum4_by(x.len(), |i| x[i])
+}
+
+/// Σ term(i) for i in 0..n, in [`sum4`]'s order.
+#[inline(always)]
+fn sum4_by(n: usize, term: impl Fn(usize) -> f64) -> f64 {
+    let mut lanes = [0.0; 4];
+    let whole = n - n % 4;
+    for i in (0..whole).step_by(4) {
+        for (k, lane) in lanes.iter_mut().enumerate() {
+            *lane += term(i + k);
+        }
+    }
+    for (k, lane) in lanes.iter_mut().enumerate().take(n - whole) {
+        *lane += term(whole + k);
+    }
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
 }
 
 impl Model {
@@ -251,6 +307,8 @@ impl Model {
 struct Work {
     a: Vec<f64>,
     b: Vec<f64>,
+    /// The knapsack's weights h_i + c_i.
+    weight: Vec<f64>,
     order: Order,
 }
 
