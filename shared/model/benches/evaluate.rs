@@ -26,6 +26,22 @@ fn fitness(c: &mut Criterion) {
         group.bench_with_input(BenchmarkId::new("report N", n), &solution, |bench, s| {
             bench.iter(|| model.evaluate(black_box(s)))
         });
+        // The speed repair of a genome that needs none (the common case: its pre-check):
+        // a gently waving path from γ_I to γ_F.
+        let m = n - 1;
+        let fits: Vec<f64> = (0..model.genome_len())
+            .map(|i| match i {
+                i if i < m => (i + 1) as f64 / n as f64,
+                i if i < 2 * m => 0.8 + 0.15 * ((i as f64) * 0.37).sin(),
+                _ => 0.5,
+            })
+            .collect();
+        let mut repaired = fits.clone();
+        model.repair_genome(&mut repaired);
+        assert_eq!(repaired, fits, "the repair bench's genome needs no repair");
+        group.bench_with_input(BenchmarkId::new("repair N", n), &fits, |bench, g| {
+            bench.iter_batched_ref(|| g.clone(), |g| model.repair_genome(black_box(g)), BatchSize::SmallInput)
+        });
         // The exact split of the genome's trajectory (coefficients and simplex), written
         // into a copy of its δ genes.
         group.bench_with_input(BenchmarkId::new("split N", n), &genome, |bench, g| {

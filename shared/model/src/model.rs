@@ -779,11 +779,14 @@ impl Model {
             self.end
         } else {
             let m = self.n - 1;
-            [
-                self.area_lo[0] + genome[j - 1] * self.area_width[0],
-                self.area_lo[1] + genome[m + j - 1] * self.area_width[1],
-            ]
+            self.free_waypoint(genome[j - 1], genome[m + j - 1])
         }
+    }
+
+    /// The free waypoint whose x and y genes are `x`, `y`.
+    #[inline(always)]
+    pub(crate) fn free_waypoint(&self, x: f64, y: f64) -> [f64; 2] {
+        [self.area_lo[0] + x * self.area_width[0], self.area_lo[1] + y * self.area_width[1]]
     }
 
     fn finish(&self, acc: &Acc) -> (Fitness, Slacks) {

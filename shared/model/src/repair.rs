@@ -150,10 +150,16 @@ impl Model {
         let m = n - 1;
         let (lo, w) = (self.area_lo(), self.area_width());
         // Most genomes need no change: one pass over every waypoint, without the walk's
-        // dependence of each waypoint on the one before, finds out.
-        let mut fit = true;
-        for j in 1..n {
-            fit &= limits.fits(self.genome_waypoint(genome, j - 1), self.genome_waypoint(genome, j), n - j);
+        // dependence of each waypoint on the one before, finds out. Free waypoint g + 1
+        // has genes x[g], y[g] and is n − 1 − g steps before the end.
+        if m == 0 {
+            return;
+        }
+        let (x, y) = (&genome[..m], &genome[m..2 * m]);
+        let mut fit = limits.fits(self.start(), self.free_waypoint(x[0], y[0]), m);
+        for g in 1..m {
+            let (prev, p) = (self.free_waypoint(x[g - 1], y[g - 1]), self.free_waypoint(x[g], y[g]));
+            fit &= limits.fits(prev, p, m - g);
         }
         if fit {
             return;
