@@ -43,9 +43,10 @@ fn fitness(c: &mut Criterion) {
             bench.iter_batched_ref(|| g.clone(), |g| model.repair_genome(black_box(g)), BatchSize::SmallInput)
         });
         // The exact split of the genome's trajectory (coefficients and simplex), written
-        // into a copy of its δ genes.
+        // into a copy of its δ genes, and the split genome's fitness: what an island does
+        // per evaluation with the exact split.
         group.bench_with_input(BenchmarkId::new("split N", n), &genome, |bench, g| {
-            bench.iter_batched_ref(|| g.clone(), |g| model.split_genome(black_box(g)), BatchSize::SmallInput)
+            bench.iter_batched_ref(|| g.clone(), |g| model.split_genome_fitness(black_box(g)), BatchSize::SmallInput)
         });
     }
     group.finish();
