@@ -274,19 +274,17 @@ const LANES: usize = 32;
 const VECTOR: usize = 8;
 
 /// A batch's values between the kernel's stages (structure of arrays, on the stack).
+/// A stage overwrites the values it was the last to read: `su` and `du` hold ln d² and
+/// then the path gains, `u` and `d` the SNRs and then the bits per slot.
 #[derive(Debug, Clone, Copy)]
 struct Batch {
     step: [f64; LANES],
-    ln_su: [f64; LANES],
-    ln_du: [f64; LANES],
-    gain_su: [f64; LANES],
-    gain_du: [f64; LANES],
-    snr_u: [f64; LANES],
-    snr_d: [f64; LANES],
+    su: [f64; LANES],
+    du: [f64; LANES],
+    u: [f64; LANES],
+    d: [f64; LANES],
     /// Non-zero where the branch-free forms do not apply (see [`Model::extremes_with`]).
     exact: [f64; LANES],
-    bits_u: [f64; LANES],
-    bits_d: [f64; LANES],
     e_fly: [f64; LANES],
     harvest: [f64; LANES],
 }
@@ -294,20 +292,7 @@ struct Batch {
 impl Default for Batch {
     fn default() -> Self {
         let zero = [0.0; LANES];
-        Batch {
-            step: zero,
-            ln_su: zero,
-            ln_du: zero,
-            gain_su: zero,
-            gain_du: zero,
-            snr_u: zero,
-            snr_d: zero,
-            exact: zero,
-            bits_u: zero,
-            bits_d: zero,
-            e_fly: zero,
-            harvest: zero,
-        }
+        Batch { step: zero, su: zero, du: zero, u: zero, d: zero, exact: zero, e_fly: zero, harvest: zero }
     }
 }
 
@@ -702,56 +687,51 @@ impl Model {
     {
         let mut sink = sink;
         let mut first = 0;
+        // One buffer for every batch: each stage writes the lanes the next reads.
+        let mut at = [[0.0; 2]; LANES + 1];
+        let mut b = Batch::default();
         while first < self.n {
             let len = LANES.min(self.n - first);
             // Whole vectors of eight; lanes past the end hover at the last waypoint (and
             // are not reported).
             let vectors = len.div_ceil(VECTOR);
-            let mut at = [[0.0; 2]; LANES + 1];
             for (k, a) in at[..=vectors * VECTOR].iter_mut().enumerate() {
                 *a = waypoint(first + k.min(len));
             }
-            let mut b = Batch::default();
             // The five stages of `extremes_with`, each over the whole batch, a vector of
             // eight lanes at a time (a fixed trip count: no scalar remainder).
             for v in 0..vectors {
                 for k in v * VECTOR..(v + 1) * VECTOR {
-                    (b.step[k], b.ln_su[k], b.ln_du[k]) = self.stage_geometry::<A>(at[k], at[k + 1]);
+                    (b.step[k], b.su[k], b.du[k]) = self.stage_geometry::<A>(at[k], at[k + 1]);
                 }
             }
             for v in 0..vectors {
                 for k in v * VECTOR..(v + 1) * VECTOR {
-                    (b.gain_su[k], b.gain_du[k]) = self.stage_gains::<A>(b.ln_su[k], b.ln_du[k]);
+                    (b.su[k], b.du[k]) = self.stage_gains::<A>(b.su[k], b.du[k]);
                 }
             }
             for v in 0..vectors {
                 for k in v * VECTOR..(v + 1) * VECTOR {
                     let (u, d, outside) =
-                        self.stage_snrs::<A>(b.step[k], b.gain_su[k], b.gain_du[k], bessel::j0_series_with::<A>);
-                    (b.snr_u[k], b.snr_d[k], b.exact[k]) = (u, d, if outside { 1.0 } else { 0.0 });
+                        self.stage_snrs::<A>(b.step[k], b.su[k], b.du[k], bessel::j0_series_with::<A>);
+                    (b.u[k], b.d[k], b.exact[k]) = (u, d, if outside { 1.0 } else { 0.0 });
                 }
             }
             for v in 0..vectors {
                 for k in v * VECTOR..(v + 1) * VECTOR {
-                    (b.bits_u[k], b.bits_d[k]) = self.bits_pair_fast::<A>(b.snr_u[k], b.snr_d[k]);
+                    (b.u[k], b.d[k]) = self.bits_pair_fast::<A>(b.u[k], b.d[k]);
                 }
             }
             for v in 0..vectors {
                 for k in v * VECTOR..(v + 1) * VECTOR {
-                    (b.e_fly[k], b.harvest[k]) = self.stage_energy(b.step[k], b.gain_su[k]);
+                    (b.e_fly[k], b.harvest[k]) = self.stage_energy(b.step[k], b.su[k]);
                 }
             }
             for k in 0..len {
                 let x = if b.exact[k] != 0.0 {
                     self.extremes_exact::<A>(at[k], at[k + 1])
                 } else {
-                    Extremes {
-                        step: b.step[k],
-                        bits_u: b.bits_u[k],
-                        bits_d: b.bits_d[k],
-                        e_fly: b.e_fly[k],
-                        harvest: b.harvest[k],
-                    }
+                    Extremes { step: b.step[k], bits_u: b.u[k], bits_d: b.d[k], e_fly: b.e_fly[k], harvest: b.harvest[k] }
                 };
                 sink.slot(first + k, &x);
             }
