@@ -5,8 +5,9 @@
 //! They replace calls into the platform's libm, which dominated the cost of one
 //! evaluation (six calls per slot). The reductions are the textbook ones (Muller,
 //! "Elementary Functions", ch. 11): ln x = e ln 2 + 2 atanh((m − 1)/(m + 1)) with
-//! m ∈ [√½, √2), and e^y = 2^k e^r with |r| ≤ ln 2 / 2; the polynomials are the series
-//! truncated where the next term is below 2^−56 relative.
+//! m ∈ [√½, √2), and e^y = 2^k e^r with |r| ≤ ln 2 / 2; the polynomials are
+//! near-minimax (Chebyshev interpolants) of the lowest degree whose error is below
+//! 2^−56 relative.
 
 const LN2_HI: f64 = 6.931_471_803_691_238e-1;
 const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
@@ -15,6 +16,33 @@ const INV_LN2: f64 = std::f64::consts::LOG2_E;
 const TWO52: f64 = 4_503_599_627_370_496.0;
 /// 1.5 · 2^52: adding it rounds to the nearest integer (round-to-nearest mode).
 const ROUNDER: f64 = 6_755_399_441_055_744.0;
+
+/// The polynomials' coefficients, highest degree first: Chebyshev interpolants computed
+/// at 60 digits (mpmath's `chebyfit`) and rounded to f64. `LN_P` approximates
+/// P(z) = (atanh(√z)/√z − 1)/z on [0, 0.0298], `EXP_P` e^r on |r| ≤ 1.001 · ln 2 / 2.
+const LN_P: [f64; 7] = [
+    0.073_165_941_507_823_32,
+    0.076_651_795_256_375_64,
+    0.090_914_651_848_102_9,
+    0.111_111_052_826_048_41,
+    0.142_857_143_147_431_75,
+    0.199_999_999_999_458_58,
+    0.333_333_333_333_333_5,
+];
+const EXP_P: [f64; 12] = [
+    2.511_015_364_692_893e-8,
+    2.763_279_054_211_718e-7,
+    2.755_724_060_466_389_6e-6,
+    2.480_148_507_410_511_5e-5,
+    1.984_126_989_034_066_6e-4,
+    1.388_888_895_269_651_6e-3,
+    8.333_333_333_319_49e-3,
+    4.166_666_666_648_666e-2,
+    0.166_666_666_666_666_8,
+    0.500_000_000_000_001_9,
+    1.0,
+    1.0,
+];
 
 /// How a kernel computes `a * b + c`: as one fused operation (one rounding; the SIMD
 /// builds, whose CPUs have FMA) or as a multiply and an add (the portable build, where
@@ -93,10 +121,12 @@ fn reduce(x: f64) -> (f64, f64) {
 #[inline(always)]
 fn ln_finish<A: MulAdd>(e: f64, s: f64) -> f64 {
     let z = s * s;
-    // 2 atanh(s) = 2s (1 + z/3 + z²/5 + …), |s| ≤ 0.1716, z ≤ 0.0295; the terms after
-    // z⁸/17 add less than z⁹/19 / (1 − z) < 9e-16 relative.
-    let mut p = 1.0 / 17.0;
-    for c in [1.0 / 15.0, 1.0 / 13.0, 1.0 / 11.0, 1.0 / 9.0, 1.0 / 7.0, 1.0 / 5.0, 1.0 / 3.0] {
+    // 2 atanh(s) = 2s (1 + z P(z)) with P(z) = 1/3 + z/5 + z²/7 + …, |s| ≤ 0.1716,
+    // z ≤ 0.0295. P is replaced by its degree-6 Chebyshev interpolant on [0, 0.0298]
+    // (near-minimax; one degree below the truncated series of equal accuracy): its
+    // error is below 1.7e-16 absolute, 5e-18 relative on the logarithm.
+    let mut p = LN_P[0];
+    for &c in &LN_P[1..] {
         p = A::mul_add(p, z, c);
     }
     let tail = 2.0 * s * z * p;
@@ -119,22 +149,11 @@ pub fn exp_with<A: MulAdd>(y: f64) -> f64 {
     let k = t - ROUNDER;
     // k·ln2_hi is exact (|k| ≤ 1010).
     let r = A::mul_add(-k, LN2_LO, y - k * LN2_HI);
-    // e^r, |r| ≤ 0.347: Taylor to degree 12 (the rest is below r¹³/13! < 1.7e-16).
-    let mut p = 1.0 / 479_001_600.0;
-    for c in [
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ] {
+    // e^r, |r| ≤ 0.347, by its degree-11 Chebyshev interpolant on |r| ≤ 1.001 · ln 2 / 2
+    // (near-minimax; the Taylor polynomial of equal accuracy has degree 12): relative
+    // error below 1.4e-17 with the coefficients as rounded.
+    let mut p = EXP_P[0];
+    for &c in &EXP_P[1..] {
         p = A::mul_add(p, r, c);
     }
     // 2^k from t's low mantissa bits (2^51 + k, and 2^51 ≡ 0 mod 2^12): no float-to-int
