@@ -252,6 +252,69 @@ impl<F: FnMut(usize, &Extremes)> Sink for F {
     }
 }
 
+/// Where the kernel reads a trajectory's waypoints `0..=N` (a closure
+/// `Fn(usize) -> [f64; 2]` is one).
+pub(crate) trait Waypoints {
+    /// Waypoint `j`.
+    fn waypoint(&self, j: usize) -> [f64; 2];
+
+    /// A batch's waypoints: `out[k]` = waypoint `first + min(k, len)` for every `k` of
+    /// `out` (the lanes past the batch hover at its last waypoint).
+    #[inline(always)]
+    fn fill(&self, first: usize, len: usize, out: &mut [[f64; 2]]) {
+        for (k, a) in out.iter_mut().enumerate() {
+            *a = self.waypoint(first + k.min(len));
+        }
+    }
+}
+
+impl<F: Fn(usize) -> [f64; 2]> Waypoints for F {
+    #[inline(always)]
+    fn waypoint(&self, j: usize) -> [f64; 2] {
+        self(j)
+    }
+}
+
+/// A genome's waypoints (see [`crate::genome`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct GenomePath<'a> {
+    pub(crate) model: &'a Model,
+    pub(crate) genome: &'a [f64],
+}
+
+impl Waypoints for GenomePath<'_> {
+    #[inline(always)]
+    fn waypoint(&self, j: usize) -> [f64; 2] {
+        self.model.genome_waypoint(self.genome, j)
+    }
+
+    /// The endpoints set apart, the free waypoints decoded in one loop without branches.
+    #[inline(always)]
+    fn fill(&self, first: usize, len: usize, out: &mut [[f64; 2]]) {
+        let model = self.model;
+        let m = model.n - 1;
+        let (xs, ys) = (&self.genome[..m], &self.genome[m..2 * m]);
+        if first == 0 {
+            out[0] = model.start;
+        }
+        // The free waypoints j ∈ [lo, hi] of the batch, at out[j − first].
+        let (lo, hi) = (first.max(1), (first + len).min(m));
+        if lo <= hi {
+            let genes = xs[lo - 1..hi].iter().zip(&ys[lo - 1..hi]);
+            for (a, (&x, &y)) in out[lo - first..=hi - first].iter_mut().zip(genes) {
+                *a = model.free_waypoint(x, y);
+            }
+        }
+        if first + len == model.n {
+            out[len] = model.end;
+        }
+        let last = out[len];
+        for a in &mut out[len + 1..] {
+            *a = last;
+        }
+    }
+}
+
 /// The fitness's sink: each slot's shares at its δ, added up.
 struct Sum<'a, D> {
     model: &'a Model,
@@ -636,14 +699,14 @@ impl Model {
         Ok(self)
     }
 
-    /// The kernel: the [`Extremes`] of each slot `i` of `0..N` along `waypoint(0..=N)`,
+    /// The kernel: the [`Extremes`] of each slot `i` of `0..N` along the waypoints `0..=N`,
     /// given to `sink` in slot order, on this model's [`Simd`] build. The sink is moved in
     /// and handed back, so that what it holds (a fitness's running sums) lives in the
     /// kernel's registers, not behind a reference.
     #[inline]
     pub(crate) fn extremes<W, S>(&self, waypoint: W, sink: S) -> S
     where
-        W: Fn(usize) -> [f64; 2],
+        W: Waypoints,
         S: Sink,
     {
         match self.simd {
@@ -663,7 +726,7 @@ impl Model {
     #[target_feature(enable = "avx512f,fma")]
     fn extremes_avx512<W, S>(&self, waypoint: &W, sink: S) -> S
     where
-        W: Fn(usize) -> [f64; 2],
+        W: Waypoints,
         S: Sink,
     {
         self.extremes_batched::<Fused, W, S>(waypoint, sink)
@@ -673,7 +736,7 @@ impl Model {
     #[target_feature(enable = "avx2,fma")]
     fn extremes_avx2<W, S>(&self, waypoint: &W, sink: S) -> S
     where
-        W: Fn(usize) -> [f64; 2],
+        W: Waypoints,
         S: Sink,
     {
         self.extremes_batched::<Fused, W, S>(waypoint, sink)
@@ -682,7 +745,7 @@ impl Model {
     #[inline(always)]
     fn extremes_batched<A: MulAdd, W, S>(&self, waypoint: &W, sink: S) -> S
     where
-        W: Fn(usize) -> [f64; 2],
+        W: Waypoints,
         S: Sink,
     {
         let mut sink = sink;
@@ -695,9 +758,7 @@ impl Model {
             // Whole vectors of eight; lanes past the end hover at the last waypoint (and
             // are not reported).
             let vectors = len.div_ceil(VECTOR);
-            for (k, a) in at[..=vectors * VECTOR].iter_mut().enumerate() {
-                *a = waypoint(first + k.min(len));
-            }
+            waypoint.fill(first, len, &mut at[..=vectors * VECTOR]);
             // The five stages of `extremes_with`, each over the whole batch, a vector of
             // eight lanes at a time (a fixed trip count: no scalar remainder).
             for v in 0..vectors {
@@ -841,11 +902,11 @@ impl Model {
             return Model::degenerate();
         }
         let deltas = &genome[2 * (self.n - 1)..];
-        self.fitness_along(|j| self.genome_waypoint(genome, j), |i| deltas[i])
+        self.fitness_along(GenomePath { model: self, genome }, |i| deltas[i])
     }
 
     #[inline(always)]
-    fn fitness_along(&self, waypoint: impl Fn(usize) -> [f64; 2], delta: impl Fn(usize) -> f64) -> Fitness {
+    fn fitness_along(&self, waypoint: impl Waypoints, delta: impl Fn(usize) -> f64) -> Fitness {
         let sum = self.extremes(waypoint, Sum { model: self, delta, acc: Acc::new() });
         self.finish(&sum.acc).0
     }
@@ -1015,6 +1076,35 @@ mod tests {
             assert_eq!(sum(&r.slots.bits_u), r.totals.bits_u, "{simd}");
             assert_eq!(sum(&r.slots.e_harvest_j), r.totals.e_harvest_j, "{simd}");
             assert_eq!(sum(&r.slots.e_fly_j), r.totals.e_fly_j, "{simd}");
+        }
+    }
+
+    /// A genome's batch of waypoints is its waypoints one at a time, at every batch
+    /// position and padding, for slot counts below, at and around the batch length.
+    #[test]
+    fn a_genomes_batch_fill_is_its_waypoints_one_by_one() {
+        struct OneByOne<'a>(GenomePath<'a>);
+        impl Waypoints for OneByOne<'_> {
+            fn waypoint(&self, j: usize) -> [f64; 2] {
+                self.0.waypoint(j)
+            }
+        }
+        for n in [1, 2, 3, 31, 32, 33, 40, 65] {
+            let m = Model::seed_with(&[&format!("time.flight_s={}", n as f64 * 0.5)]).unwrap();
+            assert_eq!(m.slots(), n);
+            let genome: Vec<f64> = (0..m.genome_len()).map(|g| (g as f64 * 0.618).fract()).collect();
+            let path = GenomePath { model: &m, genome: &genome };
+            let mut first = 0;
+            while first < n {
+                let len = LANES.min(n - first);
+                for pad in 0..VECTOR {
+                    let (mut fast, mut plain) = (vec![[f64::NAN; 2]; len + 1 + pad], vec![[f64::NAN; 2]; len + 1 + pad]);
+                    path.fill(first, len, &mut fast);
+                    OneByOne(path).fill(first, len, &mut plain);
+                    assert_eq!(fast, plain, "N = {n}, batch from {first}, {pad} padding");
+                }
+                first += len;
+            }
         }
     }
 

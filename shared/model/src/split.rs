@@ -30,7 +30,7 @@
 //! The rows are scaled by the model's slack scales (ξ for the bits, Σ E_con at δ = 1 for
 //! the energy), so the tolerances below are relative ones.
 
-use crate::model::{Extremes, FEASIBILITY_TOLERANCE, Fitness, Model};
+use crate::model::{Extremes, FEASIBILITY_TOLERANCE, Fitness, GenomePath, Model, Waypoints};
 use crate::scenario::EnergyForm;
 
 /// A reduced cost counts as improving above this (scaled units).
@@ -290,7 +290,7 @@ impl Model {
     fn split_genome_with<T>(&self, genome: &mut [f64], then: impl FnOnce(SplitStatus, &SplitTerms, &[f64]) -> T) -> T {
         assert_eq!(genome.len(), self.genome_len(), "a genome of 3N − 2 genes");
         SCRATCH.with_borrow_mut(|(terms, work)| {
-            self.split_terms_into(|j| self.genome_waypoint(genome, j), terms);
+            self.split_terms_into(GenomePath { model: self, genome }, terms);
             let m = self.slots() - 1;
             let status = terms.solve_in(&mut genome[2 * m..], work);
             // A genome's genes stay in [0, 1] exactly.
@@ -327,14 +327,14 @@ thread_local! {
 
 impl Model {
     /// The coefficients along the waypoints `waypoint(0..=N)`.
-    fn split_terms_with(&self, waypoint: impl Fn(usize) -> [f64; 2]) -> SplitTerms {
+    fn split_terms_with(&self, waypoint: impl Waypoints) -> SplitTerms {
         let mut t = SplitTerms::empty();
         self.split_terms_into(waypoint, &mut t);
         t
     }
 
     /// [`Model::split_terms_with`] into `t`'s buffers.
-    fn split_terms_into(&self, waypoint: impl Fn(usize) -> [f64; 2], t: &mut SplitTerms) {
+    fn split_terms_into(&self, waypoint: impl Waypoints, t: &mut SplitTerms) {
         let n = self.slots();
         for v in [&mut t.step, &mut t.bits_d, &mut t.bits_u, &mut t.harvest, &mut t.fly] {
             v.clear();
