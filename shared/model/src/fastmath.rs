@@ -6,8 +6,8 @@
 //! evaluation (six calls per slot). The reductions are the textbook ones (Muller,
 //! "Elementary Functions", ch. 11): ln x = e ln 2 + 2 atanh((m − 1)/(m + 1)) with
 //! m ∈ [√½, √2), and e^y = 2^k e^r with |r| ≤ ln 2 / 2; the polynomials are
-//! near-minimax (Chebyshev interpolants) of the lowest degree whose error is below
-//! 2^−56 relative.
+//! near-minimax (Chebyshev interpolants) of the lowest degree that keeps the error
+//! near 1e-17 relative (one degree lower leaves 1e-15).
 
 const LN2_HI: f64 = 6.931_471_803_691_238e-1;
 const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
