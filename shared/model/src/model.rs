@@ -792,7 +792,13 @@ impl Model {
                 let x = if b.exact[k] != 0.0 {
                     self.extremes_exact::<A>(at[k], at[k + 1])
                 } else {
-                    Extremes { step: b.step[k], bits_u: b.u[k], bits_d: b.d[k], e_fly: b.e_fly[k], harvest: b.harvest[k] }
+                    Extremes {
+                        step: b.step[k],
+                        bits_u: b.u[k],
+                        bits_d: b.d[k],
+                        e_fly: b.e_fly[k],
+                        harvest: b.harvest[k],
+                    }
                 };
                 sink.slot(first + k, &x);
             }
@@ -1098,7 +1104,8 @@ mod tests {
             while first < n {
                 let len = LANES.min(n - first);
                 for pad in 0..VECTOR {
-                    let (mut fast, mut plain) = (vec![[f64::NAN; 2]; len + 1 + pad], vec![[f64::NAN; 2]; len + 1 + pad]);
+                    let (mut fast, mut plain) =
+                        (vec![[f64::NAN; 2]; len + 1 + pad], vec![[f64::NAN; 2]; len + 1 + pad]);
                     path.fill(first, len, &mut fast);
                     OneByOne(path).fill(first, len, &mut plain);
                     assert_eq!(fast, plain, "N = {n}, batch from {first}, {pad} padding");
