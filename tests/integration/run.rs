@@ -1181,6 +1181,36 @@ fn a_run_folder_that_was_killed_or_changed_is_recognised_as_incomplete() {
     assert_clean(&id);
 }
 
+/// A disk too small for a worker's first checkpoint: the worker ends on its error, and
+/// the coordinator says that error, not only that the island never joined.
+#[test]
+fn a_worker_that_ends_on_an_error_has_it_told_by_the_coordinator() {
+    let sb = Sandbox::new();
+    let disk = sb.path().join("disk");
+    std::fs::create_dir(&disk).unwrap();
+    if !can_mount_tmpfs(&disk) {
+        eprintln!("skipped: no tmpfs can be mounted in a private mount namespace here (needs root and unshare -m)");
+        return;
+    }
+    let id = run_id("tiny");
+    // 32 KiB hold the plan and the island's first files, not its checkpoint (about
+    // 190 KiB at population 100).
+    let script = r#"mount -t tmpfs -o size=32k tmpfs "$1" || exit 99
+exec "$2" run --run-id "$3" --out "$1/out" --islands ga:1 --max-generations 100 --stagnation 0 --seed 1 --no-polish --quiet"#;
+    let mut cmd = Command::new("unshare");
+    cmd.args(["-m", "--propagation", "private", "sh", "-c", script, "sh"])
+        .arg(&disk)
+        .arg(skyisles_tests::bin("skyisles"))
+        .arg(&id);
+    Spawned::start(&mut cmd, sb.path(), "tiny").wait(RUN_TIMEOUT).expect_code(1).stderr_has(&[
+        "island 0 lost: its worker died: cannot write",
+        "checkpoint.bin: No space left on device",
+        "never joined",
+        "; island 0: cannot write",
+    ]);
+    assert_clean(&id);
+}
+
 /// Whether a tmpfs can be mounted in a private mount namespace here (root, util-linux's
 /// unshare, and a kernel and container that allow it).
 fn can_mount_tmpfs(dir: &Path) -> bool {

@@ -55,7 +55,7 @@
 //! asynchronously and stays out of the barrier. A run whose every island was lost
 //! ends with exit code 1 (its results still hold the best any island reported).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
@@ -598,7 +598,8 @@ impl Coordinator<'_> {
                     }
                 }
                 Status::Starting | Status::Running => {
-                    tracing::warn!(island = id, pid = ?slot.pid, %status, "island {id} lost: its worker died");
+                    let why = last_error(&self.plan.log_path(id as u32)).map_or(String::new(), |e| format!(": {e}"));
+                    tracing::warn!(island = id, pid = ?slot.pid, %status, "island {id} lost: its worker died{why}");
                     self.island_died(id as u32, control)?;
                 }
             }
@@ -977,8 +978,15 @@ impl Coordinator<'_> {
                 } else {
                     format!("see the worker logs in {}", self.plan.dir.display())
                 };
+                // What the workers said last, when they ended on an error.
+                let said: String = self
+                    .slots
+                    .iter()
+                    .filter(|s| !s.joined)
+                    .filter_map(|s| last_error(&self.plan.log_path(s.id)).map(|e| format!("; island {}: {e}", s.id)))
+                    .collect();
                 anyhow::bail!(
-                    "no island reported a solution: island{} {} never joined (waited {waited:.1} s; {how})",
+                    "no island reported a solution: island{} {} never joined (waited {waited:.1} s; {how}){said}",
                     if never.len() == 1 { "" } else { "s" },
                     never.join(", ")
                 );
@@ -1036,5 +1044,42 @@ impl Coordinator<'_> {
         );
         let all_lost = matches!(ending, Ending::AllLost);
         Ok(Summary { result, out: config.out.clone(), lost, all_lost, failure })
+    }
+}
+
+/// The last `error: …` line of a worker's log (what a worker that ends on an error
+/// prints last), from the log's last 4 KiB (a log can be long).
+fn last_error(log: &Path) -> Option<String> {
+    use std::io::{Read, Seek, SeekFrom};
+    const TAIL: u64 = 4096;
+    let mut file = std::fs::File::open(log).ok()?;
+    let len = file.metadata().ok()?.len();
+    file.seek(SeekFrom::Start(len.saturating_sub(TAIL))).ok()?;
+    let mut tail = Vec::new();
+    file.take(TAIL).read_to_end(&mut tail).ok()?;
+    let text = String::from_utf8_lossy(&tail);
+    text.lines().rev().find_map(|l| l.strip_prefix("error: ")).map(|e| e.trim().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::last_error;
+
+    #[test]
+    fn a_workers_last_error_is_read_from_the_end_of_a_long_log() {
+        let dir = std::env::temp_dir().join(format!("skyisles-last-error-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("worker.log");
+        let mut text = b"error: an early one\n".to_vec();
+        for i in 0..20_000 {
+            text.extend_from_slice(format!("INFO generation {i}\n").as_bytes());
+        }
+        text.extend_from_slice(b"\xff\xfe not UTF-8\nerror: cannot write x: No space left on device\n");
+        std::fs::write(&log, &text).unwrap();
+        assert_eq!(last_error(&log).as_deref(), Some("cannot write x: No space left on device"));
+        std::fs::write(&log, b"INFO all well\n").unwrap();
+        assert_eq!(last_error(&log), None);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(last_error(&log), None);
     }
 }
