@@ -167,38 +167,141 @@ pub struct Report {
     pub slots: SlotTable,
 }
 
-/// Running sums over the slots.
+/// Running sums over the slots, in four lanes: slot i goes to lane i mod 4, in slot
+/// order, and a total is (lane 0 + lane 1) + (lane 2 + lane 3) — [`sum4`]'s order, so
+/// that a batch adds a vector of four slots at a time. The causal energy form's running
+/// balance is one chain in slot order.
 #[derive(Debug, Clone, Copy)]
 struct Acc {
-    totals: Totals,
-    min_step_slack: f64,
+    bits_u: [f64; SUM_LANES],
+    bits_d: [f64; SUM_LANES],
+    e_harvest: [f64; SUM_LANES],
+    e_consumed: [f64; SUM_LANES],
+    e_fly: [f64; SUM_LANES],
+    min_step_slack: [f64; SUM_LANES],
     energy_balance: f64,
     min_energy_prefix: f64,
 }
 
+/// The lanes of [`Acc`] and [`sum4`].
+const SUM_LANES: usize = 4;
+
 impl Acc {
     fn new() -> Self {
+        let zero = [0.0; SUM_LANES];
         Acc {
-            totals: Totals::default(),
-            min_step_slack: f64::INFINITY,
+            bits_u: zero,
+            bits_d: zero,
+            e_harvest: zero,
+            e_consumed: zero,
+            e_fly: zero,
+            min_step_slack: [f64::INFINITY; SUM_LANES],
             energy_balance: 0.0,
             min_energy_prefix: f64::INFINITY,
         }
     }
 
-    /// Adds the next slot, in slot order.
+    /// Adds slots (a batch, see [`Sink::batch`], or a multiple of four slots after the
+    /// last added) at their ratios `delta`, one each: lane k's shares into sum lane
+    /// k mod 4, four lanes a vector.
     #[inline(always)]
-    fn add(&mut self, s: &Shares, step_max: f64) {
-        let e_consumed = s.e_consumed();
-        self.totals.bits_u += s.bits_u;
-        self.totals.bits_d += s.bits_d;
-        self.totals.e_harvest_j += s.e_harvest;
-        self.totals.e_consumed_j += e_consumed;
-        self.totals.e_fly_j += s.e_fly;
-        self.min_step_slack = self.min_step_slack.min(step_max - s.step);
-        self.energy_balance += s.e_harvest - e_consumed;
-        self.min_energy_prefix = self.min_energy_prefix.min(self.energy_balance);
+    fn add_batch(&mut self, m: &Model, c: &Columns<'_>, delta: &[f64]) {
+        let len = delta.len();
+        let whole = len / SUM_LANES * SUM_LANES;
+        // One bounds check a column and group, not one a lane.
+        let four = |column: &[f64], k: usize| -> [f64; SUM_LANES] {
+            column[k..k + SUM_LANES].try_into().expect("a group of four lanes")
+        };
+        for k in (0..whole).step_by(SUM_LANES) {
+            let (step, bits_u, bits_d) = (four(c.step, k), four(c.bits_u, k), four(c.bits_d, k));
+            let (e_fly, harvest) = (four(c.e_fly, k), four(c.harvest, k));
+            let x = std::array::from_fn(|r| Extremes {
+                step: step[r],
+                bits_u: bits_u[r],
+                bits_d: bits_d[r],
+                e_fly: e_fly[r],
+                harvest: harvest[r],
+            });
+            self.add_group(m, &x, four(delta, k), [true; SUM_LANES]);
+        }
+        if whole < len {
+            // The last lanes, the rest of the vector adding nothing.
+            let real: [bool; SUM_LANES] = std::array::from_fn(|r| whole + r < len);
+            let x = std::array::from_fn(|r| if real[r] { c.extremes(whole + r) } else { Extremes::default() });
+            let d = std::array::from_fn(|r| if real[r] { delta[whole + r] } else { 0.0 });
+            self.add_group(m, &x, d, real);
+        }
+        if m.energy == EnergyForm::Causal {
+            for (k, &d) in delta.iter().enumerate() {
+                let s = m.shares(&c.extremes(k), d);
+                self.energy_balance += s.e_harvest - s.e_consumed();
+                self.min_energy_prefix = self.min_energy_prefix.min(self.energy_balance);
+            }
+        }
     }
+
+    /// Four lanes at `delta`; a lane not `real` adds exactly nothing (its values are
+    /// selected away, not multiplied by zero).
+    #[inline(always)]
+    fn add_group(&mut self, m: &Model, x: &[Extremes; SUM_LANES], delta: [f64; SUM_LANES], real: [bool; SUM_LANES]) {
+        let s: [Shares; SUM_LANES] = std::array::from_fn(|r| m.shares(&x[r], delta[r]));
+        let add = |lanes: &mut [f64; SUM_LANES], term: &dyn Fn(&Shares) -> f64| {
+            for r in 0..SUM_LANES {
+                lanes[r] += if real[r] { term(&s[r]) } else { 0.0 };
+            }
+        };
+        add(&mut self.bits_u, &|s| s.bits_u);
+        add(&mut self.bits_d, &|s| s.bits_d);
+        add(&mut self.e_harvest, &|s| s.e_harvest);
+        add(&mut self.e_consumed, &|s| s.e_consumed());
+        add(&mut self.e_fly, &|s| s.e_fly);
+        for r in 0..SUM_LANES {
+            // Never NaN (the steps of finite genes are finite): a select is the minimum.
+            let slack = if real[r] { m.step_max - s[r].step } else { f64::INFINITY };
+            let lane = &mut self.min_step_slack[r];
+            *lane = if slack < *lane { slack } else { *lane };
+        }
+    }
+
+    /// The totals: each one's lanes added in [`sum4`]'s order.
+    fn totals(&self) -> Totals {
+        let total = |l: &[f64; SUM_LANES]| (l[0] + l[1]) + (l[2] + l[3]);
+        Totals {
+            bits_u: total(&self.bits_u),
+            bits_d: total(&self.bits_d),
+            e_harvest_j: total(&self.e_harvest),
+            e_consumed_j: total(&self.e_consumed),
+            e_fly_j: total(&self.e_fly),
+        }
+    }
+
+    /// The smallest speed slack.
+    fn min_step_slack(&self) -> f64 {
+        self.min_step_slack.iter().fold(f64::INFINITY, |m, &s| m.min(s))
+    }
+}
+
+/// Σ x for x in `terms`, added in four interleaved partial sums (lane k takes the items
+/// ≡ k mod 4, in order), then (lane 0 + lane 1) + (lane 2 + lane 3): the order of every
+/// total the model reports. The additions of the lanes do not wait on each other.
+pub fn sum4(terms: &[f64]) -> f64 {
+    sum4_by(terms.len(), |i| terms[i])
+}
+
+/// Σ term(i) for i in 0..n, in [`sum4`]'s order.
+#[inline(always)]
+pub(crate) fn sum4_by(n: usize, term: impl Fn(usize) -> f64) -> f64 {
+    let mut lanes = [0.0; SUM_LANES];
+    let whole = n - n % SUM_LANES;
+    for i in (0..whole).step_by(SUM_LANES) {
+        for (k, lane) in lanes.iter_mut().enumerate() {
+            *lane += term(i + k);
+        }
+    }
+    for (k, lane) in lanes.iter_mut().enumerate().take(n - whole) {
+        *lane += term(whole + k);
+    }
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
 }
 
 /// What a slot yields before its split is known: its step, its bits and flight energy
@@ -238,17 +341,47 @@ impl Shares {
     }
 }
 
-/// Where the kernel puts each slot's [`Extremes`], in slot order (a closure
-/// `FnMut(usize, &Extremes)` is one).
+/// Where the kernel puts each batch of slots' [`Extremes`], in slot order (a closure
+/// `FnMut(usize, &Extremes)`, given one slot at a time, is one).
 pub(crate) trait Sink {
-    /// Slot `i`'s extremes.
-    fn slot(&mut self, i: usize, x: &Extremes);
+    /// Slots from `first` on, slot `first + k` in lane `k` of `b`'s columns.
+    fn batch(&mut self, first: usize, b: &Columns<'_>);
 }
 
 impl<F: FnMut(usize, &Extremes)> Sink for F {
     #[inline(always)]
-    fn slot(&mut self, i: usize, x: &Extremes) {
-        self(i, x)
+    fn batch(&mut self, first: usize, b: &Columns<'_>) {
+        for k in 0..b.len() {
+            self(first + k, &b.extremes(k));
+        }
+    }
+}
+
+/// Slots' [`Extremes`] as columns of one length, lane k in element k.
+pub(crate) struct Columns<'a> {
+    step: &'a [f64],
+    bits_u: &'a [f64],
+    bits_d: &'a [f64],
+    e_fly: &'a [f64],
+    harvest: &'a [f64],
+}
+
+impl Columns<'_> {
+    /// The number of slots.
+    fn len(&self) -> usize {
+        self.step.len()
+    }
+
+    /// Lane `k`.
+    #[inline(always)]
+    fn extremes(&self, k: usize) -> Extremes {
+        Extremes {
+            step: self.step[k],
+            bits_u: self.bits_u[k],
+            bits_d: self.bits_d[k],
+            e_fly: self.e_fly[k],
+            harvest: self.harvest[k],
+        }
     }
 }
 
@@ -315,17 +448,17 @@ impl Waypoints for GenomePath<'_> {
     }
 }
 
-/// The fitness's sink: each slot's shares at its δ, added up.
-struct Sum<'a, D> {
+/// The fitness's sink: each slot's shares at its δ (`delta[i]`), added up.
+struct Sum<'a> {
     model: &'a Model,
-    delta: D,
+    delta: &'a [f64],
     acc: Acc,
 }
 
-impl<D: Fn(usize) -> f64> Sink for Sum<'_, D> {
+impl Sink for Sum<'_> {
     #[inline(always)]
-    fn slot(&mut self, i: usize, x: &Extremes) {
-        self.acc.add(&self.model.shares(x, (self.delta)(i)), self.model.step_max);
+    fn batch(&mut self, first: usize, b: &Columns<'_>) {
+        self.acc.add_batch(self.model, b, &self.delta[first..first + b.len()]);
     }
 }
 
@@ -788,20 +921,22 @@ impl Model {
                     (b.e_fly[k], b.harvest[k]) = self.stage_energy(b.step[k], b.su[k]);
                 }
             }
+            // The slots outside the fast forms' ranges, again with the general forms.
             for k in 0..len {
-                let x = if b.exact[k] != 0.0 {
-                    self.extremes_exact::<A>(at[k], at[k + 1])
-                } else {
-                    Extremes {
-                        step: b.step[k],
-                        bits_u: b.u[k],
-                        bits_d: b.d[k],
-                        e_fly: b.e_fly[k],
-                        harvest: b.harvest[k],
-                    }
-                };
-                sink.slot(first + k, &x);
+                if b.exact[k] != 0.0 {
+                    let x = self.extremes_exact::<A>(at[k], at[k + 1]);
+                    (b.step[k], b.u[k], b.d[k], b.e_fly[k], b.harvest[k]) =
+                        (x.step, x.bits_u, x.bits_d, x.e_fly, x.harvest);
+                }
             }
+            let columns = Columns {
+                step: &b.step[..len],
+                bits_u: &b.u[..len],
+                bits_d: &b.d[..len],
+                e_fly: &b.e_fly[..len],
+                harvest: &b.harvest[..len],
+            };
+            sink.batch(first, &columns);
             first += len;
         }
         sink
@@ -837,7 +972,7 @@ impl Model {
     }
 
     fn finish(&self, acc: &Acc) -> (Fitness, Slacks) {
-        let t = &acc.totals;
+        let t = &acc.totals();
         let slack = Slacks {
             relay: self.relay_base + t.bits_u - t.bits_d,
             demand: t.bits_d - self.demand,
@@ -845,7 +980,7 @@ impl Model {
                 EnergyForm::Total => t.e_harvest_j - t.e_consumed_j,
                 EnergyForm::Causal => acc.min_energy_prefix,
             },
-            speed: acc.min_step_slack,
+            speed: acc.min_step_slack(),
         };
         let scale = Slacks {
             relay: self.demand_scale,
@@ -872,13 +1007,38 @@ impl Model {
         (Fitness { delivered_bits: t.bits_d, slack, violation, feasible }, scale)
     }
 
-    /// The fitness of slots given by their [`Extremes`] and ratios δ, in slot order.
-    pub(crate) fn fitness_of_extremes(&self, slots: impl Iterator<Item = (Extremes, f64)>) -> Fitness {
+    /// The fitness of slots given by the columns of their [`Extremes`] (step, bits_u,
+    /// bits_d, e_fly, harvest) and their ratios δ: the kernel's sums.
+    pub(crate) fn fitness_of_columns(
+        &self,
+        [step, bits_u, bits_d, e_fly, harvest]: [&[f64]; 5],
+        delta: &[f64],
+    ) -> Fitness {
+        let n = delta.len();
+        let columns = Columns {
+            step: &step[..n],
+            bits_u: &bits_u[..n],
+            bits_d: &bits_d[..n],
+            e_fly: &e_fly[..n],
+            harvest: &harvest[..n],
+        };
         let mut acc = Acc::new();
-        for (x, delta) in slots {
-            acc.add(&self.shares(&x, delta), self.step_max);
+        match self.simd {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd` is only ever a build the CPU runs (Model::new, Model::with_simd).
+            #[allow(unsafe_code)]
+            Simd::Avx512 | Simd::Avx2 => unsafe { self.add_avx2(&mut acc, &columns, delta) },
+            _ => acc.add_batch(self, &columns, delta),
         }
         self.finish(&acc).0
+    }
+
+    /// [`Acc::add_batch`] on AVX2 vectors. The sums have no multiply-add to fuse, so every
+    /// build gives the same bits; this one only adds four lanes at a time.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn add_avx2(&self, acc: &mut Acc, columns: &Columns<'_>, delta: &[f64]) {
+        acc.add_batch(self, columns, delta);
     }
 
     /// What a genome with a NaN or infinite gene evaluates to.
@@ -907,49 +1067,57 @@ impl Model {
         if !Model::all_finite(genome) {
             return Model::degenerate();
         }
-        let deltas = &genome[2 * (self.n - 1)..];
-        self.fitness_along(GenomePath { model: self, genome }, |i| deltas[i])
+        self.fitness_along(GenomePath { model: self, genome }, &genome[2 * (self.n - 1)..])
     }
 
     #[inline(always)]
-    fn fitness_along(&self, waypoint: impl Waypoints, delta: impl Fn(usize) -> f64) -> Fitness {
+    fn fitness_along(&self, waypoint: impl Waypoints, delta: &[f64]) -> Fitness {
         let sum = self.extremes(waypoint, Sum { model: self, delta, acc: Acc::new() });
         self.finish(&sum.acc).0
     }
 
     /// The fitness of a solution; it must have passed [`Model::check_solution`].
     pub fn fitness_of(&self, solution: &Solution) -> Fitness {
-        self.fitness_along(|j| solution.waypoints[j], |i| solution.delta[i])
+        self.fitness_along(|j| solution.waypoints[j], &solution.delta)
     }
 
     /// The full report of a solution; it must have passed [`Model::check_solution`].
     /// Its objective, slacks and totals are [`Model::fitness_of`]'s, and its per-slot
     /// bits and energies sum to its totals.
     pub fn evaluate(&self, solution: &Solution) -> Report {
-        let mut acc = Acc::new();
-        let mut t = SlotTable::default();
+        /// The fitness's sums, and each slot's row.
+        struct Rows<'a> {
+            sum: Sum<'a>,
+            waypoints: &'a [[f64; 2]],
+            t: SlotTable,
+        }
+        impl Sink for Rows<'_> {
+            fn batch(&mut self, first: usize, b: &Columns<'_>) {
+                self.sum.batch(first, b);
+                let t = &mut self.t;
+                for k in 0..b.len() {
+                    let (i, delta) = (first + k, self.sum.delta[first + k]);
+                    let s = self.sum.model.slot_from(self.waypoints[i], &b.extremes(k), delta);
+                    t.speed_mps.push(s.speed);
+                    t.d_su_m.push(s.d_su);
+                    t.d_du_m.push(s.d_du);
+                    t.zeta.push(s.zeta);
+                    t.delta.push(delta);
+                    t.rate_u_bps.push(s.rate_u);
+                    t.rate_d_bps.push(s.rate_d);
+                    t.bits_u.push(s.bits_u);
+                    t.bits_d.push(s.bits_d);
+                    t.e_harvest_j.push(s.e_harvest);
+                    t.e_fly_j.push(s.e_fly);
+                    t.e_back_j.push(s.e_back);
+                    t.e_cache_j.push(s.e_cache);
+                }
+            }
+        }
         let w = &solution.waypoints;
-        let _ = self.extremes(
-            |j| w[j],
-            |i, x: &Extremes| {
-                let delta = solution.delta[i];
-                acc.add(&self.shares(x, delta), self.step_max);
-                let s = self.slot_from(w[i], x, delta);
-                t.speed_mps.push(s.speed);
-                t.d_su_m.push(s.d_su);
-                t.d_du_m.push(s.d_du);
-                t.zeta.push(s.zeta);
-                t.delta.push(delta);
-                t.rate_u_bps.push(s.rate_u);
-                t.rate_d_bps.push(s.rate_d);
-                t.bits_u.push(s.bits_u);
-                t.bits_d.push(s.bits_d);
-                t.e_harvest_j.push(s.e_harvest);
-                t.e_fly_j.push(s.e_fly);
-                t.e_back_j.push(s.e_back);
-                t.e_cache_j.push(s.e_cache);
-            },
-        );
+        let sum = Sum { model: self, delta: &solution.delta, acc: Acc::new() };
+        let Rows { sum: Sum { acc, .. }, t, .. } =
+            self.extremes(|j| w[j], Rows { sum, waypoints: w, t: SlotTable::default() });
         let (fitness, slack_scale) = self.finish(&acc);
         Report {
             delivered_bits: fitness.delivered_bits,
@@ -958,7 +1126,7 @@ impl Model {
             violation: fitness.violation,
             slack: fitness.slack,
             slack_scale,
-            totals: acc.totals,
+            totals: acc.totals(),
             slots: t,
         }
     }
@@ -1077,11 +1245,18 @@ mod tests {
                 (r.delivered_bits, r.slack, r.feasible, r.violation),
                 (f.delivered_bits, f.slack, f.feasible, f.violation)
             );
-            let sum = |v: &[f64]| v.iter().fold(0.0, |a, b| a + b);
+            // In the documented order (sum4), written out here.
+            let sum = |v: &[f64]| {
+                let lane = |r: usize| v.iter().skip(r).step_by(4).fold(0.0, |a, b| a + b);
+                (lane(0) + lane(1)) + (lane(2) + lane(3))
+            };
             assert_eq!(sum(&r.slots.bits_d), r.totals.bits_d, "{simd}");
             assert_eq!(sum(&r.slots.bits_u), r.totals.bits_u, "{simd}");
             assert_eq!(sum(&r.slots.e_harvest_j), r.totals.e_harvest_j, "{simd}");
             assert_eq!(sum(&r.slots.e_fly_j), r.totals.e_fly_j, "{simd}");
+            let consumed: Vec<f64> =
+                (0..m.slots()).map(|i| r.slots.e_fly_j[i] + r.slots.e_back_j[i] + r.slots.e_cache_j[i]).collect();
+            assert_eq!(sum(&consumed), r.totals.e_consumed_j, "{simd}");
         }
     }
 

@@ -30,7 +30,7 @@
 //! The rows are scaled by the model's slack scales (ξ for the bits, Σ E_con at δ = 1 for
 //! the energy), so the tolerances below are relative ones.
 
-use crate::model::{Extremes, FEASIBILITY_TOLERANCE, Fitness, GenomePath, Model, Waypoints};
+use crate::model::{Extremes, FEASIBILITY_TOLERANCE, Fitness, GenomePath, Model, Waypoints, sum4, sum4_by};
 use crate::scenario::EnergyForm;
 
 /// A reduced cost counts as improving above this (scaled units).
@@ -219,28 +219,6 @@ impl SplitTerms {
     }
 }
 
-/// Σ x, added in four interleaved partial sums (lane k takes the items ≡ k mod 4), so
-/// the additions do not wait on each other; deterministic, like any fixed order.
-fn sum4(x: &[f64]) -> f64 {
-    sum4_by(x.len(), |i| x[i])
-}
-
-/// Σ term(i) for i in 0..n, in [`sum4`]'s order.
-#[inline(always)]
-fn sum4_by(n: usize, term: impl Fn(usize) -> f64) -> f64 {
-    let mut lanes = [0.0; 4];
-    let whole = n - n % 4;
-    for i in (0..whole).step_by(4) {
-        for (k, lane) in lanes.iter_mut().enumerate() {
-            *lane += term(i + k);
-        }
-    }
-    for (k, lane) in lanes.iter_mut().enumerate().take(n - whole) {
-        *lane += term(whole + k);
-    }
-    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
-}
-
 impl Model {
     /// The split program's coefficients along `waypoints` (N + 1 of them).
     pub fn split_terms(&self, waypoints: &[[f64; 2]]) -> SplitTerms {
@@ -271,17 +249,7 @@ impl Model {
             return (SplitStatus::Unsolved, self.fitness(genome));
         }
         self.split_genome_with(genome, |status, t, delta| {
-            let slots = (0..t.slots()).map(|i| {
-                let x = Extremes {
-                    step: t.step[i],
-                    bits_u: t.bits_u[i],
-                    bits_d: t.bits_d[i],
-                    e_fly: t.fly[i],
-                    harvest: t.harvest[i],
-                };
-                (x, delta[i])
-            });
-            (status, self.fitness_of_extremes(slots))
+            (status, self.fitness_of_columns([&t.step, &t.bits_u, &t.bits_d, &t.fly, &t.harvest], delta))
         })
     }
 
@@ -691,10 +659,17 @@ mod tests {
     }
 
     /// The fused split and fitness equals the split, then the fitness, bit for bit, on
-    /// every build, whether or not the split wrote a δ.
+    /// every build, whether or not the split wrote a δ, with either energy form, and at
+    /// slot counts that are not a multiple of the sums' four lanes.
     #[test]
     fn the_fitness_of_a_split_is_the_fitness_of_the_split_genome() {
-        for sets in [&[][..], &["power.p_wpt_w=\"34 dBW\""][..], &["power.p_wpt_w=\"10 dBW\""][..]] {
+        for sets in [
+            &[][..],
+            &["power.p_wpt_w=\"34 dBW\""][..],
+            &["power.p_wpt_w=\"10 dBW\""][..],
+            &["time.flight_s=6.5"][..],
+            &["time.flight_s=17.5", "link.energy=\"causal\"", "power.p_wpt_w=\"34 dBW\""][..],
+        ] {
             for simd in crate::Simd::available() {
                 let m = model(sets).with_simd(simd).unwrap();
                 for k in 0..20 {
