@@ -42,15 +42,83 @@ impl RngCore for Draws {
     }
 }
 
+/// Four xoshiro256++ generators stepped side by side, each seeded from a [`Draws`]: a
+/// buffer's draws wait on no other draw of their round (one generator's next state waits
+/// on its last, about four cycles a draw). The state is held by word, one lane per
+/// generator, so a round is the same few integer operations on four lanes, which the
+/// compiler puts in vectors. Each lane is the crate's generator (a test holds them equal).
+#[derive(Clone)]
+pub struct Lanes {
+    /// `s[w][k]`: state word `w` of generator `k`.
+    s: [[u64; LANES]; 4],
+}
+
+/// The generators of [`Lanes`].
+const LANES: usize = 4;
+
+impl Lanes {
+    /// Four generators seeded from `draws` (32 bytes each; an all-zero seed, xoshiro's one
+    /// bad state, becomes another).
+    pub fn new(draws: &mut Draws) -> Self {
+        let seeds: [[u64; 4]; LANES] = std::array::from_fn(|_| {
+            let seed = std::array::from_fn(|_| draws.next_u64());
+            if seed == [0; 4] { [1, 0, 0, 0] } else { seed }
+        });
+        Lanes { s: std::array::from_fn(|w| std::array::from_fn(|k| seeds[k][w])) }
+    }
+
+    /// Fills `out` with draws, lane by lane in turn: `out[4r + k]` is generator k's r-th.
+    pub fn fill(&mut self, out: &mut [u64]) {
+        let mut s = self.s;
+        let mut groups = out.chunks_exact_mut(LANES);
+        for group in &mut groups {
+            group.copy_from_slice(&round(&mut s));
+        }
+        let rest = groups.into_remainder();
+        if !rest.is_empty() {
+            let last = round(&mut s);
+            rest.copy_from_slice(&last[..rest.len()]);
+        }
+        self.s = s;
+    }
+}
+
+/// One xoshiro256++ step of every lane (Blackman and Vigna's reference algorithm).
+#[inline(always)]
+// Lane k reads and writes element k of every state word: the index is the lane.
+#[allow(clippy::needless_range_loop)]
+fn round(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
+    let mut out = [0u64; LANES];
+    for k in 0..LANES {
+        out[k] = s[0][k].wrapping_add(s[3][k]).rotate_left(23).wrapping_add(s[0][k]);
+        let t = s[1][k] << 17;
+        s[2][k] ^= s[0][k];
+        s[3][k] ^= s[1][k];
+        s[1][k] ^= s[2][k];
+        s[0][k] ^= s[3][k];
+        s[2][k] ^= t;
+        s[3][k] = s[3][k].rotate_left(45);
+    }
+    out
+}
+
 /// Two uniform numbers in [0, 1) from one 64-bit draw, its high and its low half, each
 /// a multiple of 2^−32: where an operator needs two numbers per gene (the swarm's r1, r2)
 /// or one per gene (the crossover), half the draws. 2^−32 is far finer than anything the
 /// operators resolve.
 #[inline(always)]
 pub fn unit_pair<R: RngCore + ?Sized>(rng: &mut R) -> (f64, f64) {
-    const PER: f64 = 1.0 / 4_294_967_296.0;
-    let bits = rng.next_u64();
-    ((bits >> 32) as f64 * PER, (bits as u32) as f64 * PER)
+    unit_halves(rng.next_u64())
+}
+
+/// [`unit_pair`] of a draw already made: each half h as h · 2^−32, made as 1 + h · 2^−32
+/// (h in the top bits of the mantissa of 1.0) minus 1, exactly, without an integer-to-float
+/// conversion, so that a loop over draws runs on vectors.
+#[inline(always)]
+pub fn unit_halves(bits: u64) -> (f64, f64) {
+    const ONE: u64 = 0x3ff0_0000_0000_0000;
+    let unit = |half: u64| f64::from_bits(ONE | half << 20) - 1.0;
+    (unit(bits >> 32), unit(bits & 0xffff_ffff))
 }
 
 #[cfg(test)]
@@ -80,6 +148,49 @@ mod tests {
         // Uniform in [0, 1): the mean of many draws is near ½.
         let mean = (0..100_000).map(|_| d.random::<f64>()).sum::<f64>() / 100_000.0;
         assert!((mean - 0.5).abs() < 0.005, "{mean}");
+    }
+
+    /// Each lane is the crate's xoshiro256++ from the lane's seed, in the documented order,
+    /// across calls of any length (each starting at lane 0).
+    #[test]
+    fn each_lane_is_the_crates_generator() {
+        let mut d = Draws::new(&mut Pcg64::seed_from_u64(11));
+        let mut lanes = Lanes::new(&mut d.clone());
+        let mut reference: Vec<Xoshiro256PlusPlus> = (0..LANES)
+            .map(|_| {
+                let mut seed = [0u8; 32];
+                for word in seed.chunks_exact_mut(8) {
+                    word.copy_from_slice(&d.next_u64().to_le_bytes());
+                }
+                Xoshiro256PlusPlus::from_seed(seed)
+            })
+            .collect();
+        for len in [0, 1, 3, 4, 7, 118, 5] {
+            let mut out = vec![0u64; len];
+            lanes.fill(&mut out);
+            for (r, group) in out.chunks(LANES).enumerate() {
+                for (k, &v) in group.iter().enumerate() {
+                    assert_eq!(v, reference[k].next_u64(), "length {len}, round {r}, lane {k}");
+                }
+                // A short last round still steps every lane; its other draws are lost.
+                for generator in &mut reference[group.len()..] {
+                    generator.next_u64();
+                }
+            }
+        }
+    }
+
+    /// The halves are h · 2^−32 exactly, at the ends and between.
+    #[test]
+    fn the_halves_are_the_draws_halves_over_two_to_the_32() {
+        let mut d = Draws::new(&mut Pcg64::seed_from_u64(5));
+        let per = 1.0 / 4_294_967_296.0;
+        for bits in [0, u64::MAX, 1, 1 << 32, 0xffff_ffff, 0x8000_0000_8000_0000]
+            .into_iter()
+            .chain((0..10_000).map(|_| d.next_u64()))
+        {
+            assert_eq!(unit_halves(bits), ((bits >> 32) as f64 * per, (bits as u32) as f64 * per), "{bits:#x}");
+        }
     }
 
     /// Both halves of a pair are uniform on [0, 1) (ten bins each, a χ² test) and do not

@@ -68,7 +68,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_state, save_state};
-use crate::draws::{Draws, unit_pair};
+use crate::draws::{Draws, Lanes, unit_halves};
 use crate::ga::check_rate;
 use crate::limits::MAX_POPULATION;
 use crate::operators::{clamp_unit, gaussian_mutation};
@@ -90,6 +90,60 @@ pub(crate) const VELOCITY_FLOOR: f64 = f64::MIN_POSITIVE;
 /// `v`, or 0 when |v| < [`VELOCITY_FLOOR`] (a subnormal velocity component).
 fn flush_velocity(v: f64) -> f64 {
     if v.abs() < VELOCITY_FLOOR { 0.0 } else { v }
+}
+
+/// The coefficients of one generation's velocity update.
+struct Motion {
+    w: f64,
+    c1: f64,
+    c2: f64,
+    chi: f64,
+    vmax: f64,
+}
+
+/// A particle's genes for [`fly`]: its position and velocity, its personal and
+/// neighbourhood bests, and one draw each (its r1 and r2, [`unit_halves`]).
+struct Genes<'a> {
+    x: &'a mut [f64],
+    v: &'a mut [f64],
+    pbest: &'a [f64],
+    lbest: &'a [f64],
+    draws: &'a [u64],
+}
+
+/// One particle's move: each gene's velocity χ(w v + c1 r1 (p − x) + c2 r2 (l − x)) within
+/// ±vmax, flushed to zero below the normal range, then the position step; with `STOP`, a
+/// gene that left [0, 1] stops at the bound.
+///
+/// Written with selects, not branches (genes reach the bounds at random, so a branch would
+/// mispredict), so that the genes are computed a vector at a time; χ = 1 multiplies exactly.
+#[inline(always)]
+fn fly<const STOP: bool>(Genes { x, v, pbest, lbest, draws }: Genes<'_>, m: &Motion) {
+    let d = x.len();
+    let (v, pbest, lbest, draws) = (&mut v[..d], &pbest[..d], &lbest[..d], &draws[..d]);
+    for j in 0..d {
+        let (r1, r2) = unit_halves(draws[j]);
+        let next = m.chi * (m.w * v[j] + m.c1 * r1 * (pbest[j] - x[j]) + m.c2 * r2 * (lbest[j] - x[j]));
+        let bounded = if next < -m.vmax {
+            -m.vmax
+        } else if next > m.vmax {
+            m.vmax
+        } else {
+            next
+        };
+        // A velocity that has decayed below the normal range is zero: subnormal
+        // arithmetic is slow, and the step it makes is nothing (VELOCITY_FLOOR).
+        let velocity = flush_velocity(bounded);
+        let position = x[j] + velocity;
+        if STOP {
+            let inside = (0.0..=1.0).contains(&position);
+            x[j] = position.clamp(0.0, 1.0);
+            v[j] = if inside { velocity } else { 0.0 };
+        } else {
+            x[j] = position;
+            v[j] = velocity;
+        }
+    }
 }
 
 /// Parameters of IPSO, with the seed's defaults.
@@ -537,6 +591,8 @@ pub struct Swarm {
     /// Scratch, not saved (recomputed every generation): the personal bests of each
     /// particle's ring guide, one genome after the other; empty for the global best.
     guides: Vec<f64>,
+    /// Scratch: a particle's random draws, one per gene (its r1 and r2).
+    draws: Vec<u64>,
 }
 
 impl Swarm {
@@ -563,7 +619,7 @@ impl Swarm {
             .min_by(|a, b| ctx.handling.compare(&a.evaluation, &b.evaluation))
             .expect("a swarm has at least two particles")
             .clone();
-        Self { params, state: SwarmState { particles, global }, guides: Vec::new() }
+        Self { params, state: SwarmState { particles, global }, guides: Vec::new(), draws: Vec::new() }
     }
 
     fn restore(name: &str, params: SwarmParams, saved: &[u8]) -> Result<Self, ConfigError> {
@@ -572,7 +628,7 @@ impl Swarm {
             let reason = format!("{} particles, not {}", state.particles.len(), params.population);
             return Err(ConfigError::new(format!("{name}.state"), reason));
         }
-        Ok(Self { params, state, guides: Vec::new() })
+        Ok(Self { params, state, guides: Vec::new(), draws: Vec::new() })
     }
 
     /// For every particle, the personal best it follows: the best among its ring
@@ -665,29 +721,22 @@ impl Population for Swarm {
         let d = state.global.genome.len();
         let stop = params.at_bound == AtBound::Stop;
         let mut evaluations = 0;
+        // A particle's numbers are drawn first, by four generators side by side, so that
+        // the velocities are computed without waiting on a generator.
+        let mut lanes = Lanes::new(rng);
+        self.draws.resize(d, 0);
         for (i, p) in state.particles.iter_mut().enumerate() {
             // The neighbourhood's best as it stood at the start of the generation.
             let lbest = self.guides.get(i * d..(i + 1) * d).unwrap_or(&state.global.genome);
-            let genes = p.position.iter_mut().zip(p.velocity.iter_mut()).zip(&p.best.genome).zip(lbest);
-            // The generator in a local for the loop (see operators::arithmetic_crossover).
-            let mut draws = rng.clone();
-            for (((x, v), pbest), lbest) in genes {
-                let (r1, r2) = unit_pair(&mut draws);
-                let next = w * *v + params.c1 * r1 * (pbest - *x) + params.c2 * r2 * (lbest - *x);
-                let next = if params.chi == 1.0 { next } else { params.chi * next };
-                // A velocity that has decayed below the normal range is zero: subnormal
-                // arithmetic is slow, and the step it makes is nothing (VELOCITY_FLOOR).
-                *v = flush_velocity(next.clamp(-vmax, vmax));
-                *x += *v;
-                if stop {
-                    // Without a branch (genes reach the bounds at random, so a branch
-                    // would mispredict): a gene that left [0, 1] stops at the bound.
-                    let inside = (0.0..=1.0).contains(x);
-                    *x = x.clamp(0.0, 1.0);
-                    *v = if inside { *v } else { 0.0 };
-                }
+            lanes.fill(&mut self.draws);
+            let motion = Motion { w, c1: params.c1, c2: params.c2, chi: params.chi, vmax };
+            let genes =
+                Genes { x: &mut p.position, v: &mut p.velocity, pbest: &p.best.genome, lbest, draws: &self.draws };
+            if stop {
+                fly::<true>(genes, &motion)
+            } else {
+                fly::<false>(genes, &motion)
             }
-            *rng = draws;
             p.current = ctx.adjust_and_evaluate(problem, &mut p.position);
             evaluations += 1;
             if params.personal_best.moves(ctx.handling, &p.current, &p.best.evaluation) {
