@@ -124,6 +124,7 @@ fn fly<const STOP: bool>(Genes { x, v, pbest, lbest, draws }: Genes<'_>, m: &Mot
     for j in 0..d {
         let (r1, r2) = unit_halves(draws[j]);
         let next = m.chi * (m.w * v[j] + m.c1 * r1 * (pbest[j] - x[j]) + m.c2 * r2 * (lbest[j] - x[j]));
+        // f64::clamp, without its check of the bounds (validated with the parameters).
         let bounded = if next < -m.vmax {
             -m.vmax
         } else if next > m.vmax {

@@ -1083,7 +1083,7 @@ impl Model {
 
     /// The full report of a solution; it must have passed [`Model::check_solution`].
     /// Its objective, slacks and totals are [`Model::fitness_of`]'s, and its per-slot
-    /// bits and energies sum to its totals.
+    /// bits and energies sum to its totals in [`sum4`]'s order.
     pub fn evaluate(&self, solution: &Solution) -> Report {
         /// The fitness's sums, and each slot's row.
         struct Rows<'a> {
