@@ -1233,7 +1233,7 @@ mod tests {
     }
 
     /// On every build, the report's objective and slacks are the fitness's, and its
-    /// per-slot bits and energies add up to its totals.
+    /// per-slot bits and energies add up to its totals (in sum4's order).
     #[test]
     fn the_report_agrees_with_the_fitness_exactly() {
         for simd in Simd::available() {
