@@ -211,7 +211,9 @@ impl GenomeLine {
                 GeneFormat::Bits => format!("gene g_{index}: `{word}` is not 16 hexadecimal digits"),
             })?;
             if !(0.0..=1.0).contains(&value) {
-                return Err(format!("gene g_{index}: {value} lies outside [0, 1]"));
+                // `{:?}`: shortest round-trip digits, and an exponent for huge or tiny
+                // values (1e308, not its 309 digits).
+                return Err(format!("gene g_{index}: {value:?} lies outside [0, 1]"));
             }
             self.genome.push(value);
         }
@@ -264,6 +266,8 @@ mod tests {
         assert_eq!(last(3, "0 0.5 1.5\n"), "gene g_2: 1.5 lies outside [0, 1]");
         assert_eq!(last(3, "0 NaN 1\n"), "gene g_1: NaN lies outside [0, 1]");
         assert_eq!(last(3, "0 -inf 1\n"), "gene g_1: -inf lies outside [0, 1]");
+        assert_eq!(last(3, "0 1e308 1\n"), "gene g_1: 1e308 lies outside [0, 1]");
+        assert_eq!(last(3, "0 -2.5e-300 1\n"), "gene g_1: -2.5e-300 lies outside [0, 1]");
         assert_eq!(last(1, &"0".repeat(5000)), "longer than 1088 bytes (the bound for 1 values)");
         let mut bytes = b"0 1 ".to_vec();
         bytes.push(0xff);
