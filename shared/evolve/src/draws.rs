@@ -44,9 +44,10 @@ impl RngCore for Draws {
 
 /// Four xoshiro256++ generators stepped side by side, each seeded from a [`Draws`]: a
 /// buffer's draws wait on no other draw of their round (one generator's next state waits
-/// on its last, about four cycles a draw). The state is held by word, one lane per
-/// generator, so a round is the same few integer operations on four lanes, which the
-/// compiler puts in vectors. Each lane is the crate's generator (a test holds them equal).
+/// on its last, about four cycles a draw), so the four steps of a round overlap. The state
+/// is held by word, one lane per generator, ready for vectors; today's compiler keeps the
+/// lanes in scalar registers (x86 has no 64-bit vector rotate before AVX-512), at about
+/// 1.7 ns a draw. Each lane is the crate's generator (a test holds them equal).
 #[derive(Clone)]
 pub struct Lanes {
     /// `s[w][k]`: state word `w` of generator `k`.
