@@ -3,7 +3,7 @@
 //! generation limits keep them fast on two cores.
 
 use std::collections::BTreeSet;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
@@ -1186,12 +1186,7 @@ fn a_run_folder_that_was_killed_or_changed_is_recognised_as_incomplete() {
 #[test]
 fn a_worker_that_ends_on_an_error_has_it_told_by_the_coordinator() {
     let sb = Sandbox::new();
-    let disk = sb.path().join("disk");
-    std::fs::create_dir(&disk).unwrap();
-    if !can_mount_tmpfs(&disk) {
-        eprintln!("skipped: no tmpfs can be mounted in a private mount namespace here (needs root and unshare -m)");
-        return;
-    }
+    let Some(disk) = tmpfs_mount_point(&sb) else { return };
     let id = run_id("tiny");
     // 32 KiB hold the plan and the island's first files, not its checkpoint (about
     // 190 KiB at population 100).
@@ -1211,6 +1206,19 @@ exec "$2" run --run-id "$3" --out "$1/out" --islands ga:1 --max-generations 100 
     assert_clean(&id);
 }
 
+/// A folder of `sb` to mount a small tmpfs on, or `None` (the test is skipped, and says
+/// so) where none can be mounted.
+fn tmpfs_mount_point(sb: &Sandbox) -> Option<PathBuf> {
+    let disk = sb.path().join("disk");
+    std::fs::create_dir(&disk).unwrap();
+    if can_mount_tmpfs(&disk) {
+        Some(disk)
+    } else {
+        eprintln!("skipped: no tmpfs can be mounted in a private mount namespace here (needs root and unshare -m)");
+        None
+    }
+}
+
 /// Whether a tmpfs can be mounted in a private mount namespace here (root, util-linux's
 /// unshare, and a kernel and container that allow it).
 fn can_mount_tmpfs(dir: &Path) -> bool {
@@ -1226,12 +1234,7 @@ fn can_mount_tmpfs(dir: &Path) -> bool {
 #[test]
 fn a_full_disk_keeps_the_solution_and_the_result_and_names_what_it_could_not_write() {
     let sb = Sandbox::new();
-    let disk = sb.path().join("disk");
-    std::fs::create_dir(&disk).unwrap();
-    if !can_mount_tmpfs(&disk) {
-        eprintln!("skipped: no tmpfs can be mounted in a private mount namespace here (needs root and unshare -m)");
-        return;
-    }
+    let Some(disk) = tmpfs_mount_point(&sb) else { return };
     let id = run_id("full");
     let copy = sb.path().join("copy");
     // The island's own files fit in 400 KiB (a 4001-line history of ~240 KiB and its
