@@ -5,7 +5,8 @@
 //! Σ (−1)^k (x²/4)^k / (k!)² with 14 terms is accurate to a few 1e-16 absolute (the
 //! largest term is below 2.3, the truncation error below 2e-17) and costs 13 multiply-adds, far
 //! less than the general-purpose algorithm; beyond 3 the `libm` port of the FreeBSD
-//! implementation takes over.
+//! implementation takes over. On [0, 1], where the seed's x stays at every speed up to
+//! 20 m/s, 9 terms suffice ([`j0_short_with`]: the first term left out is below 3e-17).
 
 use crate::fastmath::{MulAdd, Separate};
 
@@ -27,6 +28,9 @@ const SERIES: [f64; 14] = {
 
 /// The largest |x| for which [`j0_series`] is accurate.
 pub const SERIES_MAX: f64 = 3.0;
+
+/// The largest |x| for which [`j0_short_with`] is accurate.
+pub const SHORT_MAX: f64 = 1.0;
 
 /// J0(x).
 #[inline]
@@ -50,9 +54,23 @@ pub fn j0_series(x: f64) -> f64 {
 /// [`j0_series`] with its multiply-adds computed the `A` way.
 #[inline(always)]
 pub fn j0_series_with<A: MulAdd>(x: f64) -> f64 {
+    j0_terms::<A, 14>(x)
+}
+
+/// J0(x) by the first 9 terms of its series: accurate for |x| ≤ [`SHORT_MAX`] only (the
+/// series alternates and its terms fall there, so the error is below the first term left
+/// out, (1/4)^9 / (9!)² < 3e-17); branch-free.
+#[inline(always)]
+pub fn j0_short_with<A: MulAdd>(x: f64) -> f64 {
+    j0_terms::<A, 9>(x)
+}
+
+/// The series' first `TERMS` terms by Horner's rule in y = x²/4.
+#[inline(always)]
+fn j0_terms<A: MulAdd, const TERMS: usize>(x: f64) -> f64 {
     let y = 0.25 * x * x;
-    let mut acc = SERIES[13];
-    let mut k = 13;
+    let mut acc = SERIES[TERMS - 1];
+    let mut k = TERMS - 1;
     while k > 0 {
         k -= 1;
         acc = A::mul_add(acc, y, SERIES[k]);
@@ -62,7 +80,8 @@ pub fn j0_series_with<A: MulAdd>(x: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::j0;
+    use super::{j0, j0_series, j0_short_with, SHORT_MAX};
+    use crate::fastmath::Separate;
 
     /// Reference values (Abramowitz & Stegun Table 9.1; DLMF §10.21 for the zero).
     const TABLE: [(f64, f64); 10] = [
@@ -105,5 +124,18 @@ mod tests {
             worst = worst.max((j0(x) - libm::j0(x)).abs());
         }
         assert!(worst < 1e-14, "worst difference {worst:e}");
+    }
+
+    #[test]
+    fn the_short_series_is_the_long_one_up_to_its_bound() {
+        let mut worst = 0.0f64;
+        for i in 0..=1000 {
+            let x = i as f64 * 1e-3 * SHORT_MAX;
+            worst = worst.max((j0_short_with::<Separate>(x) - j0_series(x)).abs());
+        }
+        assert!(worst <= 2e-16, "worst difference {worst:e}");
+        // Beyond it the terms left out count.
+        let far = (j0_short_with::<Separate>(3.0) - j0_series(3.0)).abs();
+        assert!(far > 1e-9, "at 3: {far:e}");
     }
 }

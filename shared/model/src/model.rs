@@ -512,6 +512,8 @@ pub struct Model {
     snr_d_cache: f64,
     doppler_x_per_speed: f64,
     doppler: Doppler,
+    /// Whether x stays within the short J0 series' range at every speed up to V_max.
+    short_j0: bool,
     noise_u: f64,
     noise_d: f64,
     noise_n: f64,
@@ -544,6 +546,7 @@ impl Model {
         let slot_s = s.time.slot_s;
         let gain = (-EULER_GAMMA).exp() * c.omega0;
         let cached_power = if l.cache_fraction > 0.0 { p.p_u_w } else { 0.0 };
+        let doppler_x_per_speed = 2.0 * std::f64::consts::PI * c.carrier_hz / SPEED_OF_LIGHT * c.sampling_s;
         Ok(Model {
             scenario: *s,
             n: s.slots(),
@@ -560,8 +563,9 @@ impl Model {
             snr_u: gain * p.p_s_w,
             snr_d_backscatter: gain * l.backscatter_coeff * c.omega0 * p.p_s_w,
             snr_d_cache: gain * cached_power,
-            doppler_x_per_speed: 2.0 * std::f64::consts::PI * c.carrier_hz / SPEED_OF_LIGHT * c.sampling_s,
+            doppler_x_per_speed,
             doppler: c.doppler,
+            short_j0: doppler_x_per_speed * g.v_max_mps <= bessel::SHORT_MAX,
             noise_u: c.noise_u_w,
             noise_d: c.noise_d_w,
             noise_n: c.noise_n_w,
@@ -728,9 +732,9 @@ impl Model {
     }
 
     /// The per-slot formulas (docs/model.md §4), the only copy: the [`Extremes`] of the
-    /// slot from `from` to `to`, with the J0 and bits-per-slot functions passed in, and
-    /// whether the ranges of the kernel's branch-free forms (J0's series for x ≤ 3,
-    /// ln(1 + SNR) for SNR > 1e-3) were left. The formulas are written as five stages,
+    /// slot from `from` to `to`, with the J0 function (and the x up to which it is right)
+    /// and the bits-per-slot function passed in, and whether the ranges of the kernel's
+    /// branch-free forms (J0's series, ln(1 + SNR) for SNR > 1e-3) were left. The formulas are written as five stages,
     /// which the batch runs one at a time over all its slots (short independent loop
     /// bodies keep the vector units busy; one long chain per slot would wait on its own
     /// latencies).
@@ -739,7 +743,7 @@ impl Model {
         &self,
         from: [f64; 2],
         to: [f64; 2],
-        j0: impl Fn(f64) -> f64,
+        j0: (impl Fn(f64) -> f64, f64),
         bits_per_slot: impl Fn(f64, f64) -> (f64, f64),
     ) -> (Extremes, bool) {
         let (step, ln_su, ln_du) = self.stage_geometry::<A>(from, to);
@@ -776,12 +780,12 @@ impl Model {
         step: f64,
         gain_su: f64,
         gain_du: f64,
-        j0: impl Fn(f64) -> f64,
+        (j0, j0_max): (impl Fn(f64) -> f64, f64),
     ) -> (f64, f64, bool) {
         let x = self.doppler_x_per_speed * (step * self.inv_slot_s);
         let zeta = self.zeta_with(x, j0);
         let (snr_u, snr_d) = self.snrs_with::<A>(gain_su, gain_du, zeta);
-        let outside = (x > bessel::SERIES_MAX) | (snr_u <= LN1P_BELOW) | (snr_d <= LN1P_BELOW);
+        let outside = (x > j0_max) | (snr_u <= LN1P_BELOW) | (snr_d <= LN1P_BELOW);
         (snr_u, snr_d, outside)
     }
 
@@ -795,7 +799,7 @@ impl Model {
     /// [`Model::extremes_with`] with the general J0 and logarithm: right everywhere.
     #[inline(always)]
     pub(crate) fn extremes_exact<A: MulAdd>(&self, from: [f64; 2], to: [f64; 2]) -> Extremes {
-        self.extremes_with::<A>(from, to, bessel::j0_with::<A>, |u, d| self.bits_pair_exact::<A>(u, d)).0
+        self.extremes_with::<A>(from, to, (bessel::j0_with::<A>, f64::INFINITY), |u, d| self.bits_pair_exact::<A>(u, d)).0
     }
 
     /// A slot's totals at δ from its [`Extremes`] (M17, M18, M25).
@@ -904,12 +908,12 @@ impl Model {
                     (b.su[k], b.du[k]) = self.stage_gains::<A>(b.su[k], b.du[k]);
                 }
             }
-            for v in 0..vectors {
-                for k in v * VECTOR..(v + 1) * VECTOR {
-                    let (u, d, outside) =
-                        self.stage_snrs::<A>(b.step[k], b.su[k], b.du[k], bessel::j0_series_with::<A>);
-                    (b.u[k], b.d[k], b.exact[k]) = (u, d, if outside { 1.0 } else { 0.0 });
-                }
+            // The J0 series as short as the scenario's speeds allow (a faster slot takes
+            // the general form below).
+            if self.short_j0 {
+                self.stage_snrs_batch::<A>(&mut b, vectors, (bessel::j0_short_with::<A>, bessel::SHORT_MAX));
+            } else {
+                self.stage_snrs_batch::<A>(&mut b, vectors, (bessel::j0_series_with::<A>, bessel::SERIES_MAX));
             }
             for v in 0..vectors {
                 for k in v * VECTOR..(v + 1) * VECTOR {
@@ -940,6 +944,17 @@ impl Model {
             first += len;
         }
         sink
+    }
+
+    /// Stage 3 over a batch's vectors, with the given J0 series and its range.
+    #[inline(always)]
+    fn stage_snrs_batch<A: MulAdd>(&self, b: &mut Batch, vectors: usize, j0: (impl Fn(f64) -> f64 + Copy, f64)) {
+        for v in 0..vectors {
+            for k in v * VECTOR..(v + 1) * VECTOR {
+                let (u, d, outside) = self.stage_snrs::<A>(b.step[k], b.su[k], b.du[k], j0);
+                (b.u[k], b.d[k], b.exact[k]) = (u, d, if outside { 1.0 } else { 0.0 });
+            }
+        }
     }
 
     /// τξ, the relay slack at δ = 0 [bit].

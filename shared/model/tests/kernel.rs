@@ -79,13 +79,19 @@ fn plain(m: &Model, s: &Solution) -> Plain {
 }
 
 fn scenario(n: usize, v_max: f64, power: f64, doppler: &str, causal: bool) -> Model {
+    scenario_sampled(n, v_max, power, doppler, causal, 0.05)
+}
+
+/// [`scenario`] with the sampling period T_b given: at the seed's 1 ms, x stays within the
+/// short J0 series' range up to 23 m/s.
+fn scenario_sampled(n: usize, v_max: f64, power: f64, doppler: &str, causal: bool, sampling_s: f64) -> Model {
     let mut b = ScenarioBuilder::new(Scenario::default());
     b.set(&format!("time.flight_s={}", n as f64 * 0.5)).unwrap();
     b.set(&format!("geometry.v_max_mps={v_max}")).unwrap();
     b.set(&format!("power.p_u_w={power:e}")).unwrap();
     b.set(&format!("power.p_s_w={power:e}")).unwrap();
     b.set(&format!("channel.doppler={doppler}")).unwrap();
-    b.set("channel.sampling_s=0.05").unwrap();
+    b.set(&format!("channel.sampling_s={sampling_s}")).unwrap();
     if causal {
         b.set("link.energy=causal").unwrap();
     }
@@ -103,7 +109,8 @@ proptest! {
 
     /// Random genomes at N from 2 to 150 (one to three batches, mostly not whole vectors), every Doppler
     /// form, both energy forms, speeds up to 400 m/s (J0 beyond its series, past its first
-    /// zero) and tiny powers (SNR below the ln(1 + SNR) range).
+    /// zero), both J0 series (T_b of 1 ms: the short one up to 20 m/s) and tiny powers
+    /// (SNR below the ln(1 + SNR) range).
     #[test]
     fn every_build_is_within_the_bound_of_the_plain_formulas(
         n in 2usize..=150,
@@ -112,8 +119,9 @@ proptest! {
         power in prop::sample::select(vec![5e-3, 1.0, 1e-9, 1e-14]),
         doppler in prop::sample::select(vec!["j0-squared", "j0", "none"]),
         causal in any::<bool>(),
+        sampling_s in prop::sample::select(vec![0.05, 1e-3]),
     ) {
-        let base = scenario(n, v_max, power, doppler, causal);
+        let base = scenario_sampled(n, v_max, power, doppler, causal, sampling_s);
         // A reproducible genome from the seed (splitmix64), with some genes at the bounds.
         let mut state = seed;
         let genome: Vec<f64> = (0..base.genome_len())
