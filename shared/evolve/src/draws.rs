@@ -11,6 +11,7 @@
 
 use rand::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
+use wide::u64x4;
 
 /// A generation's random numbers; see the module docs.
 #[derive(Clone)]
@@ -44,14 +45,13 @@ impl RngCore for Draws {
 
 /// Four xoshiro256++ generators stepped side by side, each seeded from a [`Draws`]: a
 /// buffer's draws wait on no other draw of their round (one generator's next state waits
-/// on its last, about four cycles a draw), so the four steps of a round overlap. The state
-/// is held by word, one lane per generator, ready for vectors; today's compiler keeps the
-/// lanes in scalar registers (x86 has no 64-bit vector rotate before AVX-512), at about
-/// 1.7 ns a draw. Each lane is the crate's generator (a test holds them equal).
+/// on its last, about four cycles a draw), and a round is one vector operation per step of
+/// the algorithm (`wide`'s u64x4: two SSE2 registers a word, the rotates as two shifts).
+/// Each lane is the crate's generator (a test holds them equal).
 #[derive(Clone)]
 pub struct Lanes {
-    /// `s[w][k]`: state word `w` of generator `k`.
-    s: [[u64; LANES]; 4],
+    /// `s[w]`: state word `w`, lane k of generator k.
+    s: [u64x4; 4],
 }
 
 /// The generators of [`Lanes`].
@@ -65,7 +65,7 @@ impl Lanes {
             let seed = std::array::from_fn(|_| draws.next_u64());
             if seed == [0; 4] { [1, 0, 0, 0] } else { seed }
         });
-        Lanes { s: std::array::from_fn(|w| std::array::from_fn(|k| seeds[k][w])) }
+        Lanes { s: std::array::from_fn(|w| u64x4::new(std::array::from_fn(|k| seeds[k][w]))) }
     }
 
     /// Fills `out` with draws, lane by lane in turn: `out[4r + k]` is generator k's r-th.
@@ -73,11 +73,11 @@ impl Lanes {
         let mut s = self.s;
         let mut groups = out.chunks_exact_mut(LANES);
         for group in &mut groups {
-            group.copy_from_slice(&round(&mut s));
+            group.copy_from_slice(&round(&mut s).to_array());
         }
         let rest = groups.into_remainder();
         if !rest.is_empty() {
-            let last = round(&mut s);
+            let last = round(&mut s).to_array();
             rest.copy_from_slice(&last[..rest.len()]);
         }
         self.s = s;
@@ -86,21 +86,22 @@ impl Lanes {
 
 /// One xoshiro256++ step of every lane (Blackman and Vigna's reference algorithm).
 #[inline(always)]
-// Lane k reads and writes element k of every state word: the index is the lane.
-#[allow(clippy::needless_range_loop)]
-fn round(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
-    let mut out = [0u64; LANES];
-    for k in 0..LANES {
-        out[k] = s[0][k].wrapping_add(s[3][k]).rotate_left(23).wrapping_add(s[0][k]);
-        let t = s[1][k] << 17;
-        s[2][k] ^= s[0][k];
-        s[3][k] ^= s[1][k];
-        s[1][k] ^= s[2][k];
-        s[0][k] ^= s[3][k];
-        s[2][k] ^= t;
-        s[3][k] = s[3][k].rotate_left(45);
-    }
+fn round(s: &mut [u64x4; 4]) -> u64x4 {
+    let out = rotate_left::<23>(s[0] + s[3]) + s[0];
+    let t = s[1] << 17u32;
+    s[2] ^= s[0];
+    s[3] ^= s[1];
+    s[1] ^= s[2];
+    s[0] ^= s[3];
+    s[2] ^= t;
+    s[3] = rotate_left::<45>(s[3]);
     out
+}
+
+/// Each lane rotated left by `R` bits (0 < R < 64).
+#[inline(always)]
+fn rotate_left<const R: u32>(x: u64x4) -> u64x4 {
+    (x << R) | (x >> (64 - R))
 }
 
 /// Two uniform numbers in [0, 1) from one 64-bit draw, its high and its low half, each
