@@ -147,6 +147,26 @@ fn fly<const STOP: bool>(Genes { x, v, pbest, lbest, draws }: Genes<'_>, m: &Mot
     }
 }
 
+/// [`fly`] on the widest vectors the CPU has: AVX2 where it runs (four genes at a time),
+/// else the baseline's SSE2. The two give the same bits: the update has no multiply-add
+/// to fuse, and its selects are the same comparisons.
+#[inline(always)]
+fn fly_widest<const STOP: bool>(genes: Genes<'_>, m: &Motion) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU runs AVX2 (detected just above).
+        #[allow(unsafe_code)]
+        return unsafe { fly_avx2::<STOP>(genes, m) };
+    }
+    fly::<STOP>(genes, m)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn fly_avx2<const STOP: bool>(genes: Genes<'_>, m: &Motion) {
+    fly::<STOP>(genes, m)
+}
+
 /// Parameters of IPSO, with the seed's defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -734,9 +754,9 @@ impl Population for Swarm {
             let genes =
                 Genes { x: &mut p.position, v: &mut p.velocity, pbest: &p.best.genome, lbest, draws: &self.draws };
             if stop {
-                fly::<true>(genes, &motion)
+                fly_widest::<true>(genes, &motion)
             } else {
-                fly::<false>(genes, &motion)
+                fly_widest::<false>(genes, &motion)
             }
             p.current = ctx.adjust_and_evaluate(problem, &mut p.position);
             evaluations += 1;
@@ -810,6 +830,47 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_pcg::Pcg64;
+
+    /// The AVX2 build of the move and the baseline's give the same bits, on genes that
+    /// hit both bounds, the velocity limit and the flush to zero, in both bound modes.
+    #[test]
+    fn every_build_of_the_move_is_the_same() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let mut draws = Draws::new(&mut Pcg64::seed_from_u64(3));
+            let d = 37;
+            let genes = |draws: &mut Draws, scale: f64| -> Vec<f64> {
+                (0..d).map(|_| (draws.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * scale - 0.25 * scale).collect()
+            };
+            for case in 0..50 {
+                let (x0, mut pbest, mut lbest) =
+                    (genes(&mut draws, 1.5), genes(&mut draws, 1.5), genes(&mut draws, 1.5));
+                // Every fifth gene at its bests with a tiny velocity: it decays below the
+                // flush floor.
+                let mut v0 = genes(&mut draws, 1.0);
+                for j in (0..d).step_by(5) {
+                    (pbest[j], lbest[j], v0[j]) = (x0[j], x0[j], v0[j] * 1e-308);
+                }
+                let r: Vec<u64> = (0..d).map(|_| draws.next_u64()).collect();
+                let m = Motion { w: 0.7, c1: 1.5, c2: 1.5, chi: if case % 2 == 0 { 1.0 } else { 0.73 }, vmax: 0.3 };
+                for stop in [false, true] {
+                    let (mut xa, mut va, mut xb, mut vb) = (x0.clone(), v0.clone(), x0.clone(), v0.clone());
+                    let a = Genes { x: &mut xa, v: &mut va, pbest: &pbest, lbest: &lbest, draws: &r };
+                    let b = Genes { x: &mut xb, v: &mut vb, pbest: &pbest, lbest: &lbest, draws: &r };
+                    if stop {
+                        fly::<true>(a, &m);
+                        fly_widest::<true>(b, &m);
+                    } else {
+                        fly::<false>(a, &m);
+                        fly_widest::<false>(b, &m);
+                    }
+                    let bits = |v: &[f64]| v.iter().map(|g| g.to_bits()).collect::<Vec<_>>();
+                    assert_eq!((bits(&xa), bits(&va)), (bits(&xb), bits(&vb)), "case {case}, stop {stop}");
+                    assert!(va.contains(&0.0) && va.iter().any(|&v| v.abs() == 0.3), "case {case}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn inertia_schedule_matches_the_formula() {

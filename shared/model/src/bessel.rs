@@ -80,7 +80,7 @@ fn j0_terms<A: MulAdd, const TERMS: usize>(x: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::{j0, j0_series, j0_short_with, SHORT_MAX};
+    use super::{SHORT_MAX, j0, j0_series, j0_short_with};
     use crate::fastmath::Separate;
 
     /// Reference values (Abramowitz & Stegun Table 9.1; DLMF §10.21 for the zero).

@@ -799,7 +799,8 @@ impl Model {
     /// [`Model::extremes_with`] with the general J0 and logarithm: right everywhere.
     #[inline(always)]
     pub(crate) fn extremes_exact<A: MulAdd>(&self, from: [f64; 2], to: [f64; 2]) -> Extremes {
-        self.extremes_with::<A>(from, to, (bessel::j0_with::<A>, f64::INFINITY), |u, d| self.bits_pair_exact::<A>(u, d)).0
+        self.extremes_with::<A>(from, to, (bessel::j0_with::<A>, f64::INFINITY), |u, d| self.bits_pair_exact::<A>(u, d))
+            .0
     }
 
     /// A slot's totals at δ from its [`Extremes`] (M17, M18, M25).
