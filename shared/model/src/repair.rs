@@ -17,6 +17,7 @@
 //! the exact membership test on a second pass: the repair is idempotent.
 
 use crate::model::Model;
+use crate::simd::Simd;
 use crate::solution::Solution;
 
 const SHRINK: f64 = 1.0 - 1e-12;
@@ -142,6 +143,25 @@ impl Model {
         }
     }
 
+    /// Whether every free waypoint of the genes `x`, `y` (and the end) fits its limits.
+    #[inline(always)]
+    fn all_fit(&self, limits: &Limits, x: &[f64], y: &[f64]) -> bool {
+        let m = x.len();
+        let mut fit = limits.fits(self.start(), self.free_waypoint(x[0], y[0]), m);
+        for g in 1..m {
+            let (prev, p) = (self.free_waypoint(x[g - 1], y[g - 1]), self.free_waypoint(x[g], y[g]));
+            fit &= limits.fits(prev, p, m - g);
+        }
+        fit
+    }
+
+    /// [`Model::all_fit`] on AVX2 vectors: the same comparisons, four waypoints at a time.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn all_fit_avx2(&self, limits: &Limits, x: &[f64], y: &[f64]) -> bool {
+        self.all_fit(limits, x, y)
+    }
+
     /// Repairs a genome in place, allocation-free; genes of waypoints that need no change
     /// keep their exact bits.
     pub fn repair_genome(&self, genome: &mut [f64]) {
@@ -156,11 +176,13 @@ impl Model {
             return;
         }
         let (x, y) = (&genome[..m], &genome[m..2 * m]);
-        let mut fit = limits.fits(self.start(), self.free_waypoint(x[0], y[0]), m);
-        for g in 1..m {
-            let (prev, p) = (self.free_waypoint(x[g - 1], y[g - 1]), self.free_waypoint(x[g], y[g]));
-            fit &= limits.fits(prev, p, m - g);
-        }
+        let fit = match self.simd() {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd` is only ever a build the CPU runs (Model::new, Model::with_simd).
+            #[allow(unsafe_code)]
+            Simd::Avx512 | Simd::Avx2 => unsafe { self.all_fit_avx2(&limits, x, y) },
+            _ => self.all_fit(&limits, x, y),
+        };
         if fit {
             return;
         }

@@ -1,7 +1,7 @@
 //! Invariants of the model, as property tests.
 
 use proptest::prelude::*;
-use skyisles_model::{Impossibility, Model, Scenario, ScenarioBuilder};
+use skyisles_model::{Impossibility, Model, Scenario, ScenarioBuilder, Simd};
 
 fn seed_model() -> Model {
     Model::new(&Scenario::default()).unwrap()
@@ -167,4 +167,37 @@ fn the_straight_path_of_the_seed_is_feasible_at_moderate_delta() {
     assert!((f.paper() + f.delivered_bits * 1e-6).abs() < 1e-12);
     let f = m.fitness(&m.straight_genome(1.0));
     assert!(!f.feasible && f.paper() == -1.0 && f.violation > 0.0, "{f:?}");
+}
+
+/// Every build of the kernel repairs a genome to the same bits: near-straight genomes,
+/// some that fit as they are (the pre-check's answer) and some that do not.
+#[test]
+fn every_build_repairs_to_the_same_bits() {
+    let base = seed_model();
+    let straight = base.straight_genome(0.5);
+    let free = 2 * (base.slots() - 1);
+    let mut state = 7u64;
+    let (mut kept, mut changed) = (0, 0);
+    for case in 0..400 {
+        let scale = [0.0, 0.3, 1.0, 3.0][case % 4];
+        let mut g = straight.clone();
+        for gene in &mut g[..free] {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            *gene = (*gene + scale * ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5)).clamp(0.0, 1.0);
+        }
+        let mut want = g.clone();
+        base.clone().with_simd(Simd::Portable).unwrap().repair_genome(&mut want);
+        if want == g {
+            kept += 1
+        } else {
+            changed += 1
+        }
+        for simd in Simd::available() {
+            let mut got = g.clone();
+            base.clone().with_simd(simd).unwrap().repair_genome(&mut got);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "{simd}, case {case}");
+        }
+    }
+    assert!(kept > 0 && changed > 0, "kept {kept}, changed {changed}");
 }
