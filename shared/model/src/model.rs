@@ -734,10 +734,10 @@ impl Model {
     /// The per-slot formulas (docs/model.md §4), the only copy: the [`Extremes`] of the
     /// slot from `from` to `to`, with the J0 function (and the x up to which it is right)
     /// and the bits-per-slot function passed in, and whether the ranges of the kernel's
-    /// branch-free forms (J0's series, ln(1 + SNR) for SNR > 1e-3) were left. The formulas are written as five stages,
-    /// which the batch runs one at a time over all its slots (short independent loop
-    /// bodies keep the vector units busy; one long chain per slot would wait on its own
-    /// latencies).
+    /// branch-free forms (J0's series, ln(1 + SNR) for SNR > 1e-3) were left. The
+    /// formulas are written as five stages, which the batch runs one at a time over all
+    /// its slots (short independent loop bodies keep the vector units busy; one long chain
+    /// per slot would wait on its own latencies).
     #[inline(always)]
     fn extremes_with<A: MulAdd>(
         &self,
