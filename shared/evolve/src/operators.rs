@@ -92,10 +92,7 @@ fn each_gap<R: Rng>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(u
         for g in &mut gaps {
             *g = 1.0 - rng.random::<f64>();
         }
-        // ln(1 − U) ≤ 0 with 1 − U ∈ [2^−53, 1], a normal number (the model's fast ln).
-        for g in &mut gaps {
-            *g = fastmath::ln(*g) * per_ln;
-        }
+        gap_logs(&mut gaps, per_ln);
         for g in gaps {
             // A huge gap saturates to usize::MAX.
             i = i.saturating_add(g as usize);
@@ -110,6 +107,33 @@ fn each_gap<R: Rng>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(u
 
 /// Gaps drawn together by [`each_with_rate`].
 const GAPS: usize = 16;
+
+/// Each g of `gaps` becomes ln(g) · `per_ln`: g = 1 − U ∈ [2^−53, 1] is a normal number
+/// (the model's fast ln). On AVX2 where the CPU has it, four at a time; the same bits
+/// either way (the ln's multiply-adds stay separate).
+#[inline(always)]
+fn gap_logs(gaps: &mut [f64; GAPS], per_ln: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU runs AVX2 (detected just above).
+        #[allow(unsafe_code)]
+        return unsafe { gap_logs_avx2(gaps, per_ln) };
+    }
+    gap_logs_on(gaps, per_ln);
+}
+
+#[inline(always)]
+fn gap_logs_on(gaps: &mut [f64; GAPS], per_ln: f64) {
+    for g in gaps {
+        *g = fastmath::ln(*g) * per_ln;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn gap_logs_avx2(gaps: &mut [f64; GAPS], per_ln: f64) {
+    gap_logs_on(gaps, per_ln);
+}
 
 /// The individual adjustment: brings every gene back into `[0, 1]`. A NaN gene
 /// (which no operator here produces) becomes 0.5 so the genome stays valid.
@@ -181,6 +205,26 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_pcg::Pcg64;
+
+    /// The gaps' logarithms are the same bits on every build, at the ends of their range
+    /// too (1 − U = 2^−53 and 1).
+    #[test]
+    fn every_build_of_the_gap_logs_is_the_same() {
+        let mut rng = Pcg64::seed_from_u64(5);
+        for case in 0..200 {
+            let mut gaps: [f64; GAPS] = std::array::from_fn(|_| 1.0 - rng.random::<f64>());
+            if case == 0 {
+                (gaps[0], gaps[1], gaps[2]) = (f64::EPSILON / 2.0, 1.0, 1.0 - f64::EPSILON / 2.0);
+            }
+            let rate: f64 = [0.1, 0.5, 1e-6][case % 3];
+            let per_ln = 1.0 / (-rate).ln_1p();
+            let (mut want, mut got) = (gaps, gaps);
+            gap_logs_on(&mut want, per_ln);
+            gap_logs(&mut got, per_ln);
+            assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "case {case}");
+            assert!(want.iter().all(|&g| g >= 0.0 && g.is_finite()), "case {case}: {want:?}");
+        }
+    }
 
     #[test]
     fn crossover_children_lie_between_parents() {
