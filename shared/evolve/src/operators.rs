@@ -23,6 +23,25 @@ pub fn arithmetic_crossover<R: Rng + Clone>(
     c1: &mut [f64],
     c2: &mut [f64],
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU runs AVX2 (detected just above).
+        #[allow(unsafe_code)]
+        return unsafe { crossover_avx2(a, b, rate, rng, c1, c2) };
+    }
+    crossover_on(a, b, rate, rng, c1, c2);
+}
+
+/// [`arithmetic_crossover`] on AVX2 vectors: the same bits (no multiply-add is fused).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn crossover_avx2<R: Rng + Clone>(a: &[f64], b: &[f64], rate: f64, rng: &mut R, c1: &mut [f64], c2: &mut [f64]) {
+    crossover_on(a, b, rate, rng, c1, c2);
+}
+
+/// [`arithmetic_crossover`]'s body, for each build.
+#[inline(always)]
+fn crossover_on<R: Rng + Clone>(a: &[f64], b: &[f64], rate: f64, rng: &mut R, c1: &mut [f64], c2: &mut [f64]) {
     debug_assert!(a.len() == b.len() && c1.len() == a.len() && c2.len() == a.len());
     let per_rate = 1.0 / rate;
     let mut draws = rng.clone();
@@ -205,6 +224,29 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_pcg::Pcg64;
+
+    /// The crossover gives the same children, and leaves the generator in the same state,
+    /// on every build; lengths past one chunk and odd ones, rates from none to all.
+    #[test]
+    fn every_build_of_the_crossover_is_the_same() {
+        let mut rng = Pcg64::seed_from_u64(9);
+        for case in 0..120 {
+            let len = [1, 7, 64, 118, 129][case % 5];
+            let rate = [0.0, 0.3, 0.8, 1.0][case % 4];
+            let a: Vec<f64> = (0..len).map(|_| rng.random()).collect();
+            let b: Vec<f64> = (0..len).map(|_| rng.random()).collect();
+            let (mut want, mut got) = ((vec![0.0; len], vec![0.0; len]), (vec![0.0; len], vec![0.0; len]));
+            let (mut r_want, mut r_got) = (rng.clone(), rng.clone());
+            crossover_on(&a, &b, rate, &mut r_want, &mut want.0, &mut want.1);
+            arithmetic_crossover(&a, &b, rate, &mut r_got, &mut got.0, &mut got.1);
+            let bits = |v: &[f64]| v.iter().map(|g| g.to_bits()).collect::<Vec<_>>();
+            assert_eq!((bits(&got.0), bits(&got.1)), (bits(&want.0), bits(&want.1)), "case {case}");
+            assert_eq!(r_got.random::<u64>(), r_want.random::<u64>(), "case {case}");
+            if rate > 0.0 && len > 7 {
+                assert_ne!(want.0, a, "case {case}: nothing crossed");
+            }
+        }
+    }
 
     /// The gaps' logarithms are the same bits on every build, at the ends of their range
     /// too (1 − U = 2^−53 and 1).
