@@ -20,8 +20,7 @@ use crate::solution::{ENDPOINT_TOLERANCE_M, Solution, SolutionError};
 
 /// Euler–Mascheroni constant E of the SNR expressions.
 pub const EULER_GAMMA: f64 = 0.577_215_664_9;
-/// Speed of light c [m/s].
-pub const SPEED_OF_LIGHT: f64 = 299_792_458.0;
+pub use crate::scenario::SPEED_OF_LIGHT;
 /// Below this SNR the bits use ln_1p instead of ln(1 + SNR).
 const LN1P_BELOW: f64 = 1e-3;
 /// Relative tolerance on each slack for feasibility.
@@ -546,7 +545,7 @@ impl Model {
         let slot_s = s.time.slot_s;
         let gain = (-EULER_GAMMA).exp() * c.omega0;
         let cached_power = if l.cache_fraction > 0.0 { p.p_u_w } else { 0.0 };
-        let doppler_x_per_speed = 2.0 * std::f64::consts::PI * c.carrier_hz / SPEED_OF_LIGHT * c.sampling_s;
+        let doppler_x_per_speed = c.doppler_x_per_speed();
         Ok(Model {
             scenario: *s,
             n: s.slots(),

@@ -262,6 +262,17 @@ impl Default for Propulsion {
 /// The names of the built-in presets.
 pub const PRESETS: [&str; 2] = ["seed", "zeng-physical"];
 
+/// Speed of light c [m/s].
+pub const SPEED_OF_LIGHT: f64 = 299_792_458.0;
+
+impl Channel {
+    /// x per unit of speed, 2π f_0 T_b / c [s/m]: the Doppler argument x_i = 2π f_D^i T_b
+    /// is this times V_i (M8, M9).
+    pub fn doppler_x_per_speed(&self) -> f64 {
+        2.0 * std::f64::consts::PI * self.carrier_hz / SPEED_OF_LIGHT * self.sampling_s
+    }
+}
+
 impl Scenario {
     /// A built-in preset by name: `seed` (the default) or `zeng-physical`.
     pub fn preset(name: &str) -> Result<Scenario, ScenarioErrors> {
@@ -356,6 +367,17 @@ impl Scenario {
         p.positive("channel.bandwidth_hz", c.bandwidth_hz);
         p.non_negative("channel.carrier_hz", c.carrier_hz);
         p.non_negative("channel.sampling_s", c.sampling_s);
+        // Finite inputs can still overflow the product (then a hovering slot's x would be
+        // ∞ · 0, NaN).
+        if c.carrier_hz.is_finite() && c.sampling_s.is_finite() && !c.doppler_x_per_speed().is_finite() {
+            p.push(
+                "channel.sampling_s",
+                format!(
+                    "{:?} s with carrier_hz = {:?} Hz overflows the Doppler argument 2π f_0 T_b V / c",
+                    c.sampling_s, c.carrier_hz
+                ),
+            );
+        }
         p.non_negative("channel.noise_u_w", c.noise_u_w);
         p.non_negative("channel.noise_d_w", c.noise_d_w);
         p.non_negative("channel.noise_n_w", c.noise_n_w);
@@ -707,6 +729,10 @@ mod tests {
         assert_eq!(err.0.len(), 2, "{err}");
         assert_eq!(err.0[0].key, "power.p_wpt");
         assert_eq!(err.0[1].key, "radio");
+        let err = Scenario::from_toml_str("[channel]\nsampling_s = 1e308").unwrap_err();
+        assert_eq!(err.0[0].key, "channel.sampling_s");
+        assert!(err.0[0].reason.contains("overflows"), "{}", err.0[0].reason);
+        Scenario::from_toml_str("[channel]\nsampling_s = 1e290").unwrap();
         let err = Scenario::from_toml_str("[channel]\ndoppler = \"bessel\"").unwrap_err();
         assert_eq!(err.0[0].key, "channel.doppler");
         assert!(err.to_string().contains("j0-squared"), "{err}");
