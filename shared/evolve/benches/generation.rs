@@ -56,7 +56,7 @@ fn generation(c: &mut Criterion) {
 fn operators(c: &mut Criterion) {
     use rand::SeedableRng;
     use skyisles_evolve::draws::Draws;
-    use skyisles_evolve::operators::{arithmetic_crossover, gaussian_mutation};
+    use skyisles_evolve::operators::{GaussianMutation, arithmetic_crossover};
     let mut group = c.benchmark_group("operators");
     let mut draws = Draws::new(&mut rand_pcg::Pcg64::seed_from_u64(1));
     let a: Vec<f64> = (0..118).map(|i| (i as f64 * 0.37).sin() * 0.5 + 0.5).collect();
@@ -65,10 +65,8 @@ fn operators(c: &mut Criterion) {
     group.bench_function("crossover 118 genes", |bench| {
         bench.iter(|| arithmetic_crossover(black_box(&a), black_box(&b), 0.8, &mut draws, &mut c1, &mut c2))
     });
-    let noise = rand_distr::Normal::new(0.0, 1.0 / 40.0).unwrap();
-    group.bench_function("mutation 118 genes", |bench| {
-        bench.iter(|| gaussian_mutation(black_box(&mut c1), 0.1, &noise, &mut draws))
-    });
+    let mutation = GaussianMutation::new(0.1, rand_distr::Normal::new(0.0, 1.0 / 40.0).unwrap());
+    group.bench_function("mutation 118 genes", |bench| bench.iter(|| mutation.apply(black_box(&mut c1), &mut draws)));
     group.finish();
 }
 

@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_state, save_state};
 use crate::draws::Draws;
 use crate::limits::MAX_POPULATION;
-use crate::operators::{arithmetic_crossover, cumulate, gaussian_mutation, roulette_pick, roulette_weights};
+use crate::operators::{GaussianMutation, arithmetic_crossover, cumulate, roulette_pick, roulette_weights};
 use crate::problem::{ConstraintHandling, Evaluation, Individual, Problem};
 
 /// Parameters of the GA, with the seed's defaults.
@@ -175,7 +175,7 @@ impl Population for GaState {
         roulette_weights(&sc.values, &mut sc.weights);
         cumulate(&sc.weights, &mut sc.cumulative);
 
-        let noise = config.noise();
+        let mutation = GaussianMutation::new(config.mutation_rate, config.noise());
         let mut evaluations = 0;
         let mut slot = elite;
         while slot < s {
@@ -186,12 +186,12 @@ impl Population for GaState {
             let first = &mut head[slot];
             let second_genome = if has_second { &mut tail[0].genome } else { &mut sc.spare };
             arithmetic_crossover(a, b, config.crossover_rate, rng, &mut first.genome, second_genome);
-            gaussian_mutation(&mut first.genome, config.mutation_rate, &noise, rng);
+            mutation.apply(&mut first.genome, rng);
             first.evaluation = ctx.adjust_and_evaluate(problem, &mut first.genome);
             evaluations += 1;
             if has_second {
                 let second = &mut tail[0];
-                gaussian_mutation(&mut second.genome, config.mutation_rate, &noise, rng);
+                mutation.apply(&mut second.genome, rng);
                 second.evaluation = ctx.adjust_and_evaluate(problem, &mut second.genome);
                 evaluations += 1;
             }

@@ -67,40 +67,67 @@ fn crossover_on<R: Rng + Clone>(a: &[f64], b: &[f64], rate: f64, rng: &mut R, c1
     *rng = draws;
 }
 
-/// Adds N(0, σ²) to each gene with probability `rate`; returns how many genes
-/// were mutated.
-pub fn gaussian_mutation<R: Rng + Clone>(genome: &mut [f64], rate: f64, noise: &Normal<f64>, rng: &mut R) -> usize {
-    let mut mutated = 0;
-    each_with_rate(genome.len(), rate, rng, |i, rng| {
-        genome[i] += noise.sample(rng);
-        mutated += 1;
-    });
-    mutated
+/// Gaussian mutation: adds N(0, σ²) to each gene with probability `rate`. Made once
+/// per generation; [`GaussianMutation::apply`] per genome.
+#[derive(Debug, Clone, Copy)]
+pub struct GaussianMutation {
+    picks: Picks,
+    noise: Normal<f64>,
 }
 
-/// Calls `chosen(i, rng)` for each index of `0..len` picked independently with
-/// probability `rate` (in `[0, 1]`), in increasing order. The gaps between picks are
-/// drawn instead of one number per index: a gap is geometric, P(gap ≥ k) = (1 − rate)^k,
-/// so a rate of 0.1 costs a tenth of the draws.
-///
-/// `chosen` is given the local copy of the generator (see [`arithmetic_crossover`]).
-pub fn each_with_rate<R: Rng + Clone>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(usize, &mut R)) {
-    if rate.is_nan() || rate <= 0.0 {
-        return;
+impl GaussianMutation {
+    /// Genes picked at `rate` (in `[0, 1]`), each moved by a draw of `noise`.
+    pub fn new(rate: f64, noise: Normal<f64>) -> Self {
+        GaussianMutation { picks: Picks::new(rate), noise }
     }
-    if rate >= 1.0 {
-        (0..len).for_each(|i| chosen(i, rng));
-        return;
+
+    /// Mutates `genome`; returns how many genes were mutated.
+    pub fn apply<R: Rng + Clone>(&self, genome: &mut [f64], rng: &mut R) -> usize {
+        let mut mutated = 0;
+        self.picks.each(genome.len(), rng, |i, rng| {
+            genome[i] += self.noise.sample(rng);
+            mutated += 1;
+        });
+        mutated
     }
-    let mut draws = rng.clone();
-    each_gap(len, rate, &mut draws, chosen);
-    *rng = draws;
 }
 
-/// [`each_with_rate`] for a rate in (0, 1).
+/// Indices picked independently with probability `rate` (in `[0, 1]`). The gaps
+/// between picks are drawn instead of one number per index: a gap is geometric,
+/// P(gap ≥ k) = (1 − rate)^k, so a rate of 0.1 costs a tenth of the draws.
+#[derive(Debug, Clone, Copy)]
+pub struct Picks {
+    rate: f64,
+    /// 1 / ln(1 − rate), a gap's scale (computed once: a logarithm of the platform's).
+    per_ln: f64,
+}
+
+impl Picks {
+    /// Picks at `rate`.
+    pub fn new(rate: f64) -> Self {
+        Picks { rate, per_ln: 1.0 / (-rate).ln_1p() }
+    }
+
+    /// Calls `chosen(i, rng)` for each index of `0..len` picked, in increasing order.
+    ///
+    /// `chosen` is given the local copy of the generator (see [`arithmetic_crossover`]).
+    pub fn each<R: Rng + Clone>(&self, len: usize, rng: &mut R, mut chosen: impl FnMut(usize, &mut R)) {
+        if self.rate.is_nan() || self.rate <= 0.0 {
+            return;
+        }
+        if self.rate >= 1.0 {
+            (0..len).for_each(|i| chosen(i, rng));
+            return;
+        }
+        let mut draws = rng.clone();
+        each_gap(len, self.per_ln, &mut draws, chosen);
+        *rng = draws;
+    }
+}
+
+/// [`Picks::each`] for a rate in (0, 1), whose `per_ln` is given.
 #[inline(always)]
-fn each_gap<R: Rng>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(usize, &mut R)) {
-    let per_ln = 1.0 / (-rate).ln_1p();
+fn each_gap<R: Rng>(len: usize, per_ln: f64, rng: &mut R, mut chosen: impl FnMut(usize, &mut R)) {
     // The next index that may be picked.
     let mut i = 0usize;
     loop {
@@ -112,19 +139,32 @@ fn each_gap<R: Rng>(len: usize, rate: f64, rng: &mut R, mut chosen: impl FnMut(u
             *g = 1.0 - rng.random::<f64>();
         }
         gap_logs(&mut gaps, per_ln);
+        // The batch's picks first, then `chosen` for each: the chain of indices does not
+        // wait on what `chosen` draws, which comes after the batch's gaps.
+        let mut picks = [0usize; GAPS];
+        let mut count = 0;
+        let mut end = false;
         for g in gaps {
             // A huge gap saturates to usize::MAX.
             i = i.saturating_add(g as usize);
-            if i >= len {
-                return;
+            end = i >= len;
+            if end {
+                break;
             }
-            chosen(i, rng);
+            picks[count] = i;
+            count += 1;
             i += 1;
+        }
+        for &pick in &picks[..count] {
+            chosen(pick, rng);
+        }
+        if end {
+            return;
         }
     }
 }
 
-/// Gaps drawn together by [`each_with_rate`].
+/// Gaps drawn together by [`Picks::each`].
 const GAPS: usize = 16;
 
 /// Each g of `gaps` becomes ln(g) · `per_ln`: g = 1 − U ∈ [2^−53, 1] is a normal number
@@ -309,7 +349,7 @@ mod tests {
         let mut genome = vec![0.5; d];
         for _ in 0..trials {
             genome.fill(0.5);
-            let n = gaussian_mutation(&mut genome, 0.1, &noise, &mut rng);
+            let n = GaussianMutation::new(0.1, noise).apply(&mut genome, &mut rng);
             assert_eq!(n, genome.iter().filter(|&&g| g != 0.5).count());
             total += n;
         }
@@ -328,7 +368,7 @@ mod tests {
             let mut per_index = vec![0u32; len];
             for _ in 0..trials {
                 let mut last = None;
-                each_with_rate(len, rate, &mut rng, |i, _| {
+                Picks::new(rate).each(len, &mut rng, |i, _| {
                     assert!(last.is_none_or(|l| l < i), "increasing");
                     last = Some(i);
                     per_index[i] += 1;
@@ -344,10 +384,10 @@ mod tests {
             }
         }
         let mut count = 0;
-        each_with_rate(100, 0.0, &mut rng, |_, _| count += 1);
-        each_with_rate(100, f64::NAN, &mut rng, |_, _| count += 1);
+        Picks::new(0.0).each(100, &mut rng, |_, _| count += 1);
+        Picks::new(f64::NAN).each(100, &mut rng, |_, _| count += 1);
         assert_eq!(count, 0);
-        each_with_rate(100, 1.0, &mut rng, |_, _| count += 1);
+        Picks::new(1.0).each(100, &mut rng, |_, _| count += 1);
         assert_eq!(count, 100);
     }
 
@@ -371,7 +411,7 @@ mod tests {
         let mut rng = Pcg64::seed_from_u64(4);
         let noise = Normal::new(0.0, 0.1).unwrap();
         let mut genome = vec![0.0; 50_000];
-        gaussian_mutation(&mut genome, 1.0, &noise, &mut rng);
+        GaussianMutation::new(1.0, noise).apply(&mut genome, &mut rng);
         let var = genome.iter().map(|g| g * g).sum::<f64>() / genome.len() as f64;
         assert!((var.sqrt() - 0.1).abs() < 0.002, "{}", var.sqrt());
     }

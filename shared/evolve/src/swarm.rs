@@ -71,7 +71,7 @@ use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_
 use crate::draws::{Draws, Lanes, unit_halves};
 use crate::ga::check_rate;
 use crate::limits::MAX_POPULATION;
-use crate::operators::{clamp_unit, gaussian_mutation};
+use crate::operators::{GaussianMutation, clamp_unit};
 use crate::problem::{ConstraintHandling, Evaluation, Individual, Problem};
 
 /// The smallest velocity component a swarm keeps: a component of smaller magnitude
@@ -686,11 +686,11 @@ impl Swarm {
         problem: &dyn Problem,
         ctx: &StepContext,
         rng: &mut Draws,
-        rate: f64,
+        mutation: &GaussianMutation,
         noise: &Normal<f64>,
     ) {
         let mut genome = self.state.global.genome.clone();
-        let mutated = gaussian_mutation(&mut genome, rate, noise, rng) > 0;
+        let mutated = mutation.apply(&mut genome, rng) > 0;
         if !mutated && !genome.is_empty() {
             let i = rng.random_range(0..genome.len());
             genome[i] += noise.sample(rng);
@@ -768,15 +768,16 @@ impl Population for Swarm {
         self.update_global(ctx.handling);
         if let Some(m) = params.mutation {
             let noise = Normal::new(0.0, m.sigma).expect("validated mutation_sigma");
+            let mutation = GaussianMutation::new(m.rate, noise);
             match m.target {
                 MutationTarget::Position => {
                     for p in &mut self.state.particles {
-                        gaussian_mutation(&mut p.position, m.rate, &noise, rng);
+                        mutation.apply(&mut p.position, rng);
                         clamp_unit(&mut p.position);
                     }
                 }
                 MutationTarget::GlobalBest => {
-                    self.mutate_global(problem, ctx, rng, m.rate, &noise);
+                    self.mutate_global(problem, ctx, rng, &mutation, &noise);
                     evaluations += 1;
                 }
             }
