@@ -195,11 +195,29 @@ fn gap_logs_avx2(gaps: &mut [f64; GAPS], per_ln: f64) {
 }
 
 /// The individual adjustment: brings every gene back into `[0, 1]`. A NaN gene
-/// (which no operator here produces) becomes 0.5 so the genome stays valid.
+/// (which no operator here produces) becomes 0.5 so the genome stays valid. On AVX2
+/// where the CPU has it, four genes at a time (comparisons and selects: the same bits).
 pub fn clamp_unit(genome: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU runs AVX2 (detected just above).
+        #[allow(unsafe_code)]
+        return unsafe { clamp_unit_avx2(genome) };
+    }
+    clamp_unit_on(genome);
+}
+
+#[inline(always)]
+fn clamp_unit_on(genome: &mut [f64]) {
     for g in genome.iter_mut() {
         *g = if g.is_nan() { 0.5 } else { g.clamp(0.0, 1.0) };
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn clamp_unit_avx2(genome: &mut [f64]) {
+    clamp_unit_on(genome);
 }
 
 /// Roulette-wheel probabilities for fitness values to minimize.
@@ -453,6 +471,49 @@ mod tests {
         }
         for (c, p) in counts.iter().zip([0.6, 0.3, 0.1]) {
             assert!((*c as f64 / n as f64 - p).abs() < 0.01, "{counts:?}");
+        }
+    }
+
+    /// The clamp gives the same bits on every build, at the edges (signed zeros, the
+    /// bounds, subnormals, infinities, NaNs) and between, at lengths around the vectors'.
+    #[test]
+    fn every_build_of_the_clamp_is_the_same() {
+        let edges = [
+            -0.0,
+            0.0,
+            1.0,
+            -1.0,
+            f64::MIN_POSITIVE / 4.0,
+            -f64::MIN_POSITIVE / 4.0,
+            1.0 + f64::EPSILON,
+            1.0 - f64::EPSILON / 2.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+            f64::MAX,
+            f64::MIN,
+        ];
+        let mut rng = Pcg64::seed_from_u64(12);
+        for len in [0, 1, 3, 4, 5, 8, 13, 118] {
+            for _ in 0..20 {
+                let genome: Vec<f64> = (0..len)
+                    .map(|_| {
+                        if rng.random::<f64>() < 0.5 {
+                            edges[rng.random_range(0..edges.len())]
+                        } else {
+                            rng.random::<f64>() * 3.0 - 1.0
+                        }
+                    })
+                    .collect();
+                let mut want = genome.clone();
+                clamp_unit_on(&mut want);
+                let mut got = genome.clone();
+                clamp_unit(&mut got);
+                let bits = |g: &[f64]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "{genome:?}");
+                assert!(got.iter().all(|v| (0.0..=1.0).contains(v)), "{got:?}");
+            }
         }
     }
 
