@@ -1066,9 +1066,16 @@ impl Model {
         }
     }
 
-    /// Whether every gene is finite (else the genome is [`Model::degenerate`]).
-    pub(crate) fn all_finite(genome: &[f64]) -> bool {
-        genome.iter().fold(true, |ok, g| ok & g.is_finite())
+    /// Whether every gene is finite (else the genome is [`Model::degenerate`]), on AVX2
+    /// when this model's build is AVX2 or AVX-512.
+    pub(crate) fn all_finite(&self, genome: &[f64]) -> bool {
+        match self.simd {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd` is only ever a build the CPU runs (Model::new, Model::with_simd).
+            #[allow(unsafe_code)]
+            Simd::Avx512 | Simd::Avx2 => unsafe { all_finite_avx2(genome) },
+            _ => all_finite_on(genome),
+        }
     }
 
     /// The fitness of a genome (see [`crate::genome`]): allocation-free, the hot path.
@@ -1079,7 +1086,7 @@ impl Model {
     /// and of [`Model::evaluate`]'s totals (one kernel, this model's [`Simd`] build).
     pub fn fitness(&self, genome: &[f64]) -> Fitness {
         debug_assert_eq!(genome.len(), self.genome_len());
-        if !Model::all_finite(genome) {
+        if !self.all_finite(genome) {
             return Model::degenerate();
         }
         self.fitness_along(GenomePath { model: self, genome }, &genome[2 * (self.n - 1)..])
@@ -1216,6 +1223,18 @@ impl Model {
     }
 }
 
+/// [`Model::all_finite`]'s test, for each build.
+#[inline(always)]
+fn all_finite_on(genome: &[f64]) -> bool {
+    genome.iter().fold(true, |ok, g| ok & g.is_finite())
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn all_finite_avx2(genome: &[f64]) -> bool {
+    all_finite_on(genome)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1243,6 +1262,26 @@ mod tests {
             let all: Vec<Fitness> = fma.iter().map(|&b| m.clone().with_simd(b).unwrap().fitness_of(&s)).collect();
             for f in &all[1..] {
                 assert_eq!(f, &all[0], "{doppler}");
+            }
+        }
+    }
+
+    /// Every build finds a non-finite gene wherever it is (the vectors' remainder too),
+    /// and passes a finite genome, however large its genes.
+    #[test]
+    fn every_build_finds_a_non_finite_gene() {
+        for simd in Simd::available() {
+            let m = Model::seed_with(&["time.flight_s=6.5"]).unwrap().with_simd(simd).unwrap();
+            let len = m.genome_len();
+            assert!(m.all_finite(&vec![f64::MAX; len]), "{simd}");
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                for at in 0..len {
+                    let mut g = vec![0.5; len];
+                    g[at] = bad;
+                    assert!(!m.all_finite(&g), "{simd}: {bad} at {at}");
+                    let f = m.fitness(&g);
+                    assert!(!f.feasible && f.violation == f64::INFINITY, "{simd}: {bad} at {at}: {f:?}");
+                }
             }
         }
     }

@@ -245,7 +245,7 @@ impl Model {
     /// kernel runs once, not twice).
     pub fn split_genome_fitness(&self, genome: &mut [f64]) -> (SplitStatus, Fitness) {
         assert_eq!(genome.len(), self.genome_len(), "a genome of 3N − 2 genes");
-        if !Model::all_finite(genome) {
+        if !self.all_finite(genome) {
             return (SplitStatus::Unsolved, self.fitness(genome));
         }
         self.split_genome_with(genome, |status, t, delta| {
