@@ -226,9 +226,12 @@ impl Problem for UavProblem {
 
     /// With the exact split, the split's coefficients are the slots' values the fitness
     /// is made of, so the kernel runs once: the same bits as `repair`, then `evaluate`.
+    /// A genome the repair did not write is still the clamped one it was given, so it is
+    /// clamped again only when the repair walked it.
     fn repair_and_evaluate(&self, genome: &mut [f64]) -> Evaluation {
-        self.model.repair_genome(genome);
-        clamp_unit(genome);
+        if self.model.repair_genome(genome) {
+            clamp_unit(genome);
+        }
         if self.split == Split::Exact {
             Self::evaluation(&self.model.split_genome_fitness(genome).1)
         } else {

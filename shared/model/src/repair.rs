@@ -163,8 +163,9 @@ impl Model {
     }
 
     /// Repairs a genome in place, allocation-free; genes of waypoints that need no change
-    /// keep their exact bits.
-    pub fn repair_genome(&self, genome: &mut [f64]) {
+    /// keep their exact bits. Returns whether the repair walked the trajectory: `false`
+    /// when every waypoint fit as it was and no gene was written.
+    pub fn repair_genome(&self, genome: &mut [f64]) -> bool {
         let limits = self.limits();
         let n = self.slots();
         let m = n - 1;
@@ -173,7 +174,7 @@ impl Model {
         // dependence of each waypoint on the one before, finds out. Free waypoint g + 1
         // has genes x[g], y[g] and is n − 1 − g steps before the end.
         if m == 0 {
-            return;
+            return false;
         }
         let (x, y) = (&genome[..m], &genome[m..2 * m]);
         let fit = match self.simd() {
@@ -184,7 +185,7 @@ impl Model {
             _ => self.all_fit(&limits, x, y),
         };
         if fit {
-            return;
+            return false;
         }
         let mut prev = self.start();
         for j in 1..n {
@@ -200,5 +201,6 @@ impl Model {
                 prev = p;
             }
         }
+        true
     }
 }

@@ -186,16 +186,18 @@ fn every_build_repairs_to_the_same_bits() {
             *gene = (*gene + scale * ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5)).clamp(0.0, 1.0);
         }
         let mut want = g.clone();
-        base.clone().with_simd(Simd::Portable).unwrap().repair_genome(&mut want);
+        let walked = base.clone().with_simd(Simd::Portable).unwrap().repair_genome(&mut want);
         if want == g {
             kept += 1
         } else {
             changed += 1
         }
+        // A genome the repair says it did not walk is untouched, bit for bit.
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert!(walked || bits(&want) == bits(&g), "case {case}");
         for simd in Simd::available() {
             let mut got = g.clone();
-            base.clone().with_simd(simd).unwrap().repair_genome(&mut got);
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(base.clone().with_simd(simd).unwrap().repair_genome(&mut got), walked, "{simd}, case {case}");
             assert_eq!(bits(&got), bits(&want), "{simd}, case {case}");
         }
     }
