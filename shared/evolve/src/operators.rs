@@ -81,6 +81,11 @@ impl GaussianMutation {
         GaussianMutation { picks: Picks::new(rate), noise }
     }
 
+    /// The distribution a mutated gene moves by.
+    pub fn noise(&self) -> &Normal<f64> {
+        &self.noise
+    }
+
     /// Mutates `genome`; returns how many genes were mutated.
     pub fn apply<R: Rng + Clone>(&self, genome: &mut [f64], rng: &mut R) -> usize {
         let mut mutated = 0;

@@ -687,13 +687,12 @@ impl Swarm {
         ctx: &StepContext,
         rng: &mut Draws,
         mutation: &GaussianMutation,
-        noise: &Normal<f64>,
     ) {
         let mut genome = self.state.global.genome.clone();
         let mutated = mutation.apply(&mut genome, rng) > 0;
         if !mutated && !genome.is_empty() {
             let i = rng.random_range(0..genome.len());
-            genome[i] += noise.sample(rng);
+            genome[i] += mutation.noise().sample(rng);
         }
         let evaluation = ctx.adjust_and_evaluate(problem, &mut genome);
         let handling = ctx.handling;
@@ -767,8 +766,7 @@ impl Population for Swarm {
         }
         self.update_global(ctx.handling);
         if let Some(m) = params.mutation {
-            let noise = Normal::new(0.0, m.sigma).expect("validated mutation_sigma");
-            let mutation = GaussianMutation::new(m.rate, noise);
+            let mutation = GaussianMutation::new(m.rate, Normal::new(0.0, m.sigma).expect("validated mutation_sigma"));
             match m.target {
                 MutationTarget::Position => {
                     for p in &mut self.state.particles {
@@ -777,7 +775,7 @@ impl Population for Swarm {
                     }
                 }
                 MutationTarget::GlobalBest => {
-                    self.mutate_global(problem, ctx, rng, &mutation, &noise);
+                    self.mutate_global(problem, ctx, rng, &mutation);
                     evaluations += 1;
                 }
             }
