@@ -2,7 +2,7 @@
 //! island, applies the stop criteria, lets a [`Migrator`] exchange individuals
 //! between generations, and tells its [`Observer`]s (history rows, progress reports,
 //! checkpoints) what happened. The single-island driver ([`run`](crate::run)), the
-//! worker process and the in-process [`Archipelago`](crate::Archipelago) all run
+//! worker process and the in-process [archipelago](crate::archipelago) all run
 //! this loop; none keeps one of its own.
 //!
 //! One iteration: ask the migrator whether to step ([`Migrator::gate`]: a

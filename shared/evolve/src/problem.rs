@@ -65,8 +65,10 @@ pub trait Problem {
     /// gene in `[0, 1]`. Default: no repair.
     fn repair(&self, _genome: &mut [f64]) {}
 
-    /// [`Problem::repair`], the genes clamped back into `[0, 1]` (a repair must stay in
-    /// the box; this enforces it rather than trusts it), then [`Problem::evaluate`]. A
+    /// [`Problem::repair`] of a genome already clamped to `[0, 1]` (as
+    /// [`crate::algorithm::StepContext::adjust_and_evaluate`] gives it), the genes clamped
+    /// back into `[0, 1]` (a repair must stay in the box; this enforces it rather than
+    /// trusts it), then [`Problem::evaluate`]. A
     /// problem whose repair already computes what its evaluation needs overrides this to
     /// do that work once; the evaluation it returns must be exactly what `evaluate`
     /// returns for the genome it leaves.
