@@ -17,7 +17,8 @@ Every run is `skyisles run --islands ISLAND:K --max-generations G --stagnation 0
 never, for W islands, and any `--set`), S = 1 … `--repeats`; the configurations take turns,
 so that the machine's drift falls on all of them alike. Medians over the repeats, and
 the best (min) walls in brackets. Needs only Python 3 and the skyisles executable
-(`cargo build --release`). See README.md.
+(`cargo build --release`). Exits 2 on a bad argument or a run that fails, 130 when
+interrupted (the run's own exit on SIGINT or SIGTERM). See README.md.
 """
 
 import argparse
@@ -56,6 +57,10 @@ def wall(skyisles, sets, island, count, generations, seed, interval, out):
     started, cpu = time.perf_counter(), cpu_seconds()
     done = subprocess.run(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     elapsed = time.perf_counter() - started
+    if done.returncode == 130 or done.returncode < 0:
+        # Interrupted (the run exits 130 on SIGINT or SIGTERM): not an input error.
+        print(f"scaling.py: interrupted during {' '.join(args)}", file=sys.stderr)
+        sys.exit(130)
     if done.returncode != 0:
         fail(f"{' '.join(args)} exited {done.returncode}:\n{done.stderr.strip()}")
     return elapsed, cpu_seconds() - cpu
