@@ -95,9 +95,13 @@ impl ScenarioArgs {
     }
 }
 
-/// Reads a text file, as an input error naming the file when it cannot.
+pub use skyisles_output::safety::MAX_INPUT_FILE;
+
+/// Reads a text file of at most [`MAX_INPUT_FILE`] bytes, as an input error naming the
+/// file when it cannot.
 pub fn read_text(path: &Path) -> anyhow::Result<String> {
-    std::fs::read_to_string(path).map_err(|e| input_error(format!("{}: cannot read: {e}", path.display())))
+    skyisles_output::safety::read_bounded(path, MAX_INPUT_FILE)
+        .map_err(|reason| input_error(format!("{}: {reason}", path.display())))
 }
 
 /// Reads a solution file and checks it against the model.

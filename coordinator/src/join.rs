@@ -30,9 +30,14 @@ pub struct JoinArgs {
     /// The coordinator's zenoh endpoint, as its `run` printed it (e.g. tcp/HOST:7447).
     #[arg(value_name = "ENDPOINT")]
     endpoint: String,
-    /// The run's token, as the coordinator printed it.
+    /// A file holding the run's token (a copy of the `join-token` file the coordinator
+    /// wrote). Without it, the token is read from the SKYISLES_TOKEN environment variable.
+    #[arg(long, value_name = "FILE", conflicts_with = "token")]
+    token_file: Option<PathBuf>,
+    /// The run's token itself. Avoid it: a command line is visible to every local user
+    /// (`ps`); use --token-file or SKYISLES_TOKEN.
     #[arg(long, value_name = "T")]
-    token: String,
+    token: Option<String>,
     /// How many of the run's remote islands to run here [default: all that are left].
     #[arg(long, value_name = "K")]
     islands: Option<u32>,
@@ -47,13 +52,48 @@ pub struct JoinArgs {
     wait: f64,
 }
 
+/// The environment variable a token may come in.
+const TOKEN_VARIABLE: &str = "SKYISLES_TOKEN";
+
+/// The largest token file read (a token is 32 hexadecimal digits and a newline).
+const MAX_TOKEN_FILE: u64 = 4096;
+
+/// The run's token, from --token-file, SKYISLES_TOKEN or (with a warning) --token.
+fn token(args: &JoinArgs) -> anyhow::Result<Token> {
+    let parse = |source: &str, text: &str| {
+        Token::parse(text.trim())
+            .map_err(|e| input_error(format!("{source}: {}", e.to_string().replace("--token: ", ""))))
+    };
+    if let Some(path) = &args.token_file {
+        let source = format!("--token-file {}", path.display());
+        let text = skyisles_output::safety::read_bounded(path, MAX_TOKEN_FILE)
+            .map_err(|e| input_error(format!("{source}: {e}")))?;
+        return parse(&source, &text);
+    }
+    if let Some(text) = &args.token {
+        tracing::warn!(
+            "--token: the token is visible to every user of this host (ps); use --token-file or {TOKEN_VARIABLE}"
+        );
+        return parse("--token", text);
+    }
+    match std::env::var(TOKEN_VARIABLE) {
+        Ok(text) => parse(TOKEN_VARIABLE, &text),
+        Err(std::env::VarError::NotPresent) => Err(input_error(format!(
+            "the run's token is missing: give --token-file FILE (a copy of the coordinator's join-token file) or set {TOKEN_VARIABLE}"
+        ))),
+        Err(std::env::VarError::NotUnicode(_)) => {
+            Err(input_error(format!("{TOKEN_VARIABLE}: not a token (not UTF-8)")))
+        }
+    }
+}
+
 /// How long an island's files may take to reach the coordinator.
 const UPLOAD_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// Runs the subcommand.
 pub fn run(args: JoinArgs) -> anyhow::Result<ExitCode> {
     crate::run::display::Display::new(false).init_logging(false);
-    let token = Token::parse(&args.token).map_err(|e| input_error(e.to_string()))?;
+    let token = token(&args)?;
     if args.islands == Some(0) {
         return Err(input_error("--islands 0: give at least 1 (or leave it out for all that are left)"));
     }

@@ -63,13 +63,13 @@ two_hosts() { # OUT ARGS…
   local out=$1; shift
   on a run "$@" --quiet --no-polish --out "$out" --remote-islands 1 --listen tcp/10.78.0.1:7447 \
     > /dev/null 2> "$out.err" &
-  local coordinator=$! token=""
+  local coordinator=$!
+  # The coordinator writes the run's token into its plan folder (never onto a command line).
   for _ in $(seq 300); do
-    token=$(grep -o -- '--token [0-9a-f]*' "$out.err" 2>/dev/null | awk '{print $2}' || true)
-    [ -n "$token" ] && break
+    [ -s "$out/islands/join-token" ] && break
     sleep 0.05
   done
-  on b join tcp/10.78.0.1:7447 --token "$token" --out "$out-join" 2> "$out-join.err"
+  on b join tcp/10.78.0.1:7447 --token-file "$out/islands/join-token" --out "$out-join" 2> "$out-join.err"
   wait "$coordinator"
   per_generation "$out"
 }

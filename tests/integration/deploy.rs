@@ -395,6 +395,8 @@ fn the_join_unit_verifies_and_its_command_line_is_the_commands() {
     // flag is one `join` takes (nobody listens on port 9, so it gives up, exit 1).
     let exec = unit_values(&unit, "ExecStart");
     assert_eq!(exec.len(), 1);
+    // The token reaches `join` through the environment, never its command line (ps).
+    assert!(!exec[0].contains("--token") && !exec[0].contains("SKYISLES_TOKEN"), "{}", exec[0]);
     std::fs::create_dir_all(sb.path().join("state")).unwrap();
     let out = run(command(&sb, "sh")
         .arg("-c")

@@ -125,18 +125,29 @@ impl Drop for Hosts {
     }
 }
 
-/// The token in the coordinator's printed join command.
-fn token_of(coordinator: &Spawned) -> String {
+/// The run's token, from the file the coordinator (out folder `a`) names in its printed
+/// join command; the command itself never shows the token (a command line is visible to
+/// every local user).
+fn token_of(coordinator: &Spawned, dir: &Path) -> String {
+    let file = dir.join("a/islands/join-token");
     let mut token = String::new();
     let found = wait_until(Duration::from_secs(30), || {
-        let text = coordinator.stderr_so_far();
-        if let Some(at) = text.find("--token ") {
-            token = text[at + 8..].chars().take_while(char::is_ascii_hexdigit).collect();
-        }
-        token.len() == 32
+        let printed = coordinator.stderr_so_far().contains("--token-file TOKEN_FILE");
+        token = std::fs::read_to_string(&file).unwrap_or_default().trim().to_owned();
+        printed && token.len() == 32
     });
-    assert!(found, "no join command printed:\n{}", coordinator.stderr_so_far());
+    assert!(found, "no join command printed, or no token in {}:\n{}", file.display(), coordinator.stderr_so_far());
+    assert!(!coordinator.stderr_so_far().contains(&token), "the token was printed");
+    use std::os::unix::fs::PermissionsExt;
+    assert_eq!(std::fs::metadata(&file).unwrap().permissions().mode() & 0o777, 0o600);
     token
+}
+
+/// A copy of `token` in a file of the sandbox, as a joining host would hold it.
+fn token_file(dir: &Path, token: &str) -> String {
+    let path = dir.join(format!("token-{token}"));
+    std::fs::write(&path, format!("{token}\n")).unwrap();
+    path.display().to_string()
 }
 
 /// What the coordinator listens on (every address of its host).
@@ -186,12 +197,12 @@ fn islands_on_two_hosts_migrate_both_ways_and_match_the_one_host_run() {
         dir,
         "coordinator",
     );
-    let token = token_of(&coordinator);
+    let token = token_file(dir, &token_of(&coordinator, dir));
     // A zenoh configuration file passes through (here: what the defaults would be).
     let config = sb.write("zenoh.json5", "{ mode: \"peer\", scouting: { multicast: { enabled: false } } }");
     let join = Spawned::start(
         hosts
-            .skyisles('b', dir, &["join", &hosts.endpoint('b'), "--token", &token, "--out", "b", "--zenoh-config"])
+            .skyisles('b', dir, &["join", &hosts.endpoint('b'), "--token-file", &token, "--out", "b", "--zenoh-config"])
             .arg(&config),
         dir,
         "join",
@@ -262,12 +273,12 @@ fn a_peer_with_another_token_is_refused() {
     let sb = Sandbox::new();
     let dir = sb.path();
     let coordinator = coordinator(&hosts, dir, &["--join-timeout", "6", "--max-generations", "50"]);
-    let token = token_of(&coordinator);
-    let wrong: String = token.chars().map(|c| if c == '0' { '1' } else { '0' }).collect();
+    let token = token_of(&coordinator, dir);
+    let wrong = token_file(dir, &token.chars().map(|c| if c == '0' { '1' } else { '0' }).collect::<String>());
     let refused = run(&mut hosts.skyisles(
         'b',
         dir,
-        &["join", &hosts.endpoint('b'), "--token", &wrong, "--out", "b", "--wait", "20"],
+        &["join", &hosts.endpoint('b'), "--token-file", &wrong, "--out", "b", "--wait", "20"],
     ))
     .expect_code(2);
     assert!(refused.stderr.contains("refused"), "{}", refused.stderr);
@@ -296,9 +307,9 @@ fn timed_run(hosts: &Hosts, dir: &Path) -> Spawned {
 /// [`timed_run`] and host b's `join`, once the remote island has written a few generations.
 fn timed_run_with_its_remote_island_running(hosts: &Hosts, dir: &Path) -> (Spawned, Spawned) {
     let coordinator = timed_run(hosts, dir);
-    let token = token_of(&coordinator);
+    let token = token_of(&coordinator, dir);
     let join = Spawned::start(
-        &mut hosts.skyisles('b', dir, &["join", &hosts.endpoint('b'), "--token", &token, "--out", "b"]),
+        &mut hosts.skyisles('b', dir, &["join", &hosts.endpoint('b'), "--token-file", &token, "--out", "b"]),
         dir,
         "join",
     );
@@ -346,7 +357,7 @@ fn a_joined_host_ends_when_the_coordinators_host_dies() {
 #[test]
 fn bad_remote_flags_are_named() {
     let sb = Sandbox::new();
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 9] = [
         (
             &["run", "--islands", "ga:2", "--remote-islands", "3", "--listen", "tcp/127.0.0.1:0"],
             "--remote-islands 3: must be in 1..=2",
@@ -361,13 +372,23 @@ fn bad_remote_flags_are_named() {
             "--listen: \"nonsense\" is not a zenoh endpoint",
         ),
         (&["join", "tcp/127.0.0.1:7447", "--token", "abc"], "--token: must be the 32 hexadecimal digits"),
+        (&["join", "tcp/127.0.0.1:7447"], "the run's token is missing: give --token-file FILE"),
+        (
+            &["join", "tcp/127.0.0.1:7447", "--token-file", "/dev/zero"],
+            "--token-file /dev/zero: larger than 4096 bytes",
+        ),
+        (&["join", "tcp/127.0.0.1:7447", "--token-file", "/nonexistent"], "--token-file /nonexistent: cannot read"),
         (
             &["join", "nowhere", "--token", "0123456789abcdef0123456789abcdef"],
             "endpoint: \"nowhere\" is not a zenoh endpoint",
         ),
     ];
     for (args, message) in cases {
-        let out = run(sb.skyisles().args(args).args(["--quiet"].iter().filter(|_| args[0] == "run")));
+        let out = run(sb
+            .skyisles()
+            .args(args)
+            .args(["--quiet"].iter().filter(|_| args[0] == "run"))
+            .env_remove("SKYISLES_TOKEN"));
         let out = out.expect_code(2);
         assert!(out.stderr.contains(message), "{args:?}: {}", out.stderr);
     }
@@ -383,14 +404,16 @@ fn a_host_that_comes_after_its_island_was_lost_gets_nothing() {
         dir,
         &["--join-timeout", "1", "--time-limit", "6", "--max-generations", "1000000", "--stagnation", "0"],
     );
-    let token = token_of(&coordinator);
+    let token = token_file(dir, &token_of(&coordinator, dir));
     assert!(
         wait_until(Duration::from_secs(20), || coordinator.stderr_so_far().contains("island 1 lost")),
         "{}",
         coordinator.stderr_so_far()
     );
-    let late = run(&mut hosts.skyisles('b', dir, &["join", &hosts.endpoint('b'), "--token", &token, "--out", "b"]))
-        .expect_code(2);
+    // The token from the environment this time.
+    let late =
+        run(hosts.skyisles('b', dir, &["join", &hosts.endpoint('b'), "--out", "b"]).env("SKYISLES_TOKEN", &token))
+            .expect_code(2);
     assert!(late.stderr.contains("no remote island of the run is left to join"), "{}", late.stderr);
     coordinator.wait(Duration::from_secs(30)).expect_code(0);
     let result = json(&dir.join("a/result.json"));
@@ -430,12 +453,12 @@ fn three_hosts_share_a_run_and_the_joined_hosts_migrate_to_each_other() {
         dir,
         "coordinator",
     );
-    let token = token_of(&coordinator);
+    let token = token_file(dir, &token_of(&coordinator, dir));
     let joins: Vec<(char, Spawned)> = hosts
         .others()
         .map(|h| {
             let (endpoint, out) = (hosts.endpoint(h), h.to_string());
-            let args = ["join", &endpoint, "--token", &token, "--islands", "1", "--out", &out];
+            let args = ["join", &endpoint, "--token-file", &token, "--islands", "1", "--out", &out];
             (h, Spawned::start(&mut hosts.skyisles(h, dir, &args), dir, &format!("join-{h}")))
         })
         .collect();

@@ -3,6 +3,7 @@
 mod cli;
 mod deploy;
 mod experiment;
+mod hostile;
 mod hosts;
 mod reproduction;
 mod run;

@@ -159,13 +159,15 @@ impl WorkerPlan {
     pub fn write(&self) -> Result<PathBuf, PlanError> {
         let path = self.dir.join(Self::FILE);
         let io = |e: std::io::Error| PlanError::Io { path: path.clone(), reason: e.to_string() };
-        for island in 0..self.island_count() {
-            std::fs::create_dir_all(self.island_dir(island)).map_err(io)?;
-        }
         // The plan holds the run's secret: the folder and the file are the user's alone
-        // (the folder first, so the file is never readable by others on the way).
+        // (the folder first, so the file is never readable by others on the way). A
+        // link or another user's folder in their place is refused, never followed.
+        use skyisles_output::safety::private_dir;
+        private_dir(&self.dir).map_err(io)?;
+        for island in 0..self.island_count() {
+            private_dir(&self.island_dir(island)).map_err(io)?;
+        }
         use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&self.dir, std::fs::Permissions::from_mode(0o700)).map_err(io)?;
         skyisles_output::write_json(&path, self)
             .map_err(|e| PlanError::Io { path: path.clone(), reason: e.to_string() })?;
         std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).map_err(io)?;
@@ -191,8 +193,8 @@ impl WorkerPlan {
 
     /// Reads and checks a plan file.
     pub fn read(path: &Path) -> Result<Self, PlanError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| PlanError::Io { path: path.to_path_buf(), reason: e.to_string() })?;
+        let text = skyisles_output::safety::read_bounded(path, skyisles_output::safety::MAX_INPUT_FILE)
+            .map_err(|reason| PlanError::Io { path: path.to_path_buf(), reason })?;
         let invalid = |reason: String| PlanError::Invalid { path: path.to_path_buf(), reason };
         let plan: Self = serde_json::from_str(&text).map_err(|e| invalid(e.to_string()))?;
         plan.check().map_err(invalid)?;

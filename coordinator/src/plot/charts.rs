@@ -13,7 +13,7 @@ use std::sync::Once;
 
 use skyisles_model::{Report, Scenario, Solution};
 
-use skyisles_output::{write_atomic, write_atomic_by_path};
+use skyisles_output::write_atomic;
 
 static FONT: &[u8] = include_bytes!("../../../deploy/fonts/DejaVuSans.ttf");
 
@@ -56,11 +56,18 @@ fn both(stem: &Path, size: (u32, u32), figure: &impl Figure) -> anyhow::Result<W
         root.present().map_err(|e| anyhow::anyhow!("svg: {e:?}"))?;
     }
     write_atomic(&svg, text.as_bytes())?;
-    write_atomic_by_path(&png, |tmp| {
-        let root = BitMapBackend::new(tmp, size).into_drawing_area();
-        figure.draw(&root).map_err(std::io::Error::other)?;
-        root.present().map_err(|e| std::io::Error::other(format!("png: {e:?}")))
-    })?;
+    // Drawn in memory and encoded here, so the PNG goes through the one atomic write
+    // like every other file (a backend that opened the path itself would follow links).
+    let mut pixels = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
+        figure.draw(&root)?;
+        root.present().map_err(|e| anyhow::anyhow!("png: {e:?}"))?;
+    }
+    let image = image::RgbImage::from_raw(size.0, size.1, pixels).ok_or_else(|| anyhow::anyhow!("png: buffer size"))?;
+    let mut encoded = std::io::Cursor::new(Vec::new());
+    image.write_to(&mut encoded, image::ImageFormat::Png).map_err(|e| anyhow::anyhow!("png: {e}"))?;
+    write_atomic(&png, encoded.get_ref())?;
     Ok(Written { svg, png })
 }
 

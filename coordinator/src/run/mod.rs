@@ -175,7 +175,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let source = args.scenario.source();
     let summary = match config.method {
         Method::Islands => {
-            let _run_id = claim_run_id(&config.run_id)?;
+            let _run_id = claim_run_id(&config.run_id, args.run_id.is_some())?;
             let mut out = claim_out(&config, Layout::Islands, args.force)?;
             supervise::run(&config, &model, source, display, &mut out)?
         }
@@ -216,15 +216,25 @@ fn claim_out(config: &RunConfig, layout: Layout, force: bool) -> anyhow::Result<
     })
 }
 
-/// The exclusive use of the run id on this machine, for as long as the run lives.
-fn claim_run_id(id: &str) -> anyhow::Result<LockFile> {
-    let path = RunId::new(id).map_err(|e| input_error(format!("--run-id: {e}")))?.claim_path();
+/// The exclusive use of the run id for this user, for as long as the run lives.
+/// `given`: the id came from --run-id (otherwise it was generated).
+fn claim_run_id(id: &str, given: bool) -> anyhow::Result<LockFile> {
+    let path = RunId::new(id)
+        .map_err(|e| input_error(format!("--run-id: {e}")))?
+        .claim_path()
+        .map_err(|e| anyhow::Error::new(e).context(format!("run id {id}: cannot claim the id")))?;
     let claim = LockFile::acquire(&path).map_err(|e| match e {
-        OutputError::Locked { holder, .. } => input_error(format!(
-            "--run-id {id}: a live run has this id{}; give another --run-id (or none)",
-            holder.map(|p| format!(" (pid {p})")).unwrap_or_default()
-        )),
-        e => anyhow::Error::new(e).context(format!("--run-id {id}: cannot claim the id")),
+        OutputError::Locked { holder, .. } => {
+            let holder = holder.map(|p| format!(" (pid {p})")).unwrap_or_default();
+            input_error(if given {
+                format!("--run-id {id}: a live run of yours has this id{holder}; give another --run-id (or none)")
+            } else {
+                format!(
+                    "the generated run id {id} is taken by a live run of yours{holder}; start again, or give --run-id"
+                )
+            })
+        }
+        e => anyhow::Error::new(e).context(format!("run id {id}: cannot claim the id")),
     })?;
     // The claims killed runs left (the kernel released their locks, not their files).
     if let Some(dir) = path.parent() {

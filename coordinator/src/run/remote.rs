@@ -8,6 +8,12 @@ pub(crate) use bridge::*;
 #[cfg(not(feature = "hosts"))]
 pub(crate) use without::*;
 
+/// Where a run with remote islands keeps its join token (in the plan's private folder,
+/// mode 0600 like the plan).
+pub(crate) fn join_token_path(plan: &skyisles_worker::WorkerPlan) -> std::path::PathBuf {
+    plan.dir.join("join-token")
+}
+
 #[cfg(feature = "hosts")]
 mod bridge {
     use anyhow::Context;
@@ -15,6 +21,7 @@ mod bridge {
     use skyisles_bridge::{HubSetup, Token};
     use skyisles_worker::WorkerPlan;
 
+    use super::join_token_path;
     use crate::run::config::{Remote, RunConfig};
 
     /// Starts the bridge to the other hosts and prints the command they run.
@@ -38,11 +45,21 @@ mod bridge {
             files_dir: plan.dir.clone(),
         })
         .context("cannot start the bridge to the other hosts")?;
+        // The token goes to a file of the user's alone, never onto a command line
+        // (where every local user sees it in `ps`).
+        let token_path = join_token_path(plan);
+        skyisles_output::write_atomic(&token_path, format!("{}\n", token.as_str()).as_bytes())
+            .context("cannot write the run's join token")?;
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&token_path, std::fs::Permissions::from_mode(0o600))
+            .context("cannot make the run's join token private")?;
         let host = host_name();
         let mut text = format!(
-            "waiting for {} island(s) from other hosts (at most {:.0} s); on each host run:\n",
+            "waiting for {} island(s) from other hosts (at most {:.0} s); the run's token is in {} \
+             (copy it to each host, or set SKYISLES_TOKEN there); on each host run:\n",
             remote.islands,
-            config.join_timeout.as_secs_f64()
+            config.join_timeout.as_secs_f64(),
+            token_path.display()
         );
         let endpoints: Vec<String> = if remote.listen.is_empty() {
             vec!["<an endpoint of your --zenoh-config>".into()]
@@ -50,7 +67,7 @@ mod bridge {
             remote.listen.iter().map(|e| e.replace("0.0.0.0", &host).replace("[::]", &host)).collect()
         };
         for e in endpoints {
-            text += &format!("  skyisles join {e} --token {} [--islands K]\n", token.as_str());
+            text += &format!("  skyisles join {e} --token-file TOKEN_FILE [--islands K]\n");
         }
         crate::output::to_stderr(&text);
         Ok(hub)

@@ -319,7 +319,11 @@ async fn supervise(
         dir: std::path::absolute(&islands_dir).unwrap_or(islands_dir),
     };
     // Recorded in the manifest first, so the next run here removes exactly these.
-    out.will_write(&plan.files())?;
+    let mut files = plan.files();
+    if config.remote.is_some() {
+        files.push(super::remote::join_token_path(&plan));
+    }
+    out.will_write(&files)?;
     let plan_path = plan.write()?;
     let problem = plan.problem().map_err(|e| anyhow::anyhow!(e))?;
     let genome_len = problem.dimension();

@@ -3,12 +3,16 @@
 //! so that after a crash the target holds either its old or its new content, never a
 //! part. A failed write removes its temporary file: nothing `.tmp` is left behind.
 //!
-//! Temporary names are `.<name>.<pid>-<n>.tmp` (plus the target's extension for
-//! writers that choose the format by it), so [`remove_temporaries`] can tell the
-//! leftovers of a killed process from anything else.
+//! Temporary names are `.<name>.<pid>-<16 hex digits>.tmp`, the digits unpredictable to
+//! other processes, so [`remove_temporaries`] can tell the leftovers of a killed process
+//! from anything else. A temporary is created new (`O_CREAT | O_EXCL`): a name someone
+//! else planted, a symbolic link above all, is never opened, let alone truncated; the
+//! write tries another name. Nothing here follows a link it did not make.
 
-use std::fs::{self, File};
+use std::fs::{self, File, OpenOptions};
+use std::hash::{BuildHasher, Hasher};
 use std::io::{self, Write};
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -16,6 +20,10 @@ use crate::OutputError;
 
 /// Distinguishes the temporaries of one process's concurrent writes.
 static NEXT: AtomicU64 = AtomicU64::new(0);
+
+/// How many names a write tries before it gives up (each taken name is somebody
+/// else's file: with 64 random bits, more than one in a row is an attack).
+const NAME_ATTEMPTS: usize = 16;
 
 /// The folder `path` is in (`.` for a bare file name).
 pub(crate) fn parent(path: &Path) -> &Path {
@@ -28,15 +36,35 @@ fn file_name(path: &Path) -> io::Result<String> {
         .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path has no file name"))
 }
 
-fn temp_path(path: &Path, keep_extension: bool) -> io::Result<PathBuf> {
+/// 64 bits another process cannot predict: the standard library's per-process random
+/// hash keys (drawn from the operating system), over a per-process counter.
+fn unpredictable() -> u64 {
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(NEXT.fetch_add(1, Ordering::Relaxed));
+    h.write_u32(std::process::id());
+    h.finish()
+}
+
+/// Creates a new temporary beside `path` (never an existing name, never through a
+/// link) and returns it with its name.
+fn create_temporary(path: &Path) -> io::Result<(File, PathBuf)> {
     let name = file_name(path)?;
-    let n = NEXT.fetch_add(1, Ordering::Relaxed);
-    let mut tmp = format!(".{name}.{}-{n}.tmp", std::process::id());
-    if keep_extension && let Some(ext) = path.extension() {
-        tmp.push('.');
-        tmp.push_str(&ext.to_string_lossy());
+    let mut last = None;
+    for _ in 0..NAME_ATTEMPTS {
+        let tmp = parent(path).join(format!(".{name}.{}-{:016x}.tmp", std::process::id(), unpredictable()));
+        match OpenOptions::new().write(true).create_new(true).custom_flags(libc::O_NOFOLLOW).open(&tmp) {
+            Ok(file) => return Ok((file, tmp)),
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => last = Some(e),
+            Err(e) => return Err(e),
+        }
     }
-    Ok(parent(path).join(tmp))
+    Err(last.unwrap_or_else(|| io::Error::other("no temporary name left")))
+}
+
+/// Opens `path` for writing, truncated, refusing a symbolic link in its place (a fixed
+/// name in a folder only its run writes: a checkpoint's temporary).
+fn create_no_follow(path: &Path) -> io::Result<File> {
+    OpenOptions::new().write(true).create(true).truncate(true).custom_flags(libc::O_NOFOLLOW).open(path)
 }
 
 /// fsync; a file that cannot be synchronized at all (EINVAL: a FIFO, a socket, some
@@ -67,8 +95,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 
 /// Writes `path` atomically with `fill`, which writes the content into the open file.
 pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut File) -> io::Result<()>) -> Result<(), OutputError> {
-    let tmp = temp_path(path, false).map_err(|error| OutputError::Write { path: path.to_path_buf(), error })?;
-    write_via(&tmp, path, fill)
+    let (mut file, tmp) =
+        create_temporary(path).map_err(|error| OutputError::Write { path: path.to_path_buf(), error })?;
+    let result = fill(&mut file).and_then(|()| sync(&file));
+    finish(&tmp, path, result)
 }
 
 /// How far an atomic write goes before it returns.
@@ -85,31 +115,18 @@ pub enum Durability {
 /// Writes `bytes` to `path` atomically through the temporary `tmp` (a sibling of a
 /// name others look for: a checkpoint under way is seen by its temporary).
 pub fn write_atomic_through(path: &Path, tmp: &Path, bytes: &[u8], durability: Durability) -> Result<(), OutputError> {
+    let written = create_no_follow(tmp).and_then(|mut f| {
+        f.write_all(bytes)?;
+        if durability == Durability::Disk { sync(&f) } else { Ok(()) }
+    });
     if durability == Durability::Disk {
-        return write_via(tmp, path, |f| f.write_all(bytes));
+        return finish(tmp, path, written);
     }
-    let result = fs::write(tmp, bytes).and_then(|()| fs::rename(tmp, path));
+    let result = written.and_then(|()| fs::rename(tmp, path));
     if result.is_err() {
         let _ = fs::remove_file(tmp);
     }
     result.map_err(|error| OutputError::Write { path: path.to_path_buf(), error })
-}
-
-fn write_via(tmp: &Path, path: &Path, fill: impl FnOnce(&mut File) -> io::Result<()>) -> Result<(), OutputError> {
-    let result = File::create(tmp).and_then(|mut f| {
-        fill(&mut f)?;
-        sync(&f)
-    });
-    finish(tmp, path, result)
-}
-
-/// Writes `path` atomically with `fill`, which writes the content to the file at the
-/// path it is given (a temporary with the same extension as `path`, for writers that
-/// pick the format by it).
-pub fn write_atomic_by_path(path: &Path, fill: impl FnOnce(&Path) -> io::Result<()>) -> Result<(), OutputError> {
-    let tmp = temp_path(path, true).map_err(|error| OutputError::Write { path: path.to_path_buf(), error })?;
-    let result = fill(&tmp).and_then(|()| sync(&File::open(&tmp)?));
-    finish(&tmp, path, result)
 }
 
 /// `value` as pretty JSON with a final newline, the form of every JSON file written.
@@ -159,14 +176,12 @@ pub fn remove_temporaries(path: &Path) -> io::Result<usize> {
         let entry = entry?;
         let n = entry.file_name().to_string_lossy().into_owned();
         let Some(rest) = n.strip_prefix(&prefix) else { continue };
-        // <pid>-<n>.tmp[.ext]
-        let ours = rest.split_once(".tmp").is_some_and(|(id, ext)| {
-            id.split_once('-').is_some_and(|(p, k)| {
-                !p.is_empty()
-                    && !k.is_empty()
-                    && p.bytes().all(|b| b.is_ascii_digit())
-                    && k.bytes().all(|b| b.is_ascii_digit())
-            }) && (ext.is_empty() || ext.starts_with('.'))
+        // <pid>-<hex digits>.tmp
+        let ours = rest.strip_suffix(".tmp").and_then(|id| id.split_once('-')).is_some_and(|(p, k)| {
+            !p.is_empty()
+                && !k.is_empty()
+                && p.bytes().all(|b| b.is_ascii_digit())
+                && k.bytes().all(|b| b.is_ascii_hexdigit())
         });
         if ours && entry.file_type()?.is_file() {
             fs::remove_file(entry.path())?;
@@ -187,11 +202,6 @@ mod tests {
         write_atomic(&path, b"one").unwrap();
         write_json(&path, &serde_json::json!({"x": 1})).unwrap();
         assert_eq!(fs::read_to_string(&path).unwrap(), "{\n  \"x\": 1\n}\n");
-        write_atomic_by_path(&dir.path().join("b.png"), |tmp| {
-            assert_eq!(tmp.extension().unwrap(), "png");
-            fs::write(tmp, b"png")
-        })
-        .unwrap();
         // A failing writer leaves the old content and no temporary.
         let e = write_atomic_with(&path, |f| {
             f.write_all(b"half")?;
@@ -202,7 +212,33 @@ mod tests {
         assert_eq!(fs::read_to_string(&path).unwrap(), "{\n  \"x\": 1\n}\n");
         let names: Vec<String> =
             fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-        assert_eq!(names.len(), 2, "{names:?}");
+        assert_eq!(names.len(), 1, "{names:?}");
+    }
+
+    #[test]
+    fn a_planted_link_is_never_written_through() {
+        use std::os::unix::fs::symlink;
+        let dir = tempfile::tempdir().unwrap();
+        let victim = dir.path().join("victim");
+        fs::write(&victim, b"keep").unwrap();
+        // Links under every name of the old scheme (pid and counter) and the new one's
+        // fixed part: none may be the temporary a write opens.
+        let pid = std::process::id();
+        for n in 0..64 {
+            symlink(&victim, dir.path().join(format!(".plot.png.{pid}-{n}.tmp"))).unwrap();
+            symlink(&victim, dir.path().join(format!(".plot.png.{pid}-{n}.tmp.png"))).unwrap();
+        }
+        write_atomic(&dir.path().join("plot.png"), b"png").unwrap();
+        assert_eq!(fs::read(&victim).unwrap(), b"keep");
+        assert_eq!(fs::read(dir.path().join("plot.png")).unwrap(), b"png");
+        // A fixed temporary (a checkpoint's) that is a link fails instead of following it.
+        let tmp = dir.path().join("checkpoint.bin.tmp");
+        for durability in [Durability::Disk, Durability::PageCache] {
+            symlink(&victim, &tmp).unwrap();
+            assert!(write_atomic_through(&dir.path().join("checkpoint.bin"), &tmp, b"state", durability).is_err());
+            assert_eq!(fs::read(&victim).unwrap(), b"keep");
+            assert!(!tmp.exists(), "the link is removed, not its target");
+        }
     }
 
     #[test]
@@ -232,7 +268,8 @@ mod tests {
     fn leftover_temporaries_are_found_by_name() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("history.csv");
-        for n in [".history.csv.123-0.tmp", ".history.csv.9-12.tmp.csv", ".history.csv.notes", "history.csv"] {
+        for n in [".history.csv.123-0.tmp", ".history.csv.9-00ff12ab34cd56ef.tmp", ".history.csv.notes", "history.csv"]
+        {
             fs::write(dir.path().join(n), b"x").unwrap();
         }
         assert_eq!(remove_temporaries(&path).unwrap(), 2);

@@ -35,6 +35,7 @@ use serde::{Deserialize, Serialize};
 use crate::atomic::{json_bytes, remove_temporaries, write_atomic};
 use crate::lock::LockFile;
 use crate::records::{HISTORY_HEADER, HistoryRow, MIGRATIONS_HEADER, MigrationRecord, MigrationRow};
+use crate::safety;
 use crate::{OutputError, RunResult, table};
 
 /// The manifest's file name.
@@ -248,10 +249,11 @@ fn inspect(dir: &Path, force: bool) -> Result<Option<Manifest>, OutputError> {
 }
 
 /// Removes the files `manifest` lists (and their temporaries), then the folders that
-/// held only them.
+/// held only them. A listed file behind a link (`islands -> /elsewhere`) is not in the
+/// folder and is left alone, whoever wrote the manifest.
 fn remove_owned(dir: &Path, manifest: &Manifest) -> Result<(), OutputError> {
     let mut folders = BTreeSet::new();
-    for rel in manifest.owned().filter(|p| inside(p)) {
+    for rel in manifest.owned().filter(|p| inside(p) && safety::reached_without_links(dir, Path::new(p))) {
         let path = dir.join(rel);
         remove_file(&path)?;
         let mut parent = Path::new(rel).parent();
@@ -283,15 +285,12 @@ impl OutputDir {
     /// locks it, removes what an earlier skyisles run there wrote, and marks it
     /// incomplete. `force` allows a non-empty folder that no skyisles run wrote.
     pub fn claim(dir: &Path, layout: Layout, force: bool) -> Result<OutputDir, OutputError> {
-        match fs::metadata(dir) {
-            Ok(m) if !m.is_dir() => return Err(OutputError::NotAFolder { path: dir.to_path_buf() }),
-            Ok(_) => {}
-            Err(e) if e.kind() == io::ErrorKind::NotFound => {}
-            Err(e) => return Err(OutputError::Io { path: dir.to_path_buf(), error: e }),
-        }
-        // Refuse a foreign folder before writing anything into it.
+        // Refuse another user's folder, and a foreign one, before writing anything into it.
+        safety::check_folder(dir)?;
         inspect(dir, force)?;
         fs::create_dir_all(dir).map_err(OutputError::io(dir))?;
+        // What is there now is ours (another user may have made it meanwhile).
+        safety::check_folder(dir)?;
         let lock = LockFile::acquire(&dir.join(LOCK))?;
         // Under the lock: what the folder holds now (a run may have finished meanwhile).
         if let Some(earlier) = inspect(dir, force)? {
@@ -323,6 +322,12 @@ impl OutputDir {
                     reason: format!("not inside the output folder {}", self.dir.display()),
                 });
             };
+            if !safety::reached_without_links(&self.dir, Path::new(rel)) {
+                return Err(OutputError::Unsafe {
+                    path: f.clone(),
+                    reason: "a folder on its way is a link or a file, not a folder of this run".into(),
+                });
+            }
             remove_file(&self.dir.join(rel))?;
             self.scratch.insert(rel.to_string());
         }
@@ -418,7 +423,8 @@ impl OutputDir {
 
 fn parse_result(dir: &Path) -> Result<RunResult, OutputError> {
     let path = dir.join(RESULT);
-    let text = fs::read_to_string(&path).map_err(OutputError::io(&path))?;
+    let text = safety::read_bounded(&path, safety::MAX_INPUT_FILE)
+        .map_err(|reason| OutputError::Invalid { path: path.clone(), reason })?;
     serde_json::from_str(&text)
         .map_err(|e| OutputError::Invalid { path: path.clone(), reason: format!("not a skyisles result: {e}") })
 }

@@ -35,6 +35,15 @@ pub enum OutputError {
         /// The path.
         path: PathBuf,
     },
+    /// The folder is not safe to write into on a shared host (another user's, open to
+    /// everyone's writes, or reached through a link another user made).
+    #[error("{path}: {reason}")]
+    Unsafe {
+        /// The folder.
+        path: PathBuf,
+        /// Why it is refused.
+        reason: String,
+    },
     /// The folder holds files that no skyisles run wrote.
     #[error(
         "{path}: the folder is not empty and holds no skyisles run (no manifest.json); choose another folder, \
@@ -74,7 +83,13 @@ impl OutputError {
     /// Whether the error is the user's to fix before the run (a wrong or busy folder),
     /// as opposed to a failure of the machine (a full disk, permissions).
     pub fn is_usage(&self) -> bool {
-        matches!(self, OutputError::NotAFolder { .. } | OutputError::NotEmpty { .. } | OutputError::Locked { .. })
+        matches!(
+            self,
+            OutputError::NotAFolder { .. }
+                | OutputError::NotEmpty { .. }
+                | OutputError::Locked { .. }
+                | OutputError::Unsafe { .. }
+        )
     }
 
     pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> OutputError {

@@ -11,6 +11,7 @@
 //! - [`dir`]: the output folder of a run ([`OutputDir`]): its lock, its manifest, what
 //!   it may remove, the order of the final writes, and the checks readers make;
 //! - [`lock`]: exclusive lock files (flock), released when the process ends;
+//! - [`safety`]: what a folder must be before skyisles writes into it on a shared host;
 //! - [`stamp`]: UTC time stamps for run ids.
 //!
 //! Architecture invariant: no other crate writes a result file by hand; a folder's
@@ -22,10 +23,11 @@ mod error;
 pub mod lock;
 pub mod records;
 pub mod result;
+pub mod safety;
 pub mod stamp;
 pub mod table;
 
-pub use atomic::{replace_dir, write_atomic, write_atomic_by_path, write_json};
+pub use atomic::{replace_dir, write_atomic, write_json};
 pub use dir::{Manifest, OutputDir, WriteFailure};
 pub use error::OutputError;
 pub use records::{HistoryRecord, MigrationRecord, RecordWriter, read_history, read_records};

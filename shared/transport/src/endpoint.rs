@@ -97,6 +97,7 @@ impl Endpoint {
             Signals::Caught => SignalHandlingMode::HandleTerminationRequests,
             Signals::LeftToCaller => SignalHandlingMode::Disabled,
         };
+        space.make_node_counter_private()?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(space.config())

@@ -55,16 +55,14 @@ impl RunId {
         &self.0
     }
 
-    /// Where the lock a coordinator holds on this id lives for as long as it runs
-    /// (`/dev/shm/skyisles-run-<id>.lock`, beside the run's shared memory, so that it is
-    /// seen by every process that would share that memory). A second run with the id
-    /// of a live one must not start: its clean-up of "stale" shared memory would take
-    /// the live run's. The name does not carry the run's prefix `sky_<id>_`, so it is
-    /// not mistaken for the run's memory.
-    pub fn claim_path(&self) -> std::path::PathBuf {
-        let shm = std::path::Path::new("/dev/shm");
-        let dir = if shm.is_dir() { shm.to_path_buf() } else { std::env::temp_dir() };
-        dir.join(format!("{}{}.lock", Self::CLAIM_PREFIX, self.0))
+    /// Where the lock a coordinator holds on this id lives for as long as it runs:
+    /// `<user root>/skyisles-run-<id>.lock`, in the user's private [`user_root`]. A
+    /// second run of this user with the id of a live one must not start: its clean-up
+    /// of "stale" shared memory would take the live run's. Another user's runs cannot
+    /// be harmed that way (the clean-up removes only the user's own files), so the
+    /// claim is the user's alone, and nobody else can hold (squat) it.
+    pub fn claim_path(&self) -> Result<std::path::PathBuf, TransportError> {
+        Ok(user_root()?.join(format!("{}{}.lock", Self::CLAIM_PREFIX, self.0)))
     }
 
     /// The start of every claim file's name.
@@ -349,6 +347,49 @@ impl RunSpace {
         &self.config
     }
 
+    /// Makes sure the run's node counter exists and is the user's alone before a node
+    /// of the run is created. iceoryx2 keeps one counter per prefix in shared memory
+    /// (`/dev/shm/<prefix>node.<version>.global_mgmt`) and, when it makes it, makes it
+    /// writable by every user (mode 0666): anyone could truncate it or fill it with
+    /// 0xff and make every node of the run fail. Made here first, with iceoryx2's own
+    /// storage type and layout but private (mode 0600), iceoryx2 only opens it.
+    pub(crate) fn make_node_counter_private(&self) -> Result<(), TransportError> {
+        use iceoryx2_cal::dynamic_storage::{DynamicStorage, DynamicStorageBuilder};
+        use iceoryx2_cal::named_concept::{NamedConceptBuilder, NamedConceptConfiguration, NamedConceptMgmt};
+        type Storage = <Ipc as iceoryx2::service::Service>::PersistentDynamicStorage<NodeCounter>;
+        let failed = |reason: String| TransportError::NodeList { reason: format!("the run's node counter: {reason}") };
+        let global = &self.config.global;
+        let version = iceoryx2_bb_elementary::package_version::PackageVersion::get();
+        let mut suffix = global.node.global_mgmt_suffix;
+        suffix
+            .insert_bytes(0, format!(".{}_{}_{}", version.major(), version.minor(), version.patch()).as_bytes())
+            .map_err(|e| failed(format!("{e:?}")))?;
+        let mut config = <Storage as NamedConceptMgmt>::Configuration::default()
+            .prefix(&global.prefix)
+            .suffix(&suffix)
+            .path_hint(global.root_path());
+        // The file's name carries a hash of the stored type's name: iceoryx2's own.
+        // SAFETY: NodeCounter has the layout of the type named (one AtomicU32, repr(C)),
+        // which the test `the_node_counter_is_private` holds to the file iceoryx2 opens.
+        #[allow(unsafe_code)]
+        unsafe {
+            <Storage as DynamicStorage<NodeCounter>>::__internal_set_type_name_in_config(
+                &mut config,
+                ICEORYX2_NODE_COUNTER_TYPE,
+            );
+        }
+        let name = FileName::new(b"node").map_err(|e| failed(format!("{e:?}")))?;
+        <Storage as DynamicStorage<NodeCounter>>::Builder::new(&name)
+            .has_ownership(false)
+            .config(&config)
+            .timeout(global.creation_timeout)
+            .enable_global_access(false)
+            .initializer(|_, _| true)
+            .open_or_create()
+            .map(drop)
+            .map_err(|e| failed(format!("{e:?}")))
+    }
+
     /// Removes what a finished run leaves behind: iceoryx2 keeps one 16-byte node
     /// counter per prefix in shared memory (`/dev/shm/sky_<id>_…global_mgmt`) after
     /// every node is gone. Call it once the run is over (the coordinator, after its
@@ -418,6 +459,23 @@ impl RunSpace {
         } else {
             Err(TransportError::IslandOutOfRange { island, islands: self.sizing.islands })
         }
+    }
+}
+
+use counter::NodeCounter;
+
+/// The type name iceoryx2 0.10 stores its node counter under (`State` of its
+/// `GlobalManagementSegment`); the counter's file name carries its hash.
+const ICEORYX2_NODE_COUNTER_TYPE: &str = "iceoryx2::node::global_management_segment::State";
+
+mod counter {
+    use iceoryx2::prelude::ZeroCopySend;
+
+    /// The layout of iceoryx2's node counter (its `GlobalManagementSegment`'s state).
+    #[derive(Debug, Default, ZeroCopySend)]
+    #[repr(C)]
+    pub(crate) struct NodeCounter {
+        node_counter: iceoryx2_bb_concurrency::atomic::AtomicU32,
     }
 }
 
@@ -577,6 +635,29 @@ mod tests {
         for bad in ["", "00", &"g".repeat(32), &"0".repeat(33)] {
             assert!(RunSecret::try_from(bad.to_string()).is_err(), "{bad:?}");
         }
+    }
+
+    /// The node counter of a run is the user's alone, whoever makes it first: what
+    /// iceoryx2 alone would make is writable by every user of the host.
+    #[test]
+    fn the_node_counter_is_private() {
+        use std::os::unix::fs::PermissionsExt;
+        let id = RunId::new(&format!("counter-{}", std::process::id())).unwrap();
+        let space = RunSpace::new(id, &RunSecret::generate().unwrap(), Sizing::new(1, 1).unwrap()).unwrap();
+        let endpoint = crate::endpoint::Endpoint::open(&space, Role::Observer).unwrap();
+        let counters: Vec<_> = std::fs::read_dir(SHM_DIR)
+            .unwrap()
+            .flatten()
+            .filter(|e| {
+                let n = e.file_name().to_string_lossy().into_owned();
+                n.starts_with(&space.prefix) && n.ends_with(".global_mgmt")
+            })
+            .collect();
+        assert_eq!(counters.len(), 1, "the run's one node counter");
+        let mode = counters[0].metadata().unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600, "{mode:o}");
+        drop(endpoint);
+        assert!(space.remove_residue().unwrap(), "removed once the node is gone");
     }
 
     #[test]
