@@ -68,13 +68,12 @@ fn a_folder_prepared_by_another_user_is_refused_and_its_links_are_never_followed
     let (victim, mode) = victim(&sb);
     let manifest =
         r#"{"format":"skyisles-output/1","complete":true,"outputs":[],"pending":[],"scratch":["islands/keep.txt"]}"#;
-    let prepared = run(&mut as_nobody(&format!(
+    run(as_nobody(&format!(
         "mkdir share/run && ln -s {} share/run/islands && printf '%s' '{manifest}' > share/run/manifest.json",
         victim.display()
     ))
     .current_dir(sb.path()))
     .expect_code(0);
-    drop(prepared);
     let id = run_id("prepared");
     let refused = run(sb.skyisles().args(["run", "--run-id", &id, "--out", "share/run"]).args(SHORT)).expect_code(2);
     assert!(refused.stderr.contains("belongs to user 65534"), "{}", refused.stderr);
@@ -108,7 +107,7 @@ fn a_dangling_or_foreign_link_as_out_is_an_input_error() {
     }
     let sb = shared_sandbox();
     let (victim, mode) = victim(&sb);
-    run(&mut as_nobody(&format!("ln -s {} share/link", victim.display())).current_dir(sb.path())).expect_code(0);
+    run(as_nobody(&format!("ln -s {} share/link", victim.display())).current_dir(sb.path())).expect_code(0);
     let out =
         run(sb.skyisles().args(["run", "--run-id", &id, "--out", "share/link", "--force"]).args(SHORT)).expect_code(2);
     assert!(out.stderr.contains("a symbolic link made by user 65534"), "{}", out.stderr);
@@ -207,5 +206,23 @@ fn endless_input_files_are_refused_at_a_stated_size() {
         let out = sb.run_bounded(sb.skyisles().args(args));
         assert_eq!(out.code, Some(2), "{args:?}: {}", out.stderr);
         assert!(out.stderr.contains("/dev/zero") && out.stderr.contains("larger than"), "{args:?}: {}", out.stderr);
+    }
+}
+
+/// A temporary folder too long for iceoryx2's paths gets one clear message, whether the
+/// sockets' 108 bytes or any path's 255 are exceeded first, never a panic; the run ends
+/// with exit 1, leaving no shared memory.
+#[test]
+fn a_long_temporary_folder_gets_one_clean_message() {
+    let sb = Sandbox::new();
+    for len in [60, 240] {
+        let tmp = sb.path().join("t".repeat(len));
+        std::fs::create_dir(&tmp).unwrap();
+        let id = run_id(&format!("tmp{len}"));
+        let out = run(sb.skyisles().env("TMPDIR", &tmp).args(["run", "--run-id", &id, "--out", &id]).args(SHORT));
+        assert_eq!(out.code, Some(1), "TMPDIR of {len}: {}", out.stderr);
+        assert!(out.stderr.contains("set TMPDIR to a shorter folder"), "TMPDIR of {len}: {}", out.stderr);
+        assert!(!out.stderr.contains("panicked"), "TMPDIR of {len}: {}", out.stderr);
+        assert!(shared_memory_of(&id).is_empty(), "TMPDIR of {len}: {:?}", shared_memory_of(&id));
     }
 }

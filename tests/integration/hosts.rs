@@ -307,7 +307,7 @@ fn timed_run(hosts: &Hosts, dir: &Path) -> Spawned {
 /// [`timed_run`] and host b's `join`, once the remote island has written a few generations.
 fn timed_run_with_its_remote_island_running(hosts: &Hosts, dir: &Path) -> (Spawned, Spawned) {
     let coordinator = timed_run(hosts, dir);
-    let token = token_of(&coordinator, dir);
+    let token = token_file(dir, &token_of(&coordinator, dir));
     let join = Spawned::start(
         &mut hosts.skyisles('b', dir, &["join", &hosts.endpoint('b'), "--token-file", &token, "--out", "b"]),
         dir,
@@ -404,7 +404,7 @@ fn a_host_that_comes_after_its_island_was_lost_gets_nothing() {
         dir,
         &["--join-timeout", "1", "--time-limit", "6", "--max-generations", "1000000", "--stagnation", "0"],
     );
-    let token = token_file(dir, &token_of(&coordinator, dir));
+    let token = token_of(&coordinator, dir);
     assert!(
         wait_until(Duration::from_secs(20), || coordinator.stderr_so_far().contains("island 1 lost")),
         "{}",

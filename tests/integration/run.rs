@@ -1084,7 +1084,7 @@ fn a_second_run_into_a_live_runs_folder_or_with_its_run_id_is_refused() {
     ]);
     run(&mut skyisles_run(&sb, &id, "elsewhere", &QUICK)).expect_code(2).stderr_has(&[
         &format!("--run-id {id}"),
-        "a live run has this id",
+        "a live run of yours has this id",
         &format!("(pid {pid})"),
     ]);
     assert!(!sb.path().join("elsewhere").exists(), "a refused run writes nothing");

@@ -546,7 +546,7 @@ impl Model {
         let gain = (-EULER_GAMMA).exp() * c.omega0;
         let cached_power = if l.cache_fraction > 0.0 { p.p_u_w } else { 0.0 };
         let doppler_x_per_speed = c.doppler_x_per_speed();
-        Ok(Model {
+        let model = Model {
             scenario: *s,
             n: s.slots(),
             slot_s,
@@ -583,7 +583,36 @@ impl Model {
             dz_sq_gbs: sq(g.altitude_m - g.gbs[2]),
             dz_sq_user: sq(g.altitude_m - g.user[2]),
             simd: Simd::detected(),
-        })
+        };
+        model.check_finite()?;
+        Ok(model)
+    }
+
+    /// Refuses a scenario of finite values whose quantities overflow (a bandwidth of
+    /// 1e308 Hz makes every rate ∞ and a slot's data NaN): the straight path at δ = 1/2
+    /// and at the extremes must have finite totals and slacks, or the key that scales
+    /// the quantity that is not is named.
+    fn check_finite(&self) -> Result<(), ScenarioErrors> {
+        for delta in [0.0, 0.5, 1.0] {
+            let report = self.evaluate(&self.straight_solution(delta));
+            let (t, k) = (&report.totals, &report.slack);
+            let checks = [
+                ("channel.bandwidth_hz", "the data rates (bits per slot)", [t.bits_u, t.bits_d, k.relay, k.demand]),
+                ("power", "the energy harvested and consumed", [t.e_harvest_j, t.e_consumed_j, t.e_fly_j, k.energy]),
+            ];
+            for (key, what, values) in checks {
+                if let Some(v) = values.iter().find(|v| !v.is_finite()) {
+                    return Err(ScenarioErrors::one(
+                        key,
+                        format!(
+                            "{what} overflow: on the straight path at δ = {delta} a total is {v}; \
+                             the scenario's values are too large to compute with"
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The `seed` preset with `--set`-style assignments (`power.p_wpt_w="30 dBW"`)
@@ -1351,5 +1380,15 @@ mod tests {
         for simd in Simd::ALL {
             assert_eq!(m.clone().with_simd(simd).is_ok(), simd.supported(), "{simd}");
         }
+    }
+
+    #[test]
+    fn a_scenario_whose_quantities_overflow_is_refused_naming_the_key() {
+        let e = Model::seed_with(&["channel.bandwidth_hz=1e308"]).unwrap_err();
+        assert_eq!(e.0[0].key, "channel.bandwidth_hz", "{e}");
+        assert!(e.0[0].reason.contains("overflow"), "{e}");
+        // Large but computable values pass.
+        Model::seed_with(&["channel.bandwidth_hz=1e200"]).unwrap();
+        Model::seed_with(&["power.p_wpt_w=1e308"]).unwrap();
     }
 }

@@ -629,7 +629,7 @@ pub struct ScenarioError {
 pub struct ScenarioErrors(pub Vec<ScenarioError>);
 
 impl ScenarioErrors {
-    fn one(key: &str, reason: String) -> Self {
+    pub(crate) fn one(key: &str, reason: String) -> Self {
         ScenarioErrors(vec![ScenarioError { key: key.to_string(), reason }])
     }
 }

@@ -316,9 +316,15 @@ pub(crate) fn listener_hint(port: &str, reason: String) -> String {
         return reason;
     }
     let root = crate::space::user_root().map(|r| r.display().to_string()).unwrap_or_default();
+    format!("{reason} ({})", too_long_root(&root))
+}
+
+/// Why a user root (under TMPDIR) is too long for iceoryx2's files, in the same words
+/// whichever limit it meets first: the sockets' 108 bytes or any path's 255.
+pub(crate) fn too_long_root(root: &str) -> String {
     format!(
-        "{reason} (its socket lives under {root}; with a temporary folder that long the socket's path \
-         can exceed the 108 bytes Unix allows: set TMPDIR to a shorter folder, e.g. /tmp)"
+        "iceoryx2's files and sockets live under {root}; with a temporary folder that long their paths \
+         can exceed what Unix allows (108 bytes for a socket): set TMPDIR to a shorter folder, e.g. /tmp"
     )
 }
 

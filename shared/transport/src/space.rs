@@ -321,6 +321,13 @@ impl RunSpace {
         let root = user_root()?;
         let mut root_text = root.display().to_string();
         root_text.push('/');
+        // iceoryx2 stops the process (a panic) on a path beyond 255 bytes: refuse first.
+        if root_text.len() + prefix.len() + LONGEST_NAME_AFTER_PREFIX > MAX_PATH {
+            return Err(TransportError::UnsafeRoot {
+                path: root.display().to_string(),
+                reason: crate::endpoint::too_long_root(&root.display().to_string()),
+            });
+        }
         let root_path = iceoryx2::prelude::Path::new(root_text.as_bytes())
             .map_err(|e| TransportError::UnsafeRoot { path: root_text.clone(), reason: format!("{e:?}") })?;
         config.global.set_root_path(&root_path);
@@ -482,6 +489,13 @@ mod counter {
 /// How long cleaning one dead node of a stale run may wait for another process
 /// cleaning it at the same time.
 const STALE_CLEANUP_TIMEOUT: core::time::Duration = core::time::Duration::from_millis(100);
+
+/// The longest path iceoryx2 accepts.
+const MAX_PATH: usize = 255;
+
+/// The longest file name iceoryx2 makes under the root after a run's prefix: the node
+/// counter's (`<40 hex digits of a type hash>_node.<version>.global_mgmt`), with room.
+const LONGEST_NAME_AFTER_PREFIX: usize = 72;
 
 /// Where iceoryx2 keeps its shared memory on this system.
 const SHM_DIR: &str = "/dev/shm";
