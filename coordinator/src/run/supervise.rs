@@ -336,6 +336,9 @@ async fn supervise(
 
     let mut display = display;
     display.start(n as usize);
+    // Once the coordinator's node is gone, the counter iceoryx2 keeps per prefix goes
+    // too: after the run, or after an error that ends it while it starts.
+    let residue = Residue(&space);
     let (ending, lost, summaries_source, coordinator) = {
         let endpoint = Endpoint::open_with(&space, Role::Coordinator, Signals::LeftToCaller)?;
         let mut progress = endpoint.progress_receiver(genome_len)?;
@@ -423,14 +426,23 @@ async fn supervise(
         (ending, lost, summaries, c)
     };
     coordinator.display.finish();
-    // The run's last node is gone: remove the node counter iceoryx2 keeps per prefix.
-    match space.remove_residue() {
-        Ok(true) => tracing::trace!("shared memory of the run removed"),
-        Ok(false) => tracing::debug!("nodes of the run remain; shared memory left for the next run to clean"),
-        Err(e) => tracing::debug!("removing the run's shared memory: {e}"),
-    }
+    drop(residue);
     let (ending, polished) = coordinator.final_polish(model, ending, &mut interrupts).await;
     coordinator.write_outputs(out, model, source, ending, polished, lost, summaries_source)
+}
+
+/// Removes the run's shared-memory residue when dropped (nothing while any node of the
+/// run, alive or dead, remains).
+struct Residue<'a>(&'a skyisles_transport::RunSpace);
+
+impl Drop for Residue<'_> {
+    fn drop(&mut self) {
+        match self.0.remove_residue() {
+            Ok(true) => tracing::trace!("shared memory of the run removed"),
+            Ok(false) => tracing::debug!("nodes of the run remain; shared memory left for the next run to clean"),
+            Err(e) => tracing::debug!("removing the run's shared memory: {e}"),
+        }
+    }
 }
 
 impl Coordinator<'_> {
