@@ -226,3 +226,40 @@ fn a_long_temporary_folder_gets_one_clean_message() {
         assert!(shared_memory_of(&id).is_empty(), "TMPDIR of {len}: {:?}", shared_memory_of(&id));
     }
 }
+
+/// One island, one process: a second worker for an island of a live run (the run's own
+/// plan, by hand) is refused, exit 2 naming the run and the holder, and the island's
+/// history keeps one row per generation.
+#[test]
+fn a_second_worker_for_an_island_is_refused() {
+    let sb = Sandbox::new();
+    let id = run_id("twice");
+    let flags = ["--islands", "ga:1,ga:1", "--population", "8", "--max-generations", "1000000", "--stagnation", "0"];
+    let coordinator = Spawned::start(
+        sb.skyisles()
+            .args(["run", "--run-id", &id, "--out", "out", "--quiet", "--no-polish", "--time-limit", "3"])
+            .args(flags),
+        sb.path(),
+        "run",
+    );
+    let history = sb.path().join("out/islands/island-1/history.csv");
+    assert!(
+        wait_until(Duration::from_secs(30), || std::fs::read_to_string(&history).is_ok_and(|h| h.lines().count() > 5)),
+        "island 1 never ran"
+    );
+    let second = run(sb.skyisles().args(["worker", "--plan", "out/islands/plan.json", "--island", "1"]));
+    assert_eq!(second.code, Some(2), "{}", second.stderr);
+    assert!(
+        second.stderr.contains(&format!("run {id} has a worker for this island already (pid ")),
+        "{}",
+        second.stderr
+    );
+    coordinator.wait(Duration::from_secs(90)).expect_code(0);
+    let text = std::fs::read_to_string(sb.path().join("out/history.csv")).unwrap();
+    let generations: Vec<&str> =
+        text.lines().skip(1).filter(|l| l.starts_with("1,")).map(|l| l.split(',').nth(2).unwrap()).collect();
+    let distinct: std::collections::BTreeSet<&str> = generations.iter().copied().collect();
+    assert_eq!(distinct.len(), generations.len(), "island 1 has rows of two workers");
+    let last: usize = generations.iter().map(|g| g.parse::<usize>().unwrap()).max().unwrap();
+    assert_eq!(generations.len(), last + 1, "one row per generation 0..={last}");
+}

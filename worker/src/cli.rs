@@ -3,7 +3,8 @@
 //! call [`main`].
 //!
 //! Exit codes: 0 stopped by the coordinator (or by SIGINT/SIGTERM, after a final
-//! report); 1 a failure; 2 bad arguments or plan; 3 the coordinator is gone.
+//! report); 1 a failure; 2 bad arguments or plan, or the island has a worker already;
+//! 3 the coordinator is gone.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -74,6 +75,26 @@ pub fn main(args: &WorkerArgs) -> ExitCode {
                 MAX_TIME_LIMIT.as_secs()
             ));
             return ExitCode::from(2);
+        }
+    };
+    // One island, one process: a second worker of the island (started by hand, or a
+    // second `--island I` beside the run's own) would race the first on the island's
+    // files and double its history. The lock goes with the holder, however it ends, so
+    // a respawn after a death takes it at once.
+    let _island_lock = match skyisles_output::lock::LockFile::acquire(&plan.worker_lock_path(args.island)) {
+        Ok(lock) => lock,
+        Err(skyisles_output::OutputError::Locked { holder, .. }) => {
+            report(format_args!(
+                "--island {}: run {} has a worker for this island already{}; one island, one process",
+                args.island,
+                plan.run_id,
+                holder.map(|p| format!(" (pid {p})")).unwrap_or_default()
+            ));
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            report(format_args!("--island {}: {e}", args.island));
+            return ExitCode::from(1);
         }
     };
     let outcome = island::run(&plan, args.island, args.resume, join_timeout);

@@ -127,6 +127,11 @@ impl WorkerPlan {
         crate::checkpoint::temporary(&self.checkpoint_path(island))
     }
 
+    /// The lock the one worker of island `island` holds while it runs.
+    pub fn worker_lock_path(&self, island: u32) -> PathBuf {
+        self.island_dir(island).join(".worker.lock")
+    }
+
     /// The run's transport space, as every process of the run builds it.
     pub fn space(&self) -> Result<skyisles_transport::RunSpace, skyisles_transport::TransportError> {
         let sizing = skyisles_transport::Sizing::new(self.island_count(), self.migration.migrants)?;
@@ -183,6 +188,7 @@ impl WorkerPlan {
             files.extend([
                 self.checkpoint_path(island),
                 self.checkpoint_tmp_path(island),
+                self.worker_lock_path(island),
                 self.history_path(island),
                 self.migrations_path(island),
                 self.log_path(island),
