@@ -76,6 +76,7 @@ pub struct Finished {
 /// `config.polish` is off or the run was interrupted. `watch` shows the progress and
 /// stops the run on request; the answer is then the best so far, marked interrupted.
 pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<Watch>) -> anyhow::Result<Finished> {
+    crate::run::warn_if_impossible(model);
     let problem = UavProblem::from_model(model.clone(), config.init).with_split(config.split);
     let problem = skyisles_worker::climb::BcdClimb::attach(problem, config.bcd);
     let archipelago = ArchipelagoConfig {
@@ -142,6 +143,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
 /// Runs a convex method as `skyisles run --algorithm bcd|bcd-tran|multistart` does
 /// (`config.method` says which; islands runs are refused).
 pub fn bcd(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<Finished> {
+    crate::run::warn_if_impossible(model);
     if config.method == Method::Islands {
         return Err(input_error("--algorithm: bcd, bcd-tran or multistart is needed here"));
     }

@@ -28,6 +28,31 @@ fn scenario_check_diagnoses_zeng_physical_with_numbers() {
         .stdout_has(&["unreachable"]);
 }
 
+/// A run of a scenario the diagnosis proves impossible says so before it searches (the
+/// warning is the first line it prints, even with --quiet), then finds the least
+/// violating plan; a scenario bandwidth_hz = 1e308 overflows is refused naming the key.
+#[test]
+fn a_run_says_first_what_the_diagnosis_proves_and_overflows_are_refused() {
+    let sb = Sandbox::new();
+    let id = skyisles_tests::run_id("impossible");
+    let out = run(sb.skyisles().args(["run", "--run-id", &id, "--out", "out", "--quiet", "--no-polish"]).args([
+        "--set",
+        "power.p_wpt_w=0 dBW",
+        "--islands",
+        "ga:1",
+        "--population",
+        "8",
+        "--max-generations",
+        "5",
+    ]))
+    .expect_code(0);
+    let first = out.stderr.lines().next().unwrap_or_default();
+    assert!(first.contains("proved before any search") && first.contains("energy can never balance"), "{}", out.stderr);
+    run(sb.skyisles().args(["scenario", "check", "--set", "channel.bandwidth_hz=1e308"]))
+        .expect_code(2)
+        .stderr_has(&["channel.bandwidth_hz", "overflow"]);
+}
+
 #[test]
 fn set_overrides_parse_units_and_every_problem_is_named() {
     let sb = Sandbox::new();

@@ -173,6 +173,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let model = args.scenario.model()?;
     let config = RunConfig::from_args(&args, model.genome_len())?;
     let source = args.scenario.source();
+    warn_if_impossible(&model);
     let summary = match config.method {
         Method::Islands => {
             let _run_id = claim_run_id(&config.run_id, args.run_id.is_some())?;
@@ -200,6 +201,19 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     Ok(summary.exit_code())
+}
+
+/// Runs the feasibility diagnosis before any search and says what it proves: the
+/// search of a scenario its bounds prove impossible can only find the least violating
+/// plan, and takes its whole budget to do so (a run goes on: that plan, and its
+/// violation, is what some studies want).
+pub(crate) fn warn_if_impossible(model: &skyisles_model::Model) {
+    for reason in model.diagnose() {
+        tracing::warn!(
+            "the scenario is impossible, proved before any search (as `skyisles scenario check` shows): {reason}; \
+             the run can only find the least violating plan"
+        );
+    }
 }
 
 /// The output folder, claimed for this run; a wrong or busy folder is an input error
