@@ -1496,3 +1496,65 @@ fn a_sync_run_interrupted_in_its_first_epoch_keeps_its_islands_best() {
     assert!(result["generations"].as_u64().unwrap() > 50, "{}", result["generations"]);
     assert_clean(&id);
 }
+
+/// A worker killed right after each of its checkpoints (the moment its last history
+/// rows may still be in its buffer) and resumed from it with `--respawn` loses no row:
+/// island 1's merged history has every generation from 0 to its last, once.
+#[test]
+fn a_worker_killed_after_its_checkpoints_loses_no_history_row() {
+    use std::os::unix::fs::MetadataExt;
+    let sb = Sandbox::new();
+    let id = run_id("rows");
+    let flags = [
+        "--islands",
+        "ga:1,ipso:1",
+        "--population",
+        "1000",
+        "--max-generations",
+        "1000000",
+        "--stagnation",
+        "0",
+        "--time-limit",
+        "8",
+        "--respawn",
+        "--no-polish",
+    ];
+    let coordinator = Spawned::start(&mut skyisles_run(&sb, &id, "out", &flags), sb.path(), "run");
+    let out = sb.path().join("out");
+    let checkpoint = out.join("islands/island-1/checkpoint.bin");
+    let plan = out.join("islands/plan.json").to_string_lossy().into_owned();
+    let stamp = || std::fs::metadata(&checkpoint).map(|m| (m.ino(), m.mtime_nsec())).ok();
+    let mut kills = 0;
+    for _ in 0..4 {
+        // The worker first, so the kill follows the checkpoint within a fraction of a
+        // millisecond: well before its next flush of history rows (every 10 generations).
+        if !wait_until(Duration::from_secs(5), || processes_with(&[&plan, "--island 1"]).len() == 1) {
+            break;
+        }
+        let worker = processes_with(&[&plan, "--island 1"])[0];
+        let before = stamp();
+        let deadline = std::time::Instant::now() + Duration::from_secs(5);
+        while stamp().is_none() || stamp() == before {
+            if std::time::Instant::now() > deadline {
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(100));
+        }
+        send_signal(worker, libc::SIGKILL);
+        kills += 1;
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    assert!(kills >= 2, "island 1 was killed {kills} times");
+    coordinator.wait(RUN_TIMEOUT).expect_code(0);
+    let text = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let generations: Vec<u64> = text
+        .lines()
+        .skip(1)
+        .filter(|l| l.starts_with("1,"))
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    let last = *generations.iter().max().unwrap();
+    let missing: Vec<u64> = (0..=last).filter(|g| !generations.contains(g)).collect();
+    assert!(missing.is_empty(), "generations missing from island 1's history: {missing:?}");
+    assert_clean(&id);
+}

@@ -112,19 +112,18 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     };
     let link = IpcLink::open(endpoint, ports, Box::new(record))?;
     let mut migrator = EpochMigrator::new(link, plan.migration.clone(), sync, plan.max_generations, status);
-    let mut history = HistoryFile {
+    let history = HistoryFile {
         id,
         out: RecordWriter::append(&plan.history_path(id)).context("history file")?,
         skip_start: from_checkpoint,
     };
     let mut checkpoints =
-        Checkpoints { path: checkpoint_path.clone(), owner, last: Instant::now(), every: CHECKPOINT_EVERY };
+        Checkpoints { path: checkpoint_path.clone(), owner, last: Instant::now(), every: CHECKPOINT_EVERY, history };
     let mut reports = Reports { id, progress, sync, max_generations: plan.max_generations, reported_best: None };
     tracing::info!(island = id, algorithm = config.algorithm.name(), sync, resumed = from_checkpoint, "worker started");
 
     let finished = Executor::new(&problem, island)
         .migrate_with(&mut migrator)
-        .observe(&mut history)
         .observe(&mut checkpoints)
         .observe(&mut reports)
         .run()
@@ -200,16 +199,20 @@ impl Observer for HistoryFile {
 
 /// Saves the island's whole state at start and every [`CHECKPOINT_EVERY`] (or
 /// [`CHECKPOINT_COST_FACTOR`] times the last one's cost, if longer); the worker writes
-/// the last one itself when it leaves.
+/// the last one itself when it leaves. It holds the history file: a checkpoint of
+/// generation g is written only once the history rows up to g are out of the process
+/// (flushed), so a worker killed after it and resumed from it loses no row.
 struct Checkpoints<'p> {
     path: PathBuf,
     owner: Owner<'p>,
     last: Instant,
     every: Duration,
+    history: HistoryFile,
 }
 
 impl Checkpoints<'_> {
     fn write(&mut self, island: &Island, m: MigrationStatus) -> anyhow::Result<()> {
+        self.history.out.flush().context("history file")?;
         let started = Instant::now();
         let checkpoint = Checkpoint {
             island: island.snapshot(),
@@ -232,15 +235,25 @@ impl Checkpoints<'_> {
 
 impl Observer for Checkpoints<'_> {
     fn started(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        self.history.started(view)?;
         // At once, so a worker killed early is resumed, not restarted.
         Ok(self.write(view.island, view.migration)?)
     }
 
+    fn stepped(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        self.history.stepped(view)
+    }
+
     fn migrated(&mut self, view: &View<'_>) -> Result<(), LoopError> {
+        self.history.migrated(view)?;
         if self.last.elapsed() >= self.every {
             self.write(view.island, view.migration)?;
         }
         Ok(())
+    }
+
+    fn finished(&mut self, view: &View<'_>, ending: &Ending) -> Result<(), LoopError> {
+        self.history.finished(view, ending)
     }
 }
 
