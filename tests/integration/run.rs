@@ -1558,3 +1558,35 @@ fn a_worker_killed_after_its_checkpoints_loses_no_history_row() {
     assert!(missing.is_empty(), "generations missing from island 1's history: {missing:?}");
     assert_clean(&id);
 }
+
+/// What a run whose workers died while they were starting leaves under the user root
+/// (node and service records of its prefix, and nothing in /dev/shm) is removed by the
+/// next run; a file of another prefix is left alone.
+#[test]
+fn stale_records_under_the_user_root_are_removed_at_start() {
+    use std::os::unix::fs::MetadataExt;
+    let sb = Sandbox::new();
+    let uid = std::fs::metadata("/proc/self").unwrap().uid();
+    let root = std::env::temp_dir().join(format!("skyisles-{uid}"));
+    let stale = run_id("records");
+    let prefix = format!("sky_{stale}_0badcafe_");
+    let planted = [
+        root.join("services").join(format!("{prefix}02e46d6caa5428253bc846c607c5dd5192fd39cf.service")),
+        root.join("nodes").join(format!("{prefix}950738023093639550072883514155.node_monitor_context")),
+    ];
+    let other = root.join("services").join("not-a-run.service");
+    for file in planted.iter().chain([&other]) {
+        std::fs::create_dir_all(file.parent().unwrap()).unwrap();
+        std::fs::write(file, "x").unwrap();
+    }
+    let remove = RemoveOnDrop(other.clone());
+    let id = run_id("sweeper");
+    run(&mut skyisles_run(&sb, &id, "out", &["--islands", "ga:1", "--population", "8", "--max-generations", "5"]))
+        .expect_code(0);
+    for file in &planted {
+        assert!(!file.exists(), "{} remains", file.display());
+    }
+    assert!(other.exists(), "a file of no run was removed");
+    drop(remove);
+    assert_clean(&id);
+}

@@ -403,13 +403,7 @@ impl RunSpace {
     /// workers exited and its endpoint is dropped). Returns `false`, removing nothing,
     /// while any node of the run, alive or dead, still exists.
     pub fn remove_residue(&self) -> Result<bool, TransportError> {
-        let mut nodes = 0usize;
-        iceoryx2::node::Node::<Ipc>::list(&self.config, |_| {
-            nodes += 1;
-            iceoryx2::prelude::CallbackProgression::Continue
-        })
-        .map_err(|e| TransportError::NodeList { reason: format!("{e:?}") })?;
-        if nodes > 0 {
+        if self.node_count()? > 0 {
             return Ok(false);
         }
         // The node counter is a file of the run's prefix; no process uses the prefix
@@ -429,6 +423,32 @@ impl RunSpace {
             }
         }
         Ok(removed)
+    }
+
+    /// How many nodes of the run exist, alive or dead.
+    fn node_count(&self) -> Result<usize, TransportError> {
+        let mut nodes = 0usize;
+        iceoryx2::node::Node::<Ipc>::list(&self.config, |_| {
+            nodes += 1;
+            iceoryx2::prelude::CallbackProgression::Continue
+        })
+        .map_err(|e| TransportError::NodeList { reason: format!("{e:?}") })?;
+        Ok(nodes)
+    }
+
+    /// Removes the run's node and service records under the user root (files of the
+    /// run's prefix, the user's own): what a run whose nodes died while they were being
+    /// made leaves there. Only for a run with no node left.
+    fn remove_records(&self) {
+        for dir in root_record_dirs() {
+            let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+            for entry in entries.flatten() {
+                let name = entry.file_name();
+                if name.to_str().is_some_and(|n| n.starts_with(self.prefix.as_str())) && owned_file(&entry.path()) {
+                    let _ = std::fs::remove_file(entry.path());
+                }
+            }
+        }
     }
 
     /// Whether any node of the run is alive (or in a state that cannot be told apart
@@ -510,35 +530,52 @@ fn owned_file(path: &std::path::Path) -> bool {
     path.symlink_metadata().is_ok_and(|m| m.uid() == me && m.file_type().is_file())
 }
 
-/// Removes what other runs of skyisles left in shared memory: a killed run (`kill -9`,
-/// a crash) leaves its node counter and the files of its dead nodes, and generated run
-/// ids are not reused, so nobody else would ever remove them.
+/// The run (id, prefix mark) a file name `sky_<run id>_<8 hex digits>_…` belongs to.
+fn run_of(name: &str) -> Option<(String, String)> {
+    let rest = name.strip_prefix("sky_")?;
+    let (id, rest) = rest.split_once('_')?;
+    let (mark, _) = rest.split_once('_')?;
+    let is_mark = mark.len() == 8 && mark.bytes().all(|b| b.is_ascii_hexdigit());
+    (is_mark && RunId::new(id).is_ok()).then(|| (id.to_owned(), mark.to_owned()))
+}
+
+/// The folders under the user root where iceoryx2 keeps a run's node and service
+/// records (files named with the run's prefix).
+fn root_record_dirs() -> Vec<std::path::PathBuf> {
+    user_root().map(|root| vec![root.join("nodes"), root.join("services")]).unwrap_or_default()
+}
+
+/// Removes what other runs of skyisles left behind: a killed run (`kill -9`, a crash, a
+/// run stopped while hundreds of workers were still starting) leaves its node counter
+/// and the files of its dead nodes in shared memory, and node and service records under
+/// the user root; generated run ids are not reused, so nobody else would remove them.
 ///
-/// Only runs whose every file under [`SHM_DIR`] carries skyisles's prefix
-/// (`sky_<run id>_`) and belongs to the calling user are considered, and of those only
-/// runs without a live node: their dead nodes are cleaned up, then the node counter is
-/// removed. `keep` (the caller's own run) is left alone. Returns the runs cleaned;
-/// problems are logged at debug level and skipped, never fatal.
+/// Only runs whose every file under [`SHM_DIR`] and the user root carries skyisles's
+/// prefix (`sky_<run id>_`) and belongs to the calling user are considered, and of those
+/// only runs without a live node: their dead nodes are cleaned up, then the node
+/// counter and the remaining records are removed. `keep` (the caller's own run) is left
+/// alone. Returns the runs cleaned; problems are logged at debug level and skipped,
+/// never fatal.
 pub fn remove_stale_runs(keep: &RunId) -> Vec<RunId> {
     use std::collections::BTreeMap;
 
-    let Ok(entries) = std::fs::read_dir(SHM_DIR) else { return Vec::new() };
     // (Run id, prefix mark) → every file is ours. (Not only runs with a node counter: a
     // run starting while another process sweeps may lose its counter, and its files
     // must still go once it is over.)
     let mut runs: BTreeMap<(String, String), bool> = BTreeMap::new();
-    for entry in entries.flatten() {
-        let name = entry.file_name();
-        let Some(name) = name.to_str() else { continue };
-        let Some(rest) = name.strip_prefix("sky_") else { continue };
-        let Some((id, rest)) = rest.split_once('_') else { continue };
-        let Some((mark, _)) = rest.split_once('_') else { continue };
-        let is_mark = mark.len() == 8 && mark.bytes().all(|b| b.is_ascii_hexdigit());
-        if id == keep.as_str() || RunId::new(id).is_err() || !is_mark {
-            continue;
+    let dirs: Vec<std::path::PathBuf> =
+        std::iter::once(std::path::PathBuf::from(SHM_DIR)).chain(root_record_dirs()).collect();
+    for dir in &dirs {
+        let Ok(entries) = std::fs::read_dir(dir) else { continue };
+        for entry in entries.flatten() {
+            let name = entry.file_name();
+            let Some(run) = name.to_str().and_then(run_of) else { continue };
+            if run.0 == keep.as_str() {
+                continue;
+            }
+            let ours = owned_file(&entry.path());
+            *runs.entry(run).or_insert(true) &= ours;
         }
-        let ours = owned_file(&entry.path());
-        *runs.entry((id.to_owned(), mark.to_owned())).or_insert(true) &= ours;
     }
     let mut cleaned = Vec::new();
     for ((id, mark), ours) in runs {
@@ -561,13 +598,15 @@ pub fn remove_stale_runs(keep: &RunId) -> Vec<RunId> {
             }
         }
         // Its dead nodes are cleaned up (their services went with them); the node
-        // counter, if any, is the rest.
+        // counter, if any, and the records no node holds any more are the rest.
         match space.remove_residue() {
-            Ok(_) => {
-                tracing::debug!(run = %id, "shared memory of a stale run removed");
+            Err(e) => tracing::debug!(run = %id, "removing the shared memory of a stale run: {e}"),
+            Ok(_) if space.node_count().is_ok_and(|n| n == 0) => {
+                space.remove_records();
+                tracing::debug!(run = %id, "what a stale run left behind removed");
                 cleaned.push(run_id);
             }
-            Err(e) => tracing::debug!(run = %id, "removing the shared memory of a stale run: {e}"),
+            Ok(_) => tracing::debug!(run = %id, "nodes of a stale run remain; left for later"),
         }
     }
     cleaned
