@@ -91,7 +91,15 @@ impl ScenarioArgs {
     /// The validated scenario's model.
     pub fn model(&self) -> anyhow::Result<Model> {
         let scenario = self.load()?;
-        Model::new(&scenario).map_err(|e| input_error(format!("invalid scenario:\n{}", describe(&e, &self.source()))))
+        let model = Model::new(&scenario)
+            .map_err(|e| input_error(format!("invalid scenario:\n{}", describe(&e, &self.source()))))?;
+        if let Some(bad) = model.kernel_fallback() {
+            tracing::warn!(
+                "the {bad} build of the evaluation kernel disagreed with the portable one; running {}",
+                model.simd()
+            );
+        }
+        Ok(model)
     }
 }
 

@@ -422,3 +422,34 @@ fn evaluate_genomes_refuses_a_bad_line_naming_it() {
         .expect_code(2)
         .stderr_has(&["--genomes nowhere.txt: cannot read"]);
 }
+
+/// SKYISLES_KERNEL forces a build of the kernel: a run records the one it ran, a build
+/// this CPU lacks or a name that is no build is refused (exit 2, naming the variable).
+#[test]
+fn skyisles_kernel_forces_a_build_or_is_refused() {
+    let sb = Sandbox::new();
+    let dir = sb.path().join("portable");
+    let id = skyisles_tests::run_id("kernel");
+    run(sb.skyisles().env("SKYISLES_KERNEL", "portable").args(["run", "--run-id", &id, "--out"]).arg(&dir).args([
+        "--islands",
+        "ga:1",
+        "--population",
+        "8",
+        "--max-generations",
+        "5",
+        "--quiet",
+    ]))
+    .expect_code(0);
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
+    assert_eq!(result["kernel"], "portable", "{}", result["kernel"]);
+    run(sb.skyisles().env("SKYISLES_KERNEL", "sse9").args(["scenario", "check"]))
+        .expect_code(2)
+        .stderr_has(&["SKYISLES_KERNEL", "\"sse9\" is not a build"]);
+    let cpu = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    if !cpu.contains("avx512f") {
+        run(sb.skyisles().env("SKYISLES_KERNEL", "avx512").args(["scenario", "check"]))
+            .expect_code(2)
+            .stderr_has(&["SKYISLES_KERNEL", "cannot run the avx512 build"]);
+    }
+}

@@ -96,6 +96,12 @@ impl WorkerPlan {
     /// The optimization problem every island of the run solves.
     pub fn problem(&self) -> Result<UavProblem, String> {
         let model = Model::new(&self.scenario()?).map_err(|e| format!("scenario: {e:?}"))?;
+        if let Some(bad) = model.kernel_fallback() {
+            tracing::warn!(
+                "the {bad} build of the evaluation kernel disagreed with the portable one; running {}",
+                model.simd()
+            );
+        }
         let problem = UavProblem::from_model(model, self.init).with_split(self.split);
         Ok(BcdClimb::attach(problem, self.bcd))
     }

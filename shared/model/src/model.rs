@@ -531,6 +531,8 @@ pub struct Model {
     dz_sq_gbs: f64,
     dz_sq_user: f64,
     simd: Simd,
+    /// The build that disagreed with the portable one when the model was made.
+    kernel_fallback: Option<Simd>,
 }
 
 impl Model {
@@ -546,7 +548,7 @@ impl Model {
         let gain = (-EULER_GAMMA).exp() * c.omega0;
         let cached_power = if l.cache_fraction > 0.0 { p.p_u_w } else { 0.0 };
         let doppler_x_per_speed = c.doppler_x_per_speed();
-        let model = Model {
+        let mut model = Model {
             scenario: *s,
             n: s.slots(),
             slot_s,
@@ -582,10 +584,66 @@ impl Model {
             inv_slot_s: 1.0 / slot_s,
             dz_sq_gbs: sq(g.altitude_m - g.gbs[2]),
             dz_sq_user: sq(g.altitude_m - g.user[2]),
-            simd: Simd::detected(),
+            simd: Simd::Portable,
+            kernel_fallback: None,
         };
         model.check_finite()?;
+        match Simd::requested().map_err(|reason| ScenarioErrors::one(crate::simd::KERNEL_VARIABLE, reason))? {
+            // Forced: run as asked (the check below is what a forced build skips).
+            Some(simd) => model.simd = simd,
+            None => {
+                let portable = model.clone();
+                model.simd = Simd::detected();
+                model.settle_kernel(&portable);
+            }
+        }
         Ok(model)
+    }
+
+    /// Keeps this model's kernel build only if it agrees with `reference` (the portable
+    /// build) on a few fixed plans within the documented bound, else falls back to the
+    /// next narrower build, and so on: a build no test machine could run (AVX-512 on
+    /// AVX2 machines) is checked where it runs before it is trusted.
+    fn settle_kernel(&mut self, reference: &Model) {
+        while self.simd != Simd::Portable && !self.agrees_with(reference) {
+            self.kernel_fallback.get_or_insert(self.simd);
+            self.simd = self.simd.narrower().unwrap_or(Simd::Portable);
+        }
+    }
+
+    /// Whether this model's kernel gives `reference`'s objective and slacks on the
+    /// straight path (δ = 1/4 and 3/4) and on four fixed scattered genomes, within
+    /// 10⁻¹¹ of each quantity's scale (the documented bound is 10⁻¹² per build).
+    fn agrees_with(&self, reference: &Model) -> bool {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut genome = vec![0.0; self.genome_len()];
+        let mut plans = vec![self.straight_solution(0.25), self.straight_solution(0.75)];
+        for _ in 0..4 {
+            for g in genome.iter_mut() {
+                // splitmix64: reproducible, no generator needed here.
+                state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+                let mut z = state;
+                z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+                z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+                *g = ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64;
+            }
+            plans.push(self.decode(&genome));
+        }
+        plans.iter().all(|plan| {
+            let (a, b) = (self.evaluate(plan), reference.evaluate(plan));
+            let close = |x: f64, y: f64, scale: f64| (x - y).abs() <= 1e-11 * scale.abs().max(x.abs()).max(1e-300);
+            close(a.delivered_bits, b.delivered_bits, b.totals.bits_d)
+                && close(a.slack.relay, b.slack.relay, b.slack_scale.relay)
+                && close(a.slack.demand, b.slack.demand, b.slack_scale.demand)
+                && close(a.slack.energy, b.slack.energy, b.slack_scale.energy)
+                && close(a.slack.speed, b.slack.speed, b.slack_scale.speed)
+        })
+    }
+
+    /// The build that was chosen first and disagreed with the portable one at start, if
+    /// one did ([`Model::simd`] is then a narrower one).
+    pub fn kernel_fallback(&self) -> Option<Simd> {
+        self.kernel_fallback
     }
 
     /// Refuses a scenario of finite values whose quantities overflow (a bandwidth of
@@ -1390,5 +1448,23 @@ mod tests {
         // Large but computable values pass.
         Model::seed_with(&["channel.bandwidth_hz=1e200"]).unwrap();
         Model::seed_with(&["power.p_wpt_w=1e308"]).unwrap();
+    }
+
+    #[test]
+    fn a_kernel_that_disagrees_with_the_portable_one_is_replaced() {
+        let m = Model::seed_with(&[]).unwrap();
+        assert_eq!(m.kernel_fallback(), None, "the builds here agree");
+        let portable = m.clone().with_simd(Simd::Portable).unwrap();
+        assert!(m.agrees_with(&portable));
+        // A reference whose numbers differ by far more than the bound: every wider
+        // build is refused in turn, down to the portable one.
+        let off = Model::seed_with(&["channel.bandwidth_hz=1000000.01"]).unwrap();
+        let mut wide = m.clone();
+        wide.settle_kernel(&off);
+        assert_eq!(wide.simd(), Simd::Portable);
+        assert_eq!(wide.kernel_fallback(), (Simd::detected() != Simd::Portable).then_some(Simd::detected()));
+        // Within the bound (a relative 1e-14) is agreement.
+        let near = Model::seed_with(&["channel.bandwidth_hz=1000000.00000001"]).unwrap();
+        assert!(m.agrees_with(&near));
     }
 }

@@ -51,6 +51,36 @@ impl Simd {
         Simd::ALL.into_iter().filter(|s| s.supported()).collect()
     }
 
+    /// The build asked for by the `SKYISLES_KERNEL` environment variable (`portable`,
+    /// `avx2` or `avx512`), if it is set: the one variable the model reads, so that every
+    /// process of a run (workers inherit it) and every front end honours it. A name that
+    /// is not a build, or a build this CPU lacks, is an error naming the variable.
+    pub fn requested() -> Result<Option<Simd>, String> {
+        let Some(value) = std::env::var_os(KERNEL_VARIABLE) else { return Ok(None) };
+        let value = value.to_string_lossy();
+        let simd = Simd::ALL
+            .into_iter()
+            .find(|s| s.name() == value)
+            .ok_or_else(|| format!("{value:?} is not a build of the kernel (portable, avx2 or avx512)"))?;
+        if !simd.supported() {
+            return Err(format!(
+                "{}; it runs {}",
+                Unsupported(simd),
+                Simd::available().iter().map(|s| s.name()).collect::<Vec<_>>().join(", ")
+            ));
+        }
+        Ok(Some(simd))
+    }
+
+    /// The next narrower build (`None` for the portable one).
+    pub fn narrower(self) -> Option<Simd> {
+        match self {
+            Simd::Portable => None,
+            Simd::Avx2 => Some(Simd::Portable),
+            Simd::Avx512 => Some(Simd::Avx2),
+        }
+    }
+
     /// Its name: `portable`, `avx2` or `avx512`.
     pub fn name(self) -> &'static str {
         match self {
@@ -66,6 +96,9 @@ impl std::fmt::Display for Simd {
         f.write_str(self.name())
     }
 }
+
+/// The environment variable that forces a build of the kernel.
+pub const KERNEL_VARIABLE: &str = "SKYISLES_KERNEL";
 
 /// A build this CPU does not run was asked for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
