@@ -408,3 +408,21 @@ fn the_join_unit_verifies_and_its_command_line_is_the_commands() {
     assert_eq!(out.code, Some(1), "{}", out.stderr);
     assert!(out.stderr.contains("no coordinator answered within 1 s"), "{}", out.stderr);
 }
+
+/// The soak script's short form: a few runs, each sent a random signal at a random
+/// moment, with every check of the long form (exit codes, manifests and checksums,
+/// orphans, shared memory).
+#[test]
+fn the_soak_script_passes_its_short_form() {
+    if !have("python3") {
+        skip("the soak script", "python3 is not installed");
+        return;
+    }
+    let sb = Sandbox::new();
+    let out = run(command(&sb, "python3")
+        .arg(root().join("deploy/soak/soak.py"))
+        .args(["--runs", "4", "--seed", "11", "--bin"])
+        .arg(bin("skyisles")));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert!(out.stdout.contains("4 runs: ") && out.stdout.contains("failed: 0"), "{}", out.stdout);
+}

@@ -409,7 +409,10 @@ async fn supervise(
         c.wait_for_uploads(&mut interrupts).await;
         if let Some(hub) = c.hub.take() {
             if hub.refused() > 0 {
-                tracing::warn!(refused = hub.refused(), "samples not sealed with the run's token were dropped");
+                tracing::warn!(
+                    refused = hub.refused(),
+                    "samples not sealed with the run's token, replayed or out of order were dropped"
+                );
             }
             hub.close();
         }

@@ -261,6 +261,12 @@ fn declare(
                     let _ = query.reply_err("refused: the token is not this run's").wait();
                     return;
                 };
+                if let Some(reason) = crate::version_mismatch(body) {
+                    tracing::warn!("refused a join request: {reason}");
+                    send(HubEvent::Refused { reason: reason.clone() });
+                    let _ = query.reply_err(format!("refused: {reason}")).wait();
+                    return;
+                }
                 let request: JoinRequest = match decode(body, 1 << 16) {
                     Ok(r) => r,
                     Err(e) => {

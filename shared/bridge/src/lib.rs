@@ -26,12 +26,15 @@
 //! # Trust
 //! Every payload is sealed: an HMAC-SHA-256, keyed by the run's token, over the key
 //! and the body ([`Seal`]). A join request with another token is refused (and
-//! logged); a data sample that does not verify is dropped (and counted, and logged),
-//! so nothing a peer without the token sends reaches an island. What gets through is
-//! validated again by the receiving process like any local sample. Not covered: the
-//! payloads are not encrypted (use TLS through a zenoh configuration for that),
+//! logged), and so is one of another skyisles version (naming both). Data samples are
+//! frames of a [`Stream`] (a random stream id and a sequence number under the seal): one
+//! that does not verify, or that its stream has had already or older (a replay, or out
+//! of order), is dropped (and counted, and logged), so nothing a peer without the token
+//! sends, nor anything it records and sends again, reaches an island. What gets through
+//! is validated again by the receiving process like any local sample. Not covered: the
+//! payloads are not encrypted (use TLS through a zenoh configuration for that), and
 //! liveliness tokens are not sealed (a peer on the network can make a remote island
-//! look lost, never inject data), and a sealed sample could be replayed within its run.
+//! look lost, never inject data).
 
 mod hub;
 mod keys;
@@ -44,7 +47,7 @@ use std::time::Duration;
 
 pub use hub::{Hub, HubEvent, HubSetup};
 pub use keys::Keys;
-pub use seal::{Seal, Token};
+pub use seal::{Dropped, Replays, Seal, Stream, Token};
 pub use session::ZenohOptions;
 pub use spoke::{Grant, Spoke};
 
@@ -86,9 +89,16 @@ fn zenoh_error(e: impl std::fmt::Display) -> BridgeError {
     BridgeError::Zenoh(e.to_string())
 }
 
+/// This build's version, which a joining host must share with the coordinator (the
+/// plan, the frames and the keys are this build's).
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
 /// A host's request to join a run (sealed on the wire).
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct JoinRequest {
+    /// The joining host's skyisles version ([`VERSION`]). First, so that a coordinator
+    /// of any version reads it before the rest, whose layout may differ.
+    pub version: String,
     /// The joining session's zenoh id.
     pub zid: String,
     /// Islands it offers to run (0: as many as are left).
@@ -117,6 +127,21 @@ pub struct Upload {
     pub files: Vec<(String, Vec<u8>)>,
 }
 
+/// Why a coordinator refuses a join request of another version, if it is one.
+pub fn version_mismatch(request_body: &[u8]) -> Option<String> {
+    #[derive(serde::Deserialize)]
+    struct Version {
+        version: String,
+    }
+    let theirs = decode::<Version>(request_body, 1 << 16).map(|v| v.version).unwrap_or_else(|_| "unknown".into());
+    (theirs != VERSION).then(|| {
+        format!(
+            "the joining host runs skyisles {}, this run's coordinator {VERSION}: install the same version on both",
+            theirs.chars().take(40).collect::<String>()
+        )
+    })
+}
+
 fn encode<T: serde::Serialize>(value: &T) -> Vec<u8> {
     bincode::serde::encode_to_vec(value, bincode::config::standard()).unwrap_or_default()
 }
@@ -128,4 +153,22 @@ fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8], limit: usize) -> Result<
     bincode::serde::decode_from_slice(bytes, bincode::config::standard().with_limit::<{ 1 << 31 }>())
         .map(|(v, _)| v)
         .map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_join_of_another_version_is_refused_naming_both() {
+        let request =
+            |version: &str| JoinRequest { version: version.into(), zid: "z".into(), islands: 1, host: "h".into() };
+        assert_eq!(version_mismatch(&encode(&request(VERSION))), None);
+        let why = version_mismatch(&encode(&request("9.9.9"))).unwrap();
+        assert!(why.contains("skyisles 9.9.9") && why.contains(&format!("coordinator {VERSION}")), "{why}");
+        // A request of a layout without the version (an older build) is refused too.
+        let old = encode(&("zid-of-an-old-build", 1u32, "host"));
+        assert!(version_mismatch(&old).is_some());
+        assert!(version_mismatch(b"").unwrap().contains("skyisles unknown"));
+    }
 }

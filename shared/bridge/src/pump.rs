@@ -120,12 +120,12 @@ fn outlet_loop(
             .congestion_control(CongestionControl::Block)
             .wait()
             .map_err(crate::zenoh_error)?;
-        publishers.insert(kind, (key, publisher));
+        publishers.insert(kind, (key, publisher, crate::seal::Stream::new()?));
     }
     if let TapSide::Remote { .. } = side {
         // The coordinator's host subscribes to every data key: once it matches the
         // progress key, the first reports and migrants from here reach it.
-        let (_, progress) = &publishers[&FrameKind::Progress];
+        let (_, progress, _) = &publishers[&FrameKind::Progress];
         let until = Instant::now() + MATCH_WAIT;
         while !progress.matching_status().wait().map(|m| m.matching()).unwrap_or(false) && Instant::now() < until {
             std::thread::sleep(Duration::from_millis(10));
@@ -144,8 +144,8 @@ fn outlet_loop(
             }
         }
         for frame in frames.drain(..) {
-            let Some((key, publisher)) = publishers.get(&frame.kind) else { continue };
-            if let Err(e) = publisher.put(seal.seal(key, &frame.bytes)).wait() {
+            let Some((key, publisher, stream)) = publishers.get_mut(&frame.kind) else { continue };
+            if let Err(e) = publisher.put(stream.seal(seal, key, &frame.bytes)).wait() {
                 tracing::warn!("bridge: sending on {key}: {e}");
             }
         }
@@ -154,8 +154,8 @@ fn outlet_loop(
     // What the local workers sent last (final reports) still goes out.
     outlet.drain(&mut frames)?;
     for frame in frames.drain(..) {
-        if let Some((key, publisher)) = publishers.get(&frame.kind) {
-            let _ = publisher.put(seal.seal(key, &frame.bytes)).wait();
+        if let Some((key, publisher, stream)) = publishers.get_mut(&frame.kind) {
+            let _ = publisher.put(stream.seal(seal, key, &frame.bytes)).wait();
         }
     }
     Ok(())
@@ -228,6 +228,7 @@ pub(crate) fn data_callback(
     refused: Arc<std::sync::atomic::AtomicU64>,
 ) -> impl Fn(zenoh::sample::Sample) + Send + Sync + 'static {
     let inbox = Mutex::new(inbox);
+    let replays = Mutex::new(crate::seal::Replays::default());
     move |sample| {
         let key = sample.key_expr().as_str();
         let Some(kind) = keys.kind_of(key) else { return };
@@ -235,12 +236,23 @@ pub(crate) fn data_callback(
             return;
         }
         let bytes = sample.payload().to_bytes();
-        let Some(body) = seal.open(key, &bytes) else {
-            let n = refused.fetch_add(1, Ordering::Relaxed) + 1;
-            if n == 1 || n % 1000 == 0 {
-                tracing::warn!(refused = n, "bridge: dropped a sample on {key} not sealed with the run's token");
+        let opened = match replays.lock() {
+            Ok(mut replays) => replays.open(&seal, key, &bytes),
+            Err(_) => return,
+        };
+        let body = match opened {
+            Ok(body) => body,
+            Err(why) => {
+                let n = refused.fetch_add(1, Ordering::Relaxed) + 1;
+                if n == 1 || n % 1000 == 0 {
+                    let what = match why {
+                        crate::seal::Dropped::NotSealed => "not sealed with the run's token",
+                        crate::seal::Dropped::Replayed => "replayed or out of order",
+                    };
+                    tracing::warn!(refused = n, "bridge: dropped a sample on {key}: {what}");
+                }
+                return;
             }
-            return;
         };
         let frame = Frame { kind, bytes: body.to_vec() };
         if let Ok(inbox) = inbox.lock()

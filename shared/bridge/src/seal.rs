@@ -90,6 +90,78 @@ impl Seal {
     }
 }
 
+/// The sending side of one publisher's frames: each body goes out as
+/// `stream (16 random bytes) ‖ sequence (u64, little-endian, from 1) ‖ body`, all of it
+/// under the seal, so that a receiver can refuse a frame it has had (a replay) or one
+/// older than the newest it has had (reordered), whoever sends it again.
+#[derive(Debug)]
+pub struct Stream {
+    id: [u8; STREAM_ID],
+    next: u64,
+}
+
+const STREAM_ID: usize = 16;
+const SEQUENCE: usize = 8;
+
+impl Stream {
+    /// A new stream with a random id.
+    pub fn new() -> Result<Self, BridgeError> {
+        let secret = skyisles_transport::RunSecret::generate()?;
+        let hex = String::from(secret);
+        let mut id = [0u8; STREAM_ID];
+        for (i, b) in id.iter_mut().enumerate() {
+            *b = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).unwrap_or_default();
+        }
+        Ok(Self { id, next: 1 })
+    }
+
+    /// `body` as the stream's next frame, sealed for `key`.
+    pub fn seal(&mut self, seal: &Seal, key: &str, body: &[u8]) -> Vec<u8> {
+        let mut framed = Vec::with_capacity(STREAM_ID + SEQUENCE + body.len());
+        framed.extend_from_slice(&self.id);
+        framed.extend_from_slice(&self.next.to_le_bytes());
+        framed.extend_from_slice(body);
+        self.next += 1;
+        seal.seal(key, &framed)
+    }
+}
+
+/// Why a received frame was dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dropped {
+    /// Not sealed with the run's token for its key (or not a stream's frame).
+    NotSealed,
+    /// A frame of its stream at or below the newest one taken: replayed or reordered.
+    Replayed,
+}
+
+/// The receiving side: the newest sequence number taken from each (key, stream).
+#[derive(Debug, Default)]
+pub struct Replays {
+    newest: std::collections::HashMap<(String, [u8; STREAM_ID]), u64>,
+}
+
+impl Replays {
+    /// The body of a stream's frame sealed for `key`, if it is sealed with the run's
+    /// token and newer than every frame of its stream taken so far.
+    pub fn open<'a>(&mut self, seal: &Seal, key: &str, sealed: &'a [u8]) -> Result<&'a [u8], Dropped> {
+        let framed = seal.open(key, sealed).ok_or(Dropped::NotSealed)?;
+        if framed.len() < STREAM_ID + SEQUENCE {
+            return Err(Dropped::NotSealed);
+        }
+        let (id, rest) = framed.split_at(STREAM_ID);
+        let (sequence, body) = rest.split_at(SEQUENCE);
+        let id: [u8; STREAM_ID] = id.try_into().map_err(|_| Dropped::NotSealed)?;
+        let sequence = u64::from_le_bytes(sequence.try_into().map_err(|_| Dropped::NotSealed)?);
+        let newest = self.newest.entry((key.to_owned(), id)).or_insert(0);
+        if sequence <= *newest {
+            return Err(Dropped::Replayed);
+        }
+        *newest = sequence;
+        Ok(body)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -117,5 +189,25 @@ mod tests {
             let e = Token::parse(bad).unwrap_err().to_string();
             assert!(e.starts_with("--token:"), "{e}");
         }
+    }
+
+    #[test]
+    fn replayed_and_reordered_frames_are_dropped() {
+        let seal = Seal::new(&Token::generate().unwrap());
+        let (mut a, mut b) = (Stream::new().unwrap(), Stream::new().unwrap());
+        let first = a.seal(&seal, "k/1", b"one");
+        let second = a.seal(&seal, "k/1", b"two");
+        let mut replays = Replays::default();
+        assert_eq!(replays.open(&seal, "k/1", &first), Ok(&b"one"[..]));
+        assert_eq!(replays.open(&seal, "k/1", &first), Err(Dropped::Replayed), "the same frame again");
+        assert_eq!(replays.open(&seal, "k/1", &second), Ok(&b"two"[..]));
+        assert_eq!(replays.open(&seal, "k/1", &first), Err(Dropped::Replayed), "an older frame");
+        // Another stream (another publisher, or a restarted one) has its own numbers.
+        assert_eq!(replays.open(&seal, "k/1", &b.seal(&seal, "k/1", b"b")), Ok(&b"b"[..]));
+        // The numbers are under the seal: a changed one is no frame at all.
+        let mut forged = a.seal(&seal, "k/1", b"three");
+        forged[32 + 16] ^= 0x7f;
+        assert_eq!(replays.open(&seal, "k/1", &forged), Err(Dropped::NotSealed));
+        assert_eq!(replays.open(&seal, "k/1", &seal.seal("k/1", b"short")), Err(Dropped::NotSealed));
     }
 }

@@ -63,7 +63,7 @@ impl Spoke {
     ) -> Result<(Self, Grant), BridgeError> {
         let session = options.open()?;
         let seal = Seal::new(token);
-        let request = JoinRequest { zid: session.zid().to_string(), islands, host };
+        let request = JoinRequest { version: crate::VERSION.to_owned(), zid: session.zid().to_string(), islands, host };
         let asked = off_runtime(|| ask(&session, &seal, &request, wait));
         let grant = match asked {
             Ok(g) => g,

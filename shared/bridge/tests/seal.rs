@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use skyisles_bridge::{Hub, HubEvent, HubSetup, Keys, Seal, Token, ZenohOptions};
+use skyisles_bridge::{Hub, HubEvent, HubSetup, Keys, Seal, Stream, Token, ZenohOptions};
 use skyisles_transport::{
     Endpoint, FrameKind, Progress, Received, Role, RunId, RunSecret, RunSpace, Signals, Sizing, TapSide,
 };
@@ -99,7 +99,9 @@ fn samples_sealed_with_another_token_reach_no_island() {
     std::thread::sleep(Duration::from_millis(200));
     assert!(progress.receive().unwrap().is_none(), "a sample without the token reached the coordinator");
 
-    peer.put(&key, Seal::new(&token).seal(&key, &frame.bytes)).wait().unwrap();
+    // With the token, as a frame of a stream: taken once.
+    let sealed = Stream::new().unwrap().seal(&Seal::new(&token), &key, &frame.bytes);
+    peer.put(&key, sealed.clone()).wait().unwrap();
     let mut got = None;
     assert!(until(Duration::from_secs(10), || {
         got = got.take().or_else(|| progress.receive().unwrap());
@@ -110,6 +112,11 @@ fn samples_sealed_with_another_token_reach_no_island() {
         other => panic!("the sealed report was not accepted: {other:?}"),
     }
     assert_eq!(hub.refused(), 22);
+    // The same frame again (a replay, sealed as it is) is refused and counted.
+    peer.put(&key, sealed).wait().unwrap();
+    assert!(until(Duration::from_secs(10), || hub.refused() == 23), "refused {}", hub.refused());
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(progress.receive().unwrap().is_none(), "a replayed sample reached the coordinator");
     let _ = peer.close().wait();
     hub.close();
     drop(progress);
