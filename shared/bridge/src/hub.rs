@@ -212,31 +212,35 @@ fn declare(
         .map_err(zenoh_error)?;
     let alive_sub = {
         let (keys, remote, alive, events) = (keys.clone(), remote.clone(), alive.clone(), Mutex::new(events.clone()));
+        let seal = seal.clone();
         session
             .liveliness()
             .declare_subscriber(keys.islands_alive())
             .history(true)
             .callback(move |sample| {
-                let Some(island) = keys.island_of(sample.key_expr().as_str()) else { return };
+                // A token without the run's proof is a forgery: it counts for nothing.
+                let Some(island) = seal.proven(sample.key_expr().as_str()).and_then(|k| keys.island_of(k)) else {
+                    return;
+                };
                 if !remote.contains(&island) {
                     return;
                 }
-                let event = match sample.kind() {
+                let Ok(events) = events.lock().map(|e| e.clone()) else { return };
+                match sample.kind() {
                     SampleKind::Put => {
                         if let Ok(mut a) = alive.lock() {
                             a.insert(island);
                         }
-                        HubEvent::Up(island)
+                        let _ = events.send(HubEvent::Up(island));
                     }
+                    // zenoh keeps a key alive while anyone holds a token of it: one who
+                    // saw the key and declared it too cannot end it for its owner.
                     SampleKind::Delete => {
                         if let Ok(mut a) = alive.lock() {
                             a.remove(&island);
                         }
-                        HubEvent::Gone(island)
+                        let _ = events.send(HubEvent::Gone(island));
                     }
-                };
-                if let Ok(e) = events.lock() {
-                    let _ = e.send(event);
                 }
             })
             .wait()
@@ -323,7 +327,8 @@ fn declare(
             .wait()
             .map_err(zenoh_error)?
     };
-    let token = session.liveliness().declare_token(keys.coordinator_alive()).wait().map_err(zenoh_error)?;
+    let token =
+        session.liveliness().declare_token(seal.prove(&keys.coordinator_alive())).wait().map_err(zenoh_error)?;
     Ok(HubZenoh { session: session.clone(), _data: data, _alive: alive_sub, _join: join, _files: files, _token: token })
 }
 

@@ -56,9 +56,14 @@ impl Keys {
         format!("{}/alive/island/{island}", self.base)
     }
 
-    /// Every island's liveliness token.
+    /// Every island's liveliness token (with its proof, [`crate::Seal::prove`]).
     pub fn islands_alive(&self) -> String {
-        format!("{}/alive/island/*", self.base)
+        format!("{}/alive/island/*/*", self.base)
+    }
+
+    /// The coordinator's liveliness token with any proof.
+    pub fn coordinator_alive_any(&self) -> String {
+        format!("{}/alive/coordinator/*", self.base)
     }
 
     /// The island a liveliness key names.

@@ -20,8 +20,8 @@
 //! | `skyisles/run/<id>/d/p` | progress reports |
 //! | `skyisles/run/<id>/d/c` | the control state (resent every [`CONTROL_RESEND`]) |
 //! | `skyisles/run/<id>/files` | queryable: a sealed [`Upload`] of an island's files |
-//! | `skyisles/run/<id>/alive/coordinator` | liveliness token of the coordinator's host |
-//! | `skyisles/run/<id>/alive/island/<i>` | liveliness token of island `i`'s worker |
+//! | `skyisles/run/<id>/alive/coordinator/<proof>` | liveliness token of the coordinator's host |
+//! | `skyisles/run/<id>/alive/island/<i>/<proof>` | liveliness token of island `i`'s worker |
 //!
 //! # Trust
 //! Every payload is sealed: an HMAC-SHA-256, keyed by the run's token, over the key
@@ -31,10 +31,15 @@
 //! that does not verify, or that its stream has had already or older (a replay, or out
 //! of order), is dropped (and counted, and logged), so nothing a peer without the token
 //! sends, nor anything it records and sends again, reaches an island. What gets through
-//! is validated again by the receiving process like any local sample. Not covered: the
-//! payloads are not encrypted (use TLS through a zenoh configuration for that), and
-//! liveliness tokens are not sealed (a peer on the network can make a remote island
-//! look lost, never inject data).
+//! is validated again by the receiving process like any local sample. A liveliness
+//! token has no payload to seal: its key ends in a proof of the token
+//! ([`Seal::prove`]), and a token without it counts for nothing; one who saw a key and
+//! declares it too cannot end it for its owner (zenoh keeps a key alive while anyone
+//! holds it), so a forged token makes no island look lost. Not covered: the payloads
+//! are not encrypted (use TLS through a zenoh configuration for that, which
+//! tests/integration/hosts.rs runs with certificates), and a peer that saw a key can
+//! keep it alive after its owner is gone (the island is then lost only at the run's
+//! end or time limit).
 
 mod hub;
 mod keys;

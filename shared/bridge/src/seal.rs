@@ -80,6 +80,22 @@ impl Seal {
         out
     }
 
+    /// `key` with a proof of the token appended (`<key>/<32 hex digits>`): a liveliness
+    /// token carries no payload to seal, so its key is what proves it is the run's. A
+    /// peer without the token cannot make one (it can only repeat one it has seen while
+    /// its owner holds it).
+    pub fn prove(&self, key: &str) -> String {
+        let tag = self.tag("skyisles liveliness", key.as_bytes()).finalize().into_bytes();
+        let proof: String = tag[..16].iter().map(|b| format!("{b:02x}")).collect();
+        format!("{key}/{proof}")
+    }
+
+    /// The key a proven key stands for, if its proof is this token's.
+    pub fn proven<'a>(&self, proven: &'a str) -> Option<&'a str> {
+        let (key, _) = proven.rsplit_once('/')?;
+        (self.prove(key) == proven).then_some(key)
+    }
+
     /// The body of `sealed` if it was sealed for `key` with this token.
     pub fn open<'a>(&self, key: &str, sealed: &'a [u8]) -> Option<&'a [u8]> {
         if sealed.len() < TAG {
@@ -209,5 +225,17 @@ mod tests {
         forged[32 + 16] ^= 0x7f;
         assert_eq!(replays.open(&seal, "k/1", &forged), Err(Dropped::NotSealed));
         assert_eq!(replays.open(&seal, "k/1", &seal.seal("k/1", b"short")), Err(Dropped::NotSealed));
+    }
+
+    #[test]
+    fn liveliness_keys_carry_a_proof_of_the_token() {
+        let (a, b) = (Seal::new(&Token::generate().unwrap()), Seal::new(&Token::generate().unwrap()));
+        let key = "skyisles/run/r/alive/island/3";
+        let proven = a.prove(key);
+        assert!(proven.starts_with(key) && proven.len() == key.len() + 33, "{proven}");
+        assert_eq!(a.proven(&proven), Some(key));
+        assert_eq!(b.proven(&proven), None, "another token");
+        assert_eq!(a.proven(&proven.replace("/3/", "/4/")), None, "another island");
+        assert_eq!(a.proven(key), None, "no proof");
     }
 }

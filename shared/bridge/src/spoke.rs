@@ -102,6 +102,7 @@ impl Spoke {
         };
         let (session, seal, refused) = (self.session.clone(), self.seal.clone(), self.refused.clone());
         let (seen, gone) = (self.coordinator_seen.clone(), self.coordinator_gone.clone());
+        let proof = self.seal.clone();
         let declared = off_runtime(|| -> Result<_, BridgeError> {
             let data = session
                 .declare_subscriber(keys.all_data())
@@ -111,11 +112,17 @@ impl Spoke {
                 .map_err(zenoh_error)?;
             let coordinator = session
                 .liveliness()
-                .declare_subscriber(keys.coordinator_alive())
+                .declare_subscriber(keys.coordinator_alive_any())
                 .history(true)
-                .callback(move |sample| match sample.kind() {
-                    SampleKind::Put => seen.store(true, Ordering::Relaxed),
-                    SampleKind::Delete => gone.store(true, Ordering::Relaxed),
+                .callback(move |sample| {
+                    // Only the run's own token (its key carries the proof) counts.
+                    if proof.proven(sample.key_expr().as_str()).is_none() {
+                        return;
+                    }
+                    match sample.kind() {
+                        SampleKind::Put => seen.store(true, Ordering::Relaxed),
+                        SampleKind::Delete => gone.store(true, Ordering::Relaxed),
+                    }
                 })
                 .wait()
                 .map_err(zenoh_error)?;
@@ -142,7 +149,8 @@ impl Spoke {
             local
                 .iter()
                 .map(|&i| {
-                    session.liveliness().declare_token(keys.island_alive(i)).wait().map(|t| (i, t)).map_err(zenoh_error)
+                    let key = self.seal.prove(&keys.island_alive(i));
+                    session.liveliness().declare_token(key).wait().map(|t| (i, t)).map_err(zenoh_error)
                 })
                 .collect()
         })?;

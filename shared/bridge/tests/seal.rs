@@ -79,13 +79,38 @@ fn samples_sealed_with_another_token_reach_no_island() {
 
     let peer = ZenohOptions { connect: vec![format!("tcp/127.0.0.1:{port}")], ..Default::default() }.open().unwrap();
     let keys = Keys::new(&id);
-    // Liveliness tokens are not sealed (see the crate docs): the peer can declare one.
-    let _alive = peer.liveliness().declare_token(keys.island_alive(1)).wait().unwrap();
+    // A liveliness token without the run's proof counts for nothing.
+    let forged = peer.liveliness().declare_token(keys.island_alive(1)).wait().unwrap();
     let mut events = Vec::new();
+    assert!(
+        !until(Duration::from_secs(1), || {
+            events.extend(hub.events());
+            !events.is_empty()
+        }),
+        "a forged token made {events:?}"
+    );
+    drop(forged);
+    // The run's own (its key carries the token's proof) is seen.
+    let proven = Seal::new(&token).prove(&keys.island_alive(1));
+    let _alive = peer.liveliness().declare_token(proven.clone()).wait().unwrap();
     assert!(until(Duration::from_secs(10), || {
         events.extend(hub.events());
         events.contains(&HubEvent::Up(1))
     }));
+    // Someone who saw the key declares it too and lets it go: the island is not lost
+    // while its own token is held.
+    let other = ZenohOptions { connect: vec![format!("tcp/127.0.0.1:{port}")], ..Default::default() }.open().unwrap();
+    let copy = other.liveliness().declare_token(proven).wait().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    drop(copy);
+    let _ = other.close().wait();
+    assert!(
+        !until(Duration::from_secs(2), || {
+            events.extend(hub.events());
+            events.contains(&HubEvent::Gone(1))
+        }),
+        "a copied token's end made the island lost: {events:?}"
+    );
 
     let key = keys.data(FrameKind::Progress);
     let rogue = Seal::new(&Token::generate().unwrap());
