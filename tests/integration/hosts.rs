@@ -483,3 +483,124 @@ fn three_hosts_share_a_run_and_the_joined_hosts_migrate_to_each_other() {
         assert!(e.contains(&edge), "no migrants on {edge:?}: {e:?}");
     }
 }
+
+/// Runs `openssl args…` in `dir`, failing the test when it fails.
+fn openssl(dir: &Path, args: &[&str]) {
+    let out = Command::new("openssl").args(args).current_dir(dir).output().expect("openssl");
+    assert!(out.status.success(), "openssl {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// A CA made here, a certificate for each side signed by it (the coordinator's for its
+/// address on host b's link), and the zenoh configurations of both sides (mutual TLS).
+fn tls_files(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let key = |name: &str| {
+        openssl(dir, &["genpkey", "-algorithm", "EC", "-pkeyopt", "ec_paramgen_curve:P-256", "-out", name])
+    };
+    key("ca.key");
+    openssl(
+        dir,
+        &["req", "-x509", "-new", "-key", "ca.key", "-days", "2", "-subj", "/CN=skyisles test CA", "-out", "ca.pem"],
+    );
+    for (side, san) in [("server", "IP:10.77.0.1"), ("client", "DNS:joining-host")] {
+        key(&format!("{side}.key"));
+        openssl(
+            dir,
+            &[
+                "req",
+                "-new",
+                "-key",
+                &format!("{side}.key"),
+                "-subj",
+                &format!("/CN={side}"),
+                "-out",
+                &format!("{side}.csr"),
+            ],
+        );
+        std::fs::write(dir.join(format!("{side}.ext")), format!("subjectAltName={san}\n")).unwrap();
+        openssl(
+            dir,
+            &[
+                "x509",
+                "-req",
+                "-in",
+                &format!("{side}.csr"),
+                "-CA",
+                "ca.pem",
+                "-CAkey",
+                "ca.key",
+                "-CAcreateserial",
+                "-days",
+                "2",
+                "-extfile",
+                &format!("{side}.ext"),
+                "-out",
+                &format!("{side}.pem"),
+            ],
+        );
+    }
+    let path = |name: &str| dir.join(name).display().to_string();
+    let config = |listen: bool| {
+        let side = if listen { "listen" } else { "connect" };
+        let file = if listen { "server" } else { "client" };
+        format!(
+            "{{ mode: \"peer\", scouting: {{ multicast: {{ enabled: false }} }}, transport: {{ link: {{ tls: {{ \
+             root_ca_certificate: \"{}\", {side}_private_key: \"{}\", {side}_certificate: \"{}\", enable_mtls: true }} }} }} }}",
+            path("ca.pem"),
+            path(&format!("{file}.key")),
+            path(&format!("{file}.pem"))
+        )
+    };
+    let (server, client) = (dir.join("server.json5"), dir.join("client.json5"));
+    std::fs::write(&server, config(true)).unwrap();
+    std::fs::write(&client, config(false)).unwrap();
+    (server, client)
+}
+
+/// Over zenoh TLS with certificates of a CA made here (mutual TLS): a joined host runs
+/// its island and the run completes; a host without a certificate gets no plan.
+#[test]
+fn islands_join_over_tls_and_a_host_without_the_certificate_is_refused() {
+    if Command::new("openssl").arg("version").output().is_err() {
+        eprintln!("SKIPPED: openssl is not installed; the TLS test did not run");
+        return;
+    }
+    let Some(hosts) = Hosts::new(2) else { return };
+    let sb = Sandbox::new();
+    let dir = sb.path();
+    let (server, client) = tls_files(dir);
+    let listen = format!("tls/0.0.0.0:{PORT}");
+    let endpoint = format!("tls/10.77.0.1:{PORT}");
+    let mut args =
+        vec!["run", "--islands", "ga:1,ga:1", "--remote-islands", "1", "--no-polish", "--quiet", "--out", "a"];
+    args.extend(["--max-generations", "200", "--stagnation", "0", "--join-timeout", "40", "--listen", &listen]);
+    let coordinator =
+        Spawned::start(hosts.skyisles('a', dir, &args).arg("--zenoh-config").arg(&server), dir, "coordinator");
+    let token = token_file(dir, &token_of(&coordinator, dir));
+    // Without a certificate of its own (zenoh's defaults; or trusting the CA but with no
+    // client certificate, which mutual TLS refuses): no handshake, no plan.
+    let plain = sb.write("plain.json5", "{ mode: \"peer\", scouting: { multicast: { enabled: false } } }");
+    let ca_only = sb.write(
+        "ca-only.json5",
+        &format!(
+            "{{ mode: \"peer\", scouting: {{ multicast: {{ enabled: false }} }}, \
+             transport: {{ link: {{ tls: {{ root_ca_certificate: \"{}\" }} }} }} }}",
+            dir.join("ca.pem").display()
+        ),
+    );
+    for (name, config) in [("plain", &plain), ("ca-only", &ca_only)] {
+        let args = ["join", &endpoint, "--token-file", &token, "--out", name, "--wait", "4", "--zenoh-config"];
+        let refused = run(hosts.skyisles('b', dir, &args).arg(config));
+        assert_eq!(refused.code, Some(1), "{name}: a host without the certificate:\n{}", refused.stderr);
+        assert!(refused.stderr.contains("no coordinator answered"), "{name}: {}", refused.stderr);
+        assert!(!dir.join(name).join("islands/plan.json").exists(), "{name}: it got the plan");
+    }
+    // With the client certificate: joined, its island runs to the end.
+    let joined = run(hosts
+        .skyisles('b', dir, &["join", &endpoint, "--token-file", &token, "--out", "b", "--zenoh-config"])
+        .arg(&client));
+    assert_eq!(joined.code, Some(0), "join over TLS:\n{}", joined.stderr);
+    coordinator.wait(Duration::from_secs(120)).expect_code(0);
+    let result = json(&dir.join("a/result.json"));
+    assert_eq!(result["islands"][1]["status"], "finished", "{}", result["islands"]);
+    assert_eq!(result["islands"][1]["generations"], 200, "{}", result["islands"]);
+}
