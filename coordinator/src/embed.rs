@@ -133,6 +133,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
             migrants_out: island.migration.migrants_out,
             migrants_rejected: island.migration.migrants_rejected,
             status: "finished".to_string(),
+            duplicate_workers_refused: 0,
         })
         .collect();
     result.interrupted = interrupted;

@@ -254,7 +254,12 @@ fn a_second_worker_for_an_island_is_refused() {
         "{}",
         second.stderr
     );
-    coordinator.wait(Duration::from_secs(90)).expect_code(0);
+    let done = coordinator.wait(Duration::from_secs(90)).expect_code(0);
+    assert!(done.stderr.contains("a second worker for island 1 was refused"), "{}", done.stderr);
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sb.path().join("out/result.json")).unwrap()).unwrap();
+    assert_eq!(result["islands"][1]["duplicate_workers_refused"], 1, "{}", result["islands"]);
+    assert_eq!(result["islands"][0]["duplicate_workers_refused"], 0, "{}", result["islands"]);
     let text = std::fs::read_to_string(sb.path().join("out/history.csv")).unwrap();
     let generations: Vec<&str> =
         text.lines().skip(1).filter(|l| l.starts_with("1,")).map(|l| l.split(',').nth(2).unwrap()).collect();

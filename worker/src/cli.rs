@@ -41,6 +41,19 @@ fn report(message: std::fmt::Arguments<'_>) {
     let _ = writeln!(std::io::stderr(), "error: {message}");
 }
 
+/// Leaves this refused worker's line for the coordinator to count (appended, never
+/// through a link; best effort: the refusal itself is what matters).
+fn count_refusal(plan: &WorkerPlan, island: u32) {
+    use std::os::unix::fs::OpenOptionsExt;
+    let line = format!("pid {} refused\n", std::process::id());
+    let _ = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(plan.refused_workers_path(island))
+        .and_then(|mut f| f.write_all(line.as_bytes()));
+}
+
 /// Runs one island as `args` say, with logs on stderr, and returns the exit code.
 pub fn main(args: &WorkerArgs) -> ExitCode {
     // A second initialization (a host program that has its own subscriber) is harmless.
@@ -84,6 +97,7 @@ pub fn main(args: &WorkerArgs) -> ExitCode {
     let _island_lock = match skyisles_output::lock::LockFile::acquire(&plan.worker_lock_path(args.island)) {
         Ok(lock) => lock,
         Err(skyisles_output::OutputError::Locked { holder, .. }) => {
+            count_refusal(&plan, args.island);
             report(format_args!(
                 "--island {}: run {} has a worker for this island already{}; one island, one process",
                 args.island,

@@ -138,6 +138,17 @@ impl WorkerPlan {
         self.island_dir(island).join(".worker.lock")
     }
 
+    /// Where a refused second worker of island `island` leaves its line (one each), which
+    /// the coordinator counts.
+    pub fn refused_workers_path(&self, island: u32) -> PathBuf {
+        self.island_dir(island).join("refused-workers")
+    }
+
+    /// How many second workers of island `island` were refused.
+    pub fn refused_workers(&self, island: u32) -> u64 {
+        std::fs::read_to_string(self.refused_workers_path(island)).map_or(0, |t| t.lines().count() as u64)
+    }
+
     /// The run's transport space, as every process of the run builds it.
     pub fn space(&self) -> Result<skyisles_transport::RunSpace, skyisles_transport::TransportError> {
         let sizing = skyisles_transport::Sizing::new(self.island_count(), self.migration.migrants)?;
@@ -195,6 +206,7 @@ impl WorkerPlan {
                 self.checkpoint_path(island),
                 self.checkpoint_tmp_path(island),
                 self.worker_lock_path(island),
+                self.refused_workers_path(island),
                 self.history_path(island),
                 self.migrations_path(island),
                 self.log_path(island),

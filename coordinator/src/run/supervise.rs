@@ -424,6 +424,14 @@ async fn supervise(
         }
         let lost: Vec<u32> = c.slots.iter().filter(|s| s.status == Status::Died).map(|s| s.id).collect();
         let summaries = c.island_summaries();
+        for s in summaries.iter().filter(|s| s.duplicate_workers_refused > 0) {
+            tracing::warn!(
+                island = s.id,
+                refused = s.duplicate_workers_refused,
+                "a second worker for island {} was refused (one island, one process)",
+                s.id
+            );
+        }
         // Clean what dead workers left before the endpoint goes.
         let _ = endpoint.reap_dead();
         (ending, lost, summaries, c)
@@ -935,6 +943,7 @@ impl Coordinator<'_> {
                     migrants_out: report.map_or(0, |p| p.migrants_out),
                     migrants_rejected: report.map_or(0, |p| p.migrants_rejected),
                     status,
+                    duplicate_workers_refused: self.plan.refused_workers(s.id),
                 }
             })
             .collect()

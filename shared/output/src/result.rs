@@ -104,6 +104,10 @@ pub struct IslandSummary {
     pub migrants_rejected: u64,
     /// `finished`, `died`, `respawned` …
     pub status: String,
+    /// Second workers for the island that were refused while one ran (one island, one
+    /// process), whoever started them.
+    #[serde(default)]
+    pub duplicate_workers_refused: u64,
 }
 
 /// How a run went, as [`RunResult::evaluated`] records it.
