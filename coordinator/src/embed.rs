@@ -70,6 +70,12 @@ pub struct Finished {
     pub history: Vec<Progress>,
 }
 
+/// Reads an input file as the command does: at most 64 MiB of UTF-8, an input error
+/// naming the file otherwise.
+pub fn read_input(path: &std::path::Path) -> anyhow::Result<String> {
+    crate::inputs::read_text(path)
+}
+
 /// Runs `config`'s islands in this process: one thread per island, the same islands,
 /// migration and stop criteria as the worker processes of `skyisles run` (a `--sync` run
 /// gives the same islands' best for the same seed), then the run's final polish unless

@@ -90,10 +90,7 @@ class Scenario:
         """
         if isinstance(path_or_text, str) and ("\n" in path_or_text or "=" in path_or_text):
             return cls(_skyisles.Scenario.from_toml_text(path_or_text, "<text>"))
-        path = os.fspath(path_or_text)
-        with open(path, encoding="utf-8") as f:
-            text = f.read()
-        return cls(_skyisles.Scenario.from_toml_text(text, path))
+        return cls(_skyisles.Scenario.from_toml_file(os.fspath(path_or_text)))
 
     def with_(self, **overrides: Any) -> "Scenario":
         """This scenario with keys replaced, e.g. ``with_(**{"power.p_wpt_w": "30 dBW"})``

@@ -63,6 +63,13 @@ impl PyScenario {
         Ok(Self { scenario, source: source.to_string() })
     }
 
+    /// A scenario file, read as the command reads one (bounded; the message names it).
+    #[staticmethod]
+    fn from_toml_file(path: std::path::PathBuf) -> PyResult<Self> {
+        let text = skyisles::embed::read_input(&path).map_err(run_error)?;
+        Self::from_toml_text(&text, &path.display().to_string())
+    }
+
     /// This scenario with `KEY=VALUE` overrides (the CLI's `--set`), all checked at once.
     fn with_sets(&self, assignments: Vec<String>) -> PyResult<Self> {
         let mut builder = ScenarioBuilder::new(self.scenario);

@@ -91,6 +91,11 @@ def test_scenarios_are_built_and_checked_by_the_model():
     assert far.check(), "a one-second flight cannot reach the end point"
 
 
+def test_an_endless_scenario_file_is_refused_naming_it():
+    with pytest.raises(ValueError, match=r"/dev/zero: larger than \d+ bytes"):
+        skyisles.Scenario.from_toml("/dev/zero")
+
+
 def test_bad_input_raises_value_error_naming_the_key_or_flag():
     with pytest.raises(ValueError, match=r"power\.p_wpt_w"):
         SEED.with_(**{"power.p_wpt_w": "loud"})
