@@ -28,6 +28,9 @@ fn scenario_check_diagnoses_zeng_physical_with_numbers() {
         .stdout_has(&["unreachable"]);
 }
 
+/// One GA island of 8 for 5 generations, quietly.
+const TINY_RUN: [&str; 7] = ["--islands", "ga:1", "--population", "8", "--max-generations", "5", "--quiet"];
+
 /// A run of a scenario the diagnosis proves impossible says so before it searches (the
 /// warning is the first line it prints, even with --quiet), then finds the least
 /// violating plan; a scenario bandwidth_hz = 1e308 overflows is refused naming the key.
@@ -35,16 +38,10 @@ fn scenario_check_diagnoses_zeng_physical_with_numbers() {
 fn a_run_says_first_what_the_diagnosis_proves_and_overflows_are_refused() {
     let sb = Sandbox::new();
     let id = skyisles_tests::run_id("impossible");
-    let out = run(sb.skyisles().args(["run", "--run-id", &id, "--out", "out", "--quiet", "--no-polish"]).args([
-        "--set",
-        "power.p_wpt_w=0 dBW",
-        "--islands",
-        "ga:1",
-        "--population",
-        "8",
-        "--max-generations",
-        "5",
-    ]))
+    let out = run(sb
+        .skyisles()
+        .args(["run", "--run-id", &id, "--out", "out", "--no-polish", "--set", "power.p_wpt_w=0 dBW"])
+        .args(TINY_RUN))
     .expect_code(0);
     let first = out.stderr.lines().next().unwrap_or_default();
     assert!(first.contains("proved before any search") && first.contains("energy can never balance"), "{}", out.stderr);
@@ -430,15 +427,12 @@ fn skyisles_kernel_forces_a_build_or_is_refused() {
     let sb = Sandbox::new();
     let dir = sb.path().join("portable");
     let id = skyisles_tests::run_id("kernel");
-    run(sb.skyisles().env("SKYISLES_KERNEL", "portable").args(["run", "--run-id", &id, "--out"]).arg(&dir).args([
-        "--islands",
-        "ga:1",
-        "--population",
-        "8",
-        "--max-generations",
-        "5",
-        "--quiet",
-    ]))
+    run(sb
+        .skyisles()
+        .env("SKYISLES_KERNEL", "portable")
+        .args(["run", "--run-id", &id, "--out"])
+        .arg(&dir)
+        .args(TINY_RUN))
     .expect_code(0);
     let result: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
