@@ -9,7 +9,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use skyisles_tests::{Sandbox, Spawned, run, run_id, shared_memory_of, wait_until};
+use skyisles_tests::{Sandbox, Spawned, run, run_id, send_signal, shared_memory_of, wait_until};
 
 /// The other user.
 const NOBODY: u32 = 65534;
@@ -151,7 +151,7 @@ fn another_user_cannot_break_a_running_runs_shared_memory() {
     let id = run_id("counter");
     let flags = ["--islands", "ga:1,ga:1", "--population", "8", "--max-generations", "1000000", "--stagnation", "0"];
     let coordinator = Spawned::start(
-        sb.skyisles().args(["run", "--run-id", &id, "--out", "out", "--time-limit", "3", "--quiet"]).args(flags),
+        sb.skyisles().args(["run", "--run-id", &id, "--out", "out", "--time-limit", "120", "--quiet"]).args(flags),
         sb.path(),
         "run",
     );
@@ -165,7 +165,9 @@ fn another_user_cannot_break_a_running_runs_shared_memory() {
     )));
     assert_ne!(attack.code, Some(0), "another user wrote the run's node counter");
     assert_eq!(std::fs::metadata(&path).unwrap().len(), 16, "the counter was changed");
-    coordinator.wait(Duration::from_secs(90)).expect_code(0);
+    // The run goes on unharmed; stopped by Ctrl-C, it writes its results.
+    send_signal(coordinator.pid(), libc::SIGINT);
+    coordinator.wait(Duration::from_secs(90)).expect_code(130);
     assert!(sb.path().join("out/result.json").is_file());
 }
 
@@ -237,7 +239,7 @@ fn a_second_worker_for_an_island_is_refused() {
     let flags = ["--islands", "ga:1,ga:1", "--population", "8", "--max-generations", "1000000", "--stagnation", "0"];
     let coordinator = Spawned::start(
         sb.skyisles()
-            .args(["run", "--run-id", &id, "--out", "out", "--quiet", "--no-polish", "--time-limit", "3"])
+            .args(["run", "--run-id", &id, "--out", "out", "--quiet", "--no-polish", "--time-limit", "120"])
             .args(flags),
         sb.path(),
         "run",
@@ -254,7 +256,8 @@ fn a_second_worker_for_an_island_is_refused() {
         "{}",
         second.stderr
     );
-    let done = coordinator.wait(Duration::from_secs(90)).expect_code(0);
+    send_signal(coordinator.pid(), libc::SIGINT);
+    let done = coordinator.wait(Duration::from_secs(90)).expect_code(130);
     assert!(done.stderr.contains("a second worker for island 1 was refused"), "{}", done.stderr);
     let result: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(sb.path().join("out/result.json")).unwrap()).unwrap();

@@ -1033,6 +1033,13 @@ fn a_worker_with_an_edited_plan_is_rejected_and_counted() {
     let plan = std::fs::read_to_string(out.join("islands/plan.json")).unwrap();
     let edited = plan.replacen("\"population\": 12", "\"population\": 30", 1);
     assert_ne!(edited, plan, "the plan names the population");
+    // Its own folder (in the run's, the island's lock would refuse it before it sends
+    // anything: one island, one process).
+    let islands = std::fs::canonicalize(out.join("islands")).unwrap().display().to_string();
+    let elsewhere = sb.path().join("rogue");
+    std::fs::create_dir_all(elsewhere.join("island-0")).unwrap();
+    let edited = edited.replace(&format!("\"{islands}\""), &format!("\"{}\"", elsewhere.display()));
+    assert!(edited.contains(&elsewhere.display().to_string()), "the plan names its folder");
     let rogue_plan = sb.write("rogue-plan.json", &edited);
     let rogue = Spawned::start(
         sb.skyisles().args(["worker", "--plan"]).arg(&rogue_plan).args(["--island", "0", "--join-timeout", "1"]),
