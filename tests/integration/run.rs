@@ -1568,7 +1568,8 @@ fn a_worker_killed_after_its_checkpoints_loses_no_history_row() {
 
 /// What a run whose workers died while they were starting leaves under the user root
 /// (node and service records of its prefix, and nothing in /dev/shm) is removed by the
-/// next run; a file of another prefix is left alone.
+/// next run once it is a minute old (a starting run's are younger); a file of another
+/// prefix, and a fresh record, are left alone.
 #[test]
 fn stale_records_under_the_user_root_are_removed_at_start() {
     use std::os::unix::fs::MetadataExt;
@@ -1582,11 +1583,16 @@ fn stale_records_under_the_user_root_are_removed_at_start() {
         root.join("nodes").join(format!("{prefix}950738023093639550072883514155.node_monitor_context")),
     ];
     let other = root.join("services").join("not-a-run.service");
-    for file in planted.iter().chain([&other]) {
+    let fresh = root.join("services").join(format!("sky_{}_0badcafe_00.service", run_id("fresh")));
+    let an_hour_ago = std::time::SystemTime::now() - Duration::from_secs(3600);
+    for file in planted.iter().chain([&other, &fresh]) {
         std::fs::create_dir_all(file.parent().unwrap()).unwrap();
         std::fs::write(file, "x").unwrap();
     }
-    let remove = RemoveOnDrop(other.clone());
+    for file in &planted {
+        std::fs::File::options().write(true).open(file).unwrap().set_modified(an_hour_ago).unwrap();
+    }
+    let remove = (RemoveOnDrop(other.clone()), RemoveOnDrop(fresh.clone()));
     let id = run_id("sweeper");
     run(&mut skyisles_run(&sb, &id, "out", &["--islands", "ga:1", "--population", "8", "--max-generations", "5"]))
         .expect_code(0);
@@ -1594,6 +1600,7 @@ fn stale_records_under_the_user_root_are_removed_at_start() {
         assert!(!file.exists(), "{} remains", file.display());
     }
     assert!(other.exists(), "a file of no run was removed");
+    assert!(fresh.exists(), "a record of a run that may be starting was removed");
     drop(remove);
     assert_clean(&id);
 }

@@ -438,14 +438,24 @@ impl RunSpace {
 
     /// Removes the run's node and service records under the user root (files of the
     /// run's prefix, the user's own): what a run whose nodes died while they were being
-    /// made leaves there. Only for a run with no node left.
+    /// made leaves there. Only for a run with no node left, and only records older than
+    /// [`STALE_RECORD_AGE`]: a run that is starting this instant has records before its
+    /// first node is listed, and removing them would cut its processes apart.
     fn remove_records(&self) {
+        let old = |path: &std::path::Path| {
+            path.symlink_metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|age| age >= STALE_RECORD_AGE)
+        };
         for dir in root_record_dirs() {
             let Ok(entries) = std::fs::read_dir(&dir) else { continue };
             for entry in entries.flatten() {
-                let name = entry.file_name();
-                if name.to_str().is_some_and(|n| n.starts_with(self.prefix.as_str())) && owned_file(&entry.path()) {
-                    let _ = std::fs::remove_file(entry.path());
+                let (name, path) = (entry.file_name(), entry.path());
+                if name.to_str().is_some_and(|n| n.starts_with(self.prefix.as_str())) && owned_file(&path) && old(&path)
+                {
+                    let _ = std::fs::remove_file(path);
                 }
             }
         }
@@ -505,6 +515,10 @@ mod counter {
         node_counter: iceoryx2_bb_concurrency::atomic::AtomicU32,
     }
 }
+
+/// How old a record under the user root must be before the stale-run sweep may remove
+/// it (a starting run's are younger: it lists no node for an instant).
+const STALE_RECORD_AGE: core::time::Duration = core::time::Duration::from_secs(60);
 
 /// How long cleaning one dead node of a stale run may wait for another process
 /// cleaning it at the same time.
