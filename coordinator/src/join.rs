@@ -61,8 +61,10 @@ const MAX_TOKEN_FILE: u64 = 4096;
 /// The run's token, from --token-file, SKYISLES_TOKEN or (with a warning) --token.
 fn token(args: &JoinArgs) -> anyhow::Result<Token> {
     let parse = |source: &str, text: &str| {
-        Token::parse(text.trim())
-            .map_err(|e| input_error(format!("{source}: {}", e.to_string().replace("--token: ", ""))))
+        Token::parse(text.trim()).map_err(|e| match e {
+            BridgeError::Input { reason, .. } => input_error(format!("{source}: {reason}")),
+            e => input_error(format!("{source}: {e}")),
+        })
     };
     if let Some(path) = &args.token_file {
         let source = format!("--token-file {}", path.display());

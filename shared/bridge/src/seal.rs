@@ -122,13 +122,7 @@ const SEQUENCE: usize = 8;
 impl Stream {
     /// A new stream with a random id.
     pub fn new() -> Result<Self, BridgeError> {
-        let secret = skyisles_transport::RunSecret::generate()?;
-        let hex = String::from(secret);
-        let mut id = [0u8; STREAM_ID];
-        for (i, b) in id.iter_mut().enumerate() {
-            *b = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).unwrap_or_default();
-        }
-        Ok(Self { id, next: 1 })
+        Ok(Self { id: skyisles_transport::RunSecret::generate()?.bytes(), next: 1 })
     }
 
     /// `body` as the stream's next frame, sealed for `key`.

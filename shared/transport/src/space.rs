@@ -88,6 +88,11 @@ impl RunSecret {
         Ok(Self(bytes))
     }
 
+    /// Its bits (for what needs 128 random bits of its own, e.g. a stream's id).
+    pub fn bytes(&self) -> [u8; 16] {
+        self.0
+    }
+
     /// A secret with the given bits (tests and tools that share one on purpose).
     pub fn from_bytes(bytes: [u8; 16]) -> Self {
         Self(bytes)
