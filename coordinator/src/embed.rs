@@ -1,37 +1,49 @@
-//! What other front ends reach (the Python package): the flags of `skyisles run`
-//! checked by the same code, with the same messages; its islands in this process (the
+//! What other front ends reach (the Python package): a run's settings checked by the
+//! same code as `skyisles run`'s, with the same messages; its islands in this process (the
 //! archipelago of threads, with the run's final polish); and BCD. Each gives the
 //! [`RunResult`] that `skyisles run` writes to `result.json`.
 
 use std::sync::Arc;
 
 use anyhow::Context;
-use clap::Parser;
 use skyisles_evolve::{ArchipelagoConfig, Glimpse, Score, StopReason, UavProblem, Watch, evolve_watched};
 use skyisles_model::Model;
 use skyisles_output::{IslandSummary, RunFacts, RunResult};
 
 pub use crate::inputs::InputError;
 use crate::inputs::input_error;
-use crate::run::RunArgs;
-pub use crate::run::config::{Method, RunConfig};
 pub use crate::run::die_with_parent;
+pub use skyisles_run::{Method, RunConfig, RunSettings};
 
-/// `skyisles run`'s flags alone.
-#[derive(Debug, Parser)]
-#[command(name = "skyisles run", no_binary_name = true, disable_help_flag = true)]
-struct RunFlags {
-    #[command(flatten)]
-    run: RunArgs,
+/// How the Python package's runs differ from `skyisles run`'s defaults
+/// ([`RunSettings::default`]), stated here alone: `sync`, so that a seed gives the same
+/// result bit for bit (the same as `skyisles run --sync` with that seed).
+pub fn python_defaults() -> RunSettings {
+    RunSettings { sync: true, ..RunSettings::default() }
 }
 
-/// The checked settings of `skyisles run` from its flags (without the command's name),
-/// e.g. `["--islands", "ga:1,ipso:1", "--sync"]`: the command's own checks and messages.
-/// `genome_len` is the scenario's genome length (it bounds the population). Errors are
-/// [`InputError`]s.
-pub fn run_config(flags: &[String], genome_len: usize) -> anyhow::Result<RunConfig> {
-    let parsed = RunFlags::try_parse_from(flags).map_err(|e| input_error(e.render().to_string().trim().to_string()))?;
-    RunConfig::from_args(&parsed.run, genome_len)
+/// Python's settings: a run settings file (`config`, TOML) over [`python_defaults`],
+/// then `patch`, a JSON object of settings keys (its keyword arguments). Errors are
+/// [`InputError`]s naming the key.
+pub fn settings(config: Option<&std::path::Path>, patch: &str) -> anyhow::Result<RunSettings> {
+    let patch: serde_json::Value =
+        serde_json::from_str(patch).map_err(|e| input_error(format!("settings: not a table of settings: {e}")))?;
+    let mut base = python_defaults();
+    if let Some(path) = config {
+        // The method first, so that a file's [bcd] applies over bcd-tran's options.
+        if let Some(method) = patch.get("method").and_then(|m| m.as_str()).and_then(|m| m.parse().ok()) {
+            base.method = method;
+        }
+        base = base.with_toml(&read_input(path)?).map_err(|e| input_error(format!("{}: {e}", path.display())))?;
+    }
+    base.patched(patch).map_err(crate::run::settings_error)
+}
+
+/// The settings checked as `skyisles run` checks them (the same check, the same
+/// messages); `genome_len` is the scenario's genome length (it bounds the population).
+/// Errors are [`InputError`]s.
+pub fn run_config(settings: &RunSettings, genome_len: usize) -> anyhow::Result<RunConfig> {
+    crate::run::checked(settings, genome_len)
 }
 
 /// One point of a run's progress.

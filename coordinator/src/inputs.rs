@@ -43,6 +43,21 @@ fn describe(errors: &ScenarioErrors, source: &str) -> String {
 }
 
 impl ScenarioArgs {
+    /// The scenario of a run's settings.
+    pub fn of(scenario: &skyisles_run::ScenarioRef) -> Self {
+        ScenarioArgs { preset: scenario.preset.clone(), scenario: scenario.file.clone(), set: scenario.set.clone() }
+    }
+
+    /// These flags over a run's settings: a preset or a file given replaces the
+    /// settings' source, overrides are added after the settings'.
+    pub fn lay_over(&self, scenario: &mut skyisles_run::ScenarioRef) {
+        if self.preset.is_some() || self.scenario.is_some() {
+            scenario.preset = self.preset.clone();
+            scenario.file = self.scenario.clone();
+        }
+        scenario.set.extend(self.set.iter().cloned());
+    }
+
     /// A short name of the source, for messages and results.
     pub fn source(&self) -> String {
         match (&self.scenario, &self.preset) {

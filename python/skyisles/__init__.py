@@ -45,6 +45,7 @@ __all__ = [
     "multistart",
     "run",
     "start",
+    "settings",
     "Run",
     "__version__",
 ]
@@ -256,78 +257,59 @@ def evaluate(scenario: Scenario, waypoints: Any, delta: Any) -> Report:
     return Report(json.loads(_skyisles.evaluate(scenario._native, w.tolist(), d.tolist())))
 
 
-_FLAGS = (
-    "population",
-    "constraints",
-    "split",
-    "config",
-    "topology",
-    "migration_interval",
-    "migrants",
-    "select",
-    "replace",
-    "max_generations",
-    "stagnation",
-    "time_limit",
-    "target",
-    "seed",
-    "starts",
-)
+def _plain(value: Any) -> Any:
+    """A keyword argument's value as JSON (paths as text, numpy scalars as numbers)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items() if v is not None}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
-def _flags(**options: Any) -> List[str]:
-    flags: List[str] = []
-    for name in _FLAGS:
-        value = options.get(name)
-        if value is not None:
-            # One word, `--name=value`, so a value that starts with `-` is not a flag.
-            flags.append(f"--{name.replace('_', '-')}={os.fspath(value) if name == 'config' else value}")
-    return flags
+def _settings(config: Any, settings: Dict[str, Any]) -> tuple:
+    """The native calls' settings: a settings file (or None) and the keyword arguments as
+    a JSON object of settings keys (a ``None`` keeps the default)."""
+    return json.dumps(_plain(settings)), (os.fspath(config) if config is not None else None)
 
 
-def _run_flags(*, islands: Optional[str], repair: Optional[bool], sync: bool, polish: bool, **options: Any) -> List[str]:
-    flags = _flags(**options)
-    if islands is not None:
-        flags.append(f"--islands={islands}")
-    if repair is not None:
-        flags += ["--repair", "on" if repair else "off"]
-    if sync:
-        flags.append("--sync")
-    if not polish:
-        flags.append("--no-polish")
-    return flags
+def settings(*, config: Optional[Union[str, "os.PathLike[str]"]] = None, **settings: Any) -> str:
+    """The whole run settings file (TOML) that these keyword arguments make: what
+    :func:`optimize` and :func:`run` run, and what ``skyisles run --config`` reads.
+
+    The keys are ``skyisles run --print-settings``' (the flags' names with underscores,
+    sections as dicts, e.g. ``ga={"population": 50}``); ``config`` is a settings file
+    they lay over. The one difference from the command's defaults is ``sync = true``.
+    """
+    patch, config = _settings(config, settings)
+    return _skyisles.settings_toml(patch, config)
+
+
+_settings_file = settings
 
 
 def optimize(
     scenario: Any,
     islands: Optional[str] = None,
     *,
-    seed: Optional[int] = None,
-    max_generations: Optional[int] = None,
-    stagnation: Optional[int] = None,
-    time_limit: Optional[float] = None,
-    target: Optional[float] = None,
-    population: Optional[int] = None,
-    constraints: Optional[str] = None,
-    repair: Optional[bool] = None,
-    split: Optional[str] = None,
     config: Optional[Union[str, "os.PathLike[str]"]] = None,
-    topology: Optional[str] = None,
-    migration_interval: Optional[int] = None,
-    migrants: Optional[int] = None,
-    select: Optional[str] = None,
-    replace: Optional[str] = None,
-    sync: bool = True,
-    polish: bool = True,
     callback: Optional[Callable[[Progress], Any]] = None,
+    **settings: Any,
 ) -> Any:
     """Optimizes ``scenario`` with GA/IPSO/PSO islands in this process (one thread each).
 
-    The keyword arguments are ``skyisles run``'s flags (``islands="ga:2,ipso:2"`` is
-    ``--islands ga:2,ipso:2``; ``None`` keeps the command's default). ``sync=True`` (the
-    default here, unlike the command) exchanges migrants at epoch boundaries, so a seed
-    gives the same result bit for bit: the same as ``skyisles run --sync`` with that seed.
-    ``polish`` runs the command's final BCD polish.
+    The keyword arguments are the run's settings (see :func:`settings`): ``seed``,
+    ``max_generations``, ``stagnation``, ``time_limit``, ``target``, ``population``,
+    ``constraints``, ``repair``, ``split``, ``topology``, ``migration_interval``,
+    ``migrants``, ``select``, ``replace``, ``polish``, sections such as
+    ``ga={"population": 50}``; ``None`` keeps the default, ``config`` is a settings file
+    they lay over. ``sync=True`` (the default here, unlike the command) exchanges
+    migrants at epoch boundaries, so a seed gives the same result bit for bit: the same
+    as ``skyisles run --sync`` with that seed. ``polish`` runs the command's final BCD
+    polish.
 
     The GIL is released while the islands run. ``callback(progress)`` is called from
     this thread as the run advances; returning True stops the run. Ctrl-C stops it too;
@@ -341,8 +323,7 @@ def optimize(
     ``fitness``. The result is then a :class:`ProblemResult` and the callback gets a
     :class:`ProblemProgress`.
     """
-    # Every keyword argument but these is a flag of `skyisles run`.
-    flags = _run_flags(**{k: v for k, v in locals().items() if k not in ("scenario", "callback")})
+    patch, config = _settings(config, dict(settings, islands=islands))
     udp = not isinstance(scenario, Scenario)
     if callback is not None and not callable(callback):
         raise TypeError(f"callback: {callback!r} is not callable")
@@ -354,8 +335,8 @@ def optimize(
             return callback(progress(generation, best, feasible, evaluations))
 
     if udp:
-        return ProblemResult(*_skyisles.optimize_problem(scenario, flags, native_callback))
-    result_json, rows = _skyisles.optimize(scenario._native, flags, native_callback)
+        return ProblemResult(*_skyisles.optimize_problem(scenario, patch, config, native_callback))
+    result_json, rows = _skyisles.optimize(scenario._native, patch, config, native_callback)
     return Result(result_json, rows)
 
 
@@ -369,8 +350,8 @@ def bcd(
     """The BCD baseline (``skyisles run --algorithm bcd``); ``tran=True`` is Tran et al.'s
     BCD as published (``--algorithm bcd-tran``). ``config`` is a run config file whose
     ``[bcd]`` section sets its options."""
-    flags = ["--algorithm", "bcd-tran" if tran else "bcd"] + _flags(config=config, seed=seed)
-    result_json, rows = _skyisles.bcd(scenario._native, flags)
+    patch, config = _settings(config, {"method": "bcd-tran" if tran else "bcd", "seed": seed})
+    result_json, rows = _skyisles.bcd(scenario._native, patch, config)
     return Result(result_json, rows)
 
 
@@ -384,8 +365,8 @@ def multistart(
     """The multi-start local optimizer (``skyisles run --algorithm multistart``): BCD's
     convex blocks from ``starts`` random starts drawn like the islands' initial members,
     one thread per core; the best feasible plan wins. The same seed gives the same plan."""
-    flags = ["--algorithm", "multistart"] + _flags(starts=starts, config=config, seed=seed)
-    result_json, rows = _skyisles.bcd(scenario._native, flags)
+    patch, config = _settings(config, {"method": "multistart", "starts": starts, "seed": seed})
+    result_json, rows = _skyisles.bcd(scenario._native, patch, config)
     return Result(result_json, rows)
 
 
@@ -475,37 +456,25 @@ def start(
     islands: Optional[str] = None,
     *,
     out: Optional[Union[str, "os.PathLike[str]"]] = None,
-    seed: Optional[int] = None,
-    max_generations: Optional[int] = None,
-    stagnation: Optional[int] = None,
-    time_limit: Optional[float] = None,
-    target: Optional[float] = None,
-    population: Optional[int] = None,
-    constraints: Optional[str] = None,
-    repair: Optional[bool] = None,
-    split: Optional[str] = None,
     config: Optional[Union[str, "os.PathLike[str]"]] = None,
-    topology: Optional[str] = None,
-    migration_interval: Optional[int] = None,
-    migrants: Optional[int] = None,
-    select: Optional[str] = None,
-    replace: Optional[str] = None,
-    sync: bool = True,
-    polish: bool = True,
+    **settings: Any,
 ) -> Run:
     """Starts ``skyisles run`` on ``scenario`` in its own processes and returns at once;
     see :func:`run`."""
-    flags = _run_flags(**{k: v for k, v in locals().items() if k not in ("scenario", "out")})
     scratch = tempfile.mkdtemp(prefix="skyisles-run-")
     folder = os.fspath(out) if out is not None else os.path.join(scratch, "out")
-    if scenario.source.startswith("preset ") and " " not in scenario.source[len("preset ") :]:
-        where = ["--preset", scenario.source[len("preset ") :]]
-    else:
-        where = ["--scenario", os.path.join(scratch, "scenario.toml")]
-        with open(where[1], "w", encoding="utf-8") as f:
-            f.write(scenario.to_toml())
-    argv = [sys.executable, "-m", "skyisles", "run", "--quiet", *where, "--out", folder, *flags]
     try:
+        if scenario.source.startswith("preset ") and " " not in scenario.source[len("preset ") :]:
+            where = {"preset": scenario.source[len("preset ") :]}
+        else:
+            where = {"file": os.path.join(scratch, "scenario.toml")}
+            with open(where["file"], "w", encoding="utf-8") as f:
+                f.write(scenario.to_toml())
+        # The whole settings, as a file: the run reads them as they are, no flag between.
+        path = os.path.join(scratch, "settings.toml")
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(_settings_file(config=config, **dict(settings, islands=islands, scenario=where, out=folder)))
+        argv = [sys.executable, "-m", "skyisles", "run", "--quiet", "--config", path]
         return Run(argv, folder, scratch, out is not None)
     except BaseException:
         shutil.rmtree(scratch, ignore_errors=True)

@@ -221,21 +221,26 @@ pub(crate) fn watched<T: Send + 'static>(
     }
 }
 
-/// The islands of `skyisles run FLAGS` in this process (threads), without the GIL, as
+/// The islands of a run's settings in this process (threads), without the GIL, as
 /// [`watched`] runs them; the callback gets (generation, best Mbit, feasible,
 /// evaluations).
 #[pyfunction]
-#[pyo3(signature = (scenario, flags, callback=None))]
+#[pyo3(signature = (scenario, settings, config=None, callback=None))]
 fn optimize(
     py: Python<'_>,
     scenario: &PyScenario,
-    flags: Vec<String>,
+    settings: &str,
+    config: Option<std::path::PathBuf>,
     callback: Option<Py<PyAny>>,
 ) -> PyResult<Handed> {
     let model = scenario.model()?;
-    let config = embed::run_config(&flags, model.genome_len()).map_err(run_error)?;
+    let settings = embed::settings(config.as_deref(), settings).map_err(run_error)?;
+    let config = embed::run_config(&settings, model.genome_len()).map_err(run_error)?;
     if config.method != Method::Islands {
-        return Err(PyValueError::new_err(format!("--algorithm {}: use skyisles.bcd()", config.method.name())));
+        return Err(PyValueError::new_err(format!(
+            "method = {}: use skyisles.bcd() or skyisles.multistart()",
+            config.method
+        )));
     }
     let watch = Arc::new(Watch::default());
     let source = scenario.source.clone();
@@ -251,14 +256,25 @@ fn optimize(
     hand_over(finished.map_err(run_error)?)
 }
 
-/// BCD as `skyisles run --algorithm bcd|bcd-tran FLAGS`, without the GIL.
+/// BCD or the multi-start as `skyisles run` with `method` = bcd, bcd-tran or
+/// multistart runs them, without the GIL.
 #[pyfunction]
-fn bcd(py: Python<'_>, scenario: &PyScenario, flags: Vec<String>) -> PyResult<Handed> {
+#[pyo3(signature = (scenario, settings, config=None))]
+fn bcd(py: Python<'_>, scenario: &PyScenario, settings: &str, config: Option<std::path::PathBuf>) -> PyResult<Handed> {
     let model = scenario.model()?;
-    let config = embed::run_config(&flags, model.genome_len()).map_err(run_error)?;
+    let settings = embed::settings(config.as_deref(), settings).map_err(run_error)?;
+    let config = embed::run_config(&settings, model.genome_len()).map_err(run_error)?;
     let source = scenario.source.clone();
     let finished = py.detach(|| embed::bcd(&model, &config, source)).map_err(run_error)?;
     hand_over(finished)
+}
+
+/// Python's settings (a settings file, then the keyword arguments as a JSON object)
+/// as a whole run settings file: what `skyisles run --config` reads.
+#[pyfunction]
+#[pyo3(signature = (settings, config=None))]
+fn settings_toml(settings: &str, config: Option<std::path::PathBuf>) -> PyResult<String> {
+    Ok(embed::settings(config.as_deref(), settings).map_err(run_error)?.to_toml())
 }
 
 /// The `skyisles` command in this process (`python -m skyisles ARGS`): it starts its
@@ -280,7 +296,7 @@ fn main(py: Python<'_>, args: Vec<String>, launcher: Vec<String>) -> PyResult<u8
 #[pymodule]
 mod _skyisles {
     #[pymodule_export]
-    use super::{PyScenario, bcd, evaluate, main, optimize, process::Process, udp::optimize_problem};
+    use super::{PyScenario, bcd, evaluate, main, optimize, process::Process, settings_toml, udp::optimize_problem};
 
     #[pymodule_init]
     fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {

@@ -160,24 +160,26 @@ fn progress(g: &Glimpse) -> (u64, f64, bool, u64) {
     (g.generation, g.best.filter(|_| feasible).map_or(f64::NAN, |s| s.value), feasible, g.evaluations)
 }
 
-/// Optimizes a user-defined problem with the islands of `skyisles run FLAGS` (`--target`
-/// is the objective value to reach). Returns the result as JSON and the progress rows
+/// Optimizes a user-defined problem with the islands of a run's settings (`target` is
+/// the objective value to reach). Returns the result as JSON and the progress rows
 /// (generation, best objective, feasible, evaluations).
 #[pyfunction]
-#[pyo3(signature = (problem, flags, callback=None))]
+#[pyo3(signature = (problem, settings, config=None, callback=None))]
 pub fn optimize_problem(
     py: Python<'_>,
     problem: Py<PyAny>,
-    flags: Vec<String>,
+    settings: &str,
+    config: Option<std::path::PathBuf>,
     callback: Option<Py<PyAny>>,
 ) -> PyResult<crate::Handed> {
     let watch = Arc::new(Watch::default());
     let problem = Arc::new(PyProblem::new(py, problem, Arc::clone(&watch))?);
-    let config = embed::run_config(&flags, problem.dimension()).map_err(run_error)?;
+    let settings = embed::settings(config.as_deref(), settings).map_err(run_error)?;
+    let config = embed::run_config(&settings, problem.dimension()).map_err(run_error)?;
     if config.method != Method::Islands {
         return Err(PyValueError::new_err(format!(
-            "--algorithm {}: a user-defined problem runs on islands",
-            config.method.name()
+            "method = {}: a user-defined problem runs on islands",
+            config.method
         )));
     }
     let mut stop = config.stop.clone();

@@ -76,7 +76,7 @@ def test_multistart_equals_the_command_and_names_bad_starts(tmp_path):
     cli = cli_run(tmp_path, "--algorithm", "multistart", "--starts", "2", "--seed", "3")
     assert api.method == "multistart" and api.raw["solution"] == cli["solution"]
     assert api.feasible and len(api.history["generation"]) == 2
-    with pytest.raises(ValueError, match="--starts 0"):
+    with pytest.raises(ValueError, match="starts = 0"):
         skyisles.multistart(SEED, starts=0)
 
 
@@ -101,11 +101,11 @@ def test_bad_input_raises_value_error_naming_the_key_or_flag():
         SEED.with_(**{"power.p_wpt_w": "loud"})
     with pytest.raises(ValueError, match=r"power\.loudness"):
         SEED.with_(**{"power.loudness": 1})
-    with pytest.raises(ValueError, match=r"--max-generations 0"):
+    with pytest.raises(ValueError, match=r"max_generations = 0"):
         skyisles.optimize(SEED, max_generations=0)
-    with pytest.raises(ValueError, match=r"--islands .*unknown algorithm"):
+    with pytest.raises(ValueError, match=r"islands = .*unknown algorithm"):
         skyisles.optimize(SEED, islands="de:1")
-    with pytest.raises(ValueError, match=r"--migrants 500"):
+    with pytest.raises(ValueError, match=r"migrants = 500"):
         skyisles.optimize(SEED, migrants=500)
     with pytest.raises(ValueError, match=r"waypoints"):
         skyisles.evaluate(SEED, np.zeros((3, 2)), np.zeros(SEED.slots))
@@ -115,11 +115,40 @@ def test_bad_input_raises_value_error_naming_the_key_or_flag():
         skyisles.evaluate(SEED, np.zeros((SEED.slots + 1, 2)), d)
     with pytest.raises(ValueError, match=r"unknown preset"):
         skyisles.Scenario.preset("moon")
-    # A negative seed is a bad value of --seed, not a flag.
-    with pytest.raises(ValueError, match=r"invalid value '-1' for '--seed"):
+    with pytest.raises(ValueError, match=r"seed: invalid value: integer `-1`"):
         skyisles.optimize(SEED, seed=-1)
+    with pytest.raises(ValueError, match=r"ga\.populaton: unknown field `populaton`"):
+        skyisles.optimize(SEED, ga={"populaton": 10})
+    with pytest.raises(ValueError, match=r"generatons: unknown field"):
+        skyisles.optimize(SEED, generatons=10)
     with pytest.raises(TypeError, match=r"callback: 3 is not callable"):
         skyisles.optimize(SEED, callback=3)
+
+
+def test_a_bad_setting_is_named_in_the_same_words_by_python_and_the_command():
+    for flags, keywords in [
+        (["--max-generations", "0"], {"max_generations": 0}),
+        (["--migrants", "500"], {"migrants": 500}),
+        (["--setting", "memetic.every=-3"], {"memetic": {"every": -3}}),
+    ]:
+        done = subprocess.run([skyisles_command(), "run", *flags], capture_output=True, text=True)
+        assert done.returncode == 2, done.stderr
+        with pytest.raises(ValueError) as raised:
+            skyisles.optimize(SEED, **keywords)
+        assert done.stderr.strip() == f"error: {raised.value}", (done.stderr, str(raised.value))
+
+
+def test_pythons_defaults_are_the_commands_but_the_documented_sync():
+    import tomllib
+
+    done = subprocess.run([skyisles_command(), "run", "--print-settings"], capture_output=True, text=True, check=True)
+    command = tomllib.loads(done.stdout)
+    python = tomllib.loads(skyisles.settings())
+    assert python.pop("sync") is True and command.pop("sync") is False
+    assert python == command
+    # A keyword is a settings key; the file it makes is what the command reads back.
+    made = skyisles.settings(max_generations=50, ga={"population": 30})
+    assert tomllib.loads(made)["ga"]["population"] == 30
 
 
 def test_a_callback_sees_progress_and_can_stop_the_run():
@@ -373,7 +402,7 @@ def test_a_refused_run_raises_the_commands_message_not_an_earlier_result(tmp_pat
     assert (out / "result.json").is_file()
     # The command refuses the flag before it claims the folder; the earlier result stays
     # there and must not be returned as this run's.
-    with pytest.raises(ValueError, match=r"--migrants 500"):
+    with pytest.raises(ValueError, match=r"migrants = 500"):
         skyisles.run(SEED, islands="ga:2", seed=1, max_generations=5, population=20, migrants=500, out=out)
     # A folder another live run holds is refused the same way.
     busy = tmp_path / "busy"

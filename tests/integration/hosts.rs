@@ -360,16 +360,16 @@ fn bad_remote_flags_are_named() {
     let cases: [(&[&str], &str); 9] = [
         (
             &["run", "--islands", "ga:2", "--remote-islands", "3", "--listen", "tcp/127.0.0.1:0"],
-            "--remote-islands 3: must be in 1..=2",
+            "remote_islands = 3: must be in 1..=2",
         ),
-        (&["run", "--islands", "ga:2", "--remote-islands", "1"], "--remote-islands: give --listen"),
+        (&["run", "--islands", "ga:2", "--remote-islands", "1"], "remote_islands = 1: give listen endpoints"),
         (
             &["run", "--islands", "ga:2", "--listen", "tcp/127.0.0.1:0"],
-            "--listen, --zenoh-config: only with --remote-islands",
+            "listen, zenoh_config: only with remote_islands",
         ),
         (
             &["run", "--islands", "ga:2", "--remote-islands", "1", "--listen", "nonsense"],
-            "--listen: \"nonsense\" is not a zenoh endpoint",
+            "listen: \"nonsense\" is not a zenoh endpoint",
         ),
         (&["join", "tcp/127.0.0.1:7447", "--token", "abc"], "--token: must be the 32 hexadecimal digits"),
         (&["join", "tcp/127.0.0.1:7447"], "the run's token is missing: give --token-file FILE"),

@@ -353,29 +353,29 @@ fn two_runs_at_once_do_not_interfere() {
 }
 
 #[test]
-fn bad_flags_and_config_exit_2_naming_the_flag() {
+fn bad_flags_and_settings_exit_2_naming_the_key() {
     let sb = Sandbox::new();
     let bad_rate = sb.write("rate.toml", "[ga]\nmutation_rate = 2.0\n");
     let unknown = sb.write("unknown.toml", "[gaa]\npopulation = 10\n");
     let bad_value = sb.write("value.toml", "[ipso]\npopulation = \"many\"\n");
     let cases: Vec<(Vec<String>, Vec<&str>)> = vec![
-        (vec!["--islands".into(), "de:2".into()], vec!["--islands", "unknown algorithm"]),
-        (vec!["--islands".into(), "ga:0".into()], vec!["--islands", "at least 1"]),
-        (vec!["--migration-interval".into(), "0".into()], vec!["--migration-interval", "at least 1"]),
-        (vec!["--islands".into(), "ga:2".into(), "--topology".into(), "0-5".into()], vec!["--topology", "island 5"]),
-        (vec!["--topology".into(), "mesh".into()], vec!["--topology", "unknown topology"]),
-        (vec!["--migrants".into(), "0".into()], vec!["--migrants", "between 1 and"]),
-        (vec!["--select".into(), "worst".into()], vec!["--select", "emigrant selection"]),
-        (vec!["--replace".into(), "best".into()], vec!["--replace", "immigrant replacement"]),
-        (vec!["--population".into(), "1".into()], vec!["--population 1", "population", "at least 2"]),
-        (vec!["--time-limit=-1".into()], vec!["--time-limit", "positive"]),
-        (vec!["--max-generations".into(), "0".into()], vec!["--max-generations"]),
-        (vec!["--run-id".into(), "a_b".into()], vec!["--run-id", "a_b"]),
-        (vec!["--algorithm".into(), "de".into()], vec!["--algorithm", "islands, bcd, bcd-tran or multistart"]),
+        (vec!["--islands".into(), "de:2".into()], vec!["islands = ", "unknown algorithm"]),
+        (vec!["--islands".into(), "ga:0".into()], vec!["islands = ", "at least 1"]),
+        (vec!["--migration-interval".into(), "0".into()], vec!["migration_interval = 0", "at least 1"]),
+        (vec!["--islands".into(), "ga:2".into(), "--topology".into(), "0-5".into()], vec!["topology = ", "island 5"]),
+        (vec!["--topology".into(), "mesh".into()], vec!["topology = ", "unknown topology"]),
+        (vec!["--migrants".into(), "0".into()], vec!["migrants = 0", "between 1 and"]),
+        (vec!["--select".into(), "worst".into()], vec!["select = worst", "emigrant selection"]),
+        (vec!["--replace".into(), "best".into()], vec!["replace = best", "immigrant replacement"]),
+        (vec!["--population".into(), "1".into()], vec!["population = 1", "at least 2"]),
+        (vec!["--time-limit=-1".into()], vec!["time_limit = -1", "positive"]),
+        (vec!["--max-generations".into(), "0".into()], vec!["max_generations = 0"]),
+        (vec!["--run-id".into(), "a_b".into()], vec!["run_id = a_b"]),
+        (vec!["--algorithm".into(), "de".into()], vec!["--algorithm", "islands, bcd, bcd-tran, multistart"]),
         (vec!["--migrants".into(), "two".into()], vec!["--migrants", "invalid"]),
-        (vec!["--config".into(), bad_rate.display().to_string()], vec!["--config", "ga.mutation_rate", "probability"]),
-        (vec!["--config".into(), unknown.display().to_string()], vec!["--config", "gaa"]),
-        (vec!["--config".into(), bad_value.display().to_string()], vec!["--config", "[ipso]"]),
+        (vec!["--config".into(), bad_rate.display().to_string()], vec!["ga.mutation_rate", "probability"]),
+        (vec!["--config".into(), unknown.display().to_string()], vec!["unknown.toml", "gaa"]),
+        (vec!["--config".into(), bad_value.display().to_string()], vec!["value.toml", "ipso.population"]),
         (vec!["--config".into(), "missing.toml".into()], vec!["missing.toml", "cannot read"]),
         (vec!["--set".into(), "power.bogus=1".into()], vec!["power.bogus", "unknown key"]),
     ];
@@ -427,7 +427,7 @@ fn island_counts_beyond_the_shared_memory_limit_are_refused_at_once() {
         let started = std::time::Instant::now();
         let done = sb.run_bounded(sb.skyisles().args(["run", "--islands", spec]));
         assert_eq!(done.code, Some(2), "{spec}: stderr:\n{}", done.stderr);
-        for f in ["--islands", spec, "at most 256"] {
+        for f in ["islands = ", spec, "at most 256"] {
             assert!(done.stderr.contains(f), "{spec}: stderr lacks {f:?}:\n{}", done.stderr);
         }
         assert!(started.elapsed() < Duration::from_secs(5), "{spec}: refused only after {:?}", started.elapsed());
@@ -436,7 +436,7 @@ fn island_counts_beyond_the_shared_memory_limit_are_refused_at_once() {
     // its topology, after the island list was built).
     sb.run_bounded(sb.skyisles().args(["run", "--islands", "ga:128,ipso:128", "--topology", "0-300"]))
         .expect_code(2)
-        .stderr_has(&["--topology", "island 300"]);
+        .stderr_has(&["topology = ", "island 300"]);
     assert!(!sb.path().join("runs").exists(), "a refused run writes nothing");
 }
 
@@ -450,16 +450,16 @@ fn populations_beyond_the_limits_are_refused_naming_the_flag() {
     let cases: Vec<(Vec<String>, Vec<&str>)> = vec![
         (
             vec!["--population".into(), "100000000".into()],
-            vec!["--population 100000000", "ga.population", "at most 100000"],
+            vec!["population = 100000000", "ga.population", "at most 100000"],
         ),
         (
             // N = 400 slots: 50000 × 1198 genes is beyond the per-island bound.
             vec!["--population".into(), "50000".into(), "--set".into(), "time.slot_s=0.05".into()],
-            vec!["--population 50000", "50000 members × 1198 genes", "at most 10000000 genes per island"],
+            vec!["population = 50000", "50000 members × 1198 genes", "at most 10000000 genes per island"],
         ),
         (
             vec!["--islands".into(), "ipso:1".into(), "--config".into(), big_ipso.display().to_string()],
-            vec!["--config", "ipso.toml", "ipso.population", "at most 100000"],
+            vec!["ipso.population", "at most 100000"],
         ),
     ];
     for (args, fragments) in cases {
@@ -484,11 +484,11 @@ fn generation_counts_and_migration_settings_are_bounded() {
     let sb = Sandbox::new();
     let max = u64::MAX.to_string();
     let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
-        (vec!["--max-generations", &max], vec!["--max-generations", "between 1 and 1000000"]),
-        (vec!["--stagnation", &max], vec!["--stagnation", "at most 1000000"]),
-        (vec!["--migration-interval", &max], vec!["--migration-interval", "at most 1000000"]),
-        (vec!["--migrants", "4294967295"], vec!["--migrants 4294967295", "between 1 and 100"]),
-        (vec!["--migrants", "2000", "--population", "5000"], vec!["--migrants 2000", "at most 1024 per batch"]),
+        (vec!["--max-generations", &max], vec!["max_generations = ", "between 1 and 1000000"]),
+        (vec!["--stagnation", &max], vec!["stagnation = ", "at most 1000000"]),
+        (vec!["--migration-interval", &max], vec!["migration_interval = ", "at most 1000000"]),
+        (vec!["--migrants", "4294967295"], vec!["migrants = 4294967295", "between 1 and 100"]),
+        (vec!["--migrants", "2000", "--population", "5000"], vec!["migrants = 2000", "at most 1024 per batch"]),
     ];
     for (args, fragments) in cases {
         expect_refused_run(&sb, &args, &fragments);
@@ -504,7 +504,7 @@ fn durations_at_their_type_limit_are_refused_not_panicked_on() {
     for value in ["1e20", "1e12", "inf", "NaN", "0"] {
         let done = sb.run_bounded(sb.skyisles().args(["run", "--time-limit", value]));
         assert_eq!(done.code, Some(2), "--time-limit {value}: stderr:\n{}", done.stderr);
-        for f in ["--time-limit", "positive number of seconds", "at most 31536000"] {
+        for f in ["time_limit = ", "positive number of seconds", "at most 31536000"] {
             assert!(done.stderr.contains(f), "--time-limit {value}: stderr lacks {f:?}:\n{}", done.stderr);
         }
     }
@@ -1301,7 +1301,7 @@ fn constraint_handling_and_repair_are_flags() {
     let flags = ["--islands", "ga:1,pso:1", "--population", "8", "--max-generations", "5", "--quiet"];
     let with = [&flags[..], &["--constraints", "feasibility", "--repair", "off", "--config", "paper.toml"]].concat();
     // The default exact split is written by the repair: without it, say so.
-    run(&mut skyisles_run(&sb, &id, "out", &with)).expect_code(2).stderr_has(&["--repair off", "--split genome"]);
+    run(&mut skyisles_run(&sb, &id, "out", &with)).expect_code(2).stderr_has(&["repair = false", "split = genome"]);
     let with = [&with[..], &["--split", "genome"]].concat();
     run(&mut skyisles_run(&sb, &id, "out", &with)).expect_code(0);
     let result = read_json(&sb.path().join("out/result.json"));
@@ -1422,8 +1422,8 @@ fn multistart_is_reproducible_and_keeps_its_best_start() {
     assert!(interrupted["stop_reason"].as_str().unwrap().starts_with("interrupted"), "{interrupted}");
     assert!(read_json(&sb.path().join("long/result.json"))["interrupted"] == true, "result.json says so too");
     for (args, needle) in [
-        (&["--algorithm", "multistart", "--starts", "0"][..], "--starts 0"),
-        (&["--algorithm", "multistart", "--starts", "10001"][..], "--starts 10001"),
+        (&["--algorithm", "multistart", "--starts", "0"][..], "starts = 0"),
+        (&["--algorithm", "multistart", "--starts", "10001"][..], "starts = 10001"),
         (&["--starts", "3"][..], "--starts"),
     ] {
         run(sb.skyisles().args(["run", "--out", "bad"]).args(args)).expect_code(2).stderr_has(&[needle]);
@@ -1464,7 +1464,7 @@ fn a_sync_memetic_run_is_reproducible_and_climbs_to_bcd_s_level() {
     let config = sb.write("nested.toml", "[memetic]\nbase = \"memetic\"\n");
     run(sb.skyisles().args(["run", "--islands", "memetic:1", "--out", "bad", "--config"]).arg(&config))
         .expect_code(2)
-        .stderr_has(&["[memetic]", "base"]);
+        .stderr_has(&["memetic.base = memetic", "must be ga, ipso or pso"]);
     assert_clean(&id);
 }
 
@@ -1603,4 +1603,31 @@ fn stale_records_under_the_user_root_are_removed_at_start() {
     assert!(fresh.exists(), "a record of a run that may be starting was removed");
     drop(remove);
     assert_clean(&id);
+}
+
+/// A run's settings are data: `--print-settings` writes them as a file, `--config`
+/// reads it back as it was, and the run it makes is the run of the flags that made it
+/// (bit for bit, `--sync`). `--setting` reaches a key that has no flag of its own.
+#[test]
+fn printed_settings_run_the_same_run_as_the_flags() {
+    let sb = Sandbox::new();
+    let flags =
+        ["--islands", "ga:1,memetic:1", "--population", "10", "--max-generations", "30", "--sync", "--seed", "5"];
+    let printed = run(sb.skyisles().arg("run").args(flags).args(["--setting", "memetic.every=7", "--print-settings"]))
+        .expect_code(0)
+        .stdout;
+    assert!(printed.contains("max_generations = 30") && printed.contains("every = 7"), "{printed}");
+    let file = sb.write("settings.toml", &printed);
+    let again = run(sb.skyisles().args(["run", "--print-settings", "--config"]).arg(&file)).expect_code(0).stdout;
+    assert_eq!(again, printed, "a settings file reads back as it was written");
+    let (a, b) = (run_id("settings-a"), run_id("settings-b"));
+    let with_flags = [&flags[..], &["--setting", "memetic.every=7", "--quiet"]].concat();
+    run(&mut skyisles_run(&sb, &a, "a", &with_flags)).expect_code(0);
+    run(skyisles_run(&sb, &b, "b", &["--quiet", "--config"]).arg(&file)).expect_code(0);
+    let solution = |dir: &str| std::fs::read_to_string(sb.path().join(dir).join("solution.json")).unwrap();
+    assert_eq!(solution("a"), solution("b"));
+    let result = read_json(&sb.path().join("b/result.json"));
+    assert_eq!(result["run_config"]["islands"][1]["algorithm"]["memetic"]["every"], 7, "{}", result["run_config"]);
+    assert_clean(&a);
+    assert_clean(&b);
 }

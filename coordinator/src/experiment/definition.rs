@@ -557,7 +557,8 @@ fn check(file: &Path, f: ExperimentFile, profile_name: &str) -> anyhow::Result<E
     if !(2..=MAX_POPULATION).contains(&profile.population) {
         return Err(at(format!("{}: {} is not in 2..={MAX_POPULATION}", key("population"), profile.population)));
     }
-    crate::run::parse_islands(&profile.islands).map_err(|e| at(format!("{}: {e}", key("islands"))))?;
+    skyisles_run::parse_islands(&profile.islands)
+        .map_err(|e| at(format!("{}: {:?}: {e}", key("islands"), profile.islands)))?;
     let base = Scenario::preset(f.scenario.preset.as_deref().unwrap_or("seed"))
         .map_err(|e| at(format!("scenario.preset: {e}")))?;
     // Every point's scenario is built once here, so a bad key or value is an input

@@ -180,7 +180,7 @@ fn methods() -> String {
          GA island and a memetic island whose BCD climbs of its best and of fresh starts join its \
          population, docs/model.md §9.6), the exact split (§13), Deb's feasibility rules and the final \
          BCD polish from the islands' bests and BCD's own starts (not in the seed).\n\n",
-        islands = crate::run::config::island_spec_for(2),
+        islands = skyisles_run::island_spec_for(2),
         revision = super::runner::METHODS_REVISION,
     )
 }

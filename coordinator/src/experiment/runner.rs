@@ -7,8 +7,9 @@
 //! - bcd, bcd-tran: in-process through skyisles-bcd (one core), with our options or
 //!   Tran's ([`BcdOptions::tran`]). BCD is deterministic, so it runs once per point
 //!   (seed 0) rather than once per seed;
-//! - hybrid: the island runtime itself, `skyisles run --islands …` as a child process
-//!   with its own worker processes; it holds one core per island.
+//! - hybrid, islands: the island runtime itself, `skyisles run` as a child process
+//!   reading the run's settings ([`run_settings`]) with its own worker processes; it
+//!   holds one core per island.
 //!
 //! A run directory's name is a hash of its spec, so a re-run finds what is finished,
 //! a changed setting makes a new run, and experiments that ask for the same run
@@ -31,10 +32,11 @@ use std::sync::{Condvar, Mutex};
 
 use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{
-    AlgorithmConfig, ConstraintHandling, IpsoConfig, IslandConfig, MutationTarget, PersonalBest, StopCriteria, UavInit,
+    AlgorithmConfig, ConstraintHandling, IpsoConfig, IslandConfig, MutationTarget, PersonalBest, Split, StopCriteria,
     UavProblem,
 };
 use skyisles_model::{Model, Scenario, ScenarioBuilder};
+use skyisles_run::{RunSettings, ScenarioRef};
 
 use super::definition::{Experiment, Method, Start};
 use crate::self_command::SelfCommand;
@@ -122,7 +124,7 @@ impl RunSpec {
                 // `islands` is `skyisles run`'s default model on two cores, whatever the
                 // machine (a run's key must not depend on it); `hybrid` the profile's.
                 islands: match method {
-                    Method::Islands => crate::run::config::island_spec_for(2),
+                    Method::Islands => skyisles_run::island_spec_for(2),
                     Method::Hybrid => p.islands.clone(),
                     _ => String::new(),
                 },
@@ -318,57 +320,52 @@ fn run_bcd(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<Ru
     Ok(result)
 }
 
-/// The island runtime as a child process; it writes its own output directory. What
-/// `skyisles run` takes no flag for (the constraint handling) goes in a run config file,
-/// `run-config.toml`, kept in the run's directory.
-fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &SelfCommand) -> anyhow::Result<RunResult> {
-    let config = dir.join("run-config.toml");
-    // `hybrid` is the seed's algorithms as islands (δ as genes, no polish); `islands` is
-    // `skyisles run`'s default model.
-    let mut text = match spec.constraints {
-        Some(c) if spec.method == Method::Hybrid => {
-            let ipso = experiment_ipso();
-            format!(
-                "constraints = \"{}\"\nsplit = \"genome\"\n[ipso]\nmutation = \"{}\"\npersonal_best = \"{}\"\n",
-                constraints_name(c),
-                kebab(&ipso.mutation),
-                kebab(&ipso.personal_best)
-            )
-        }
-        Some(c) => format!("constraints = \"{}\"\n", constraints_name(c)),
-        None => String::new(),
+/// The run settings of an island-runtime method: `skyisles run`'s defaults with the
+/// experiment's profile and point laid over them. `hybrid` is the seed's algorithms as
+/// islands (δ as genes, no polish); `islands` is `skyisles run`'s default model.
+pub fn run_settings(spec: &RunSpec, dir: &Path) -> RunSettings {
+    let mut settings = RunSettings {
+        islands: Some(spec.islands.clone()),
+        seed: Some(spec.seed),
+        max_generations: spec.generations,
+        stagnation: spec.stagnation,
+        population: Some(spec.population),
+        out: Some(dir.to_path_buf()),
+        scenario: ScenarioRef { preset: Some(spec.preset.clone()), file: None, set: spec.set.clone() },
+        ..RunSettings::default()
     };
-    if let Some(start) = spec.init {
-        #[derive(Serialize)]
-        struct InitSection {
-            init: UavInit,
+    if let Some(c) = spec.constraints {
+        settings.constraints = c;
+        if spec.method == Method::Hybrid {
+            let ipso = experiment_ipso();
+            settings.split = Split::Genome;
+            settings.ipso.mutation = ipso.mutation;
+            settings.ipso.personal_best = ipso.personal_best;
         }
-        text += &toml::to_string(&InitSection { init: start.init() }).context("the run config's [init]")?;
     }
-    skyisles_output::write_atomic(&config, text.as_bytes())?;
+    if spec.method == Method::Hybrid {
+        settings.polish = false;
+    }
+    if let Some(start) = spec.init {
+        settings.init = start.init();
+    }
+    settings
+}
+
+/// The island runtime as a child process; it writes its own output directory. Its
+/// settings go in a run settings file, `run-settings.toml`, kept in the run's directory.
+fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &SelfCommand) -> anyhow::Result<RunResult> {
+    let config = dir.join("run-settings.toml");
+    skyisles_output::write_atomic(&config, run_settings(spec, dir).to_toml().as_bytes())?;
     let mut cmd = Command::new(exe.image());
     cmd.arg0(&exe.program)
         .args(&exe.leading)
         .arg("run")
-        .args(["--islands", &spec.islands])
-        .arg("--out")
-        .arg(dir)
-        // The folder holds run-config.toml, which `skyisles run` leaves alone.
-        .arg("--force")
         .arg("--config")
         .arg(&config)
-        .args(["--quiet", "--json"])
-        .args(["--seed", &spec.seed.to_string()])
-        .args(["--max-generations", &spec.generations.to_string()])
-        .args(["--stagnation", &spec.stagnation.to_string()])
-        .args(["--population", &spec.population.to_string()])
-        .args(["--preset", &spec.preset]);
-    if spec.method == Method::Hybrid {
-        cmd.arg("--no-polish");
-    }
-    for a in &spec.set {
-        cmd.args(["--set", a]);
-    }
+        // The folder holds run-settings.toml, which `skyisles run` leaves alone.
+        .arg("--force")
+        .args(["--quiet", "--json"]);
     // A killed experiment (even `kill -9`) takes its runs along: the child gets SIGTERM,
     // stops its workers and removes its shared memory. This pool thread waits for the
     // child, so it outlives it (the signal follows the spawning thread).
@@ -380,19 +377,6 @@ fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &SelfCommand) -> anyhow::Result<R
         anyhow::bail!("skyisles run exited with {}: {}", output.status, tail.join(" | "));
     }
     Ok(OutputDir::read_result(dir)?)
-}
-
-/// The serde name of a unit enum value (its kebab-case name), for the run config file.
-fn kebab<T: Serialize>(value: &T) -> String {
-    serde_json::to_value(value).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
-}
-
-/// The serde name of a constraint handling, for flags.
-fn constraints_name(c: ConstraintHandling) -> &'static str {
-    match c {
-        ConstraintHandling::Paper => "paper",
-        ConstraintHandling::Feasibility => "feasibility",
-    }
 }
 
 /// One run to do.
@@ -471,6 +455,34 @@ pub fn run_all(mut tasks: Vec<Task>, cores: usize, exe: &SelfCommand, on_done: i
 #[cfg(test)]
 mod tests {
     use super::*;
+    use skyisles_evolve::UavInit;
+
+    #[test]
+    fn a_methods_settings_are_the_default_with_the_profile_laid_over() {
+        let dir = Path::new("/tmp/x");
+        let islands = run_settings(&spec(Method::Islands), dir);
+        let expect = RunSettings {
+            islands: Some(spec(Method::Islands).islands),
+            seed: Some(1),
+            max_generations: 10,
+            stagnation: spec(Method::Islands).stagnation,
+            population: Some(spec(Method::Islands).population),
+            out: Some(dir.to_path_buf()),
+            scenario: ScenarioRef { preset: Some("seed".into()), file: None, set: spec(Method::Islands).set },
+            ..RunSettings::default()
+        };
+        assert_eq!(islands, expect);
+        let mut paper = spec(Method::Hybrid);
+        paper.constraints = Some(ConstraintHandling::Paper);
+        let hybrid = run_settings(&paper, dir);
+        assert_eq!(
+            (hybrid.split, hybrid.polish, hybrid.constraints),
+            (Split::Genome, false, ConstraintHandling::Paper)
+        );
+        assert_eq!(hybrid.ipso.mutation, experiment_ipso().mutation);
+        // What the child reads is what was meant.
+        assert_eq!(RunSettings::default().with_toml(&hybrid.to_toml()).unwrap(), hybrid);
+    }
 
     /// Runs that start no process are given a program that does not exist.
     fn unused() -> SelfCommand {

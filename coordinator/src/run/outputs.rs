@@ -13,7 +13,7 @@ use skyisles_output::{
 };
 use skyisles_worker::WorkerPlan;
 
-use super::config::{Method, RunConfig};
+use skyisles_run::{Method, RunConfig};
 
 /// What a run produced, for printing.
 #[derive(Debug, Clone)]

@@ -1,7 +1,7 @@
 //! The coordinator's side of `--remote-islands`: the bridge to the other hosts
 //! ([`skyisles_bridge::Hub`]) and the command it prints for them. Builds without the
-//! `hosts` feature (the Python package's) have no bridge: their run config refuses the
-//! flag, so the stand-in here is never reached.
+//! `hosts` feature (the Python package's) have no bridge: their check refuses
+//! `remote_islands`, so the stand-in here is never reached.
 
 #[cfg(feature = "hosts")]
 pub(crate) use bridge::*;
@@ -22,7 +22,22 @@ mod bridge {
     use skyisles_worker::WorkerPlan;
 
     use super::join_token_path;
-    use crate::run::config::{Remote, RunConfig};
+    use skyisles_run::{Remote, RunConfig};
+
+    /// The bridge's zenoh options for `remote`.
+    fn options(remote: &Remote) -> skyisles_bridge::ZenohOptions {
+        skyisles_bridge::ZenohOptions {
+            listen: remote.listen.clone(),
+            connect: Vec::new(),
+            config_file: remote.zenoh_config.clone(),
+        }
+    }
+
+    /// Whether zenoh takes the endpoints and the configuration file (an input error
+    /// naming the setting when it does not).
+    pub(crate) fn check_endpoints(remote: &Remote) -> anyhow::Result<()> {
+        options(remote).config().map(drop).map_err(|e| crate::inputs::input_error(e.to_string()))
+    }
 
     /// Starts the bridge to the other hosts and prints the command they run.
     pub(crate) fn start_hub(
@@ -35,7 +50,7 @@ mod bridge {
         let token = Token::generate()?;
         let n = plan.island_count();
         let hub = Hub::start(HubSetup {
-            options: remote.options(),
+            options: options(remote),
             token: token.clone(),
             space: space.clone(),
             local: config.local_islands().collect(),
@@ -83,7 +98,14 @@ mod bridge {
 
 #[cfg(not(feature = "hosts"))]
 mod without {
-    use crate::run::config::{Remote, RunConfig};
+    use skyisles_run::{Remote, RunConfig};
+
+    /// This build cannot reach other hosts.
+    pub(crate) fn check_endpoints(_remote: &Remote) -> anyhow::Result<()> {
+        Err(crate::inputs::input_error(
+            "remote_islands: this build of skyisles has no cross-host support (the `hosts` feature)",
+        ))
+    }
 
     /// What a hub reports (the bridge's events, as without the feature they would be).
     #[allow(dead_code)]

@@ -73,12 +73,12 @@ use skyisles_worker::WorkerPlan;
 use tokio::process::{Child, Command};
 use tokio::signal::unix::{Signal, SignalKind, signal};
 
-use super::config::RunConfig;
 use super::display::{Display, IslandLine};
 use super::outputs::{self, Summary};
 use crate::self_command::SelfCommand;
 use skyisles_output::result::PolishSummary;
 use skyisles_output::{IslandSummary, OutputDir, RunFacts, RunResult};
+use skyisles_run::RunConfig;
 
 /// The loop's period.
 const TICK: Duration = Duration::from_millis(10);

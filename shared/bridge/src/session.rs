@@ -44,7 +44,7 @@ impl ZenohOptions {
             }
         };
         for (key, items, field) in
-            [("listen/endpoints", &self.listen, "--listen"), ("connect/endpoints", &self.connect, "endpoint")]
+            [("listen/endpoints", &self.listen, "listen"), ("connect/endpoints", &self.connect, "endpoint")]
         {
             if items.is_empty() {
                 continue;
@@ -98,7 +98,7 @@ mod tests {
     fn endpoints_are_checked_and_named() {
         let bad = ZenohOptions { listen: vec!["nonsense".into()], ..Default::default() };
         let e = bad.config().unwrap_err().to_string();
-        assert!(e.starts_with("--listen:"), "{e}");
+        assert!(e.starts_with("listen:"), "{e}");
         let good = ZenohOptions {
             listen: vec!["tcp/127.0.0.1:0".into()],
             connect: vec!["tcp/127.0.0.1:7447".into()],
