@@ -12,7 +12,7 @@ use skyisles_output::{IslandSummary, RunFacts, RunResult};
 
 pub use crate::inputs::InputError;
 use crate::inputs::input_error;
-pub use crate::run::die_with_parent;
+pub use crate::process::die_with_parent;
 pub use skyisles_run::{Method, RunConfig, RunSettings};
 
 /// How the Python package's runs differ from `skyisles run`'s defaults
@@ -65,7 +65,7 @@ impl Progress {
         let score = glimpse.best.unwrap_or(Score { infeasible: true, value: f64::INFINITY });
         Progress {
             generation: glimpse.generation,
-            best_mbit: if score.infeasible { 0.0 } else { (-score.value).max(0.0) },
+            best_mbit: UavProblem::delivered_mbit_or_zero(!score.infeasible, score.value),
             feasible: !score.infeasible,
             evaluations: glimpse.evaluations,
         }
@@ -141,11 +141,10 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
             algorithm: config.algorithm_of(id as u32).to_string(),
             generations: island.generations,
             evaluations: island.evaluations,
-            best_mbit: if island.best.evaluation.feasible {
-                UavProblem::delivered_mbit(&island.best.evaluation)
-            } else {
-                0.0
-            },
+            best_mbit: UavProblem::delivered_mbit_or_zero(
+                island.best.evaluation.feasible,
+                island.best.evaluation.objective,
+            ),
             best_feasible: island.best.evaluation.feasible,
             migrants_in: island.migration.migrants_in,
             migrants_out: island.migration.migrants_out,

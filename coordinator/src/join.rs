@@ -9,7 +9,7 @@
 //! 130 interrupted (the workers send their final reports first).
 
 use std::path::PathBuf;
-use std::process::{Child, ExitCode, Stdio};
+use std::process::{Child, ExitCode};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -20,8 +20,7 @@ use skyisles_evolve::{MAX_TIME_LIMIT, Problem};
 use skyisles_worker::WorkerPlan;
 
 use crate::inputs::input_error;
-use crate::run::supervise::{die_with_parent, on_interrupt};
-use crate::self_command::SelfCommand;
+use crate::process::{self, SelfCommand, on_interrupt};
 
 /// Join a run started elsewhere with `skyisles run --remote-islands K --listen …`:
 /// run some of its islands here.
@@ -108,7 +107,7 @@ pub fn run(args: JoinArgs) -> anyhow::Result<ExitCode> {
     options.config().map_err(|e| input_error(e.to_string()))?;
     let host = crate::run::remote::host_name();
     let interrupted = Arc::new(AtomicBool::new(false));
-    on_interrupt(interrupted.clone())?;
+    on_interrupt(interrupted.clone(), "stopping this host's islands")?;
     let (mut spoke, grant) = match Spoke::connect(&options, &token, args.islands.unwrap_or(0), host, wait) {
         Ok(joined) => joined,
         Err(BridgeError::Refused(reason)) => return Err(input_error(format!("{}: {reason}", args.endpoint))),
@@ -129,18 +128,7 @@ pub fn run(args: JoinArgs) -> anyhow::Result<ExitCode> {
     let program = SelfCommand::current()?;
     let mut workers: Vec<(u32, Option<Child>)> = Vec::new();
     for &island in &grant.islands {
-        let log = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(plan.log_path(island))
-            .with_context(|| format!("cannot open {}", plan.log_path(island).display()))?;
-        let mut cmd = std::process::Command::new(program.image());
-        std::os::unix::process::CommandExt::arg0(&mut cmd, &program.program);
-        cmd.args(&program.leading);
-        cmd.arg("worker").arg("--plan").arg(&plan_path).arg("--island").arg(island.to_string());
-        cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::from(log));
-        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-        die_with_parent(&mut cmd);
+        let mut cmd = process::worker(&program, &plan_path, island, false, &plan.log_path(island))?;
         let child = cmd.spawn().with_context(|| format!("cannot start {}", program.display()))?;
         workers.push((island, Some(child)));
     }
@@ -157,7 +145,7 @@ pub fn run(args: JoinArgs) -> anyhow::Result<ExitCode> {
         if (interrupt || gone) && !told_to_stop {
             told_to_stop = true;
             for child in workers.iter().filter_map(|(_, c)| c.as_ref()) {
-                terminate(child);
+                process::terminate(child.id());
             }
         }
         for (island, slot) in &mut workers {
@@ -208,15 +196,4 @@ fn island_files(plan: &WorkerPlan, island: u32) -> Vec<(String, Vec<u8>)> {
         }
     }
     files
-}
-
-/// Sends SIGTERM to a worker: it sends its final report and exits.
-fn terminate(child: &Child) {
-    let Ok(pid) = libc::pid_t::try_from(child.id()) else { return };
-    // SAFETY: kill(2) with the pid of a child this process has not yet waited for (so
-    // the pid cannot have been reused) and a valid signal number.
-    #[allow(unsafe_code)]
-    unsafe {
-        libc::kill(pid, libc::SIGTERM);
-    }
 }

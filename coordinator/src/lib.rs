@@ -15,8 +15,8 @@ mod inputs;
 mod join;
 mod output;
 mod plot;
+pub mod process;
 mod run;
-pub mod self_command;
 
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;

@@ -285,7 +285,7 @@ fn main(py: Python<'_>, args: Vec<String>, launcher: Vec<String>) -> PyResult<u8
     let Some((program, leading)) = launcher.split_first() else {
         return Err(PyValueError::new_err("launcher: the program is missing"));
     };
-    skyisles::self_command::set(program.into(), leading.iter().map(Into::into).collect());
+    skyisles::process::set(program.into(), leading.iter().map(Into::into).collect());
     let argv: Vec<std::ffi::OsString> = std::iter::once("skyisles".to_string()).chain(args).map(Into::into).collect();
     let code = py.detach(|| skyisles::main_with(argv));
     // `ExitCode` shows its number only by comparison.

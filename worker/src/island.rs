@@ -164,7 +164,7 @@ impl HistoryFile {
         self.out.write(&HistoryRecord {
             island: self.id,
             generation: island.generation(),
-            best_mbit: if best.feasible { UavProblem::delivered_mbit(&best) } else { 0.0 },
+            best_mbit: UavProblem::delivered_mbit_or_zero(best.feasible, best.objective),
             best_feasible: best.feasible,
             mean_fitness: stats.mean_fitness,
             feasible_fraction: stats.feasible_fraction,

@@ -164,7 +164,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     if !args.no_run && !todo.is_empty() {
-        let exe = crate::self_command::SelfCommand::current()?;
+        let exe = crate::process::SelfCommand::current()?;
         // The bar and its ETA count work (RunSpec::work), not runs: a BCD run or a
         // short island run is a small part of an experiment with long ones.
         let work: u64 = todo.iter().map(|t| t.work).sum();

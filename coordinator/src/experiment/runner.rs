@@ -25,9 +25,7 @@
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::{Condvar, Mutex};
 
 use skyisles_bcd::BcdOptions;
@@ -39,7 +37,7 @@ use skyisles_model::{Model, Scenario, ScenarioBuilder};
 use skyisles_run::{RunSettings, ScenarioRef};
 
 use super::definition::{Experiment, Method, Start};
-use crate::self_command::SelfCommand;
+use crate::process::{SelfCommand, die_with_parent};
 use skyisles_output::dir::{Layout, Outputs};
 use skyisles_output::lock::LockFile;
 use skyisles_output::records::HistoryRow;
@@ -281,7 +279,7 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
         .map(|r| HistoryRecord {
             island: 0,
             generation: r.generation,
-            best_mbit: if r.best_feasible { -r.best_objective } else { 0.0 },
+            best_mbit: UavProblem::delivered_mbit_or_zero(r.best_feasible, r.best_objective),
             best_feasible: r.best_feasible,
             mean_fitness: r.mean_fitness,
             feasible_fraction: r.feasible_fraction,
@@ -357,11 +355,8 @@ pub fn run_settings(spec: &RunSpec, dir: &Path) -> RunSettings {
 fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &SelfCommand) -> anyhow::Result<RunResult> {
     let config = dir.join("run-settings.toml");
     skyisles_output::write_atomic(&config, run_settings(spec, dir).to_toml().as_bytes())?;
-    let mut cmd = Command::new(exe.image());
-    cmd.arg0(&exe.program)
-        .args(&exe.leading)
-        .arg("run")
-        .arg("--config")
+    let mut cmd = exe.command("run");
+    cmd.arg("--config")
         .arg(&config)
         // The folder holds run-settings.toml, which `skyisles run` leaves alone.
         .arg("--force")
@@ -369,7 +364,7 @@ fn run_hybrid(spec: &RunSpec, dir: &Path, exe: &SelfCommand) -> anyhow::Result<R
     // A killed experiment (even `kill -9`) takes its runs along: the child gets SIGTERM,
     // stops its workers and removes its shared memory. This pool thread waits for the
     // child, so it outlives it (the signal follows the spawning thread).
-    crate::run::die_with_parent(&mut cmd);
+    die_with_parent(&mut cmd);
     let output = cmd.output().with_context(|| format!("cannot start {}", exe.display()))?;
     if !output.status.success() {
         let stderr = String::from_utf8_lossy(&output.stderr);

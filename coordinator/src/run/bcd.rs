@@ -23,7 +23,7 @@ pub fn run(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -
     tracing::info!("running the convex baseline ({})", config.method.name());
     let interrupted = Arc::new(AtomicBool::new(false));
     if config.method == Method::Multistart {
-        super::supervise::on_interrupt(Arc::clone(&interrupted))?;
+        crate::process::on_interrupt(Arc::clone(&interrupted), "finishing with the starts climbed so far")?;
     }
     let (result, history) = to_result(model, config, source, &interrupted)?;
     let method = config.method.name();

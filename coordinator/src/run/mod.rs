@@ -25,8 +25,6 @@ pub(crate) mod polish;
 pub(crate) mod remote;
 pub(crate) mod supervise;
 
-pub use supervise::die_with_parent;
-
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;

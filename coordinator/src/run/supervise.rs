@@ -56,7 +56,6 @@
 //! ends with exit code 1 (its results still hold the best any island reported).
 
 use std::path::{Path, PathBuf};
-use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use super::remote::{Hub, HubEvent, start_hub};
@@ -71,11 +70,10 @@ use skyisles_transport::{
 };
 use skyisles_worker::WorkerPlan;
 use tokio::process::{Child, Command};
-use tokio::signal::unix::{Signal, SignalKind, signal};
 
 use super::display::{Display, IslandLine};
 use super::outputs::{self, Summary};
-use crate::self_command::SelfCommand;
+use crate::process::{self, Interrupts, SelfCommand};
 use skyisles_output::result::PolishSummary;
 use skyisles_output::{IslandSummary, OutputDir, RunFacts, RunResult};
 use skyisles_run::RunConfig;
@@ -175,55 +173,6 @@ enum Ending {
     AllLost,
 }
 
-/// The termination signals the coordinator handles; installed before any worker
-/// starts, so none of them can end the coordinator without its clean-up.
-/// Sets `flag` when SIGINT, SIGTERM or SIGHUP arrives (the handlers are in place when
-/// this returns), for the in-process methods; the watching thread lives as long as the
-/// process.
-pub(crate) fn on_interrupt(flag: std::sync::Arc<std::sync::atomic::AtomicBool>) -> anyhow::Result<()> {
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("a signal runtime")?;
-    let mut interrupts = {
-        let _inside = runtime.enter();
-        Interrupts::new()?
-    };
-    std::thread::Builder::new()
-        .name("signals".into())
-        .spawn(move || {
-            runtime.block_on(async move {
-                let name = interrupts.recv().await;
-                tracing::warn!("interrupted ({name}): finishing with the starts climbed so far");
-                flag.store(true, std::sync::atomic::Ordering::Relaxed);
-            })
-        })
-        .context("the signal thread")?;
-    Ok(())
-}
-
-struct Interrupts {
-    int: Signal,
-    term: Signal,
-    hup: Signal,
-}
-
-impl Interrupts {
-    fn new() -> anyhow::Result<Self> {
-        Ok(Self {
-            int: signal(SignalKind::interrupt()).context("SIGINT handler")?,
-            term: signal(SignalKind::terminate()).context("SIGTERM handler")?,
-            hup: signal(SignalKind::hangup()).context("SIGHUP handler")?,
-        })
-    }
-
-    /// The name of the next signal to arrive.
-    async fn recv(&mut self) -> &'static str {
-        tokio::select! {
-            _ = self.int.recv() => "SIGINT",
-            _ = self.term.recv() => "SIGTERM",
-            _ = self.hup.recv() => "SIGHUP",
-        }
-    }
-}
-
 struct Coordinator<'a> {
     config: &'a RunConfig,
     plan: WorkerPlan,
@@ -266,32 +215,6 @@ pub fn run(
 /// `cargo run --bin skyisles` and `cargo install` need no second binary beside it).
 fn worker_command() -> anyhow::Result<SelfCommand> {
     SelfCommand::current().context("cannot start the workers")
-}
-
-/// Makes the child `cmd` starts get SIGTERM when its parent dies, however it dies
-/// (`kill -9` included), so no child outlives the process that started it. Linux
-/// delivers the signal when the *thread* that spawned the child ends: spawn from a
-/// thread that outlives the child (the coordinator spawns from its main thread; the
-/// experiment's pool threads wait for their child).
-pub fn die_with_parent(cmd: &mut std::process::Command) {
-    use std::os::unix::process::CommandExt;
-    let parent = std::process::id();
-    // SAFETY: the closure runs in the forked child before exec and only calls the
-    // async-signal-safe functions prctl, getppid and _exit; it allocates nothing and
-    // takes no locks.
-    #[allow(unsafe_code)]
-    unsafe {
-        cmd.pre_exec(move || {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            // The parent died between fork and prctl: leave at once.
-            if libc::getppid() as u32 != parent {
-                libc::_exit(3);
-            }
-            Ok(())
-        });
-    }
 }
 
 async fn supervise(
@@ -458,24 +381,9 @@ impl Drop for Residue<'_> {
 
 impl Coordinator<'_> {
     fn spawn(&mut self, id: u32, resume: bool) -> anyhow::Result<()> {
-        let log = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(self.plan.log_path(id))
-            .with_context(|| format!("cannot open {}", self.plan.log_path(id).display()))?;
-        let mut cmd = Command::new(self.worker_bin.image());
-        cmd.arg0(&self.worker_bin.program);
-        cmd.args(&self.worker_bin.leading);
-        cmd.arg("worker").arg("--plan").arg(&self.plan_path).arg("--island").arg(id.to_string());
-        if resume {
-            cmd.arg("--resume");
-        }
-        cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::from(log));
-        // Its own process group: a Ctrl-C at the terminal reaches the coordinator only,
-        // which stops the workers in order.
-        cmd.process_group(0);
+        let cmd = process::worker(&self.worker_bin, &self.plan_path, id, resume, &self.plan.log_path(id))?;
+        let mut cmd = Command::from(cmd);
         cmd.kill_on_drop(true);
-        die_with_parent(cmd.as_std_mut());
         let child = cmd.spawn().with_context(|| format!("cannot start the worker {}", self.worker_bin.display()))?;
         let slot = &mut self.slots[id as usize];
         slot.pid = child.id();
@@ -743,7 +651,7 @@ impl Coordinator<'_> {
         while expected.iter().any(|i| !self.uploaded.contains(i)) && Instant::now() < until {
             tokio::select! {
                 _ = tick.tick() => {}
-                _ = interrupts.int.recv() => break,
+                _ = interrupts.recv() => break,
             }
             if let Some(hub) = &self.hub {
                 for event in hub.events() {
@@ -821,7 +729,7 @@ impl Coordinator<'_> {
         loop {
             tokio::select! {
                 _ = tick.tick() => {}
-                _ = interrupts.int.recv() => {
+                _ = interrupts.recv() => {
                     tracing::warn!("interrupted again: killing the workers");
                     break;
                 }
@@ -937,7 +845,8 @@ impl Coordinator<'_> {
                     algorithm: s.algorithm.to_string(),
                     generations: report.map_or(0, |p| p.generation),
                     evaluations: report.map_or(0, |p| p.evaluations),
-                    best_mbit: report.filter(|p| p.best_feasible).map_or(0.0, |p| -p.best_objective),
+                    best_mbit: report
+                        .map_or(0.0, |p| UavProblem::delivered_mbit_or_zero(p.best_feasible, p.best_objective)),
                     best_feasible: report.is_some_and(|p| p.best_feasible),
                     migrants_in: report.map_or(0, |p| p.migrants_in),
                     migrants_out: report.map_or(0, |p| p.migrants_out),

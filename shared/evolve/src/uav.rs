@@ -194,6 +194,12 @@ impl UavProblem {
         -evaluation.objective
     }
 
+    /// Delivered Mbit of a plan of this objective (−Mbit) when it is feasible, else 0:
+    /// how every record and summary shows a best.
+    pub fn delivered_mbit_or_zero(feasible: bool, objective: f64) -> f64 {
+        if feasible { -objective } else { 0.0 }
+    }
+
     /// The evaluation of a model fitness. The objective is the seed's fitness the
     /// solution would have if it were feasible (−Mbit), so the model's formula is
     /// the only one.
