@@ -4,7 +4,9 @@
 //! `skyisles worker` process per island (or waits for workers started by hand), and then runs
 //! one loop on a single-threaded tokio runtime (iceoryx2 ports stay on the thread that
 //! made them; children are spawned from the main thread, so their parent-death signal
-//! fires only when the process dies): every tick it drains the progress reports, keeps
+//! fires only when the process dies). The loop sleeps on events ([`Events`]: a wake-up
+//! on its listener, a child's exit, a signal, the next timed scan): on each it drains
+//! the progress reports, keeps
 //! the global best (re-evaluated by the exact model, never taken on trust), checks its
 //! children and the run's dead nodes, applies the global stop criteria, and redraws the
 //! display. SIGINT, SIGTERM and SIGHUP (a dropped ssh session) stop the run the same
@@ -28,7 +30,7 @@
 //!
 //! Global stop criteria ([`StopTracker`] on the global best's score, Deb's order):
 //! - asynchronous runs: the global generation is the generation of the slowest live
-//!   island (never decreasing), observed every tick;
+//!   island (never decreasing), observed on every event;
 //! - synchronous runs: islands report once per epoch; the coordinator processes epoch
 //!   `c` once every island that is waited for has reported it, in island order, and
 //!   decides there — so the stop epoch, the best and the result do not depend on
@@ -69,6 +71,8 @@ use skyisles_transport::{
     Signals, WakeListener,
 };
 use skyisles_worker::WorkerPlan;
+use tokio::io::Interest;
+use tokio::io::unix::AsyncFd;
 use tokio::process::{Child, Command};
 
 use super::display::{Display, IslandLine};
@@ -78,8 +82,9 @@ use skyisles_output::result::PolishSummary;
 use skyisles_output::{IslandSummary, OutputDir, RunFacts, RunResult};
 use skyisles_run::RunConfig;
 
-/// The loop's period.
-const TICK: Duration = Duration::from_millis(10);
+/// How often the hub's events are looked at while remote islands' files are awaited
+/// (they arrive on zenoh's threads, which wake no listener).
+const UPLOAD_POLL: Duration = Duration::from_millis(20);
 /// How often dead nodes are looked for.
 const REAP_EVERY: Duration = Duration::from_millis(200);
 /// How often the display is redrawn.
@@ -171,6 +176,59 @@ enum Ending {
     Criterion(StopReason),
     Interrupted,
     AllLost,
+}
+
+/// Everything the coordinator waits on, in one place: a wake-up on its listener (a
+/// report, a peer's death), a child's exit (SIGCHLD), a termination signal, a
+/// deadline. tokio's event loop waits on all of them at once; nothing polls.
+struct Events<'w> {
+    wake: &'w WakeListener,
+    ready: AsyncFd<Socket<'w>>,
+    exits: tokio::signal::unix::Signal,
+}
+
+/// The wake-up listener's socket, borrowed for as long as it is waited on.
+struct Socket<'w>(&'w WakeListener);
+
+impl std::os::fd::AsRawFd for Socket<'_> {
+    fn as_raw_fd(&self) -> std::os::fd::RawFd {
+        self.0.as_raw_fd()
+    }
+}
+
+impl<'w> Events<'w> {
+    fn new(wake: &'w WakeListener) -> anyhow::Result<Self> {
+        // SAFETY: the descriptor is the listener's, which the borrow keeps open (and the
+        // same) for the whole life of the AsyncFd; the AsyncFd only polls it.
+        #[allow(unsafe_code)]
+        let ready = unsafe { AsyncFd::register_with_interest(Socket(wake), Interest::READABLE) }
+            .map_err(std::io::Error::from)
+            .context("waiting on the wake-up listener")?;
+        Ok(Events {
+            wake,
+            ready,
+            exits: tokio::signal::unix::signal(tokio::signal::unix::SignalKind::child()).context("SIGCHLD handler")?,
+        })
+    }
+
+    /// Waits for the next event, or until `deadline`, and collects the pending wake-ups;
+    /// the name of a termination signal that arrived, if one did.
+    async fn next(&mut self, interrupts: &mut Interrupts, deadline: Instant) -> anyhow::Result<Option<&'static str>> {
+        let signal = tokio::select! {
+            biased;
+            name = interrupts.recv() => Some(name),
+            ready = self.ready.readable() => {
+                // Cleared before the wake-ups are collected: one arriving after the
+                // collection makes the socket readable again, so none is missed.
+                ready.context("waiting on the wake-up listener")?.clear_ready();
+                None
+            }
+            _ = self.exits.recv() => None,
+            () = tokio::time::sleep_until(deadline.into()) => None,
+        };
+        self.wake.try_wait()?;
+        Ok(signal)
+    }
 }
 
 struct Coordinator<'a> {
@@ -328,7 +386,7 @@ async fn supervise(
             }
         }
         let ending = c.main_loop(&endpoint, &wake, &mut progress, &mut control, &mut interrupts).await?;
-        c.stop_workers(&endpoint, &mut progress, &mut control, &mut interrupts).await?;
+        c.stop_workers(&endpoint, &wake, &mut progress, &mut control, &mut interrupts).await?;
         c.wait_for_uploads(&mut interrupts).await;
         if let Some(hub) = c.hub.take() {
             if hub.refused() > 0 {
@@ -404,20 +462,18 @@ impl Coordinator<'_> {
         control: &mut ControlSender,
         interrupts: &mut Interrupts,
     ) -> anyhow::Result<Ending> {
+        let mut events = Events::new(wake)?;
         let mut last_reap = Instant::now();
         let mut last_draw = Instant::now() - DRAW_EVERY;
         loop {
-            // Asleep until a report (or a peer's death) wakes the coordinator, at most a
-            // tick: a synchronous epoch is decided as soon as its last report is in.
-            wake.wait(TICK)?;
-            // The runtime's driver runs here, so a signal that arrived is seen now.
-            tokio::task::yield_now().await;
-            let signal = tokio::select! {
-                biased;
-                name = interrupts.recv() => Some(name),
-                () = std::future::ready(()) => None,
-            };
-            if let Some(name) = signal {
+            // Asleep until a report or a peer's death wakes the coordinator (a
+            // synchronous epoch is decided as soon as its last report is in), a child
+            // exits, a signal arrives, or the next scan, redraw or time limit is due.
+            let mut deadline = (last_reap + REAP_EVERY).min(last_draw + DRAW_EVERY);
+            if let Some(limit) = self.config.stop.time_limit {
+                deadline = deadline.min(self.started + limit);
+            }
+            if let Some(name) = events.next(interrupts, deadline).await? {
                 tracing::warn!("interrupted ({name}): stopping the workers");
                 return Ok(Ending::Interrupted);
             }
@@ -647,7 +703,7 @@ impl Coordinator<'_> {
         let expected: Vec<u32> =
             (n - remote.islands..n).filter(|&i| self.slots[i as usize].status == Status::Finished).collect();
         let until = Instant::now() + UPLOAD_WAIT;
-        let mut tick = tokio::time::interval(TICK);
+        let mut tick = tokio::time::interval(UPLOAD_POLL);
         while expected.iter().any(|i| !self.uploaded.contains(i)) && Instant::now() < until {
             tokio::select! {
                 _ = tick.tick() => {}
@@ -712,6 +768,7 @@ impl Coordinator<'_> {
     async fn stop_workers(
         &mut self,
         endpoint: &Endpoint,
+        wake: &WakeListener,
         progress: &mut ProgressReceiver,
         control: &mut ControlSender,
         interrupts: &mut Interrupts,
@@ -725,14 +782,13 @@ impl Coordinator<'_> {
         // checkpoint).
         let grace = |s: &Slot| STOP_GRACE + 2 * s.slowest_gap;
         let mut deadline = stopped + self.slots.iter().map(grace).max().unwrap_or(STOP_GRACE).min(STOP_WAIT_MAX);
-        let mut tick = tokio::time::interval(TICK);
+        let mut events = Events::new(wake)?;
         loop {
-            tokio::select! {
-                _ = tick.tick() => {}
-                _ = interrupts.recv() => {
-                    tracing::warn!("interrupted again: killing the workers");
-                    break;
-                }
+            // Final reports wake the coordinator, exits are SIGCHLD; the dead-node scan
+            // (hand-started workers, remote ones) and the checkpoint check are timed.
+            if events.next(interrupts, deadline.min(Instant::now() + REAP_EVERY)).await?.is_some() {
+                tracing::warn!("interrupted again: killing the workers");
+                break;
             }
             control.update_connections()?;
             self.drain(progress, control)?;

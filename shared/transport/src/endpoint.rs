@@ -401,6 +401,20 @@ pub struct WakeListener {
     _service: services::WakeService,
 }
 
+/// The listener's socket, readable while a wake-up is pending: for an event loop that
+/// waits on it beside other events (tokio's `AsyncFd`), then collects with
+/// [`WakeListener::try_wait`].
+impl std::os::fd::AsRawFd for WakeListener {
+    fn as_raw_fd(&self) -> std::os::fd::RawFd {
+        // SAFETY: the descriptor is the listener's own and stays open as long as the
+        // listener lives; callers only poll it, they never read, close or duplicate it.
+        #[allow(unsafe_code)]
+        unsafe {
+            self.listener.file_descriptor().native_handle()
+        }
+    }
+}
+
 impl WakeListener {
     /// Sleeps until woken or `timeout` passes; collects every pending wake-up. Always
     /// drain the inputs before waiting: a wake-up that arrived earlier makes this return
