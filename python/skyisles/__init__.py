@@ -8,9 +8,9 @@ Three lines to a result::
 
 Everything is computed by the same Rust code as the ``skyisles`` command: a scenario is
 built and checked by its scenario builder, the keyword arguments of :func:`optimize`
-and :func:`bcd` become ``skyisles run`` flags checked by the command's own code (a bad
-value raises ``ValueError`` with the command's message, naming the flag or key), and a
-result is the ``result.json`` the command would write.
+and :func:`bcd` are the run's settings, checked by the command's own code (a bad value
+raises ``ValueError`` with the command's message, naming the key), and a result is the
+``result.json`` the command would write.
 """
 
 from __future__ import annotations

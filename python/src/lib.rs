@@ -1,9 +1,9 @@
 //! `skyisles._skyisles`: the native half of the Python package. It holds no formula and
-//! no check of its own: scenarios are built by `skyisles-model`'s builder, flags are
+//! no check of its own: scenarios are built by `skyisles-model`'s builder, settings are
 //! checked by `skyisles run`'s own code (`skyisles::embed`), and results are the
 //! `result.json` the command writes, handed over as JSON. The Python half
-//! (`skyisles/__init__.py`) turns keyword arguments into those flags and the results
-//! into numpy arrays.
+//! (`skyisles/__init__.py`) turns keyword arguments into a settings patch (JSON) and the
+//! results into numpy arrays.
 
 use std::sync::Arc;
 use std::sync::mpsc;
