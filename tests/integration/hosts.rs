@@ -598,7 +598,13 @@ fn islands_join_over_tls_and_a_host_without_the_certificate_is_refused() {
     let joined = run(hosts
         .skyisles('b', dir, &["join", &endpoint, "--token-file", &token, "--out", "b", "--zenoh-config"])
         .arg(&client));
-    assert_eq!(joined.code, Some(0), "join over TLS:\n{}", joined.stderr);
+    assert_eq!(
+        joined.code,
+        Some(0),
+        "join over TLS:\n{}\ncoordinator:\n{}",
+        joined.stderr,
+        coordinator.stderr_so_far()
+    );
     coordinator.wait(Duration::from_secs(120)).expect_code(0);
     let result = json(&dir.join("a/result.json"));
     assert_eq!(result["islands"][1]["status"], "finished", "{}", result["islands"]);

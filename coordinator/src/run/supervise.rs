@@ -5,7 +5,8 @@
 //! one loop on a single-threaded tokio runtime (iceoryx2 ports stay on the thread that
 //! made them; children are spawned from the main thread, so their parent-death signal
 //! fires only when the process dies). The loop sleeps on events ([`Events`]: a wake-up
-//! on its listener, a child's exit, a signal, the next timed scan): on each it drains
+//! on its listener, a child's exit, a signal, the next timed scan; a hub's events are
+//! polled): on each it drains
 //! the progress reports, keeps
 //! the global best (re-evaluated by the exact model, never taken on trust), checks its
 //! children and the run's dead nodes, applies the global stop criteria, and redraws the
@@ -82,9 +83,9 @@ use skyisles_output::result::PolishSummary;
 use skyisles_output::{IslandSummary, OutputDir, RunFacts, RunResult};
 use skyisles_run::RunConfig;
 
-/// How often the hub's events are looked at while remote islands' files are awaited
-/// (they arrive on zenoh's threads, which wake no listener).
-const UPLOAD_POLL: Duration = Duration::from_millis(20);
+/// How often the hub's events (joins, remote islands gone, files) are looked at: they
+/// arrive on zenoh's threads, which wake no listener.
+const HUB_POLL: Duration = Duration::from_millis(20);
 /// How often dead nodes are looked for.
 const REAP_EVERY: Duration = Duration::from_millis(200);
 /// How often the display is redrawn.
@@ -473,6 +474,9 @@ impl Coordinator<'_> {
             if let Some(limit) = self.config.stop.time_limit {
                 deadline = deadline.min(self.started + limit);
             }
+            if self.hub.is_some() {
+                deadline = deadline.min(Instant::now() + HUB_POLL);
+            }
             if let Some(name) = events.next(interrupts, deadline).await? {
                 tracing::warn!("interrupted ({name}): stopping the workers");
                 return Ok(Ending::Interrupted);
@@ -703,7 +707,7 @@ impl Coordinator<'_> {
         let expected: Vec<u32> =
             (n - remote.islands..n).filter(|&i| self.slots[i as usize].status == Status::Finished).collect();
         let until = Instant::now() + UPLOAD_WAIT;
-        let mut tick = tokio::time::interval(UPLOAD_POLL);
+        let mut tick = tokio::time::interval(HUB_POLL);
         while expected.iter().any(|i| !self.uploaded.contains(i)) && Instant::now() < until {
             tokio::select! {
                 _ = tick.tick() => {}
