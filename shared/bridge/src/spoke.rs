@@ -37,9 +37,15 @@ pub struct Spoke {
     coordinator: Option<zenoh::pubsub::Subscriber<()>>,
     tokens: Mutex<HashMap<u32, zenoh::liveliness::LivelinessToken>>,
     coordinator_seen: Arc<AtomicBool>,
-    coordinator_gone: Arc<AtomicBool>,
+    /// Since when the coordinator's token has been gone (a Delete not yet followed by a
+    /// Put).
+    coordinator_absent: Arc<Mutex<Option<Instant>>>,
     refused: Arc<AtomicU64>,
 }
+
+/// How long the coordinator's token must stay gone before its host counts as gone: a
+/// link zenoh re-establishes at once (a Delete, then a Put) does not end the islands.
+pub const COORDINATOR_GRACE: Duration = Duration::from_secs(2);
 
 impl std::fmt::Debug for Spoke {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -81,7 +87,7 @@ impl Spoke {
             coordinator: None,
             tokens: Mutex::new(HashMap::new()),
             coordinator_seen: Arc::new(AtomicBool::new(false)),
-            coordinator_gone: Arc::new(AtomicBool::new(false)),
+            coordinator_absent: Arc::new(Mutex::new(None)),
             refused: Arc::new(AtomicU64::new(0)),
         };
         Ok((spoke, grant))
@@ -101,7 +107,7 @@ impl Spoke {
             }
         };
         let (session, seal, refused) = (self.session.clone(), self.seal.clone(), self.refused.clone());
-        let (seen, gone) = (self.coordinator_seen.clone(), self.coordinator_gone.clone());
+        let (seen, absent) = (self.coordinator_seen.clone(), self.coordinator_absent.clone());
         let proof = self.seal.clone();
         let declared = off_runtime(|| -> Result<_, BridgeError> {
             let data = session
@@ -119,9 +125,15 @@ impl Spoke {
                     if proof.proven(sample.key_expr().as_str()).is_none() {
                         return;
                     }
+                    let Ok(mut absent) = absent.lock() else { return };
                     match sample.kind() {
-                        SampleKind::Put => seen.store(true, Ordering::Relaxed),
-                        SampleKind::Delete => gone.store(true, Ordering::Relaxed),
+                        SampleKind::Put => {
+                            seen.store(true, Ordering::Relaxed);
+                            *absent = None;
+                        }
+                        SampleKind::Delete => {
+                            absent.get_or_insert_with(Instant::now);
+                        }
                     }
                 })
                 .wait()
@@ -161,9 +173,10 @@ impl Spoke {
         Ok(())
     }
 
-    /// Whether the coordinator's host went away (its token was seen, then deleted).
+    /// Whether the coordinator's host went away: its token was deleted and has not come
+    /// back for [`COORDINATOR_GRACE`].
     pub fn coordinator_gone(&self) -> bool {
-        self.coordinator_gone.load(Ordering::Relaxed)
+        self.coordinator_absent.lock().is_ok_and(|a| a.is_some_and(|since| since.elapsed() >= COORDINATOR_GRACE))
     }
 
     /// Data samples dropped so far because they were not sealed with the run's token.
