@@ -200,9 +200,13 @@ fn setting_toml(assignment: &str) -> anyhow::Result<String> {
         return Err(input_error(format!("--setting {assignment:?}: expected KEY=VALUE")));
     };
     let (key, value) = (key.trim(), value.trim());
-    let line = format!("{key} = {value}");
-    if toml::from_str::<toml::Table>(&line).is_ok() {
-        return Ok(line);
+    // A key is a settings key (dotted for a section's), never TOML of its own.
+    if key.is_empty() || !key.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'.') {
+        return Err(input_error(format!("--setting {assignment:?}: {key:?} is not a settings key")));
+    }
+    // The value is one TOML value, or else text (never more lines of settings).
+    if toml::from_str::<toml::Table>(&format!("v = {value}")).is_ok_and(|t| t.len() == 1) {
+        return Ok(format!("{key} = {value}"));
     }
     Ok(format!("{key} = {}", toml::Value::String(value.to_string())))
 }
@@ -405,5 +409,9 @@ mod tests {
         let e = settings(&["--setting", "memetic.evry=5"]).unwrap_err().to_string();
         assert!(e.contains("memetic.evry") && e.contains("unknown field"), "{e}");
         assert!(settings(&["--setting", "seed"]).unwrap_err().to_string().contains("expected KEY=VALUE"));
+        let e = settings(&["--setting", "seed\nmethod=\"bcd\""]).unwrap_err().to_string();
+        assert!(e.contains("is not a settings key"), "{e}");
+        let e = settings(&["--setting", "seed=1\nmethod=\"bcd\""]).unwrap_err().to_string();
+        assert!(e.starts_with("seed: invalid type: string"), "{e}");
     }
 }
