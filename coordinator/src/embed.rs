@@ -51,6 +51,8 @@ pub fn run_config(settings: &RunSettings, genome_len: usize) -> anyhow::Result<R
 pub struct Progress {
     /// Generations (BCD: outer iterations).
     pub generation: u64,
+    /// Seconds since the run started.
+    pub time_s: f64,
     /// Σ D_d of the best so far [Mbit] (0 while infeasible).
     pub best_mbit: f64,
     /// Whether the best so far is feasible.
@@ -65,6 +67,7 @@ impl Progress {
         let score = glimpse.best.unwrap_or(Score { infeasible: true, value: f64::INFINITY });
         Progress {
             generation: glimpse.generation,
+            time_s: glimpse.time_s,
             best_mbit: UavProblem::delivered_mbit_or_zero(!score.infeasible, score.value),
             feasible: !score.infeasible,
             evaluations: glimpse.evaluations,
@@ -100,20 +103,33 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
     let archipelago = ArchipelagoConfig {
         islands: config.islands.clone(),
         migration: config.migration.clone(),
-        stop: config.stop.clone(),
+        stop: config.islands_stop(),
         seed: config.seed,
     };
+    let started = std::time::Instant::now();
     let outcome = evolve_watched(&problem, &archipelago, watch)?;
     let interrupted = outcome.stop == StopReason::Interrupted;
     let best = model.decode(&outcome.best.genome);
+    let mut history: Vec<Progress> = outcome.trace.iter().map(Progress::of).collect();
     let (solution, polish) = if config.polish && !interrupted {
         let others: Vec<Vec<f64>> = outcome.islands.iter().map(|i| i.best.genome.clone()).collect();
-        let (solution, summary) = crate::run::polish::final_polish(model, best, &others, &config.bcd);
-        (solution, Some(summary))
+        let deadline = config.stop.time_limit.map(|limit| started + limit);
+        let offset_s = started.elapsed().as_secs_f64();
+        let polished = crate::run::polish::final_polish(model, best, &others, &config.bcd, deadline);
+        // The polish's steps continue the progress at the run's last generation.
+        let generation = history.last().map_or(0, |p| p.generation);
+        let evaluations = history.last().map_or(0, |p| p.evaluations);
+        history.extend(polished.steps.iter().map(|s| Progress {
+            generation,
+            time_s: offset_s + s.time_s,
+            best_mbit: s.best_mbit,
+            feasible: s.feasible,
+            evaluations,
+        }));
+        (polished.solution, Some(polished.summary))
     } else {
         (best, None)
     };
-    let history: Vec<Progress> = outcome.trace.iter().map(Progress::of).collect();
     let final_best = outcome.trace.last().and_then(|g| g.best);
     let generations_to_best = outcome.trace.iter().find(|g| g.best == final_best).map_or(0, |g| g.generation);
     let generations = outcome.trace.last().map_or(0, |g| g.generation);
@@ -129,9 +145,11 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
             generations,
             generations_to_best,
             evaluations: outcome.islands.iter().map(|i| i.evaluations).sum(),
-            wall_time_s: outcome.elapsed.as_secs_f64(),
+            wall_time_s: started.elapsed().as_secs_f64(),
         },
     );
+    let points: Vec<(f64, f64)> = history.iter().filter(|p| p.feasible).map(|p| (p.time_s, p.best_mbit)).collect();
+    result.time_from_points(&points);
     result.islands = outcome
         .islands
         .iter()
@@ -171,6 +189,7 @@ pub fn bcd(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<
         .iter()
         .map(|r| Progress {
             generation: r.generation,
+            time_s: r.time_s,
             best_mbit: r.best_mbit,
             feasible: r.best_feasible,
             evaluations: r.evaluations,

@@ -172,6 +172,7 @@ def _history(rows: Sequence[tuple], best: str = "best_mbit") -> Any:
         best: np.array([r[1] for r in rows], dtype=float),
         "feasible": np.array([r[2] for r in rows], dtype=bool),
         "evaluations": np.array([r[3] for r in rows], dtype=np.int64),
+        "time_s": np.array([r[4] for r in rows], dtype=float),
     }
     try:
         import pandas  # noqa: PLC0415 (optional)
@@ -200,6 +201,10 @@ class Result:
         self.generations_to_best: int = raw["generations_to_best"]
         self.evaluations: int = raw["evaluations"]
         self.wall_time_s: float = raw["wall_time_s"]
+        #: Seconds from the start until the best first reached its final value (None when infeasible).
+        self.time_to_best_s: Optional[float] = raw.get("time_to_best_s")
+        #: Seconds until the best first reached 99 %, 99.9 %, 99.99 % of its final value.
+        self.time_to_s: Dict[str, Optional[float]] = raw.get("time_to_s", {})
         self.waypoints: np.ndarray = np.asarray(raw["solution"]["waypoints"], dtype=float).reshape(-1, 2)
         self.delta: np.ndarray = np.asarray(raw["solution"]["delta"], dtype=float)
         self.report = Report(raw["report"])
@@ -372,15 +377,26 @@ def multistart(
 
 def _history_csv(path: str) -> List[tuple]:
     """The global best per generation from a run's history.csv (one row per island and
-    generation): the best of the islands, feasible if any is, their evaluations added."""
+    generation): the best of the islands, feasible if any is, their evaluations added,
+    at the time the last of them reached the generation; then the final polish's rows."""
     by_generation: Dict[int, List[Any]] = {}
+    polish: List[tuple] = []
     with open(path, newline="", encoding="utf-8") as f:
         for row in csv.DictReader(f):
+            feasible = row["best_feasible"] == "true"
+            mbit = float(row["best_mbit"]) if feasible else 0.0
+            t = float(row["time_s"])
+            if row["island"] == "":
+                polish.append((mbit, feasible, t))
+                continue
             g = int(row["generation"])
-            best, feasible, evaluations = by_generation.get(g, [0.0, False, 0])
-            mbit = float(row["best_mbit"]) if row["best_feasible"] == "true" else 0.0
-            by_generation[g] = [max(best, mbit), feasible or row["best_feasible"] == "true", evaluations + int(row["evaluations"])]
-    return [(g, *by_generation[g]) for g in sorted(by_generation)]
+            best, any_feasible, evaluations, at = by_generation.get(g, [0.0, False, 0, 0.0])
+            by_generation[g] = [max(best, mbit), any_feasible or feasible, evaluations + int(row["evaluations"]), max(at, t)]
+    rows = [(g, *by_generation[g]) for g in sorted(by_generation)]
+    if rows:
+        g, _, _, evaluations, _ = rows[-1]
+        rows += [(g, mbit, feasible, evaluations, t) for mbit, feasible, t in polish]
+    return rows
 
 
 class Run:

@@ -4,7 +4,7 @@ from typing import Callable, List, Optional, Tuple
 
 __version__: str
 
-_Rows = List[Tuple[int, float, bool, int]]
+_Rows = List[Tuple[int, float, bool, int, float]]
 
 class Scenario:
     @staticmethod

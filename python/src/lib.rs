@@ -147,12 +147,13 @@ fn evaluate(scenario: &PyScenario, waypoints: Vec<[f64; 2]>, delta: Vec<f64>) ->
 }
 
 /// What a run hands back: the result's JSON and the progress rows
-/// (generation, best Mbit, feasible, evaluations).
-pub(crate) type Handed = (String, Vec<(u64, f64, bool, u64)>);
+/// (generation, best Mbit, feasible, evaluations, seconds since the start).
+pub(crate) type Handed = (String, Vec<(u64, f64, bool, u64, f64)>);
 
 fn hand_over(finished: Finished) -> PyResult<Handed> {
     let json = serde_json::to_string(&finished.result).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    let rows = finished.history.iter().map(|p| (p.generation, p.best_mbit, p.feasible, p.evaluations)).collect();
+    let rows =
+        finished.history.iter().map(|p| (p.generation, p.best_mbit, p.feasible, p.evaluations, p.time_s)).collect();
     Ok((json, rows))
 }
 

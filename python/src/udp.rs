@@ -221,6 +221,13 @@ pub fn optimize_problem(
             "feasible": i.best.evaluation.feasible,
         })).collect::<Vec<_>>(),
     });
-    let rows = outcome.trace.iter().map(progress).collect();
+    let rows = outcome
+        .trace
+        .iter()
+        .map(|g| {
+            let (generation, best, feasible, evaluations) = progress(g);
+            (generation, best, feasible, evaluations, g.time_s)
+        })
+        .collect();
     Ok((result.to_string(), rows))
 }

@@ -40,9 +40,54 @@ fn best_in_history(out: &Path) -> f64 {
         .skip(1)
         .filter_map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            (f[4] == "true").then(|| f[3].parse::<f64>().unwrap())
+            (f[5] == "true").then(|| f[4].parse::<f64>().unwrap())
         })
         .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// A history.csv without its time column (what two `--sync` runs share).
+fn history_without_times(out: &Path) -> String {
+    let text = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert!(text.starts_with("island,algorithm,generation,time_s,"), "{text:.80}");
+    text.lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(3);
+            f.join(",") + "\n"
+        })
+        .collect()
+}
+
+/// Checks a run's time column: ascending per island (and for the polish's rows) and
+/// agreeing with result.json's times to the best: the first row at the final value
+/// (within 1e-9 relative) is at `time_to_best_s`, and no row reaches it earlier.
+fn assert_times_agree(out: &Path) {
+    let result = read_json(&out.join("result.json"));
+    let text = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let mut last: std::collections::BTreeMap<String, f64> = Default::default();
+    let mut first_at_best = f64::INFINITY;
+    let best = result["delivered_mbit"].as_f64().unwrap();
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let t: f64 = f[3].parse().unwrap();
+        let previous = last.insert(f[0].to_string(), t).unwrap_or(0.0);
+        assert!(t >= previous, "time goes back for island {:?}: {previous} then {t}", f[0]);
+        if f[5] == "true" && f[4].parse::<f64>().unwrap() >= best * (1.0 - 1e-9) {
+            first_at_best = first_at_best.min(t);
+        }
+    }
+    let wall = result["wall_time_s"].as_f64().unwrap();
+    let to_best = result["time_to_best_s"].as_f64().expect("a feasible run has a time to its best");
+    assert!(to_best <= wall, "time to best {to_best} after the wall time {wall}");
+    if first_at_best.is_finite() {
+        // The rows print six decimals.
+        assert!((to_best - first_at_best).abs() <= 1e-6, "time_to_best_s {to_best}, history {first_at_best}");
+    } else {
+        assert_eq!(to_best, wall);
+    }
+    let p99 = result["time_to_s"]["99%"].as_f64().unwrap();
+    let p9999 = result["time_to_s"]["99.99%"].as_f64().unwrap();
+    assert!(p99 <= p9999 && p9999 <= to_best, "{}", result["time_to_s"]);
 }
 
 /// Lines of island `island`'s own history file (the run is under way once it grows).
@@ -117,6 +162,44 @@ fn two_workers_finish_and_the_best_is_what_evaluate_computes() {
     assert!(history.starts_with("island,algorithm,generation,"));
     assert!(history.contains("\n0,ga,0,") && history.contains("\n1,ipso,0,"));
     assert!(best_in_history(&out) <= mbit + 1e-9);
+    assert_times_agree(&out);
+    assert_clean(&id);
+}
+
+/// `--time-limit` covers the whole run, the final polish included: a run that would go
+/// on for minutes ends within the limit plus a margin (its last outer iteration and the
+/// writes), polished and feasible, and its history says so.
+#[test]
+fn a_time_limit_covers_the_polish_and_the_answer_is_feasible() {
+    const LIMIT: f64 = 3.0;
+    const MARGIN: f64 = 0.5;
+    let sb = Sandbox::new();
+    let id = run_id("limit");
+    let started = std::time::Instant::now();
+    run(&mut skyisles_run(
+        &sb,
+        &id,
+        "out",
+        &["--set", "time.flight_s=40", "--islands", "ga:1,memetic:1", "--stagnation", "0", "--time-limit", "3"],
+    ))
+    .expect_code(0);
+    let process = started.elapsed().as_secs_f64();
+    let out = sb.path().join("out");
+    let result = read_json(&out.join("result.json"));
+    let wall = result["wall_time_s"].as_f64().unwrap();
+    assert!(wall <= LIMIT + MARGIN && process <= LIMIT + 2.0 * MARGIN, "wall {wall} s, process {process} s");
+    assert_eq!(result["feasible"], true);
+    assert!(result["stop_reason"].as_str().unwrap().contains("time limit"), "{}", result["stop_reason"]);
+    let polish = &result["polish"];
+    assert!(polish["starts"].as_u64().unwrap() >= 1, "{polish}");
+    let history = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let polish_rows: Vec<f64> = history
+        .lines()
+        .filter(|l| l.starts_with(",polish,"))
+        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
+        .collect();
+    assert!(!polish_rows.is_empty() && polish_rows.iter().all(|t| *t <= wall), "{polish_rows:?} past {wall}");
+    assert_times_agree(&out);
     assert_clean(&id);
 }
 
@@ -187,7 +270,9 @@ fn synchronous_runs_with_the_same_seed_are_identical() {
     }
     let read = |f: &str| std::fs::read(sb.path().join(f)).unwrap();
     assert_eq!(read("a/solution.json"), read("b/solution.json"), "solutions differ");
-    assert_eq!(read("a/history.csv"), read("b/history.csv"), "histories differ");
+    let history = |out: &str| history_without_times(&sb.path().join(out));
+    assert_eq!(history("a"), history("b"), "histories differ");
+    assert_times_agree(&sb.path().join("a"));
     let (a, b) = (read_json(&sb.path().join("a/result.json")), read_json(&sb.path().join("b/result.json")));
     for key in ["stop_reason", "generations", "generations_to_best", "evaluations", "delivered_mbit"] {
         assert_eq!(a[key], b[key], "{key}");
@@ -1407,10 +1492,11 @@ fn multistart_is_reproducible_and_keeps_its_best_start() {
     assert_eq!(result["method"], "multistart");
     assert_eq!(result["run_config"]["starts"], 3);
     let history = std::fs::read_to_string(sb.path().join("a/history.csv")).unwrap();
-    let best: Vec<f64> = history.lines().skip(1).map(|l| l.split(',').nth(3).unwrap().parse().unwrap()).collect();
+    let best: Vec<f64> = history.lines().skip(1).map(|l| l.split(',').nth(4).unwrap().parse().unwrap()).collect();
     assert_eq!(best.len(), 3, "{history}");
     assert!(best.windows(2).all(|w| w[0] <= w[1]), "{history}");
     assert_eq!(best[2], a["delivered_mbit"].as_f64().unwrap());
+    assert_times_agree(&sb.path().join("a"));
     // SIGINT ends it with the best of the starts climbed so far (exit 130).
     let long = ["run", "--algorithm", "multistart", "--starts", "10000", "--seed", "4", "--json", "--out", "long"];
     let spawned = Spawned::start(sb.skyisles().args(long), sb.path(), "multistart");

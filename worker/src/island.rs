@@ -116,6 +116,8 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
         id,
         out: RecordWriter::append(&plan.history_path(id)).context("history file")?,
         skip_start: from_checkpoint,
+        started_unix_s,
+        time_s: 0.0,
     };
     let mut checkpoints =
         Checkpoints { path: checkpoint_path.clone(), owner, last: Instant::now(), every: CHECKPOINT_EVERY, history };
@@ -155,15 +157,21 @@ struct HistoryFile {
     out: RecordWriter,
     /// A resumed island's starting generation is already in the file.
     skip_start: bool,
+    /// The run's start (the plan's), and the time of the last row written: a clock set
+    /// back never makes the column go back.
+    started_unix_s: f64,
+    time_s: f64,
 }
 
 impl HistoryFile {
     fn write(&mut self, island: &Island) -> std::io::Result<()> {
         let best = island.best().evaluation;
         let stats = island.statistics();
+        self.time_s = self.time_s.max(skyisles_output::stamp::unix_now_s() - self.started_unix_s);
         self.out.write(&HistoryRecord {
             island: self.id,
             generation: island.generation(),
+            time_s: self.time_s,
             best_mbit: UavProblem::delivered_mbit_or_zero(best.feasible, best.objective),
             best_feasible: best.feasible,
             mean_fitness: stats.mean_fitness,

@@ -279,6 +279,7 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
         .map(|r| HistoryRecord {
             island: 0,
             generation: r.generation,
+            time_s: r.time_s,
             best_mbit: UavProblem::delivered_mbit_or_zero(r.best_feasible, r.best_objective),
             best_feasible: r.best_feasible,
             mean_fitness: r.mean_fitness,
@@ -288,7 +289,7 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
         .map(|r| HistoryRow::new(&r, spec.method.name()))
         .collect();
     let run_config = serde_json::json!({ "island": config, "stop": stop, "init": init });
-    let result = RunResult::evaluated(
+    let mut result = RunResult::evaluated(
         &model,
         model.decode(&outcome.best.genome),
         RunFacts {
@@ -303,6 +304,7 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
             wall_time_s: outcome.elapsed.as_secs_f64(),
         },
     );
+    result.time_from(&history);
     out.write(Outputs { result: &result, history: Ok(history.as_slice()), migrations: None })?;
     Ok(result)
 }

@@ -26,8 +26,8 @@ pub fn run(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -
         crate::process::on_interrupt(Arc::clone(&interrupted), "finishing with the starts climbed so far")?;
     }
     let (result, history) = to_result(model, config, source, &interrupted)?;
-    let method = config.method.name();
-    let failure = outputs::write(out, &result, Ok(history), None, |_| method.to_string());
+    let rows = outputs::rows(&history, |_| config.method.name().to_string());
+    let failure = outputs::write(out, &result, Ok(rows), None);
     Ok(Summary { result, out: config.out.clone(), lost: Vec::new(), all_lost: false, failure })
 }
 
@@ -43,6 +43,12 @@ pub fn to_result(
         Method::Multistart => multistart_to_result(model, config, source, interrupted),
         method => solve_to_result(model, &config.bcd, method.name(), source, config.seed),
     }
+}
+
+/// Sets `result`'s times to the best from its history.
+fn time_from(result: &mut RunResult, history: &[HistoryRecord]) {
+    let points: Vec<(f64, f64)> = history.iter().filter(|r| r.best_feasible).map(|r| (r.time_s, r.best_mbit)).collect();
+    result.time_from_points(&points);
 }
 
 /// Solves with BCD and turns the outcome into a run result and its history (one row
@@ -63,12 +69,13 @@ pub fn solve_to_result(
             let to_best =
                 o.history.iter().find(|r| r.feasible && r.objective_bits >= last).map_or(0, |r| r.iteration as u64);
             let solves = convex_solves(&o);
-            let history = o
+            let history: Vec<HistoryRecord> = o
                 .history
                 .iter()
                 .map(|r| HistoryRecord {
                     island: 0,
                     generation: r.iteration as u64,
+                    time_s: r.time_s,
                     best_mbit: if r.feasible { r.objective_bits * 1e-6 } else { 0.0 },
                     best_feasible: r.feasible,
                     mean_fitness: f64::NAN,
@@ -77,7 +84,7 @@ pub fn solve_to_result(
                 })
                 .collect();
             let generations = o.history.last().map_or(0, |r| r.iteration as u64);
-            let result = RunResult::evaluated(
+            let mut result = RunResult::evaluated(
                 model,
                 o.solution,
                 RunFacts {
@@ -92,6 +99,7 @@ pub fn solve_to_result(
                     wall_time_s: o.wall_time_s,
                 },
             );
+            time_from(&mut result, &history);
             Ok((result, history))
         }
         Err(BcdError::Infeasible { rounds, violation, diagnosis }) => {
@@ -125,8 +133,8 @@ fn convex_solves(o: &skyisles_bcd::BcdOutcome) -> u64 {
 }
 
 /// One start of the multi-start: its index, BCD's outcome (or why it found no feasible
-/// point) and the convex solves it made.
-type StartOutcome = (usize, Result<skyisles_bcd::BcdOutcome, BcdError>);
+/// point) and when it ended [s since the multi-start began].
+type StartOutcome = (usize, Result<skyisles_bcd::BcdOutcome, BcdError>, f64);
 
 /// The multi-start local optimizer: `config.starts` random starts drawn as the islands
 /// draw their initial members (the run's `[init]` and split, the repair; start `k` from
@@ -160,7 +168,7 @@ pub fn multistart_to_result(
                         .step_by(threads)
                         .map_while(|k| {
                             let climbed = skyisles_bcd::polish_until(model, &draw(k), &config.bcd, interrupted);
-                            Some((k, climbed.transpose()?))
+                            Some((k, climbed.transpose()?, started.elapsed().as_secs_f64()))
                         })
                         .collect::<Vec<StartOutcome>>()
                 })
@@ -168,12 +176,15 @@ pub fn multistart_to_result(
             .collect();
         workers.into_iter().flat_map(|w| w.join().expect("a multi-start thread panicked")).collect()
     });
-    outcomes.sort_by_key(|(k, _)| *k);
+    outcomes.sort_by_key(|(k, ..)| *k);
 
     let mut best: Option<(usize, skyisles_bcd::BcdOutcome)> = None;
     let mut first_error = None;
     let (mut history, mut solves) = (Vec::with_capacity(outcomes.len()), 0u64);
-    for (k, outcome) in outcomes {
+    // Row k is the best of starts 0..=k, known once the last of them ended.
+    let mut known_at = 0.0f64;
+    for (k, outcome, ended) in outcomes {
+        known_at = known_at.max(ended);
         match outcome {
             Ok(o) => {
                 solves += convex_solves(&o);
@@ -189,6 +200,7 @@ pub fn multistart_to_result(
         history.push(HistoryRecord {
             island: 0,
             generation: k as u64 + 1,
+            time_s: known_at,
             best_mbit: best_bits.map_or(0.0, |b| b * 1e-6),
             best_feasible: best_bits.is_some(),
             mean_fitness: f64::NAN,
@@ -231,5 +243,6 @@ pub fn multistart_to_result(
         }
     };
     result.interrupted = stopped;
+    time_from(&mut result, &history);
     Ok((result, history))
 }

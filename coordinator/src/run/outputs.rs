@@ -171,19 +171,21 @@ pub fn migration_rows(plan: &WorkerPlan, up_to_generation: Option<u64>) -> anyho
     Ok(rows)
 }
 
+/// The islands' records as `history.csv` rows.
+pub fn rows(records: &[HistoryRecord], algorithm_of: impl Fn(u32) -> String) -> Vec<HistoryRow> {
+    records.iter().map(|r| HistoryRow::new(r, &algorithm_of(r.island))).collect()
+}
+
 /// Writes every file of the output folder (solution and result first) and returns
 /// what could not be written. Rows that could not be gathered (`Err`) are reported as
 /// their file not written; the best solution is never held back by them.
 pub fn write(
     out: &OutputDir,
     result: &RunResult,
-    history: anyhow::Result<Vec<HistoryRecord>>,
+    history: anyhow::Result<Vec<HistoryRow>>,
     migrations: Option<anyhow::Result<Vec<MigrationRecord>>>,
-    algorithm_of: impl Fn(u32) -> String,
 ) -> Option<WriteFailure> {
-    let history = history
-        .map(|rows| rows.iter().map(|r| HistoryRow::new(r, &algorithm_of(r.island))).collect::<Vec<_>>())
-        .map_err(|e| format!("{e:#}"));
+    let history = history.map_err(|e| format!("{e:#}"));
     let migrations = migrations.map(|m| m.map_err(|e| format!("{e:#}")));
     let outputs = Outputs {
         result,

@@ -4,47 +4,97 @@
 //! own starts (its V and visit path, so the answer is never worse than `--algorithm
 //! bcd`'s). The islands find the basin; the convex method climbs to its top. The result
 //! is the polished plan only when it is feasible and at least as good, so a polish
-//! never makes a run's answer worse.
+//! never makes a run's answer worse. A polish with a deadline (the run's time limit)
+//! stops there and keeps what it reached.
 
 use std::time::Instant;
 
 use skyisles_bcd::BcdOptions;
 use skyisles_model::{Model, Solution};
+use skyisles_output::records::HistoryRow;
 use skyisles_output::result::PolishSummary;
+
+/// What a polish produced.
+#[derive(Debug, Clone)]
+pub struct Polished {
+    /// The run's answer: the polished plan, or the islands' best when no polished plan
+    /// is feasible and at least as good.
+    pub solution: Solution,
+    /// What the polish did.
+    pub summary: PolishSummary,
+    /// The best so far after each plan polished.
+    pub steps: Vec<PolishStep>,
+}
+
+/// The polish's best after one more plan polished.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PolishStep {
+    /// Seconds since the polish started.
+    pub time_s: f64,
+    /// Σ D_d of the best so far, the islands' best included [Mbit] (0 while infeasible).
+    pub best_mbit: f64,
+    /// Whether the best so far is feasible.
+    pub feasible: bool,
+    /// Outer iterations so far.
+    pub iterations: u64,
+}
+
+impl Polished {
+    /// The steps as `history.csv` rows, the polish having started `offset_s` seconds
+    /// after the run.
+    pub fn rows(&self, offset_s: f64) -> Vec<HistoryRow> {
+        self.steps
+            .iter()
+            .enumerate()
+            .map(|(k, step)| HistoryRow {
+                island: None,
+                algorithm: "polish".to_string(),
+                generation: k as u64 + 1,
+                time_s: offset_s + step.time_s,
+                best_mbit: step.best_mbit,
+                best_feasible: step.feasible,
+                mean_fitness: f64::NAN,
+                feasible_fraction: f64::NAN,
+                evaluations: step.iterations,
+            })
+            .collect()
+    }
+}
 
 /// The final polish of a run: [`polish`] of its best, of the islands' own bests
 /// (`island_bests`: their genomes; any that does not decode to a valid plan is left
 /// out) and of BCD's own starts (its multi-start's, or its V alone when `options` has
-/// no multi-start).
+/// no multi-start), until `deadline` if there is one.
 pub fn final_polish(
     model: &Model,
     best: Solution,
     island_bests: &[Vec<f64>],
     options: &BcdOptions,
-) -> (Solution, PolishSummary) {
+    deadline: Option<Instant>,
+) -> Polished {
     let others: Vec<Solution> =
         island_bests.iter().map(|g| model.decode(g)).filter(|s| model.check_solution(s).is_ok()).collect();
-    let bcd_starts = if options.multi_start {
-        skyisles_bcd::starts(model, options.start_delta)
-    } else {
-        vec![skyisles_bcd::v_shape(model, options.start_delta)]
-    };
-    polish(model, best, &others, &bcd_starts, options)
+    let mut bcd_starts = skyisles_bcd::starts(model, options.start_delta);
+    bcd_starts.truncate(if options.multi_start { bcd_starts.len() } else { 1 });
+    polish(model, best, &others, &bcd_starts, options, deadline)
 }
 
 /// The best of `best` and the polishes of `best`, of every other start in `others`
 /// (the islands' own bests) and of `bcd_starts` (duplicates are polished once), and
 /// what the polish did. Ties keep the earlier start (the islands' first), so the result
-/// does not depend on timing.
+/// does not depend on timing. At `deadline` the climb under way stops where it is and no
+/// other start begins.
 pub fn polish(
     model: &Model,
     best: Solution,
     others: &[Solution],
     bcd_starts: &[Solution],
     options: &BcdOptions,
-) -> (Solution, PolishSummary) {
+    deadline: Option<Instant>,
+) -> Polished {
     let before = model.fitness_of(&best);
     let started = Instant::now();
+    let past_deadline = || deadline.is_some_and(|d| Instant::now() >= d);
     let mut summary = PolishSummary {
         islands_mbit: if before.feasible { before.delivered_bits * 1e-6 } else { 0.0 },
         islands_feasible: before.feasible,
@@ -64,10 +114,15 @@ pub fn polish(
     }
     let mut winner: Option<(Solution, f64, bool)> = None;
     let mut notes = Vec::new();
+    let mut steps = Vec::new();
     for (start, bcd) in starts {
+        if past_deadline() {
+            notes.push("the time limit ended it".to_string());
+            break;
+        }
         summary.starts += 1;
-        match skyisles_bcd::polish(model, start, options) {
-            Ok(o) => {
+        match skyisles_bcd::polish_within(model, start, options, &past_deadline) {
+            Ok(Some(o)) => {
                 summary.iterations += (o.feasibility_iterations + o.iterations) as u64;
                 let bits = o.report.delivered_bits;
                 if !o.report.feasible {
@@ -76,8 +131,18 @@ pub fn polish(
                     winner = Some((o.solution, bits, bcd));
                 }
             }
+            Ok(None) => notes.push("the time limit ended it before a feasible point".to_string()),
             Err(e) => notes.push(e.to_string()),
         }
+        let best_bits =
+            winner.as_ref().map(|(_, b, _)| *b).into_iter().chain(before.feasible.then_some(before.delivered_bits));
+        let best_bits = best_bits.max_by(f64::total_cmp);
+        steps.push(PolishStep {
+            time_s: started.elapsed().as_secs_f64(),
+            best_mbit: best_bits.map_or(0.0, |b| b * 1e-6),
+            feasible: best_bits.is_some(),
+            iterations: summary.iterations,
+        });
     }
     let solution = match winner {
         Some((solution, bits, bcd)) if !before.feasible || bits >= before.delivered_bits => {
@@ -95,7 +160,7 @@ pub fn polish(
         summary.note = Some(notes.join("; "));
     }
     summary.wall_time_s = started.elapsed().as_secs_f64();
-    (solution, summary)
+    Polished { solution, summary, steps }
 }
 
 #[cfg(test)]
@@ -111,7 +176,7 @@ mod tests {
         let m = model(&[]);
         let start = m.straight_solution(0.5);
         let before = m.fitness_of(&start);
-        let (after, summary) = polish(&m, start, &[], &[], &BcdOptions::default());
+        let Polished { solution: after, summary, .. } = polish(&m, start, &[], &[], &BcdOptions::default(), None);
         let after = m.fitness_of(&after);
         assert!(summary.applied && after.feasible, "{summary:?}");
         assert!(
@@ -129,7 +194,7 @@ mod tests {
         let m = model(&["power.p_wpt_w=\"30 dBW\""]);
         let start = m.straight_solution(0.5);
         assert!(!m.fitness_of(&start).feasible);
-        let (after, summary) = polish(&m, start, &[], &[], &BcdOptions::default());
+        let Polished { solution: after, summary, .. } = polish(&m, start, &[], &[], &BcdOptions::default(), None);
         assert!(m.fitness_of(&after).feasible && summary.applied && !summary.islands_feasible, "{summary:?}");
     }
 
@@ -141,7 +206,8 @@ mod tests {
         let options = BcdOptions { multi_start: false, ..BcdOptions::default() };
         let optimum = skyisles_bcd::solve(&m, &options).unwrap().solution;
         let value = m.fitness_of(&optimum).delivered_bits;
-        let (after, summary) = polish(&m, optimum.clone(), &[], &[], &BcdOptions { max_iterations: 1, ..options });
+        let Polished { solution: after, summary, .. } =
+            polish(&m, optimum.clone(), &[], &[], &BcdOptions { max_iterations: 1, ..options }, None);
         assert!(m.fitness_of(&after).delivered_bits >= value, "{summary:?}");
         if !summary.applied {
             assert_eq!(after, optimum);
@@ -157,8 +223,12 @@ mod tests {
         let options = BcdOptions::default();
         let straight = m.straight_solution(0.5);
         let v = skyisles_bcd::v_shape(&m, 0.5);
-        let single = |s: &Solution| m.fitness_of(&polish(&m, s.clone(), &[], &[], &options).0).delivered_bits;
-        let (both, summary) = polish(&m, straight.clone(), &[v.clone(), straight.clone(), v.clone()], &[], &options);
+        let single =
+            |s: &Solution| m.fitness_of(&polish(&m, s.clone(), &[], &[], &options, None).solution).delivered_bits;
+        let Polished { solution: both, summary, steps } =
+            polish(&m, straight.clone(), &[v.clone(), straight.clone(), v.clone()], &[], &options, None);
+        assert_eq!(steps.len(), 2);
+        assert!(steps[0].time_s <= steps[1].time_s && steps[0].best_mbit <= steps[1].best_mbit, "{steps:?}");
         assert_eq!(summary.starts, 2, "duplicates are polished once: {summary:?}");
         let value = m.fitness_of(&both).delivered_bits;
         assert!(value >= single(&straight).max(single(&v)), "{value}");
@@ -172,12 +242,24 @@ mod tests {
         let options = BcdOptions::default();
         let bcd = skyisles_bcd::solve(&m, &options).unwrap().report.delivered_bits;
         let straight = m.straight_solution(0.5);
-        let alone = m.fitness_of(&polish(&m, straight.clone(), &[], &[], &options).0).delivered_bits;
+        let alone = m.fitness_of(&polish(&m, straight.clone(), &[], &[], &options, None).solution).delivered_bits;
         let starts = skyisles_bcd::starts(&m, options.start_delta);
-        let (with, summary) = polish(&m, straight, &[], &starts, &options);
+        let Polished { solution: with, summary, .. } = polish(&m, straight, &[], &starts, &options, None);
         let with = m.fitness_of(&with).delivered_bits;
         assert!(with >= bcd && with >= alone, "{with} vs BCD {bcd}, straight alone {alone}");
         assert_eq!(summary.starts as usize, 1 + starts.len());
         assert_eq!(summary.from_bcd_start, alone < with, "{summary:?}");
+    }
+
+    #[test]
+    fn a_polish_past_its_deadline_keeps_the_islands_plan() {
+        let m = model(&[]);
+        let start = m.straight_solution(0.5);
+        let v = skyisles_bcd::v_shape(&m, 0.5);
+        let Polished { solution, summary, steps } =
+            polish(&m, start.clone(), &[], &[v], &BcdOptions::default(), Some(Instant::now()));
+        assert_eq!(solution, start);
+        assert!(steps.is_empty() && summary.starts == 0 && !summary.applied, "{summary:?}");
+        assert!(summary.note.as_deref().is_some_and(|n| n.contains("time limit")), "{summary:?}");
     }
 }

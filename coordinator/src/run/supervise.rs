@@ -66,7 +66,7 @@ use anyhow::Context;
 use skyisles_evolve::{
     ConstraintHandling, Contender, Evaluation, IslandReport, Membership, Problem, Score, StopReason, Tally, UavProblem,
 };
-use skyisles_model::{Model, Solution};
+use skyisles_model::Model;
 use skyisles_transport::{
     ControlSender, ControlState, EPOCH_WINDOW, Endpoint, PeerState, Progress, ProgressReceiver, Received, Role,
     Signals, WakeListener,
@@ -78,8 +78,8 @@ use tokio::process::{Child, Command};
 
 use super::display::{Display, IslandLine};
 use super::outputs::{self, Summary};
+use super::polish::Polished;
 use crate::process::{self, Interrupts, SelfCommand};
-use skyisles_output::result::PolishSummary;
 use skyisles_output::{IslandSummary, OutputDir, RunFacts, RunResult};
 use skyisles_run::RunConfig;
 
@@ -471,7 +471,7 @@ impl Coordinator<'_> {
             // synchronous epoch is decided as soon as its last report is in), a child
             // exits, a signal arrives, or the next scan, redraw or time limit is due.
             let mut deadline = (last_reap + REAP_EVERY).min(last_draw + DRAW_EVERY);
-            if let Some(limit) = self.config.stop.time_limit {
+            if let Some(limit) = self.config.islands_time_limit() {
                 deadline = deadline.min(self.started + limit);
             }
             if self.hub.is_some() {
@@ -757,8 +757,8 @@ impl Coordinator<'_> {
             return Ok(Some(Ending::Criterion(reason)));
         }
         // The time limit counts from the coordinator's start: it covers the wait for
-        // workers that are slow to join (or never do).
-        if let Some(limit) = self.config.stop.time_limit
+        // workers that are slow to join (or never do); the polish has the rest.
+        if let Some(limit) = self.config.islands_time_limit()
             && self.started.elapsed() >= limit
         {
             return Ok(Some(Ending::Criterion(StopReason::TimeLimit {
@@ -921,13 +921,14 @@ impl Coordinator<'_> {
     /// The final polish (see [`super::polish`]) of the islands' best, on a blocking
     /// thread so that a signal still ends the run at once: then the islands' best is
     /// reported as the run's, interrupted. None when the run was interrupted already or
-    /// `--no-polish` was given.
+    /// `--no-polish` was given. The polish ends at the run's time limit; it is returned
+    /// with the second of the run at which it started.
     async fn final_polish(
         &self,
         model: &Model,
         ending: Ending,
         interrupts: &mut Interrupts,
-    ) -> (Ending, Option<(Solution, PolishSummary)>) {
+    ) -> (Ending, Option<(Polished, f64)>) {
         let Some(best) = self.tally.leader().filter(|_| self.config.polish && !matches!(ending, Ending::Interrupted))
         else {
             return (ending, None);
@@ -936,12 +937,17 @@ impl Coordinator<'_> {
         let others: Vec<Vec<f64>> =
             self.slots.iter().filter_map(|s| self.island_report(s)).map(|p| p.best_genome.clone()).collect();
         let (start, model, options) = (model.decode(&best.best.progress.best_genome), model.clone(), self.config.bcd);
-        let task = tokio::task::spawn_blocking(move || super::polish::final_polish(&model, start, &others, &options));
+        let deadline = self.config.stop.time_limit.map(|limit| self.started + limit);
+        let offset_s = self.started.elapsed().as_secs_f64();
+        let task = tokio::task::spawn_blocking(move || {
+            super::polish::final_polish(&model, start, &others, &options, deadline)
+        });
         tokio::select! {
             done = task => match done {
-                Ok((solution, summary)) => {
+                Ok(polished) => {
+                    let summary = &polished.summary;
                     tracing::info!(applied = summary.applied, seconds = summary.wall_time_s, "final polish");
-                    (ending, Some((solution, summary)))
+                    (ending, Some((polished, offset_s)))
                 }
                 Err(e) => {
                     tracing::warn!("the final polish failed ({e}); the islands' best is reported");
@@ -962,7 +968,7 @@ impl Coordinator<'_> {
         model: &Model,
         source: String,
         ending: Ending,
-        polished: Option<(Solution, PolishSummary)>,
+        polished: Option<(Polished, f64)>,
         lost: Vec<u32>,
         islands: Vec<IslandSummary>,
     ) -> anyhow::Result<Summary> {
@@ -1006,9 +1012,9 @@ impl Coordinator<'_> {
             self.slots.iter().filter_map(|s| s.final_report.as_ref().or(s.last.as_ref())).map(|p| p.evaluations).sum()
         };
         let run_config = serde_json::to_value(self.config).context("serializing the run config")?;
-        let (solution, polished) = match polished {
-            Some((solution, summary)) => (solution, Some(summary)),
-            None => (model.decode(&best.best.progress.best_genome), None),
+        let (solution, polish_rows, summary) = match polished {
+            Some((p, offset_s)) => (p.solution.clone(), p.rows(offset_s), Some(p.summary)),
+            None => (model.decode(&best.best.progress.best_genome), Vec::new(), None),
         };
         let mut result = RunResult::evaluated(
             model,
@@ -1027,11 +1033,18 @@ impl Coordinator<'_> {
         );
         result.islands = islands;
         result.interrupted = interrupted;
-        result.polish = polished;
-        let history = outputs::history_rows(&self.plan, up_to);
-        let migrations = outputs::migration_rows(&self.plan, up_to);
+        result.polish = summary;
         let config = self.config;
-        let failure = outputs::write(out, &result, history, Some(migrations), |i| config.algorithm_of(i).to_string());
+        let history = outputs::history_rows(&self.plan, up_to).map(|records| {
+            let mut rows = outputs::rows(&records, |i| config.algorithm_of(i).to_string());
+            rows.extend(polish_rows);
+            rows
+        });
+        if let Ok(rows) = &history {
+            result.time_from(rows);
+        }
+        let migrations = outputs::migration_rows(&self.plan, up_to);
+        let failure = outputs::write(out, &result, history, Some(migrations));
         tracing::info!(
             island = best.island,
             mbit = result.delivered_mbit,

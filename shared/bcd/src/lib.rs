@@ -179,6 +179,9 @@ pub struct IterationRecord {
     pub iteration: usize,
     /// Start, feasibility or optimize.
     pub phase: Phase,
+    /// Seconds since the run started (for [`solve`], since its first start began).
+    #[serde(default)]
+    pub time_s: f64,
     /// Σ D_d after the iteration \[bit\].
     pub objective_bits: f64,
     /// Whether the solution is feasible.
@@ -265,8 +268,10 @@ pub fn solve(model: &Model, options: &BcdOptions) -> Result<BcdOutcome, BcdError
     let (mut best, mut first_error): (Option<BcdOutcome>, Option<BcdError>) = (None, None);
     let (mut lp, mut sca) = (0.0, 0.0);
     for (index, start) in all.into_iter().enumerate() {
+        let offset = started.elapsed().as_secs_f64();
         match run(model, start, options) {
             Ok(mut o) => {
+                o.history.iter_mut().for_each(|r| r.time_s += offset);
                 lp += o.lp_time_s;
                 sca += o.sca_time_s;
                 tracing::debug!(start = index, mbit = o.report.delivered_mbit, "bcd start finished");
@@ -295,8 +300,8 @@ pub fn polish(model: &Model, start: &Solution, options: &BcdOptions) -> Result<B
 }
 
 /// [`polish`] that gives up, with `Ok(None)`, once `cancel` is set: it is read before
-/// the start and between two outer iterations (a multi-start interrupted, a memetic
-/// island's climb no longer wanted).
+/// the start, between two feasibility rounds and between two outer iterations (a
+/// multi-start interrupted, a memetic island's climb no longer wanted).
 pub fn polish_until(
     model: &Model,
     start: &Solution,
@@ -306,6 +311,22 @@ pub fn polish_until(
     options.validate()?;
     model.check_solution(start)?;
     run_until(model, start.clone(), options, cancel)
+}
+
+/// [`polish`] within a budget: once `give_up` says so (read as [`polish_until`] reads
+/// its flag), the plan reached so far, feasible, with the iteration limit as its stop
+/// reason; `Ok(None)` when that happens before a feasible point was found.
+pub fn polish_within(
+    model: &Model,
+    start: &Solution,
+    options: &BcdOptions,
+    give_up: &dyn Fn() -> bool,
+) -> Result<Option<BcdOutcome>, BcdError> {
+    options.validate()?;
+    model.check_solution(start)?;
+    let Some(mut bcd) = Bcd::init_until(model, start.clone(), options, give_up)? else { return Ok(None) };
+    while !give_up() && bcd.step().is_none() {}
+    Ok(Some(bcd.finish()))
 }
 
 /// Time-splitting block: the LP's δ replaces the current one when it is better for
@@ -337,10 +358,7 @@ fn run_until(
     cancel: &AtomicBool,
 ) -> Result<Option<BcdOutcome>, BcdError> {
     let cancelled = || cancel.load(Ordering::Relaxed);
-    if cancelled() {
-        return Ok(None);
-    }
-    let mut bcd = Bcd::init(model, start, options)?;
+    let Some(mut bcd) = Bcd::init_until(model, start, options, &cancelled)? else { return Ok(None) };
     while bcd.step().is_none() {
         if cancelled() {
             return Ok(None);
@@ -377,6 +395,20 @@ impl<'m> Bcd<'m> {
     /// Starts from `start`; an infeasible start goes through the feasibility phase
     /// first (an error if no feasible point is found).
     pub fn init(model: &'m Model, start: Solution, options: &BcdOptions) -> Result<Self, BcdError> {
+        Ok(Self::init_until(model, start, options, &|| false)?.expect("an init nobody cancels runs to its end"))
+    }
+
+    /// [`Bcd::init`] that gives up, with `Ok(None)`, when `give_up` says so: before the
+    /// start and between two feasibility rounds.
+    pub fn init_until(
+        model: &'m Model,
+        start: Solution,
+        options: &BcdOptions,
+        give_up: &dyn Fn() -> bool,
+    ) -> Result<Option<Self>, BcdError> {
+        if give_up() {
+            return Ok(None);
+        }
         let g = &model.scenario().geometry;
         let diagonal = ((g.area_x[1] - g.area_x[0]).powi(2) + (g.area_y[1] - g.area_y[0]).powi(2))
             .sqrt()
@@ -397,9 +429,11 @@ impl<'m> Bcd<'m> {
             started: Instant::now(),
         };
         bcd.record(Phase::Start, 0.0, 0.0, Default::default());
-        bcd.make_feasible()?;
+        if !bcd.make_feasible(give_up)? {
+            return Ok(None);
+        }
         bcd.previous = model.fitness_of(&bcd.solution).delivered_bits;
-        Ok(bcd)
+        Ok(Some(bcd))
     }
 
     /// The trajectory block's settings for `goal`.
@@ -423,6 +457,7 @@ impl<'m> Bcd<'m> {
         self.history.push(IterationRecord {
             iteration: self.history.len(),
             phase,
+            time_s: self.started.elapsed().as_secs_f64(),
             objective_bits: f.delivered_bits,
             feasible: f.feasible,
             violation: f.violation,
@@ -437,10 +472,14 @@ impl<'m> Bcd<'m> {
         f
     }
 
-    /// The feasibility phase: maximizes the smallest normalized slack in both blocks.
-    fn make_feasible(&mut self) -> Result<(), BcdError> {
+    /// The feasibility phase: maximizes the smallest normalized slack in both blocks;
+    /// false when `give_up` ended it first.
+    fn make_feasible(&mut self, give_up: &dyn Fn() -> bool) -> Result<bool, BcdError> {
         let (model, o) = (self.model, self.options);
         while !model.fitness_of(&self.solution).feasible {
+            if give_up() {
+                return Ok(false);
+            }
             let rounds = self.feasibility_iterations;
             if rounds == o.feasibility_iterations {
                 let f = model.fitness_of(&self.solution);
@@ -469,7 +508,7 @@ impl<'m> Bcd<'m> {
                 self.radius = o.trust_radius_m.min(self.diagonal);
             }
         }
-        Ok(())
+        Ok(true)
     }
 
     /// One outer iteration; the stop reason once the run is over (further calls do
@@ -687,5 +726,23 @@ mod tests {
         assert!(m.check_solution(&s).is_ok());
         assert_eq!(s.waypoints[20], [10.0, 0.0]);
         assert!(m.fitness_of(&s).slack.speed > 0.0);
+    }
+
+    #[test]
+    fn a_polish_within_a_budget_keeps_the_feasible_plan_it_reached() {
+        // Given up after two outer iterations: a feasible plan no worse than its start,
+        // two iterations in; given up at once: nothing.
+        let m = model(&[]);
+        let start = v_shape(&m, 0.5);
+        let steps = std::cell::Cell::new(0);
+        let give_up = || {
+            steps.set(steps.get() + 1);
+            steps.get() > 3
+        };
+        let o = polish_within(&m, &start, &BcdOptions::default(), &give_up).unwrap().unwrap();
+        assert!(o.report.feasible && o.iterations == 2, "{} iterations", o.iterations);
+        assert!(o.report.delivered_bits >= m.fitness_of(&start).delivered_bits);
+        assert!(o.history.windows(2).all(|w| w[0].time_s <= w[1].time_s));
+        assert!(polish_within(&m, &start, &BcdOptions::default(), &|| true).unwrap().is_none());
     }
 }

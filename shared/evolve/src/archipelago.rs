@@ -106,6 +106,8 @@ pub struct Glimpse {
     pub best: Option<Score>,
     /// Whether the stop is decided.
     pub stopping: bool,
+    /// Seconds since the archipelago started.
+    pub time_s: f64,
 }
 
 impl Watch {
@@ -160,12 +162,14 @@ impl Board {
         let mut state = self.lock();
         state.tally.post(report);
         let tally = &mut state.tally;
-        let stopping = tally.decide(self.started.elapsed()).is_some();
+        let elapsed = self.started.elapsed();
+        let stopping = tally.decide(elapsed).is_some();
         let glimpse = Glimpse {
             generation: tally.generation(),
             evaluations: tally.evaluations(),
             best: tally.leader().map(|l| l.best),
             stopping,
+            time_s: elapsed.as_secs_f64(),
         };
         if glimpse.best.is_some() && state.trace.last().is_none_or(|last| last.generation < glimpse.generation) {
             state.trace.push(glimpse);

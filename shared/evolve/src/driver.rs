@@ -17,6 +17,8 @@ use crate::swarm::IpsoConfig;
 pub struct GenerationRecord {
     /// Generations completed (0 is the initial population).
     pub generation: u64,
+    /// Seconds since the loop started.
+    pub time_s: f64,
     /// Objective of the best member.
     pub best_objective: f64,
     /// Seed fitness of the best member.
@@ -48,7 +50,19 @@ pub struct Outcome {
     pub elapsed: Duration,
 }
 
+impl GenerationRecord {
+    /// The record without its time (what two runs of the same seed share).
+    pub fn untimed(&self) -> Self {
+        Self { time_s: 0.0, ..*self }
+    }
+}
+
 impl Outcome {
+    /// The history without its times (see [`GenerationRecord::untimed`]).
+    pub fn untimed_history(&self) -> Vec<GenerationRecord> {
+        self.history.iter().map(GenerationRecord::untimed).collect()
+    }
+
     /// Evaluations per second of wall time.
     pub fn evaluations_per_second(&self) -> f64 {
         self.evaluations as f64 / self.elapsed.as_secs_f64().max(f64::MIN_POSITIVE)
@@ -97,22 +111,24 @@ pub struct History<'h>(pub &'h mut Vec<GenerationRecord>);
 
 impl Observer for History<'_> {
     fn started(&mut self, view: &View<'_>) -> Result<(), LoopError> {
-        self.0.push(record(view.island));
+        self.0.push(record(view));
         Ok(())
     }
 
     fn stepped(&mut self, view: &View<'_>) -> Result<(), LoopError> {
-        self.0.push(record(view.island));
+        self.0.push(record(view));
         Ok(())
     }
 }
 
 /// The history record of an island's current state.
-pub fn record(island: &Island) -> GenerationRecord {
+fn record(view: &View<'_>) -> GenerationRecord {
+    let island = view.island;
     let best = island.best().evaluation;
     let stats = island.statistics();
     GenerationRecord {
         generation: island.generation(),
+        time_s: view.elapsed.as_secs_f64(),
         best_objective: best.objective,
         best_fitness: best.fitness,
         best_feasible: best.feasible,
@@ -208,7 +224,8 @@ mod tests {
             assert!(o.history.iter().all(|r| r.feasible_fraction == 1.0 && r.mean_fitness >= r.best_fitness));
             assert!(o.evaluations_per_second() > 0.0);
             let again = run(&problem, &config(name, 40), &stop, 3).unwrap();
-            assert_eq!(again.history, o.history, "{name}: same seed, same history");
+            assert_eq!(again.untimed_history(), o.untimed_history(), "{name}: same seed, same history");
+            assert!(o.history.windows(2).all(|w| w[0].time_s <= w[1].time_s), "{name}: times ascend");
             assert_eq!(again.best, o.best);
         }
     }
@@ -260,11 +277,11 @@ mod tests {
         assert_eq!(spanned.algorithm.horizon(), Some(120));
         let a = run(&problem, &default, &stop, 4).unwrap();
         let b = run(&problem, &spanned, &stop, 4).unwrap();
-        assert_eq!(a.history, b.history, "the default horizon is read as the budget");
+        assert_eq!(a.untimed_history(), b.untimed_history(), "the default horizon is read as the budget");
         // An explicit horizon is kept: another schedule, another run.
         let explicit = default.clone().with_generation_budget(5000);
         let c = run(&problem, &explicit, &stop, 4).unwrap();
-        assert_ne!(c.history, a.history);
+        assert_ne!(c.untimed_history(), a.untimed_history());
         // At the default budget the default horizon is the budget: nothing changes.
         let long = StopCriteria { max_generations: IpsoConfig::DEFAULT_HORIZON, ..stop };
         let island = Island::new(&problem, default.clone(), 4, 0).unwrap();

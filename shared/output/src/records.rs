@@ -24,6 +24,10 @@ pub struct HistoryRecord {
     pub island: u32,
     /// Generations completed.
     pub generation: u64,
+    /// Seconds since the run started (the coordinator's clock at the start, this
+    /// host's now), never less than the island's previous record's.
+    #[serde(serialize_with = "display")]
+    pub time_s: f64,
     /// Σ D_d of the island's best [Mbit], 0 while it is infeasible.
     #[serde(serialize_with = "display")]
     pub best_mbit: f64,
@@ -60,15 +64,20 @@ pub struct MigrationRecord {
     pub accepted: u32,
 }
 
-/// One row of the run's `history.csv`: an island's generation and its algorithm.
+/// One row of the run's `history.csv`: an island's generation and its algorithm, or a
+/// step of the final polish (no island; algorithm `polish`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct HistoryRow {
-    /// Island id.
-    pub island: u32,
-    /// `ga`, `ipso`, `pso` or `bcd`.
+    /// Island id (empty for the polish).
+    pub island: Option<u32>,
+    /// `ga`, `ipso`, `pso`, `memetic`, `bcd`, `multistart` or `polish`.
     pub algorithm: String,
-    /// Generations completed (BCD: outer iterations).
+    /// Generations completed (BCD: outer iterations; multi-start: starts climbed;
+    /// polish: plans polished).
     pub generation: u64,
+    /// Seconds since the run started (ascending per island).
+    #[serde(serialize_with = "fixed6")]
+    pub time_s: f64,
     /// Σ D_d of the island's best [Mbit], 0 while it is infeasible.
     #[serde(serialize_with = "display")]
     pub best_mbit: f64,
@@ -88,9 +97,10 @@ impl HistoryRow {
     /// The row of `record`, whose island runs `algorithm`.
     pub fn new(record: &HistoryRecord, algorithm: &str) -> Self {
         HistoryRow {
-            island: record.island,
+            island: Some(record.island),
             algorithm: algorithm.to_string(),
             generation: record.generation,
+            time_s: record.time_s,
             best_mbit: record.best_mbit,
             best_feasible: record.best_feasible,
             mean_fitness: record.mean_fitness,
@@ -101,10 +111,11 @@ impl HistoryRow {
 }
 
 /// `history.csv`'s header.
-pub const HISTORY_HEADER: [&str; 8] = [
+pub const HISTORY_HEADER: [&str; 9] = [
     "island",
     "algorithm",
     "generation",
+    "time_s",
     "best_mbit",
     "best_feasible",
     "mean_fitness",
@@ -192,6 +203,7 @@ mod tests {
         HistoryRecord {
             island: 1,
             generation: 0,
+            time_s: 0.5,
             best_mbit: 28.812_345_678_901_23,
             best_feasible: true,
             mean_fitness: f64::NAN,
@@ -213,7 +225,7 @@ mod tests {
         drop(w);
         // The line format of the island files: Display floats, the flag as 1/0.
         let text = std::fs::read_to_string(&path).unwrap();
-        assert_eq!(text, format!("1,0,{},1,NaN,0.25,100\n1,1,29,1,NaN,0.25,100\n", a.best_mbit));
+        assert_eq!(text, format!("1,0,0.5,{},1,NaN,0.25,100\n1,1,0.5,29,1,NaN,0.25,100\n", a.best_mbit));
         // A respawned worker rewrites generation 1, then is killed mid-line.
         let mut w = RecordWriter::append(&path).unwrap();
         w.write(&HistoryRecord { best_mbit: 29.5, ..b }).unwrap();
@@ -239,7 +251,10 @@ mod tests {
         let row = HistoryRow::new(&HistoryRecord { best_mbit: 29.0, ..sample() }, "ipso");
         assert_eq!(table::header_of(&row).unwrap(), HISTORY_HEADER.join(","));
         let text = String::from_utf8(table::to_bytes(&HISTORY_HEADER, [&row]).unwrap()).unwrap();
-        assert_eq!(text, format!("{}\n1,ipso,0,29,true,NaN,0.25,100\n", HISTORY_HEADER.join(",")));
+        assert_eq!(text, format!("{}\n1,ipso,0,0.500000,29,true,NaN,0.25,100\n", HISTORY_HEADER.join(",")));
+        let polish = HistoryRow { island: None, algorithm: "polish".into(), ..row };
+        let text = String::from_utf8(table::to_bytes(&HISTORY_HEADER, [&polish]).unwrap()).unwrap();
+        assert!(text.ends_with("\n,polish,0,0.500000,29,true,NaN,0.25,100\n"), "{text}");
         let m = MigrationRecord { time_s: 1.0 / 3.0, from: 2, to: 0, generation: 40, objective: -29.25, accepted: 1 };
         assert_eq!(table::header_of(&MigrationRow::from(&m)).unwrap(), MIGRATIONS_HEADER.join(","));
         let text = String::from_utf8(table::to_bytes(&MIGRATIONS_HEADER, [MigrationRow::from(&m)]).unwrap()).unwrap();

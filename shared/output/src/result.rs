@@ -6,6 +6,8 @@ use serde::{Deserialize, Serialize};
 
 use skyisles_model::{Model, Report, Scenario, Simd, Solution};
 
+use crate::records::HistoryRow;
+
 /// What `result.json` holds.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunResult {
@@ -37,8 +39,16 @@ pub struct RunResult {
     pub generations_to_best: u64,
     /// Objective evaluations made (or convex solves for BCD).
     pub evaluations: u64,
-    /// Wall time of the run [s].
+    /// Wall time of the run [s], from its start to its answer (the polish included).
     pub wall_time_s: f64,
+    /// Seconds from the run's start until its best first reached the final value (by
+    /// `history.csv`'s rows; none for an infeasible answer). Absent in older results.
+    #[serde(default)]
+    pub time_to_best_s: Option<f64>,
+    /// Seconds until the run's best first reached 99 %, 99.9 % and 99.99 % of the
+    /// final value (by `history.csv`'s rows).
+    #[serde(default)]
+    pub time_to_s: TimeTo,
     /// Per-island summaries (empty for BCD).
     pub islands: Vec<IslandSummary>,
     /// Whether the run was interrupted (Ctrl-C / SIGTERM).
@@ -52,6 +62,32 @@ pub struct RunResult {
     /// Absent in older results.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kernel: Option<Simd>,
+}
+
+/// When a run's best first reached a share of its final value [s since the start];
+/// none when it never did (an infeasible answer).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimeTo {
+    /// 99 % of the final value.
+    #[serde(rename = "99%")]
+    pub p99: Option<f64>,
+    /// 99.9 %.
+    #[serde(rename = "99.9%")]
+    pub p99_9: Option<f64>,
+    /// 99.99 %.
+    #[serde(rename = "99.99%")]
+    pub p99_99: Option<f64>,
+}
+
+/// Relative tolerance under which a row's value counts as the final one (the rows hold
+/// an algorithm's own evaluation of its best, the result the exact evaluation of the
+/// decoded plan).
+const SAME_VALUE: f64 = 1e-9;
+
+/// The first time at which one of `points` (feasible values: seconds, Mbit) reaches
+/// `goal`.
+fn first_reaching(points: &[(f64, f64)], goal: f64) -> Option<f64> {
+    points.iter().filter(|(_, mbit)| *mbit >= goal).map(|(t, _)| *t).min_by(f64::total_cmp)
 }
 
 /// What the final polish (BCD from the islands' best) did.
@@ -155,10 +191,97 @@ impl RunResult {
             generations_to_best: facts.generations_to_best,
             evaluations: facts.evaluations,
             wall_time_s: facts.wall_time_s,
+            time_to_best_s: None,
+            time_to_s: TimeTo::default(),
             islands: Vec::new(),
             interrupted: false,
             polish: None,
             kernel: Some(model.simd()),
         }
+    }
+
+    /// Sets the times to the best and to its shares from the run's `history.csv` rows.
+    /// A feasible answer that no row reaches (a row lost) was known at the end, at
+    /// `wall_time_s`.
+    pub fn time_from(&mut self, rows: &[HistoryRow]) {
+        let points: Vec<(f64, f64)> =
+            rows.iter().filter(|r| r.best_feasible).map(|r| (r.time_s, r.best_mbit)).collect();
+        self.time_from_points(&points);
+    }
+
+    /// [`RunResult::time_from`] over the feasible bests of a run's progress (seconds
+    /// since its start, Mbit), in any order.
+    pub fn time_from_points(&mut self, points: &[(f64, f64)]) {
+        if !self.feasible {
+            (self.time_to_best_s, self.time_to_s) = (None, TimeTo::default());
+            return;
+        }
+        let at = |share: f64| {
+            let goal = self.delivered_mbit * share * (1.0 - SAME_VALUE);
+            Some(first_reaching(points, goal).unwrap_or(self.wall_time_s))
+        };
+        self.time_to_best_s = at(1.0);
+        self.time_to_s = TimeTo { p99: at(0.99), p99_9: at(0.999), p99_99: at(0.9999) };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(time_s: f64, best_mbit: f64, best_feasible: bool) -> HistoryRow {
+        HistoryRow {
+            island: Some(0),
+            algorithm: "ga".into(),
+            generation: 0,
+            time_s,
+            best_mbit,
+            best_feasible,
+            mean_fitness: f64::NAN,
+            feasible_fraction: 1.0,
+            evaluations: 0,
+        }
+    }
+
+    #[test]
+    fn times_to_the_best_follow_the_rows_in_time_order() {
+        let model = Model::seed_with(&[]).unwrap();
+        let solution = model.straight_solution(0.5);
+        let facts = RunFacts {
+            method: "islands",
+            scenario_source: "preset seed".into(),
+            run_config: serde_json::Value::Null,
+            seed: 1,
+            stop_reason: String::new(),
+            generations: 0,
+            generations_to_best: 0,
+            evaluations: 0,
+            wall_time_s: 9.0,
+        };
+        let mut result = RunResult::evaluated(&model, solution, facts);
+        assert!(result.feasible);
+        let v = result.delivered_mbit;
+        // Out of order on purpose (islands' rows are merged island by island); an
+        // infeasible row never counts, whatever its value.
+        let rows = [
+            row(3.0, v, true),
+            row(1.0, v * 0.995, true),
+            row(0.5, v * 2.0, false),
+            row(2.0, v * 0.9995, true),
+            row(4.0, v, true),
+        ];
+        result.time_from(&rows);
+        assert_eq!(result.time_to_best_s, Some(3.0));
+        assert_eq!(result.time_to_s, TimeTo { p99: Some(1.0), p99_9: Some(2.0), p99_99: Some(3.0) });
+        // A best no row holds was known at the end.
+        result.time_from(&rows[1..3]);
+        assert_eq!(result.time_to_best_s, Some(9.0));
+        assert_eq!(result.time_to_s.p99, Some(1.0));
+        let json = serde_json::to_value(&result).unwrap();
+        assert_eq!(json["time_to_s"]["99%"], 1.0);
+        assert_eq!(json["time_to_s"]["99.99%"], 9.0);
+        result.feasible = false;
+        result.time_from(&rows);
+        assert_eq!((result.time_to_best_s, result.time_to_s), (None, TimeTo::default()));
     }
 }

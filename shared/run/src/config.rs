@@ -100,7 +100,23 @@ pub struct RunConfig {
     pub json: bool,
 }
 
+/// The share of a run's time limit the final polish keeps for itself: the islands stop
+/// at the rest, the polish at the limit.
+pub const POLISH_SHARE: f64 = 0.2;
+
 impl RunConfig {
+    /// The stop criteria of the islands: the run's, with the time limit shortened by
+    /// the polish's share when the run polishes.
+    pub fn islands_stop(&self) -> StopCriteria {
+        StopCriteria { time_limit: self.islands_time_limit(), ..self.stop.clone() }
+    }
+
+    /// The islands' time limit (see [`RunConfig::islands_stop`]).
+    pub fn islands_time_limit(&self) -> Option<Duration> {
+        let share = if self.polish { 1.0 - POLISH_SHARE } else { 1.0 };
+        self.stop.time_limit.map(|t| t.mul_f64(share))
+    }
+
     /// The islands whose workers run on this host.
     pub fn local_islands(&self) -> std::ops::Range<u32> {
         0..self.islands.len() as u32 - self.remote.as_ref().map_or(0, |r| r.islands)
