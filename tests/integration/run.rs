@@ -167,12 +167,15 @@ fn two_workers_finish_and_the_best_is_what_evaluate_computes() {
 }
 
 /// `--time-limit` covers the whole run, the final polish included: a run that would go
-/// on for minutes ends within the limit plus a margin (its last outer iteration and the
-/// writes), polished and feasible, and its history says so.
+/// on for minutes ends within the limit plus a margin, polished and feasible, and its
+/// history says so. The margin is what comes after the limit (the polish's last outer
+/// iteration, the memetic island finishing the climb it waits for, the writes), on a
+/// 2-core machine that runs the rest of this suite beside it: 0.13 s on a quiet one,
+/// 0.65 s seen under the suite's load.
 #[test]
 fn a_time_limit_covers_the_polish_and_the_answer_is_feasible() {
     const LIMIT: f64 = 3.0;
-    const MARGIN: f64 = 0.5;
+    const MARGIN: f64 = 1.5;
     let sb = Sandbox::new();
     let id = run_id("limit");
     let started = std::time::Instant::now();
@@ -187,7 +190,7 @@ fn a_time_limit_covers_the_polish_and_the_answer_is_feasible() {
     let out = sb.path().join("out");
     let result = read_json(&out.join("result.json"));
     let wall = result["wall_time_s"].as_f64().unwrap();
-    assert!(wall <= LIMIT + MARGIN && process <= LIMIT + 2.0 * MARGIN, "wall {wall} s, process {process} s");
+    assert!(wall <= LIMIT + MARGIN && process <= LIMIT + MARGIN + 1.0, "wall {wall} s, process {process} s");
     assert_eq!(result["feasible"], true);
     assert!(result["stop_reason"].as_str().unwrap().contains("time limit"), "{}", result["stop_reason"]);
     let polish = &result["polish"];
