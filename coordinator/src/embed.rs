@@ -113,7 +113,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
     let mut history: Vec<Progress> = outcome.trace.iter().map(Progress::of).collect();
     let (solution, polish) = if config.polish && !interrupted {
         let others: Vec<Vec<f64>> = outcome.islands.iter().map(|i| i.best.genome.clone()).collect();
-        let deadline = config.stop.time_limit.map(|limit| started + limit);
+        let deadline = config.deadline(started);
         let offset_s = started.elapsed().as_secs_f64();
         let polished = crate::run::polish::final_polish(model, best, &others, &config.bcd, deadline);
         // The polish's steps continue the progress at the run's last generation.

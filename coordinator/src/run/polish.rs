@@ -112,6 +112,7 @@ pub fn polish(
             starts.push((start, bcd));
         }
     }
+    let islands_bits = before.feasible.then_some(before.delivered_bits);
     let mut winner: Option<(Solution, f64, bool)> = None;
     let mut notes = Vec::new();
     let mut steps = Vec::new();
@@ -134,9 +135,7 @@ pub fn polish(
             Ok(None) => notes.push("the time limit ended it before a feasible point".to_string()),
             Err(e) => notes.push(e.to_string()),
         }
-        let best_bits =
-            winner.as_ref().map(|(_, b, _)| *b).into_iter().chain(before.feasible.then_some(before.delivered_bits));
-        let best_bits = best_bits.max_by(f64::total_cmp);
+        let best_bits = winner.as_ref().map(|(_, b, _)| *b).into_iter().chain(islands_bits).reduce(f64::max);
         steps.push(PolishStep {
             time_s: started.elapsed().as_secs_f64(),
             best_mbit: best_bits.map_or(0.0, |b| b * 1e-6),

@@ -937,7 +937,7 @@ impl Coordinator<'_> {
         let others: Vec<Vec<f64>> =
             self.slots.iter().filter_map(|s| self.island_report(s)).map(|p| p.best_genome.clone()).collect();
         let (start, model, options) = (model.decode(&best.best.progress.best_genome), model.clone(), self.config.bcd);
-        let deadline = self.config.stop.time_limit.map(|limit| self.started + limit);
+        let deadline = self.config.deadline(self.started);
         let offset_s = self.started.elapsed().as_secs_f64();
         let task = tokio::task::spawn_blocking(move || {
             super::polish::final_polish(&model, start, &others, &options, deadline)
@@ -1013,7 +1013,10 @@ impl Coordinator<'_> {
         };
         let run_config = serde_json::to_value(self.config).context("serializing the run config")?;
         let (solution, polish_rows, summary) = match polished {
-            Some((p, offset_s)) => (p.solution.clone(), p.rows(offset_s), Some(p.summary)),
+            Some((p, offset_s)) => {
+                let rows = p.rows(offset_s);
+                (p.solution, rows, Some(p.summary))
+            }
             None => (model.decode(&best.best.progress.best_genome), Vec::new(), None),
         };
         let mut result = RunResult::evaluated(

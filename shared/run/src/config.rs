@@ -111,6 +111,12 @@ impl RunConfig {
         StopCriteria { time_limit: self.islands_time_limit(), ..self.stop.clone() }
     }
 
+    /// When a run that started at `started` must have its answer: the time limit's end,
+    /// where the polish stops.
+    pub fn deadline(&self, started: std::time::Instant) -> Option<std::time::Instant> {
+        self.stop.time_limit.map(|limit| started + limit)
+    }
+
     /// The islands' time limit (see [`RunConfig::islands_stop`]).
     pub fn islands_time_limit(&self) -> Option<Duration> {
         let share = if self.polish { 1.0 - POLISH_SHARE } else { 1.0 };
