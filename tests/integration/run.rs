@@ -168,10 +168,11 @@ fn two_workers_finish_and_the_best_is_what_evaluate_computes() {
 
 /// `--time-limit` covers the whole run, the final polish included: a run that would go
 /// on for minutes ends within the limit plus a margin, polished and feasible, and its
-/// history says so. The margin is what comes after the limit (the polish's last outer
-/// iteration, the memetic island finishing the climb it waits for, the writes), on a
-/// 2-core machine that runs the rest of this suite beside it: 0.13 s on a quiet one,
-/// 0.65 s seen under the suite's load.
+/// history says so. GA islands, which stop within a generation: a memetic island
+/// finishes the climb it waits for first, which under this suite's load can take the
+/// polish's whole share (seen once: the polish then gives way, "the time limit ended
+/// it"). The margin is what comes after the limit (the polish's last outer iteration,
+/// the writes) on a 2-core machine that runs the rest of this suite beside it.
 #[test]
 fn a_time_limit_covers_the_polish_and_the_answer_is_feasible() {
     const LIMIT: f64 = 3.0;
@@ -183,7 +184,18 @@ fn a_time_limit_covers_the_polish_and_the_answer_is_feasible() {
         &sb,
         &id,
         "out",
-        &["--set", "time.flight_s=40", "--islands", "ga:1,memetic:1", "--stagnation", "0", "--time-limit", "3"],
+        &[
+            "--set",
+            "time.flight_s=40",
+            "--islands",
+            "ga:2",
+            "--max-generations",
+            "1000000",
+            "--stagnation",
+            "0",
+            "--time-limit",
+            "3",
+        ],
     ))
     .expect_code(0);
     let process = started.elapsed().as_secs_f64();

@@ -325,7 +325,7 @@ pub fn polish_within(
     options.validate()?;
     model.check_solution(start)?;
     let Some(mut bcd) = Bcd::init_until(model, start.clone(), options, give_up)? else { return Ok(None) };
-    while !give_up() && bcd.step().is_none() {}
+    while !give_up() && bcd.step_until(give_up).is_none() {}
     Ok(Some(bcd.finish()))
 }
 
@@ -498,7 +498,7 @@ impl<'m> Bcd<'m> {
                 Default::default()
             } else {
                 let block = self.block(Goal::Feasibility);
-                sca_block(model, &mut self.solution, &mut self.radius, &block)
+                sca_block(model, &mut self.solution, &mut self.radius, &block, give_up)
             };
             let sca = t.elapsed().as_secs_f64();
             let f = self.record(Phase::Feasibility, lp, sca, st);
@@ -514,6 +514,12 @@ impl<'m> Bcd<'m> {
     /// One outer iteration; the stop reason once the run is over (further calls do
     /// nothing and return it again).
     pub fn step(&mut self) -> Option<StopReason> {
+        self.step_until(&|| false)
+    }
+
+    /// [`Bcd::step`] whose trajectory block ends early (after a whole SCA step) once
+    /// `give_up` says so.
+    pub fn step_until(&mut self, give_up: &dyn Fn() -> bool) -> Option<StopReason> {
         if self.stop.is_some() {
             return self.stop;
         }
@@ -532,7 +538,7 @@ impl<'m> Bcd<'m> {
             self.radius = o.min_trust_radius_m * 1e3;
         }
         let block = self.block(Goal::Bits);
-        let st = sca_block(model, &mut self.solution, &mut self.radius, &block);
+        let st = sca_block(model, &mut self.solution, &mut self.radius, &block, give_up);
         let sca = t.elapsed().as_secs_f64();
         let f = self.record(Phase::Optimize, lp, sca, st);
         debug_assert!(f.feasible && f.delivered_bits >= self.previous);
@@ -730,19 +736,28 @@ mod tests {
 
     #[test]
     fn a_polish_within_a_budget_keeps_the_feasible_plan_it_reached() {
-        // Given up after two outer iterations: a feasible plan no worse than its start,
-        // two iterations in; given up at once: nothing.
+        // Given up after `calls` questions (before the start, before each outer
+        // iteration and each SCA step): a feasible plan no worse than its start and no
+        // better than the whole polish, one outer iteration in, cut inside its trajectory
+        // block; given up at once: nothing.
         let m = model(&[]);
+        let options = BcdOptions::default();
         let start = v_shape(&m, 0.5);
-        let steps = std::cell::Cell::new(0);
-        let give_up = || {
-            steps.set(steps.get() + 1);
-            steps.get() > 3
+        let within = |calls: u32| {
+            let asked = std::cell::Cell::new(0);
+            let give_up = || {
+                asked.set(asked.get() + 1);
+                asked.get() > calls
+            };
+            polish_within(&m, &start, &options, &give_up).unwrap().unwrap()
         };
-        let o = polish_within(&m, &start, &BcdOptions::default(), &give_up).unwrap().unwrap();
-        assert!(o.report.feasible && o.iterations == 2, "{} iterations", o.iterations);
-        assert!(o.report.delivered_bits >= m.fitness_of(&start).delivered_bits);
-        assert!(o.history.windows(2).all(|w| w[0].time_s <= w[1].time_s));
-        assert!(polish_within(&m, &start, &BcdOptions::default(), &|| true).unwrap().is_none());
+        let whole = polish(&m, &start, &options).unwrap();
+        let cut = within(3);
+        assert!(cut.report.feasible && cut.iterations == 1, "{} iterations", cut.iterations);
+        assert_eq!(cut.history.last().unwrap().sca_accepted + cut.history.last().unwrap().sca_rejected, 1);
+        assert!(cut.report.delivered_bits >= m.fitness_of(&start).delivered_bits);
+        assert!(cut.report.delivered_bits <= whole.report.delivered_bits);
+        assert!(whole.iterations > 1 && whole.history.windows(2).all(|w| w[0].time_s <= w[1].time_s));
+        assert!(polish_within(&m, &start, &options, &|| true).unwrap().is_none());
     }
 }

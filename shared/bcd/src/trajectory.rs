@@ -454,11 +454,18 @@ pub(crate) fn merit(model: &Model, sol: &Solution, goal: Goal) -> f64 {
 /// also scored with the exact LP-optimal δ ([`best_split`]) and the better of the two is
 /// the candidate. Every accepted step keeps [`merit`] non-decreasing (and, for the bits
 /// goal, the true problem feasible).
-pub(crate) fn sca_block(model: &Model, sol: &mut Solution, radius: &mut f64, s: &BlockSettings) -> BlockStats {
+pub(crate) fn sca_block(
+    model: &Model,
+    sol: &mut Solution,
+    radius: &mut f64,
+    s: &BlockSettings,
+    give_up: &dyn Fn() -> bool,
+) -> BlockStats {
     let mut stats = BlockStats::default();
     let mut current = merit(model, sol, s.goal);
     for _ in 0..s.max_steps {
-        if s.goal == Goal::Feasibility && current >= 0.0 {
+        // Every accepted step leaves a valid plan, so the block may end between two.
+        if (s.goal == Goal::Feasibility && current >= 0.0) || give_up() {
             break;
         }
         let mut accepted = false;
@@ -598,7 +605,7 @@ mod tests {
                 let mut moved = 0;
                 for _ in 0..8 {
                     let before = sol.clone();
-                    let st = sca_block(&m, &mut sol, &mut radius, &settings);
+                    let st = sca_block(&m, &mut sol, &mut radius, &settings, &|| false);
                     let g = m.fitness_of(&sol);
                     assert!(g.feasible, "{sets:?}: step left the feasible set: {:?}", g.slack);
                     assert!(
