@@ -8,19 +8,22 @@ use std::sync::atomic::AtomicBool;
 
 use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{LocalSearch, UavProblem};
-use skyisles_model::Model;
+use skyisles_model::{Model, Solution};
 
 /// BCD from a genome's plan, as a [`LocalSearch`].
 #[derive(Debug)]
 pub struct BcdClimb {
     model: Model,
     options: BcdOptions,
+    /// BCD's own starts with `options` (`skyisles_bcd::own_starts`).
+    starts: Vec<Solution>,
 }
 
 impl BcdClimb {
     /// The climb on `model` with `options`.
     pub fn new(model: Model, options: BcdOptions) -> Self {
-        Self { model, options }
+        let starts = skyisles_bcd::own_starts(&model, &options);
+        Self { model, options, starts }
     }
 
     /// `problem` with this climb (on its own model) as its local search.
@@ -42,6 +45,16 @@ impl LocalSearch for BcdClimb {
             outcome.report.feasible && (!before.feasible || outcome.report.delivered_bits > before.delivered_bits);
         better.then(|| self.model.encode(&outcome.solution))
     }
+
+    fn own_starts(&self) -> usize {
+        self.starts.len()
+    }
+
+    /// The plan `--algorithm bcd` reaches from its start `k`, when feasible.
+    fn improve_own(&self, k: usize, cancel: &AtomicBool) -> Option<Vec<f64>> {
+        let outcome = skyisles_bcd::polish_until(&self.model, self.starts.get(k)?, &self.options, cancel).ok()??;
+        outcome.report.feasible.then(|| self.model.encode(&outcome.solution))
+    }
 }
 
 #[cfg(test)]
@@ -62,5 +75,30 @@ mod tests {
         assert!(after.objective < before.objective - 1.0, "{before:?} → {after:?}");
         assert_eq!(climb.improve(&start, &AtomicBool::new(false)), Some(genome), "deterministic");
         assert_eq!(climb.improve(&start, &AtomicBool::new(true)), None, "a cancelled climb gives nothing");
+    }
+
+    #[test]
+    fn its_own_starts_reach_what_bcd_reaches() {
+        // The memetic island climbs these first: together they hold BCD's answer.
+        let model = Model::seed_with(&["time.flight_s=40"]).unwrap();
+        let problem =
+            UavProblem::from_model(model.clone(), Default::default()).with_split(skyisles_evolve::Split::Exact);
+        let options = BcdOptions::default();
+        let climb = BcdClimb::new(model.clone(), options);
+        assert_eq!(climb.own_starts(), skyisles_bcd::own_starts(&model, &options).len());
+        assert_eq!(climb.own_starts(), 2);
+        let never = AtomicBool::new(false);
+        let best = (0..climb.own_starts())
+            .map(|k| {
+                let mut genome = climb.improve_own(k, &never).expect("feasible");
+                problem.repair_and_evaluate(&mut genome)
+            })
+            .inspect(|e| assert!(e.feasible, "{e:?}"))
+            .map(|e| -e.objective)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let bcd = skyisles_bcd::solve(&model, &options).unwrap().report.delivered_mbit;
+        assert!(best >= bcd * (1.0 - 1e-12), "the island's copy {best} vs BCD's {bcd}");
+        assert_eq!(climb.improve_own(2, &never), None, "no third start");
+        assert_eq!(climb.improve_own(0, &AtomicBool::new(true)), None, "cancelled");
     }
 }

@@ -111,6 +111,9 @@ pub struct RunArgs {
     #[arg(long, value_name = "N",
           help = with_default("Stop after this many generations without a global improvement; 0 disables", D.stagnation))]
     stagnation: Option<u64>,
+    #[arg(long, value_name = "SHARE",
+          help = with_default("Stop once the last SHARE of the run's time (0 to 1) brought no improvement of more than 1e-5 of the best; 0 disables", D.stall))]
+    stall: Option<f64>,
     /// Stop after this many seconds.
     #[arg(long, value_name = "SECONDS")]
     time_limit: Option<f64>,
@@ -239,7 +242,7 @@ impl RunArgs {
             ($($field:ident),*) => { $( if self.$field.is_some() { s.$field = self.$field.clone(); } )* };
         }
         given!(starts, constraints, repair, split, topology, migration_interval, migrants, select, replace);
-        given!(max_generations, stagnation, join_timeout);
+        given!(max_generations, stagnation, stall, join_timeout);
         optional!(islands, population, time_limit, target, seed, out, run_id, remote_islands, zenoh_config);
         if let Some(m) = self.algorithm {
             s.method = m;

@@ -63,19 +63,20 @@ impl Polished {
 
 /// The final polish of a run: [`polish`] of its best, of the islands' own bests
 /// (`island_bests`: their genomes; any that does not decode to a valid plan is left
-/// out) and of BCD's own starts (its multi-start's, or its V alone when `options` has
-/// no multi-start), until `deadline` if there is one.
+/// out) and, unless a memetic island climbed them already (`bcd_starts_climbed`), of
+/// BCD's own starts (its multi-start's, or its V alone when `options` has no
+/// multi-start), until `deadline` if there is one.
 pub fn final_polish(
     model: &Model,
     best: Solution,
     island_bests: &[Vec<f64>],
     options: &BcdOptions,
+    bcd_starts_climbed: bool,
     deadline: Option<Instant>,
 ) -> Polished {
     let others: Vec<Solution> =
         island_bests.iter().map(|g| model.decode(g)).filter(|s| model.check_solution(s).is_ok()).collect();
-    let mut bcd_starts = skyisles_bcd::starts(model, options.start_delta);
-    bcd_starts.truncate(if options.multi_start { bcd_starts.len() } else { 1 });
+    let bcd_starts = if bcd_starts_climbed { Vec::new() } else { skyisles_bcd::own_starts(model, options) };
     polish(model, best, &others, &bcd_starts, options, deadline)
 }
 
@@ -248,6 +249,16 @@ mod tests {
         assert!(with >= bcd && with >= alone, "{with} vs BCD {bcd}, straight alone {alone}");
         assert_eq!(summary.starts as usize, 1 + starts.len());
         assert_eq!(summary.from_bcd_start, alone < with, "{summary:?}");
+    }
+
+    #[test]
+    fn bcds_starts_are_polished_unless_a_memetic_island_climbed_them() {
+        let m = model(&[]);
+        let options = BcdOptions::default();
+        let start = m.straight_solution(0.5);
+        let count = |climbed| final_polish(&m, start.clone(), &[], &options, climbed, None).summary.starts;
+        assert_eq!(count(false) as usize, 1 + skyisles_bcd::own_starts(&m, &options).len());
+        assert_eq!(count(true), 1, "the islands' best alone");
     }
 
     #[test]

@@ -474,6 +474,9 @@ impl Coordinator<'_> {
             if let Some(limit) = self.config.islands_time_limit() {
                 deadline = deadline.min(self.started + limit);
             }
+            if let Some(due) = self.tally.stall_due() {
+                deadline = deadline.min(self.started + due);
+            }
             if self.hub.is_some() {
                 deadline = deadline.min(Instant::now() + HUB_POLL);
             }
@@ -749,7 +752,10 @@ impl Coordinator<'_> {
     /// islands run up to [`EPOCH_WINDOW`] epochs past the last decided one, once the
     /// first (every island's start: all its ports exist) is decided.
     fn decide(&mut self, control: &mut ControlSender) -> anyhow::Result<Option<Ending>> {
-        let due = self.tally.decide(Duration::ZERO);
+        // A synchronous run's decisions must not depend on timing (its stop criteria
+        // have no stall rule; the time limit is checked below).
+        let elapsed = if self.config.migration.sync { Duration::ZERO } else { self.started.elapsed() };
+        let due = self.tally.decide(elapsed);
         if self.config.migration.sync && !self.tally.stopping() && self.tally.next_epoch() > 0 {
             control.continue_to(self.tally.next_epoch() + EPOCH_WINDOW - 1)?;
         }
@@ -936,11 +942,16 @@ impl Coordinator<'_> {
         // Each island's own best too, as the summaries choose its report.
         let others: Vec<Vec<f64>> =
             self.slots.iter().filter_map(|s| self.island_report(s)).map(|p| p.best_genome.clone()).collect();
+        let own = skyisles_bcd::own_starts(model, &self.config.bcd).len();
+        let climbed = self.slots.iter().zip(&self.config.islands).any(|(s, island)| {
+            let after = island.algorithm.own_starts_climbed_after(own);
+            self.island_report(s).zip(after).is_some_and(|(p, after)| p.generation >= after)
+        });
         let (start, model, options) = (model.decode(&best.best.progress.best_genome), model.clone(), self.config.bcd);
         let deadline = self.config.deadline(self.started);
         let offset_s = self.started.elapsed().as_secs_f64();
         let task = tokio::task::spawn_blocking(move || {
-            super::polish::final_polish(&model, start, &others, &options, deadline)
+            super::polish::final_polish(&model, start, &others, &options, climbed, deadline)
         });
         tokio::select! {
             done = task => match done {

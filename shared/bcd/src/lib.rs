@@ -39,7 +39,7 @@ pub mod split;
 pub mod start;
 pub mod trajectory;
 
-pub use start::{VisitOrder, starts, v_shape, visit_path};
+pub use start::{VisitOrder, most_own_starts, own_starts, starts, v_shape, visit_path};
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -261,10 +261,7 @@ pub enum BcdError {
 pub fn solve(model: &Model, options: &BcdOptions) -> Result<BcdOutcome, BcdError> {
     options.validate()?;
     let started = Instant::now();
-    let mut all = starts(model, options.start_delta);
-    if !options.multi_start {
-        all.truncate(1);
-    }
+    let all = own_starts(model, options);
     let (mut best, mut first_error): (Option<BcdOutcome>, Option<BcdError>) = (None, None);
     let (mut lp, mut sca) = (0.0, 0.0);
     for (index, start) in all.into_iter().enumerate() {

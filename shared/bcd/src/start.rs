@@ -112,3 +112,16 @@ pub fn starts(model: &Model, delta: f64) -> Vec<Solution> {
     all.extend(visit_path(model, VisitOrder::GbsFirst, delta));
     all
 }
+
+/// The most starts [`own_starts`] gives with `options` on any scenario.
+pub fn most_own_starts(options: &crate::BcdOptions) -> usize {
+    if options.multi_start { 2 } else { 1 }
+}
+
+/// The starts [`crate::solve`] runs from with `options`: every one of [`starts`] with
+/// `multi_start`, Tran's V alone without.
+pub fn own_starts(model: &Model, options: &crate::BcdOptions) -> Vec<Solution> {
+    let mut all = starts(model, options.start_delta);
+    all.truncate(if options.multi_start { all.len() } else { 1 });
+    all
+}

@@ -75,7 +75,7 @@ pub use island::{
     ImmigrationStats, Island, IslandConfig, IslandId, IslandSnapshot, Migrant, PopulationStats, island_rng,
 };
 pub use limits::{MAX_GENERATIONS, MAX_POPULATION, MAX_POPULATION_GENES, MAX_TIME_LIMIT, check_population_genes};
-pub use memetic::{MemeticPopulation, SearchState};
+pub use memetic::{MemeticPopulation, SearchStart, SearchState};
 pub use migration::{Migration, PolicyParseError, Replacement, ReplacementPlan, Selection, Topology, TopologyError};
 pub use problem::{ConstraintHandling, Evaluation, Individual, LocalSearch, Problem, Score};
 pub use registry::{AlgorithmConfig, AlgorithmName, MemeticConfig, UnknownAlgorithm};

@@ -4,7 +4,11 @@
 //! local optima and emigrant selection sends them to the neighbours. The islands'
 //! diversity and the convex method's precision combine.
 //!
-//! **What is climbed.** Searches alternate between the island's best member (its own
+//! **What is climbed.** First the local method's own starts
+//! ([`LocalSearch::own_starts`]; BCD's V and visit path), one search each, so the
+//! island holds what the local method alone finds as early as that method would
+//! (the base population waits for these climbs, so they have a core of their own).
+//! Then searches alternate between the island's best member (its own
 //! or an immigrant; a fresh start instead when the best is the plan climbed last) and
 //! a fresh start drawn from the problem's initial distribution
 //! (the multi-start's move: on the UAV problem, random starts climbed by BCD reach
@@ -38,9 +42,9 @@ use crate::problem::{ConstraintHandling, Evaluation, Individual, LocalSearch, Pr
 /// What the island keeps of its searches (saved with it).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct SearchState {
-    /// The search under way: the plan it started from and the generation after which
-    /// it is collected.
-    pub pending: Option<(Individual, u64)>,
+    /// The search under way: where it started and the generation after which it is
+    /// collected.
+    pub pending: Option<(SearchStart, u64)>,
     /// The genome the last search started from (the best is not climbed twice in a
     /// row).
     pub last_start: Option<Vec<f64>>,
@@ -48,6 +52,15 @@ pub struct SearchState {
     pub searches: u64,
     /// Collected searches whose plan entered the population.
     pub improved: u64,
+}
+
+/// Where a search starts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum SearchStart {
+    /// The local method's own start `k` ([`LocalSearch::improve_own`]).
+    Own(usize),
+    /// A plan: the island's best or a fresh start ([`LocalSearch::improve`]).
+    Plan(Individual),
 }
 
 #[derive(Serialize, Deserialize)]
@@ -76,10 +89,13 @@ impl Drop for Ticket {
 }
 
 impl Job {
-    /// Runs `search` from `genome` and writes its answer; a search that panics finds
+    /// Runs `search` from `start` and writes its answer; a search that panics finds
     /// nothing (so the island never waits forever for it).
-    fn climb(&self, search: &dyn LocalSearch, genome: &[f64]) {
-        let climb = || search.improve(genome, &self.cancel);
+    fn climb(&self, search: &dyn LocalSearch, start: &SearchStart) {
+        let climb = || match start {
+            SearchStart::Own(k) => search.improve_own(*k, &self.cancel),
+            SearchStart::Plan(plan) => search.improve(&plan.genome, &self.cancel),
+        };
         let improved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(climb)).unwrap_or(None);
         *self.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(improved);
         self.done.notify_all();
@@ -87,16 +103,16 @@ impl Job {
 }
 
 impl Ticket {
-    /// Starts `search` from `genome` on a thread of its own; where no thread can be
+    /// Starts `search` from `start` on a thread of its own; where no thread can be
     /// made, runs it here (slower, the same answer).
-    fn launch(search: Arc<dyn LocalSearch>, genome: Vec<f64>) -> Arc<Ticket> {
+    fn launch(search: Arc<dyn LocalSearch>, start: SearchStart) -> Arc<Ticket> {
         let job = Arc::new(Job::default());
-        let (on_thread, search_there, genome_there) = (Arc::clone(&job), Arc::clone(&search), genome.clone());
+        let (on_thread, search_there, start_there) = (Arc::clone(&job), Arc::clone(&search), start.clone());
         let spawned = std::thread::Builder::new()
             .name("local-search".into())
-            .spawn(move || on_thread.climb(search_there.as_ref(), &genome_there));
+            .spawn(move || on_thread.climb(search_there.as_ref(), &start_there));
         if spawned.is_err() {
-            job.climb(search.as_ref(), &genome);
+            job.climb(search.as_ref(), &start);
         }
         Arc::new(Ticket(job))
     }
@@ -166,8 +182,9 @@ impl MemeticPopulation {
         1
     }
 
-    /// Starts the next search: from the best after a fresh start (unless the best was
-    /// the last plan climbed), else from a fresh start. Returns the evaluations made.
+    /// Starts the next search: the local method's own starts first; then from the best
+    /// after a fresh start (unless the best was the last plan climbed), else from a
+    /// fresh start. Returns the evaluations made.
     fn start_next(
         &mut self,
         search: Arc<dyn LocalSearch>,
@@ -176,15 +193,18 @@ impl MemeticPopulation {
         rng: &mut dyn RngCore,
         done: u64,
     ) -> u64 {
-        let best = self.base.best(ctx.handling);
-        let (start, evaluations) =
-            if self.state.searches % 2 == 0 && self.state.last_start.as_ref() != Some(&best.genome) {
-                (best.clone(), 0)
-            } else {
-                (ctx.start(problem, rng), 1)
-            };
-        self.job = Some(Ticket::launch(search, start.genome.clone()));
-        self.state.last_start = Some(start.genome.clone());
+        let own = search.own_starts() as u64;
+        let (start, evaluations) = if self.state.searches < own {
+            (SearchStart::Own(self.state.searches as usize), 0)
+        } else {
+            let best = self.base.best(ctx.handling);
+            let from_best =
+                (self.state.searches - own) % 2 == 0 && self.state.last_start.as_ref() != Some(&best.genome);
+            let (plan, evaluations) = if from_best { (best.clone(), 0) } else { (ctx.start(problem, rng), 1) };
+            self.state.last_start = Some(plan.genome.clone());
+            (SearchStart::Plan(plan), evaluations)
+        };
+        self.job = Some(Ticket::launch(search, start.clone()));
         self.state.pending = Some((start, done.saturating_add(self.every)));
         evaluations
     }
@@ -195,7 +215,7 @@ impl Population for MemeticPopulation {
         let search = problem.local_search();
         // A restored island restarts its pending search (same start, same result).
         if let (Some(search), Some((start, _)), None) = (&search, &self.state.pending, &self.job) {
-            self.job = Some(Ticket::launch(Arc::clone(search), start.genome.clone()));
+            self.job = Some(Ticket::launch(Arc::clone(search), start.clone()));
         }
         let mut evaluations = self.base.step(problem, ctx, rng);
         let done = ctx.generation + 1;

@@ -98,6 +98,21 @@ pub trait LocalSearch: Debug + Send + Sync {
     /// The same genome always gives the same answer. When `cancel` becomes true the
     /// answer is no longer wanted and the search may return `None` early.
     fn improve(&self, genome: &[f64], cancel: &AtomicBool) -> Option<Vec<f64>>;
+
+    /// How many starts of its own the method has (BCD: its V and its visit path). A
+    /// memetic island climbs them first, so that it holds the local method's own answer
+    /// as soon as that method alone would.
+    fn own_starts(&self) -> usize {
+        0
+    }
+
+    /// The genome of the plan the method climbs to from its own start `k`
+    /// (`k < own_starts()`), or `None` (no feasible plan, or cancelled). Deterministic,
+    /// as [`improve`](Self::improve).
+    fn improve_own(&self, k: usize, cancel: &AtomicBool) -> Option<Vec<f64>> {
+        let _ = (k, cancel);
+        None
+    }
 }
 
 impl<P: Problem + ?Sized> Problem for &P {

@@ -100,6 +100,17 @@ impl AlgorithmConfig {
         name.parse::<AlgorithmName>().ok().map(AlgorithmName::defaults)
     }
 
+    /// After how many generations an island of this algorithm has climbed its
+    /// problem's `own` starts ([`LocalSearch::own_starts`](crate::LocalSearch::own_starts)):
+    /// a memetic island collects one search every `every` generations, its own starts
+    /// first. `None`: the algorithm climbs nothing.
+    pub fn own_starts_climbed_after(&self, own: usize) -> Option<u64> {
+        match self {
+            Self::Memetic(c) => Some((own as u64).saturating_mul(c.every).saturating_add(1)),
+            _ => None,
+        }
+    }
+
     /// Which built-in algorithm this is.
     pub fn kind(&self) -> AlgorithmName {
         match self {

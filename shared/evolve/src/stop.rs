@@ -5,7 +5,15 @@
 //! [`best_score`](crate::Island::best_score); a plain `f64` converts into a
 //! feasible score) and stops at the first criterion
 //! met, checked in this order: target, evaluation budget, wall-time budget,
-//! maximum generations, stagnation.
+//! maximum generations, stagnation, stall.
+//!
+//! **Stall** is stagnation measured in wall time and scaled to the run: it stops once
+//! the last `stall` share of the elapsed time raised the best by no more than
+//! `stall_tol` (relative). A run that found its best at 3 s stops at 4 s with
+//! `stall = 0.25`, one that found it at 30 s at 40 s: the wait grows with what the
+//! search has shown it needs, while a fixed number of generations would mean
+//! milliseconds on a fast island and minutes on a slow one. It depends on timing, so
+//! a run that must be reproducible (`--sync`) leaves it off.
 
 use std::fmt;
 use std::time::Duration;
@@ -33,6 +41,13 @@ pub struct StopCriteria {
     pub time_limit: Option<Duration>,
     /// Stop once this many evaluations are done.
     pub max_evaluations: Option<u64>,
+    /// Stop once the last `stall` share of the elapsed time (0 to 1) brought no
+    /// improvement of more than `stall_tol × |best|`; 0 disables.
+    pub stall: f64,
+    /// The relative improvement the stall rule counts.
+    pub stall_tol: f64,
+    /// No stop for lack of progress (stagnation, stall) before this many generations.
+    pub min_generations: u64,
 }
 
 impl Default for StopCriteria {
@@ -44,6 +59,9 @@ impl Default for StopCriteria {
             target: None,
             time_limit: None,
             max_evaluations: None,
+            stall: 0.0,
+            stall_tol: 1e-5,
+            min_generations: 0,
         }
     }
 }
@@ -76,6 +94,13 @@ pub enum StopReason {
         /// Generations done.
         generations: u64,
     },
+    /// No improvement over the last share of the run's time.
+    Stall {
+        /// Seconds elapsed.
+        elapsed_s: f64,
+        /// When the best last improved by more than the tolerance.
+        last_improvement_s: f64,
+    },
     /// No improvement for the configured number of generations.
     Stagnation {
         /// Generations since the last improvement.
@@ -100,6 +125,11 @@ impl fmt::Display for StopReason {
             Self::Stagnation { generations, last_improvement } => {
                 write!(f, "no improvement for {generations} generations (last at generation {last_improvement})")
             }
+            Self::Stall { elapsed_s, last_improvement_s } => write!(
+                f,
+                "no improvement since {last_improvement_s:.3} s, {:.0} % of the run's {elapsed_s:.3} s",
+                100.0 * (elapsed_s - last_improvement_s) / elapsed_s
+            ),
             Self::Interrupted => f.write_str("interrupted"),
         }
     }
@@ -114,12 +144,16 @@ pub struct StopTracker {
     reference: Option<Score>,
     /// Generation of the last improvement (or of the first observation).
     last_improvement: Option<u64>,
+    /// The stall rule's: the best that counted as an improvement by `stall_tol`, and
+    /// the elapsed seconds when it was seen.
+    #[serde(default)]
+    stall_reference: Option<(Score, f64)>,
 }
 
 impl StopTracker {
     /// A tracker that has seen nothing yet.
     pub fn new(criteria: StopCriteria) -> Self {
-        Self { criteria, reference: None, last_improvement: None }
+        Self { criteria, reference: None, last_improvement: None, stall_reference: None }
     }
 
     /// The criteria applied.
@@ -130,6 +164,16 @@ impl StopTracker {
     /// The best score that counted as an improvement, if any finite one was seen.
     pub fn best(&self) -> Option<Score> {
         self.reference
+    }
+
+    /// When the stall rule would stop the run if nothing improves (elapsed time), once
+    /// the generations it waits for are done.
+    pub fn stall_due(&self, generation: u64) -> Option<Duration> {
+        let c = &self.criteria;
+        let (_, at) = self.stall_reference?;
+        (c.stall > 0.0 && generation >= c.min_generations)
+            .then(|| Duration::try_from_secs_f64(at / (1.0 - c.stall)).ok())
+            .flatten()
     }
 
     /// Records the state after `generation` completed generations (0 for the
@@ -152,6 +196,10 @@ impl StopTracker {
             self.last_improvement = Some(generation);
         }
         let last = self.last_improvement.unwrap_or(generation);
+        let now = elapsed.as_secs_f64();
+        if best.value.is_finite() && self.stall_reference.is_none_or(|(r, _)| best.improves_on(r, c.stall_tol)) {
+            self.stall_reference = Some((best, now));
+        }
 
         if let Some(target) = c.target
             && !best.infeasible
@@ -172,9 +220,19 @@ impl StopTracker {
         if generation >= c.max_generations {
             return Some(StopReason::MaxGenerations { generations: generation });
         }
+        if generation < c.min_generations {
+            return None;
+        }
         let since = generation.saturating_sub(last);
         if c.stagnation > 0 && since >= c.stagnation {
             return Some(StopReason::Stagnation { generations: since, last_improvement: last });
+        }
+        if let Some((_, at)) = self.stall_reference
+            && c.stall > 0.0
+            && now > 0.0
+            && now - at >= c.stall * now
+        {
+            return Some(StopReason::Stall { elapsed_s: now, last_improvement_s: at });
         }
         None
     }
@@ -271,6 +329,33 @@ mod tests {
         assert_eq!(t.best(), Some(Score::feasible(-1.0)));
         assert_eq!(t.observe(9, f64::INFINITY, 0, NO_TIME), None);
         assert!(t.observe(10, f64::NAN, 0, NO_TIME).is_some());
+    }
+
+    #[test]
+    fn stall_stops_once_the_last_share_of_the_time_brought_nothing() {
+        let secs = Duration::from_secs_f64;
+        let c = StopCriteria { stall: 0.25, stall_tol: 1e-3, stagnation: 0, min_generations: 3, ..Default::default() };
+        let mut t = StopTracker::new(c);
+        assert_eq!(t.observe(0, -100.0, 0, secs(0.1)), None);
+        assert_eq!(t.observe(1, -110.0, 0, secs(3.0)), None, "an improvement at 3 s");
+        assert_eq!(t.observe(2, -110.0, 0, secs(10.0)), None, "not before min_generations");
+        assert_eq!(t.observe(3, -110.05, 0, secs(3.9)), None, "3.9 − 3 < 0.25 × 3.9; below stall_tol");
+        assert_eq!(
+            t.observe(4, -110.05, 0, secs(4.0)),
+            Some(StopReason::Stall { elapsed_s: 4.0, last_improvement_s: 3.0 }),
+            "the last quarter of 4 s brought 0.05 < 1e-3 × 110"
+        );
+        let r = t.observe(5, -110.05, 0, secs(4.0)).unwrap().to_string();
+        assert!(r.contains("since 3.000 s") && r.contains("25 %"), "{r}");
+        // An improvement moves the reference; without the rule nothing stops.
+        let mut t = StopTracker::new(StopCriteria { stall: 0.25, stagnation: 0, ..Default::default() });
+        assert_eq!(t.observe(0, -100.0, 0, secs(3.0)), None);
+        assert_eq!(t.observe(1, -101.0, 0, secs(3.9)), None);
+        assert_eq!(t.observe(2, -101.0, 0, secs(5.1)), None);
+        assert!(t.observe(3, -101.0, 0, secs(5.2)).is_some());
+        let mut t = StopTracker::new(StopCriteria { stagnation: 0, ..Default::default() });
+        assert_eq!(t.observe(0, -100.0, 0, secs(0.1)), None);
+        assert_eq!(t.observe(1, -100.0, 0, secs(1000.0)), None, "stall is off by default");
     }
 
     #[test]

@@ -266,6 +266,12 @@ impl<T: Contender> Tally<T> {
         self.members.iter().any(|m| m.membership == Membership::Detached && m.last.is_none_or(|(g, _)| g < budget))
     }
 
+    /// When the stall rule would stop the run if nothing improves (see
+    /// [`StopTracker::stall_due`]); a caller that waits for reports wakes then.
+    pub fn stall_due(&self) -> Option<Duration> {
+        if self.stopping() { None } else { self.tracker.stall_due(self.generation) }
+    }
+
     /// The global best's score (infinitely infeasible before any report).
     pub fn score(&self) -> Score {
         self.leader.as_ref().map_or(Score { infeasible: true, value: f64::INFINITY }, |l| l.best.score())

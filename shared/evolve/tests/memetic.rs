@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use skyisles_evolve::{
     Algorithm, AlgorithmConfig, AlgorithmName, Evaluation, Individual, Island, IslandConfig, LocalSearch,
-    MemeticConfig, MemeticPopulation, Problem, Replacement, SearchState,
+    MemeticConfig, MemeticPopulation, Problem, Replacement, SearchStart, SearchState,
 };
 
 /// Σ (x − 0.3)² over six genes, with an optional local search.
@@ -159,6 +159,48 @@ fn a_search_that_panics_finds_nothing_and_the_island_goes_on() {
     }
     let state = searches(&island);
     assert_eq!((state.searches, state.improved), (9, 0), "{state:?}");
+}
+
+/// Two starts of its own: the bowl's bottom shifted by 0.01 and by 0.02 (better than
+/// anything the GA finds in a few generations); from a plan, nothing.
+#[derive(Debug)]
+struct OwnStarts;
+
+impl LocalSearch for OwnStarts {
+    fn improve(&self, _genome: &[f64], _cancel: &AtomicBool) -> Option<Vec<f64>> {
+        None
+    }
+    fn own_starts(&self) -> usize {
+        2
+    }
+    fn improve_own(&self, k: usize, _cancel: &AtomicBool) -> Option<Vec<f64>> {
+        (k < 2).then(|| vec![0.31 + 0.01 * k as f64; 6])
+    }
+}
+
+#[test]
+fn the_local_methods_own_starts_are_climbed_first_and_their_plans_enter() {
+    let problem = Bowl(Some(Arc::new(OwnStarts)));
+    let config = memetic(5);
+    let after = config.algorithm.own_starts_climbed_after(2);
+    assert_eq!(after, Some(11), "one search every 5 generations, the first started after generation 1");
+    let mut island = Island::new(&problem, config, 3, 0).unwrap();
+    island.step(&problem);
+    assert!(matches!(searches(&island).pending, Some((SearchStart::Own(0), 6))), "{:?}", searches(&island));
+    for _ in 1..6 {
+        island.step(&problem);
+    }
+    assert!(matches!(searches(&island).pending, Some((SearchStart::Own(1), 11))), "{:?}", searches(&island));
+    let own_bottom = problem.evaluate(&[0.31; 6]).objective;
+    assert_eq!(island.best().evaluation.objective, own_bottom, "start 0's plan entered at generation 6");
+    for _ in 6..11 {
+        island.step(&problem);
+    }
+    let state = searches(&island);
+    assert_eq!((state.searches, state.improved), (2, 2), "{state:?}");
+    assert!(matches!(state.pending, Some((SearchStart::Plan(_), _))), "then plans: {state:?}");
+    assert_eq!(island.best().evaluation.objective, own_bottom);
+    assert_eq!(AlgorithmName::Ga.defaults().own_starts_climbed_after(2), None, "a GA climbs nothing");
 }
 
 #[test]

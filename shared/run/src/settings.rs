@@ -49,6 +49,10 @@ use crate::islands::{default_island_spec, parse_islands};
 
 /// The multi-start's random starts by default.
 pub const DEFAULT_STARTS: usize = 16;
+
+/// The run's stall share: stop once the last quarter of the run brought nothing
+/// (measured: deploy/bench/answer_first.py; ARCHITECTURE.md, the run's stop).
+pub const DEFAULT_STALL: f64 = 0.25;
 /// The most starts a multi-start takes.
 pub const MAX_STARTS: usize = 10_000;
 
@@ -140,6 +144,10 @@ pub struct RunSettings {
     pub max_generations: u64,
     /// Stop after this many generations without a global improvement; 0 disables.
     pub stagnation: u64,
+    /// Stop once the last `stall` share of the run's time (0 to 1) raised the best by
+    /// no more than 1e-5 of it; 0 disables. Not before the memetic islands have climbed
+    /// BCD's own starts; off in `sync` runs (it depends on timing).
+    pub stall: f64,
     /// Stop after this many seconds.
     pub time_limit: Option<f64>,
     /// Stop once a feasible plan delivers at least this many Mbit.
@@ -200,6 +208,7 @@ impl Default for RunSettings {
             sync: false,
             max_generations: stop.max_generations,
             stagnation: stop.stagnation,
+            stall: DEFAULT_STALL,
             time_limit: None,
             target: None,
             seed: None,
@@ -307,6 +316,10 @@ impl RunSettings {
             skyisles_bcd::BcdError::Option { field, reason } => refused(format!("bcd.{field}"), reason),
             e => refused("bcd", e.to_string()),
         })?;
+        // Stagnation and stall wait for the memetic islands' climbs of BCD's own starts.
+        let own = skyisles_bcd::most_own_starts(&bcd);
+        let climbed = islands.iter().filter_map(|i| i.algorithm.own_starts_climbed_after(own)).max();
+        let stop = StopCriteria { min_generations: climbed.unwrap_or(0), ..stop };
         if !(1..=MAX_STARTS).contains(&self.starts) {
             return Err(bad("starts", self.starts, format!("must be in 1..={MAX_STARTS}")));
         }
@@ -365,6 +378,9 @@ impl RunSettings {
                 }
             },
         };
+        if !(0.0..1.0).contains(&self.stall) {
+            return Err(bad("stall", self.stall, "must be a share of the run's time, from 0 (off) to below 1"));
+        }
         let target = match self.target {
             None => None,
             Some(t) if t.is_finite() => Some(-t),
@@ -373,6 +389,7 @@ impl RunSettings {
         Ok(StopCriteria {
             max_generations: self.max_generations,
             stagnation: self.stagnation,
+            stall: if self.sync { 0.0 } else { self.stall },
             target,
             time_limit,
             ..StopCriteria::default()
@@ -519,6 +536,21 @@ mod tests {
         assert!(c.polish);
         assert_eq!(c.bcd, BcdOptions::default());
         assert_eq!(c.out, PathBuf::from("runs").join(&c.run_id));
+    }
+
+    #[test]
+    fn the_stall_rule_waits_for_the_memetic_climbs_and_is_off_in_sync_runs() {
+        let islands = |spec: &str, sync: bool| RunSettings { islands: Some(spec.into()), sync, ..Default::default() };
+        let c = islands("ga:1,memetic:1", false).check(GENES).unwrap();
+        assert_eq!((c.stop.stall, c.stop.min_generations), (DEFAULT_STALL, 2 * 20 + 1));
+        let c = islands("ga:2", false).check(GENES).unwrap();
+        assert_eq!((c.stop.stall, c.stop.min_generations), (DEFAULT_STALL, 0));
+        let c = islands("ga:1,memetic:1", true).check(GENES).unwrap();
+        assert_eq!(c.stop.stall, 0.0, "a reproducible run cannot stop on timing");
+        for bad in [1.0, -0.1, f64::NAN] {
+            let e = RunSettings { stall: bad, ..Default::default() }.check(GENES).unwrap_err().to_string();
+            assert!(e.contains("stall") && e.contains("share"), "{e}");
+        }
     }
 
     #[test]
