@@ -65,7 +65,9 @@ impl Polished {
 /// (`island_bests`: their genomes; any that does not decode to a valid plan is left
 /// out) and, unless a memetic island climbed them already (`bcd_starts_climbed`), of
 /// BCD's own starts (its multi-start's, or its V alone when `options` has no
-/// multi-start), until `deadline` if there is one.
+/// multi-start), until `deadline` if there is one. When the islands found nothing
+/// feasible, only their best is polished (each feasibility phase costs as much as
+/// BCD's giving up).
 pub fn final_polish(
     model: &Model,
     best: Solution,
@@ -74,8 +76,13 @@ pub fn final_polish(
     bcd_starts_climbed: bool,
     deadline: Option<Instant>,
 ) -> Polished {
-    let others: Vec<Solution> =
-        island_bests.iter().map(|g| model.decode(g)).filter(|s| model.check_solution(s).is_ok()).collect();
+    let feasible = model.fitness_of(&best).feasible;
+    let others: Vec<Solution> = island_bests
+        .iter()
+        .filter(|_| feasible)
+        .map(|g| model.decode(g))
+        .filter(|s| model.check_solution(s).is_ok())
+        .collect();
     let bcd_starts = if bcd_starts_climbed { Vec::new() } else { skyisles_bcd::own_starts(model, options) };
     polish(model, best, &others, &bcd_starts, options, deadline)
 }
