@@ -45,7 +45,13 @@ pub fn run(args: PlotArgs) -> anyhow::Result<ExitCode> {
     check_solution(&model, &result.solution, &format!("{file}: solution"))?;
     let out = args.out.unwrap_or_else(|| args.dir.clone());
     std::fs::create_dir_all(&out).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", out.display()))?;
-    let mut runs = vec![Curves::read(&args.dir, &result)?];
+    // A folder without a history (an experiment's run keeps only its result) gets the
+    // trajectory figure alone.
+    let has_history = args.dir.join(skyisles_output::dir::HISTORY).is_file();
+    if !has_history && !args.against.is_empty() {
+        return Err(input_error(format!("{}: no history.csv to draw against", args.dir.display())));
+    }
+    let mut runs = if has_history { vec![Curves::read(&args.dir, &result)?] } else { Vec::new() };
     for dir in &args.against {
         let other = OutputDir::read_result_if_intact(dir).map_err(|e| input_error(format!("{e:#}")))?;
         if other.scenario != result.scenario {
@@ -57,7 +63,11 @@ pub fn run(args: PlotArgs) -> anyhow::Result<ExitCode> {
         }
         runs.push(Curves::read(dir, &other)?);
     }
-    for written in [draw_run(&result, &out.join("trajectory"))?, draw_convergence(&runs, &out.join("convergence"))?] {
+    let mut figures = vec![draw_run(&result, &out.join("trajectory"))?];
+    if has_history {
+        figures.push(draw_convergence(&runs, &out.join("convergence"))?);
+    }
+    for written in figures {
         println!("{}", written.svg.display());
         println!("{}", written.png.display());
     }
@@ -128,17 +138,12 @@ impl Curves {
         let parts = names
             .iter()
             .map(|(island, algorithm)| {
-                let label =
-                    if island.is_empty() { algorithm.clone() } else { format!("island {island} {algorithm}") };
+                let label = if island.is_empty() { algorithm.clone() } else { format!("island {island} {algorithm}") };
                 let mut own = rows.iter().filter(|r| &r.island == island && &r.algorithm == algorithm);
                 (label, rising(&mut own))
             })
             .collect();
-        Ok(Curves {
-            label: format!("{} seed {}", result.method, result.seed),
-            run: rising(&mut rows.iter()),
-            parts,
-        })
+        Ok(Curves { label: format!("{} seed {}", result.method, result.seed), run: rising(&mut rows.iter()), parts })
     }
 }
 
