@@ -115,12 +115,11 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
         let others: Vec<Vec<f64>> = outcome.islands.iter().map(|i| i.best.genome.clone()).collect();
         let deadline = config.deadline(started);
         let offset_s = started.elapsed().as_secs_f64();
-        let own = skyisles_bcd::own_starts(model, &config.bcd).len();
         let climbed = outcome
             .islands
             .iter()
             .zip(&config.islands)
-            .any(|(i, island)| island.algorithm.own_starts_climbed_after(own).is_some_and(|g| i.generations >= g));
+            .any(|(i, island)| island.algorithm.own_starts_climbed_after().is_some_and(|g| i.generations >= g));
         let polished = crate::run::polish::final_polish(model, best, &others, &config.bcd, climbed, deadline);
         // The polish's steps continue the progress at the run's last generation.
         let generation = history.last().map_or(0, |p| p.generation);

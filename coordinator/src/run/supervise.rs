@@ -942,9 +942,8 @@ impl Coordinator<'_> {
         // Each island's own best too, as the summaries choose its report.
         let others: Vec<Vec<f64>> =
             self.slots.iter().filter_map(|s| self.island_report(s)).map(|p| p.best_genome.clone()).collect();
-        let own = skyisles_bcd::own_starts(model, &self.config.bcd).len();
         let climbed = self.slots.iter().zip(&self.config.islands).any(|(s, island)| {
-            let after = island.algorithm.own_starts_climbed_after(own);
+            let after = island.algorithm.own_starts_climbed_after();
             self.island_report(s).zip(after).is_some_and(|(p, after)| p.generation >= after)
         });
         let (start, model, options) = (model.decode(&best.best.progress.best_genome), model.clone(), self.config.bcd);

@@ -39,7 +39,7 @@ pub mod split;
 pub mod start;
 pub mod trajectory;
 
-pub use start::{VisitOrder, most_own_starts, own_starts, starts, v_shape, visit_path};
+pub use start::{VisitOrder, own_starts, starts, v_shape, visit_path};
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;

@@ -113,11 +113,6 @@ pub fn starts(model: &Model, delta: f64) -> Vec<Solution> {
     all
 }
 
-/// The most starts [`own_starts`] gives with `options` on any scenario.
-pub fn most_own_starts(options: &crate::BcdOptions) -> usize {
-    if options.multi_start { 2 } else { 1 }
-}
-
 /// The starts [`crate::solve`] runs from with `options`: every one of [`starts`] with
 /// `multi_start`, Tran's V alone without.
 pub fn own_starts(model: &Model, options: &crate::BcdOptions) -> Vec<Solution> {

@@ -5,9 +5,10 @@
 //! diversity and the convex method's precision combine.
 //!
 //! **What is climbed.** First the local method's own starts
-//! ([`LocalSearch::own_starts`]; BCD's V and visit path), one search each, so the
-//! island holds what the local method alone finds as early as that method would
-//! (the base population waits for these climbs, so they have a core of their own).
+//! ([`LocalSearch::own_starts`]; BCD's V and visit path), all in one search, side by
+//! side on threads of their own, so the island holds what the local method alone finds
+//! sooner than that method would (the base population waits for these climbs, so
+//! they have the island's core and, while they last, a share of the other's).
 //! Then searches alternate between the island's best member (its own
 //! or an immigrant; a fresh start instead when the best is the plan climbed last) and
 //! a fresh start drawn from the problem's initial distribution
@@ -50,15 +51,15 @@ pub struct SearchState {
     pub last_start: Option<Vec<f64>>,
     /// Searches collected.
     pub searches: u64,
-    /// Collected searches whose plan entered the population.
+    /// Plans of collected searches that entered the population.
     pub improved: u64,
 }
 
 /// Where a search starts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum SearchStart {
-    /// The local method's own start `k` ([`LocalSearch::improve_own`]).
-    Own(usize),
+    /// Every one of the local method's own starts ([`LocalSearch::improve_own`]).
+    Own,
     /// A plan: the island's best or a fresh start ([`LocalSearch::improve`]).
     Plan(Individual),
 }
@@ -69,10 +70,10 @@ struct Saved {
     state: SearchState,
 }
 
-/// A search on its thread; its result is written once.
+/// A search on its thread; its result (the plans it found) is written once.
 #[derive(Debug, Default)]
 struct Job {
-    result: Mutex<Option<Option<Vec<f64>>>>,
+    result: Mutex<Option<Vec<Vec<f64>>>>,
     done: Condvar,
     cancel: AtomicBool,
 }
@@ -93,13 +94,33 @@ impl Job {
     /// nothing (so the island never waits forever for it).
     fn climb(&self, search: &dyn LocalSearch, start: &SearchStart) {
         let climb = || match start {
-            SearchStart::Own(k) => search.improve_own(*k, &self.cancel),
-            SearchStart::Plan(plan) => search.improve(&plan.genome, &self.cancel),
+            SearchStart::Own => own_climbs(search, &self.cancel),
+            SearchStart::Plan(plan) => search.improve(&plan.genome, &self.cancel).into_iter().collect(),
         };
-        let improved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(climb)).unwrap_or(None);
+        let improved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(climb)).unwrap_or_default();
         *self.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(improved);
         self.done.notify_all();
     }
+}
+
+/// The local method's own starts climbed side by side, one thread each (here, where no
+/// thread can be made), their plans in start order.
+fn own_climbs(search: &dyn LocalSearch, cancel: &AtomicBool) -> Vec<Vec<f64>> {
+    std::thread::scope(|scope| {
+        let climbs: Vec<_> = (0..search.own_starts())
+            .map(|k| {
+                let climb = move || search.improve_own(k, cancel);
+                std::thread::Builder::new().name("local-search".into()).spawn_scoped(scope, climb).map_err(|_| k)
+            })
+            .collect();
+        climbs
+            .into_iter()
+            .filter_map(|c| match c {
+                Ok(thread) => thread.join().ok().flatten(),
+                Err(k) => search.improve_own(k, cancel),
+            })
+            .collect()
+    })
 }
 
 impl Ticket {
@@ -117,12 +138,12 @@ impl Ticket {
         Arc::new(Ticket(job))
     }
 
-    fn wait(&self) -> Option<Vec<f64>> {
+    fn wait(&self) -> Vec<Vec<f64>> {
         let mut slot = self.0.result.lock().unwrap_or_else(|e| e.into_inner());
         while slot.is_none() {
             slot = self.0.done.wait(slot).unwrap_or_else(|e| e.into_inner());
         }
-        slot.clone().flatten()
+        slot.clone().unwrap_or_default()
     }
 }
 
@@ -165,26 +186,26 @@ impl MemeticPopulation {
         if self.state.pending.as_ref().is_none_or(|(_, due)| done < *due) {
             return 0;
         }
-        let improved = self.job.take().and_then(|job| job.wait());
+        let improved = self.job.take().map(|job| job.wait()).unwrap_or_default();
         self.state.pending = None;
         self.state.searches += 1;
-        let Some(mut genome) = improved else { return 0 };
-        if genome.len() != problem.dimension() {
-            return 0;
+        let mut evaluations = 0;
+        for mut genome in improved.into_iter().filter(|g| g.len() == problem.dimension()) {
+            let evaluation = ctx.adjust_and_evaluate(problem, &mut genome);
+            evaluations += 1;
+            let climbed = Individual { genome, evaluation };
+            let slot = self.worst_slot(ctx.handling);
+            if ctx.handling.better(&climbed.evaluation, &self.base.member(slot).evaluation) {
+                self.base.replace(slot, &climbed, ctx);
+                self.state.improved += 1;
+            }
         }
-        let evaluation = ctx.adjust_and_evaluate(problem, &mut genome);
-        let climbed = Individual { genome, evaluation };
-        let slot = self.worst_slot(ctx.handling);
-        if ctx.handling.better(&climbed.evaluation, &self.base.member(slot).evaluation) {
-            self.base.replace(slot, &climbed, ctx);
-            self.state.improved += 1;
-        }
-        1
+        evaluations
     }
 
-    /// Starts the next search: the local method's own starts first; then from the best
-    /// after a fresh start (unless the best was the last plan climbed), else from a
-    /// fresh start. Returns the evaluations made.
+    /// Starts the next search: the local method's own starts first (one search for all
+    /// of them); then from the best after a fresh start (unless the best was the last
+    /// plan climbed), else from a fresh start. Returns the evaluations made.
     fn start_next(
         &mut self,
         search: Arc<dyn LocalSearch>,
@@ -193,9 +214,9 @@ impl MemeticPopulation {
         rng: &mut dyn RngCore,
         done: u64,
     ) -> u64 {
-        let own = search.own_starts() as u64;
+        let own = u64::from(search.own_starts() > 0);
         let (start, evaluations) = if self.state.searches < own {
-            (SearchStart::Own(self.state.searches as usize), 0)
+            (SearchStart::Own, 0)
         } else {
             let best = self.base.best(ctx.handling);
             let from_best =

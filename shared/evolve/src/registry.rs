@@ -101,12 +101,12 @@ impl AlgorithmConfig {
     }
 
     /// After how many generations an island of this algorithm has climbed its
-    /// problem's `own` starts ([`LocalSearch::own_starts`](crate::LocalSearch::own_starts)):
-    /// a memetic island collects one search every `every` generations, its own starts
-    /// first. `None`: the algorithm climbs nothing.
-    pub fn own_starts_climbed_after(&self, own: usize) -> Option<u64> {
+    /// problem's own starts ([`LocalSearch::own_starts`](crate::LocalSearch::own_starts)):
+    /// a memetic island climbs them all in its first search, collected after
+    /// generation `every + 1`. `None`: the algorithm climbs nothing.
+    pub fn own_starts_climbed_after(&self) -> Option<u64> {
         match self {
-            Self::Memetic(c) => Some((own as u64).saturating_mul(c.every).saturating_add(1)),
+            Self::Memetic(c) => Some(c.every.saturating_add(1)),
             _ => None,
         }
     }

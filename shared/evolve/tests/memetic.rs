@@ -182,25 +182,24 @@ impl LocalSearch for OwnStarts {
 fn the_local_methods_own_starts_are_climbed_first_and_their_plans_enter() {
     let problem = Bowl(Some(Arc::new(OwnStarts)));
     let config = memetic(5);
-    let after = config.algorithm.own_starts_climbed_after(2);
-    assert_eq!(after, Some(11), "one search every 5 generations, the first started after generation 1");
+    let after = config.algorithm.own_starts_climbed_after();
+    assert_eq!(after, Some(6), "all in the first search, started after generation 1, collected after 6");
     let mut island = Island::new(&problem, config, 3, 0).unwrap();
     island.step(&problem);
-    assert!(matches!(searches(&island).pending, Some((SearchStart::Own(0), 6))), "{:?}", searches(&island));
+    assert!(matches!(searches(&island).pending, Some((SearchStart::Own, 6))), "{:?}", searches(&island));
     for _ in 1..6 {
         island.step(&problem);
     }
-    assert!(matches!(searches(&island).pending, Some((SearchStart::Own(1), 11))), "{:?}", searches(&island));
-    let own_bottom = problem.evaluate(&[0.31; 6]).objective;
-    assert_eq!(island.best().evaluation.objective, own_bottom, "start 0's plan entered at generation 6");
-    for _ in 6..11 {
-        island.step(&problem);
-    }
     let state = searches(&island);
-    assert_eq!((state.searches, state.improved), (2, 2), "{state:?}");
-    assert!(matches!(state.pending, Some((SearchStart::Plan(_), _))), "then plans: {state:?}");
+    assert_eq!((state.searches, state.improved), (1, 2), "both plans entered: {state:?}");
+    assert!(matches!(state.pending, Some((SearchStart::Plan(_), 11))), "then plans: {state:?}");
+    let own_bottom = problem.evaluate(&[0.31; 6]).objective;
     assert_eq!(island.best().evaluation.objective, own_bottom);
-    assert_eq!(AlgorithmName::Ga.defaults().own_starts_climbed_after(2), None, "a GA climbs nothing");
+    let second = problem.evaluate(&[0.32; 6]).objective;
+    let members: Vec<f64> =
+        (0..island.population().len()).map(|i| island.population().member(i).evaluation.objective).collect();
+    assert!(members.contains(&second), "start 1's plan is a member too: {members:?}");
+    assert_eq!(AlgorithmName::Ga.defaults().own_starts_climbed_after(), None, "a GA climbs nothing");
 }
 
 #[test]

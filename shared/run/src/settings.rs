@@ -317,8 +317,7 @@ impl RunSettings {
             e => refused("bcd", e.to_string()),
         })?;
         // Stagnation and stall wait for the memetic islands' climbs of BCD's own starts.
-        let own = skyisles_bcd::most_own_starts(&bcd);
-        let climbed = islands.iter().filter_map(|i| i.algorithm.own_starts_climbed_after(own)).max();
+        let climbed = islands.iter().filter_map(|i| i.algorithm.own_starts_climbed_after()).max();
         let stop = StopCriteria { min_generations: climbed.unwrap_or(0), ..stop };
         if !(1..=MAX_STARTS).contains(&self.starts) {
             return Err(bad("starts", self.starts, format!("must be in 1..={MAX_STARTS}")));
@@ -542,7 +541,7 @@ mod tests {
     fn the_stall_rule_waits_for_the_memetic_climbs_and_is_off_in_sync_runs() {
         let islands = |spec: &str, sync: bool| RunSettings { islands: Some(spec.into()), sync, ..Default::default() };
         let c = islands("ga:1,memetic:1", false).check(GENES).unwrap();
-        assert_eq!((c.stop.stall, c.stop.min_generations), (DEFAULT_STALL, 2 * 20 + 1));
+        assert_eq!((c.stop.stall, c.stop.min_generations), (DEFAULT_STALL, 20 + 1));
         let c = islands("ga:2", false).check(GENES).unwrap();
         assert_eq!((c.stop.stall, c.stop.min_generations), (DEFAULT_STALL, 0));
         let c = islands("ga:1,memetic:1", true).check(GENES).unwrap();
