@@ -3,7 +3,8 @@
 point and seed the two commands run one after the other (alternating, on the same
 machine), and the table gives BCD's wall time, the default's wall time, their ratio,
 the default's time to BCD's value (the first history row at or above BCD's final
-Mbit) and the default's Mbit relative to BCD's. Medians over the seeds.
+Mbit) and its ratio to BCD's wall, the default's Mbit (mean, worst seed) and relative
+to BCD's. Medians over the seeds unless said.
 
     python3 deploy/bench/answer_first.py [--bin target/release/skyisles] [--seeds 1 2 3]
         [--points seed 30dBW T40 ...] [--out /tmp/answer-first]
@@ -56,8 +57,9 @@ def main():
     parser.add_argument("--points", nargs="+", default=list(POINTS), choices=list(POINTS))
     parser.add_argument("--out", default="/tmp/skyisles-answer-first")
     a = parser.parse_args()
-    print("| point | BCD wall s | default wall s | ratio | time_to_bcd s | default/BCD Mbit % (median, worst) |")
-    print("|---|---|---|---|---|---|")
+    print("| point | BCD wall s | default wall s | ratio | time_to_bcd s | time_to_bcd / BCD wall | "
+          "default Mbit mean (worst) | default/BCD Mbit % (median, worst) |")
+    print("|---|---|---|---|---|---|---|---|")
     for point in a.points:
         rows = []
         for seed in a.seeds:
@@ -67,15 +69,20 @@ def main():
             bcd_wall, bcd = run(a.bin, bcd_out, ["--algorithm", "bcd", *common])
             def_wall, default = run(a.bin, def_out, common)
             reached = time_to(def_out, bcd["delivered_mbit"]) if bcd["feasible"] else None
-            rows.append((bcd_wall, def_wall, reached, 100 * default["delivered_mbit"] / max(bcd["delivered_mbit"], 1e-12)))
+            mbit = default["delivered_mbit"] if default["feasible"] else 0.0
+            rows.append((bcd_wall, def_wall, reached, 100 * mbit / max(bcd["delivered_mbit"], 1e-12), mbit))
             print(f"  {point} seed {seed}: bcd {bcd_wall:.2f} s {bcd['delivered_mbit']:.6f}, default {def_wall:.2f} s "
                   f"{default['delivered_mbit']:.6f} (time to BCD {reached})", file=sys.stderr)
         med = statistics.median
         reached = [r[2] for r in rows if r[2] is not None]
-        to_bcd = f"{med(reached):.2f}" if len(reached) == len(rows) else f"{len(rows) - len(reached)} never"
+        every = len(reached) == len(rows)
+        to_bcd = f"{med(reached):.2f}" if every else f"{len(rows) - len(reached)} never"
+        to_ratio = f"{med(r[2] / r[0] for r in rows):.2f}" if every else "–"
+        mbits = [r[4] for r in rows]
         print(f"| {point} | {med(r[0] for r in rows):.2f} | {med(r[1] for r in rows):.2f} | "
-              f"{med(r[1] / r[0] for r in rows):.2f} | {to_bcd} | {med(r[3] for r in rows):.4f}, {min(r[3] for r in rows):.4f} |",
-              flush=True)
+              f"{med(r[1] / r[0] for r in rows):.2f} | {to_bcd} | {to_ratio} | "
+              f"{statistics.mean(mbits):.3f} ({min(mbits):.3f}) | "
+              f"{med(r[3] for r in rows):.4f}, {min(r[3] for r in rows):.4f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -177,9 +177,10 @@ fn methods() -> String {
          - **Islands (GA+IPSO)**: the seed's GA and IPSO as two islands exchanging migrants (`skyisles run \
          --islands ga:1,ipso:1` with the seed's δ genes and no polish).\n\
          - **Islands (default)**: `skyisles run` as a user runs it on two cores (`--islands {islands}`: a \
-         GA island and a memetic island whose BCD climbs of its best and of fresh starts join its \
-         population, docs/model.md §9.6), the exact split (§13), Deb's feasibility rules and the final \
-         BCD polish from the islands' bests and BCD's own starts (not in the seed).\n\n",
+         GA island and a memetic island whose BCD climbs of BCD's own starts, then of its best and of \
+         fresh starts join its population, docs/model.md §9.6), the exact split (§13), Deb's feasibility \
+         rules, the stall rule (the run stops once the last quarter of its time brought nothing) and the \
+         final BCD polish from the islands' bests (not in the seed).\n\n",
         islands = skyisles_run::island_spec_for(2),
         revision = super::runner::METHODS_REVISION,
     )

@@ -78,8 +78,9 @@ pub struct RunSpec {
 
 /// The revision of what the methods run, beyond the spec's fields: 1 is the standard
 /// PSO with pagmo2's ring and the experiments' IPSO reading ([`experiment_ipso`]); 2
-/// the standard global-best PSO (docs/model.md R7).
-pub const METHODS_REVISION: u32 = 2;
+/// the standard global-best PSO (docs/model.md R7); 3 the default islands' memetic
+/// island climbing BCD's own starts first, and their stall rule.
+pub const METHODS_REVISION: u32 = 3;
 
 /// The experiments' IPSO: the seed's Algorithm 2 with the readings that reproduce its
 /// low-power result under its own fitness (docs/model.md §7 R18): the Gaussian
@@ -344,7 +345,9 @@ pub fn run_settings(spec: &RunSpec, dir: &Path) -> RunSettings {
         }
     }
     if spec.method == Method::Hybrid {
+        // The seed's algorithms under the seed's stop criteria.
         settings.polish = false;
+        settings.stall = 0.0;
     }
     if let Some(start) = spec.init {
         settings.init = start.init();
