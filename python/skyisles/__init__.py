@@ -313,8 +313,9 @@ def optimize(
     ``ga={"population": 50}``; ``None`` keeps the default, ``config`` is a settings file
     they lay over. ``sync=True`` (the default here, unlike the command) exchanges
     migrants at epoch boundaries, so a seed gives the same result bit for bit: the same
-    as ``skyisles run --sync`` with that seed. ``polish`` runs the command's final BCD
-    polish.
+    as ``skyisles run --sync`` with that seed; with ``sync=False`` the command's stall
+    rule applies too (``stall``, 0.25: stop once the last quarter of the run's time
+    brought nothing). ``polish`` runs the command's final BCD polish.
 
     The GIL is released while the islands run. ``callback(progress)`` is called from
     this thread as the run advances; returning True stops the run. Ctrl-C stops it too;

@@ -436,6 +436,24 @@ mod tests {
     }
 
     #[test]
+    fn an_asynchronous_run_stalls_on_the_slowest_islands_generation_and_says_when() {
+        let c = StopCriteria { stall: 0.25, stagnation: 0, min_generations: 21, ..criteria(6000, 0) };
+        let mut t = Tally::new(2, c, false);
+        let secs = Duration::from_secs_f64;
+        t.post(any(0, 500, -10.0));
+        t.post(any(1, 5, -12.0));
+        assert_eq!(t.decide(secs(3.0)), None);
+        assert_eq!(t.stall_due(), None, "island 1 has not done the 21 generations the rule waits for");
+        t.post(any(0, 3000, -12.0));
+        t.post(any(1, 21, -12.0));
+        assert_eq!(t.decide(secs(3.5)), None);
+        assert_eq!(t.stall_due(), Some(secs(4.0)), "the best of 3 s holds: due at 3 / 0.75 s");
+        assert_eq!(t.decide(secs(3.9)), None);
+        assert_eq!(t.decide(secs(4.0)), Some(StopReason::Stall { elapsed_s: 4.0, last_improvement_s: 3.0 }));
+        assert_eq!(t.stall_due(), None, "decided");
+    }
+
+    #[test]
     fn other_stops_do_not_wait_for_a_detached_island() {
         let mut t = Tally::new(2, criteria(1000, 10), true);
         t.lose(1);
