@@ -146,7 +146,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
             scenario_source: source,
             run_config: serde_json::to_value(config).context("serializing the run config")?,
             seed: config.seed,
-            stop_reason: outcome.stop.to_string(),
+            stop_reason: outcome.stop.of_maximization(),
             generations,
             generations_to_best,
             evaluations: outcome.islands.iter().map(|i| i.evaluations).sum(),

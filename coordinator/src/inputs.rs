@@ -4,7 +4,7 @@
 use clap::Args;
 use std::path::{Path, PathBuf};
 
-use skyisles_model::{Model, Scenario, ScenarioBuilder, ScenarioErrors, Solution};
+use skyisles_model::{Model, Scenario, ScenarioBuilder, ScenarioErrors, Solution, SolutionFile};
 
 /// A usage or input error: the user must change a flag or a file.
 #[derive(Debug)]
@@ -103,19 +103,29 @@ impl ScenarioArgs {
         }
     }
 
+    /// Whether any scenario flag was given (a preset, a file or an override).
+    pub fn given(&self) -> bool {
+        self.preset.is_some() || self.scenario.is_some() || !self.set.is_empty()
+    }
+
     /// The validated scenario's model.
     pub fn model(&self) -> anyhow::Result<Model> {
-        let scenario = self.load()?;
-        let model = Model::new(&scenario)
-            .map_err(|e| input_error(format!("invalid scenario:\n{}", describe(&e, &self.source()))))?;
-        if let Some(bad) = model.kernel_fallback() {
-            tracing::warn!(
-                "the {bad} build of the evaluation kernel disagreed with the portable one; running {}",
-                model.simd()
-            );
-        }
-        Ok(model)
+        model_of(&self.load()?, &self.source())
     }
+}
+
+/// The model of a scenario read from `source`, as an input error naming it when the
+/// scenario is invalid.
+fn model_of(scenario: &Scenario, source: &str) -> anyhow::Result<Model> {
+    let model =
+        Model::new(scenario).map_err(|e| input_error(format!("invalid scenario:\n{}", describe(&e, source))))?;
+    if let Some(bad) = model.kernel_fallback() {
+        tracing::warn!(
+            "the {bad} build of the evaluation kernel disagreed with the portable one; running {}",
+            model.simd()
+        );
+    }
+    Ok(model)
 }
 
 pub use skyisles_output::safety::MAX_INPUT_FILE;
@@ -127,13 +137,66 @@ pub fn read_text(path: &Path) -> anyhow::Result<String> {
         .map_err(|reason| input_error(format!("{}: {reason}", path.display())))
 }
 
-/// Reads a solution file and checks it against the model.
-pub fn read_solution(path: &Path, model: &Model) -> anyhow::Result<Solution> {
-    let text = read_text(path)?;
-    let solution: Solution = serde_json::from_str(&text)
-        .map_err(|e| input_error(format!("{}: not a valid solution file: {e}", path.display())))?;
-    check_solution(model, &solution, &path.display().to_string())?;
-    Ok(solution)
+/// Reads a solution file (or a run folder's `solution.json`) and the model to score it
+/// with, and checks the solution against it. A file a run wrote names its scenario: that
+/// scenario is used when no scenario flag was given, and flags that give another one are
+/// refused, naming the keys that differ. A file without a scenario (written by hand) is
+/// scored against the flags' scenario (the `seed` preset without flags).
+pub fn read_solution(path: &Path, flags: &ScenarioArgs) -> anyhow::Result<(Solution, Model)> {
+    let file = if path.is_dir() { path.join(skyisles_output::dir::SOLUTION) } else { path.to_path_buf() };
+    let name = file.display().to_string();
+    // A solution.json of a run that did not finish (or was changed since) is refused.
+    skyisles_output::dir::check_file(&file).map_err(|e| input_error(format!("--solution: {e}")))?;
+    let text = read_text(&file)?;
+    let parsed: SolutionFile =
+        serde_json::from_str(&text).map_err(|e| input_error(format!("{name}: not a valid solution file: {e}")))?;
+    let (solution, own) = parsed.into_parts();
+    let model = match own {
+        Some(own) if !flags.given() => model_of(&own, &format!("{name}: scenario"))?,
+        Some(own) => {
+            let model = flags.model()?;
+            let differ = differences(&own, model.scenario());
+            if !differ.is_empty() {
+                return Err(input_error(format!(
+                    "{name} was made for another scenario than {}{} gives ({}); leave out the scenario flags \
+                     to score it against its own",
+                    flags.source(),
+                    if flags.set.is_empty() { "" } else { " with --set" },
+                    differ.join(", ")
+                )));
+            }
+            model
+        }
+        None => flags.model()?,
+    };
+    check_solution(&model, &solution, &name)?;
+    Ok((solution, model))
+}
+
+/// The keys whose values differ between two scenarios, as `key: mine (theirs)`, in the
+/// order of the scenario's fields.
+fn differences(file: &Scenario, given: &Scenario) -> Vec<String> {
+    fn walk(prefix: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+        match (a, b) {
+            (serde_json::Value::Object(a), serde_json::Value::Object(b)) => {
+                for (key, value) in a {
+                    let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+                    walk(&path, value, b.get(key).unwrap_or(&serde_json::Value::Null), out);
+                }
+            }
+            _ if a != b => out.push(format!("{prefix}: the file's {a}, the flags' {b}")),
+            _ => {}
+        }
+    }
+    let (Ok(a), Ok(b)) = (serde_json::to_value(file), serde_json::to_value(given)) else {
+        return vec!["the scenario".to_string()];
+    };
+    let mut out = Vec::new();
+    walk("", &a, &b, &mut out);
+    if out.is_empty() && file != given {
+        out.push("the scenario".to_string());
+    }
+    out
 }
 
 /// Checks a solution against the model ([`Model::check_solution`]), as an input error

@@ -193,8 +193,11 @@ class Result:
         raw = self.raw
         self.method: str = raw["method"]
         self.seed: int = raw["seed"]
+        #: Mbit the best plan delivers (look at ``feasible`` and ``violation`` before using it).
         self.delivered_mbit: float = raw["delivered_mbit"]
         self.feasible: bool = raw["feasible"]
+        #: The best plan's constraint violation (0 when feasible; docs/model.md (M35)).
+        self.violation: float = raw["report"]["violation"]
         self.stop_reason: str = raw["stop_reason"]
         self.interrupted: bool = raw["interrupted"]
         self.generations: int = raw["generations"]

@@ -62,6 +62,13 @@ def test_the_same_seed_gives_the_same_result_and_history():
     assert best[-1] == pytest.approx(a.delivered_mbit, abs=0)
 
 
+def test_an_infeasible_result_says_by_how_much():
+    r = skyisles.optimize(SEED.with_(power__p_wpt_w="20 dBW"), islands="ga:1", seed=1, max_generations=20,
+                          population=12, polish=False)
+    assert not r.feasible and r.delivered_mbit == r.report.delivered_mbit > 0, r
+    assert r.violation == r.report.violation > 0, r.violation
+
+
 def test_bcd_equals_the_command(tmp_path):
     api = skyisles.bcd(SEED)
     cli = cli_run(tmp_path, "--algorithm", "bcd", "--seed", "0")

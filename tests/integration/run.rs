@@ -166,6 +166,57 @@ fn two_workers_finish_and_the_best_is_what_evaluate_computes() {
     assert_clean(&id);
 }
 
+/// A run's solution.json names its scenario: `evaluate` of the folder (or of the file)
+/// scores it against the run's scenario without being told, flags that give another
+/// scenario are refused naming the key, and a solution written by hand is still scored
+/// against the flags' scenario. The run stops on its target, which its stop reason writes
+/// in Mbit, as the user gave it.
+#[test]
+fn evaluate_scores_a_runs_solution_against_the_runs_scenario() {
+    let sb = Sandbox::new();
+    let id = run_id("own");
+    let done = run(&mut skyisles_run(
+        &sb,
+        &id,
+        "out",
+        &[
+            "--set",
+            "power.p_wpt_w=30 dBW",
+            "--islands",
+            "ga:1",
+            "--population",
+            "16",
+            "--target",
+            "1",
+            "--no-polish",
+            "--seed",
+            "3",
+            "--json",
+        ],
+    ))
+    .expect_code(0);
+    let summary: Value = serde_json::from_str(&done.stdout).unwrap();
+    let stop = summary["stop_reason"].as_str().unwrap();
+    assert!(stop.starts_with("target 1 reached (best ") && !stop.contains('-'), "{stop}");
+    let result = read_json(&sb.path().join("out/result.json"));
+    let mbit = result["report"]["delivered_mbit"].as_f64().unwrap();
+    for path in ["out", "out/solution.json"] {
+        let evaluated = run(sb.skyisles().args(["evaluate", "--json", "--solution", path])).expect_code(0);
+        let report: Value = serde_json::from_str(&evaluated.stdout).unwrap();
+        assert_eq!(report["delivered_mbit"].as_f64().unwrap(), mbit, "{path}");
+        assert_eq!(report["slack"], result["report"]["slack"], "{path}");
+    }
+    // The same flags as the run are accepted; others are refused, naming the key.
+    run(sb.skyisles().args(["evaluate", "--solution", "out", "--set", "power.p_wpt_w=30 dBW"])).expect_code(0);
+    run(sb.skyisles().args(["evaluate", "--solution", "out", "--preset", "seed"]))
+        .expect_code(2)
+        .stderr_has(&["made for another scenario", "power.p_wpt_w"]);
+    // A solution without a scenario is scored against the flags' (here the seed preset).
+    let hand = sb.write("hand.json", &skyisles_tests::straight_solution_json(40, 0.5));
+    run(sb.skyisles().arg("evaluate").arg("--solution").arg(&hand)).expect_code(0);
+    assert_clean(&id);
+}
+
 /// `--time-limit` covers the whole run, the final polish included: a run that would go
 /// on for minutes ends within the limit plus a margin, polished and feasible, and its
 /// history says so. GA islands, which stop within a generation: a memetic island
@@ -1363,7 +1414,11 @@ exit $rc"#;
     assert!(!done.stderr.contains("solution.json (") && !done.stderr.contains("result.json ("), "{}", done.stderr);
     // The best solution and the result are there, whole, and agree.
     let result = read_json(&copy.join("result.json"));
-    assert_eq!(result["solution"], read_json(&copy.join("solution.json")));
+    let solution = read_json(&copy.join("solution.json"));
+    for key in ["waypoints", "delta"] {
+        assert_eq!(result["solution"][key], solution[key], "{key}");
+    }
+    assert_eq!(result["scenario"], solution["scenario"]);
     assert_eq!(result["feasible"], true);
     // No temporary is left behind, and the folder says what is missing.
     let files = tree(&copy);

@@ -16,8 +16,10 @@ use crate::inputs::{GeneFormat, GenomeLine, ScenarioArgs, input_error, read_solu
 pub struct EvaluateArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Solution file (JSON): {"waypoints": [[x, y], …], "delta": [δ_1, …]}.
-    #[arg(long, value_name = "FILE")]
+    /// Solution file (JSON): {"waypoints": [[x, y], …], "delta": [δ_1, …]}, or a run's
+    /// folder (its solution.json). A run's solution names its scenario, which is used when
+    /// no scenario flag is given; flags that give another scenario are refused.
+    #[arg(long, value_name = "FILE|DIR")]
     solution: Option<PathBuf>,
     /// Print the full JSON report instead of the summary (with --solution).
     #[arg(long, conflicts_with_all = ["genomes", "genome_info"])]
@@ -46,6 +48,16 @@ pub struct EvaluateArgs {
 
 /// Runs the subcommand.
 pub fn run(args: EvaluateArgs) -> anyhow::Result<ExitCode> {
+    if let Some(path) = &args.solution {
+        let (solution, model) = read_solution(path, &args.scenario)?;
+        let report = model.evaluate(&solution);
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+        } else {
+            print!("{}", summary(&report));
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let model = args.scenario.model()?;
     if args.genome_info {
         let info = serde_json::json!({
@@ -56,27 +68,17 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<ExitCode> {
         println!("{info}");
         return Ok(ExitCode::SUCCESS);
     }
-    if let Some(source) = &args.genomes {
-        let out = std::io::stdout().lock();
-        if source.as_os_str() == "-" {
-            batch(&model, std::io::stdin().lock(), out, "stdin", args.gene_format, args.repair)?;
-        } else {
-            let file = std::fs::File::open(source)
-                .map_err(|e| input_error(format!("--genomes {}: cannot read: {e}", source.display())))?;
-            let source = source.display().to_string();
-            batch(&model, std::io::BufReader::new(file), out, &source, args.gene_format, args.repair)?;
-        }
-        return Ok(ExitCode::SUCCESS);
-    }
-    let Some(path) = &args.solution else { unreachable!("clap requires one of the group") };
-    // A solution.json of a run that did not finish (or was changed since) is refused.
-    skyisles_output::dir::check_file(path).map_err(|e| input_error(format!("--solution: {e}")))?;
-    let solution = read_solution(path, &model)?;
-    let report = model.evaluate(&solution);
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+    let Some(source) = &args.genomes else {
+        return Err(input_error("one of --solution, --genomes and --genome-info is needed"));
+    };
+    let out = std::io::stdout().lock();
+    if source.as_os_str() == "-" {
+        batch(&model, std::io::stdin().lock(), out, "stdin", args.gene_format, args.repair)?;
     } else {
-        print!("{}", summary(&report));
+        let file = std::fs::File::open(source)
+            .map_err(|e| input_error(format!("--genomes {}: cannot read: {e}", source.display())))?;
+        let source = source.display().to_string();
+        batch(&model, std::io::BufReader::new(file), out, &source, args.gene_format, args.repair)?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -298,7 +298,7 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
             scenario_source: source,
             run_config,
             seed: spec.seed,
-            stop_reason: outcome.stop.to_string(),
+            stop_reason: outcome.stop.of_maximization(),
             generations: outcome.generations,
             generations_to_best: to_best,
             evaluations: outcome.evaluations,

@@ -74,8 +74,16 @@ impl Summary {
         } else if config.quiet {
             let _ = writeln!(text, "{}", self.out.display());
         } else {
-            let verdict = if r.feasible { "feasible" } else { "INFEASIBLE" };
-            let _ = writeln!(text, "best: {:.6} Mbit ({verdict}), seed {}", r.delivered_mbit, r.seed);
+            let _ = if r.feasible {
+                writeln!(text, "best: {:.6} Mbit (feasible), seed {}", r.delivered_mbit, r.seed)
+            } else {
+                // An infeasible plan counts as 0 Mbit; say what it would deliver and by how much it fails.
+                writeln!(
+                    text,
+                    "best: INFEASIBLE (violation {:.3e}; it would deliver {:.6} Mbit), seed {}",
+                    r.report.violation, r.report.delivered_mbit, r.seed
+                )
+            };
             // What a "generation" and an "evaluation" are for each method.
             let (steps, work) = match config.method {
                 Method::Islands => ("generations", "evaluations"),
@@ -122,7 +130,8 @@ impl Summary {
         let Some(failure) = &self.failure else { return };
         crate::output::to_stderr(&format!("error: {failure}\n"));
         if failure.lost(SOLUTION) {
-            let json = serde_json::to_string(&self.result.solution).unwrap_or_default();
+            let file = skyisles_model::SolutionFile::new(&self.result.solution, &self.result.scenario);
+            let json = serde_json::to_string(&file).unwrap_or_default();
             crate::output::to_stderr(&format!("the best solution, which {SOLUTION} should hold: {json}\n"));
         }
     }

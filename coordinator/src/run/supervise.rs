@@ -1007,7 +1007,7 @@ impl Coordinator<'_> {
             anyhow::bail!("no island reported a solution (see the worker logs in {})", self.plan.dir.display());
         };
         let (stop_reason, interrupted) = match &ending {
-            Ending::Criterion(r) => (r.to_string(), false),
+            Ending::Criterion(r) => (r.of_maximization(), false),
             Ending::Interrupted => ("interrupted".to_string(), true),
             Ending::AllLost => ("every island was lost".to_string(), false),
         };

@@ -113,6 +113,20 @@ pub enum StopReason {
     Interrupted,
 }
 
+impl StopReason {
+    /// The sentence of a stop of a problem that maximizes by minimizing the negated
+    /// objective (the UAV problem minimizes −Mbit): the target and the best are written in
+    /// the maximized objective's sign, as the user gave the target.
+    pub fn of_maximization(&self) -> String {
+        match self {
+            Self::Target { target, best, generation } => {
+                Self::Target { target: -target, best: -best, generation: *generation }.to_string()
+            }
+            other => other.to_string(),
+        }
+    }
+}
+
 impl fmt::Display for StopReason {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -299,6 +313,14 @@ mod tests {
         let c = StopCriteria { max_generations: 37, stagnation: 0, ..Default::default() };
         let (g, r) = run_constant(c, 1.0);
         assert_eq!((g, r), (37, StopReason::MaxGenerations { generations: 37 }));
+    }
+
+    #[test]
+    fn a_maximizations_target_is_written_in_its_sign() {
+        let r = StopReason::Target { target: -70.0, best: -70.5, generation: 3 };
+        assert_eq!(r.of_maximization(), "target 70 reached (best 70.5) at generation 3");
+        assert_eq!(r.to_string(), "target -70 reached (best -70.5) at generation 3");
+        assert_eq!(StopReason::Interrupted.of_maximization(), "interrupted");
     }
 
     #[test]

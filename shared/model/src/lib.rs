@@ -30,5 +30,5 @@ pub use model::{FEASIBILITY_TOLERANCE, Fitness, Model, Report, Slacks, Slot, Slo
 pub use propulsion::RotorPower;
 pub use scenario::{Doppler, EnergyForm, Lambda1, PRESETS, Scenario, ScenarioBuilder, ScenarioError, ScenarioErrors};
 pub use simd::{Simd, Unsupported};
-pub use solution::{Solution, SolutionError};
+pub use solution::{Solution, SolutionError, SolutionFile};
 pub use split::{SplitStatus, SplitTerms};

@@ -4,6 +4,8 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::Scenario;
+
 /// Waypoints γ_1 … γ_{N+1} as [x, y] (altitude H implied) and ratios δ_1 … δ_N.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -12,6 +14,33 @@ pub struct Solution {
     pub waypoints: Vec<[f64; 2]>,
     /// δ_1 … δ_N.
     pub delta: Vec<f64>,
+}
+
+/// A solution file (`solution.json`): the solution and, in a file a run wrote, the
+/// scenario it was made for, so that a reader scores the plan against that scenario
+/// rather than against whatever scenario it was given (docs/model.md §11).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolutionFile {
+    /// γ_1 … γ_{N+1} [m].
+    pub waypoints: Vec<[f64; 2]>,
+    /// δ_1 … δ_N.
+    pub delta: Vec<f64>,
+    /// The scenario the solution was made for; absent in a file written by hand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<Scenario>,
+}
+
+impl SolutionFile {
+    /// The file of `solution`, made for `scenario`.
+    pub fn new(solution: &Solution, scenario: &Scenario) -> Self {
+        Self { waypoints: solution.waypoints.clone(), delta: solution.delta.clone(), scenario: Some(*scenario) }
+    }
+
+    /// The solution, and the scenario the file names.
+    pub fn into_parts(self) -> (Solution, Option<Scenario>) {
+        (Solution { waypoints: self.waypoints, delta: self.delta }, self.scenario)
+    }
 }
 
 /// Why a solution does not fit a scenario.

@@ -357,7 +357,14 @@ impl OutputDir {
         let mut failed = Vec::new();
         let encode = |name: &str, content: Result<Vec<u8>, String>| (name.to_string(), content);
         let mut files = vec![
-            encode(SOLUTION, json_bytes(&self.dir.join(SOLUTION), &outputs.result.solution).map_err(|e| e.to_string())),
+            encode(
+                SOLUTION,
+                json_bytes(
+                    &self.dir.join(SOLUTION),
+                    &skyisles_model::SolutionFile::new(&outputs.result.solution, &outputs.result.scenario),
+                )
+                .map_err(|e| e.to_string()),
+            ),
             encode(RESULT, json_bytes(&self.dir.join(RESULT), outputs.result).map_err(|e| e.to_string())),
             encode(
                 HISTORY,
