@@ -72,7 +72,7 @@ impl PyScenario {
 
     /// This scenario with `KEY=VALUE` overrides (the CLI's `--set`), all checked at once.
     fn with_sets(&self, assignments: Vec<String>) -> PyResult<Self> {
-        let mut builder = ScenarioBuilder::new(self.scenario);
+        let mut builder = ScenarioBuilder::new(self.scenario.clone());
         let mut problems = Vec::new();
         for assignment in &assignments {
             if let Err(e) = builder.set(assignment) {

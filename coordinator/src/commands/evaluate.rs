@@ -143,9 +143,16 @@ pub fn summary(r: &Report) -> String {
         ("demand", r.slack.demand, r.slack_scale.demand, "bit"),
         ("energy", r.slack.energy, r.slack_scale.energy, "J"),
         ("speed", r.slack.speed, r.slack_scale.speed, "m"),
+        ("keep-out", r.slack.keep_out, r.slack_scale.keep_out, "m"),
     ] {
+        if value == f64::INFINITY {
+            continue; // no keep-out zone
+        }
         let mark = if value >= -skyisles_model::FEASIBILITY_TOLERANCE * scale { "ok" } else { "VIOLATED" };
-        out.push_str(&format!("  {name:<7} {value:>+14.6e} {unit:<3} {mark}\n"));
+        out.push_str(&format!("  {name:<8} {value:>+14.6e} {unit:<3} {mark}\n"));
+    }
+    for (k, clear) in r.keep_out_clearance_m.iter().enumerate() {
+        out.push_str(&format!("  keep-out zone {k}: smallest clearance {clear:+.6} m\n"));
     }
     out.push_str(&format!(
         "{:>4} {:>6} {:>8} {:>8} {:>8} {:>10} {:>10} {:>10} {:>11} {:>11}\n",

@@ -564,7 +564,7 @@ fn check(file: &Path, f: ExperimentFile, profile_name: &str) -> anyhow::Result<E
     // Every point's scenario is built once here, so a bad key or value is an input
     // error before anything runs.
     for &value in &sweep.values {
-        let mut builder = ScenarioBuilder::new(base);
+        let mut builder = ScenarioBuilder::new(base.clone());
         for assignment in f.scenario.set.iter().chain(std::iter::once(&sweep.assignment(value))) {
             builder.set(assignment).map_err(|e| at(format!("`{assignment}`: {e}")))?;
         }

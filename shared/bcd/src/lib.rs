@@ -426,6 +426,13 @@ impl<'m> Bcd<'m> {
             started: Instant::now(),
         };
         bcd.record(Phase::Start, 0.0, 0.0, Default::default());
+        // A start that enters a keep-out zone is pushed out first (the model's repair):
+        // the SCA's half-planes keep clear what is clear, but from deep inside a zone the
+        // segments on either side of a waypoint can ask for half-planes that exclude
+        // each other.
+        if model.fitness_of(&bcd.solution).slack.keep_out < 0.0 {
+            model.repair(&mut bcd.solution);
+        }
         if !bcd.make_feasible(give_up)? {
             return Ok(None);
         }
@@ -592,6 +599,36 @@ mod tests {
 
     fn model(sets: &[&str]) -> Model {
         Model::seed_with(sets).unwrap()
+    }
+
+    /// A zone on BCD's straight start and on its V start's way down: every iterate from
+    /// either start, the feasibility rounds' included once the start is pushed out, keeps
+    /// every segment clear, and the answer is feasible and clear.
+    #[test]
+    fn the_iterates_stay_clear_of_the_keep_out_zones() {
+        for (zone, on) in
+            [("{center = [10, 9], radius_m = 1.5}", "straight"), ("{center = [10, 2], radius_m = 3}", "V")]
+        {
+            let m = model(&[&format!("geometry.keep_out=[{zone}]")]);
+            let options = BcdOptions::default();
+            let straight = m.straight_solution(0.5);
+            let crossed = if on == "V" { start::v_shape(&m, 0.5) } else { straight.clone() };
+            assert!(m.fitness_of(&crossed).slack.keep_out < 0.0, "{zone}: the {on} start crosses the zone");
+            let mut climbed = 0;
+            for start in [straight, start::v_shape(&m, 0.5)] {
+                let Ok(mut bcd) = Bcd::init(&m, start, &options) else { continue };
+                assert!(m.fitness_of(bcd.solution()).slack.keep_out >= 0.0, "{zone}: after the feasibility phase");
+                while bcd.step().is_none() {
+                    let clear = m.fitness_of(bcd.solution()).slack.keep_out;
+                    assert!(clear >= 0.0, "{zone}: iteration {} enters the zone by {clear} m", bcd.iterations());
+                }
+                let o = bcd.finish();
+                check_run(&o, &m);
+                assert!(o.report.slack.keep_out >= 0.0);
+                climbed += 1;
+            }
+            assert!(climbed >= 1, "{zone}: no start reached a feasible point");
+        }
     }
 
     fn check_run(o: &BcdOutcome, m: &Model) {

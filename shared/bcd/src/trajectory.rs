@@ -310,6 +310,23 @@ pub(crate) fn surrogate_step(
                 ],
             );
         }
+        // 8. keep-out zones: both ends of the segment in the half-plane that supports the
+        // zone's disc at the current segment's closest point (see KeepOut::away), so the
+        // whole segment stays clear; an iterate that is clear keeps it. Only zones the
+        // trust region lets the segment reach.
+        for zone in model.keep_out() {
+            let clear = zone.clearance(q[i], q[i + 1]);
+            if clear > 2.0 * radius {
+                continue;
+            }
+            let u = zone.escape(q[i], q[i + 1], c.lo, c.hi);
+            // γ_I and γ_F are constants: a clear segment's fixed end is in the half-plane.
+            for j in [i, i + 1].into_iter().filter(|&j| j != 0 && j != n) {
+                let mut row = pos(j, 0).plus(-zone.center[0]).scaled(u[0]);
+                row.add_scaled(&pos(j, 1).plus(-zone.center[1]), u[1]);
+                p.nonneg(relaxed(row.plus(-zone.radius_m).scaled(1.0 / c.step_max)));
+            }
+        }
         // 6. step length and speed limit.
         let dx = pos(i + 1, 0).minus(&pos(i, 0));
         let dy = pos(i + 1, 1).minus(&pos(i, 1));

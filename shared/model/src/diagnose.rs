@@ -5,6 +5,10 @@ use serde::Serialize;
 
 use crate::model::Model;
 
+/// How much longer than the shortest way around the keep-out zones the way found can be
+/// (their polygons' excess over the circles; see [`Model::shortest_path_around_zones`]).
+pub const AROUND_TOLERANCE: f64 = 0.0025;
+
 /// One reason a scenario cannot be satisfied.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
@@ -13,6 +17,14 @@ pub enum Impossibility {
     Unreachable {
         /// ‖γ_F − γ_I‖ [m].
         distance_m: f64,
+        /// N V_max σ_t [m].
+        max_travel_m: f64,
+    },
+    /// The keep-out zones leave no way from the start to the end within N V_max σ_t.
+    KeepOut {
+        /// The shortest way around the zones [m] (docs/model.md §14); `None` when the
+        /// zones wall the end off.
+        around_m: Option<f64>,
         /// N V_max σ_t [m].
         max_travel_m: f64,
     },
@@ -45,6 +57,16 @@ impl std::fmt::Display for Impossibility {
             Impossibility::Unreachable { distance_m, max_travel_m } => write!(
                 f,
                 "the end is unreachable: it lies {distance_m:.3} m from the start, but N V_max σ_t allows only {max_travel_m:.3} m"
+            ),
+            Impossibility::KeepOut { around_m: None, max_travel_m } => write!(
+                f,
+                "the keep-out zones wall the end off: no path from the start reaches it (N V_max σ_t = {max_travel_m:.3} m)"
+            ),
+            Impossibility::KeepOut { around_m: Some(around), max_travel_m } => write!(
+                f,
+                "the end is out of reach around the keep-out zones: the shortest way around them is {around:.3} m \
+                 (to within {:.2} %), but N V_max σ_t allows only {max_travel_m:.3} m",
+                100.0 * AROUND_TOLERANCE
             ),
             Impossibility::Energy {
                 min_consumed_j,
@@ -81,6 +103,15 @@ impl Model {
         let max_travel_m = n * self.step_max();
         if distance_m > max_travel_m {
             found.push(Impossibility::Unreachable { distance_m, max_travel_m });
+        } else if !self.keep_out().is_empty() {
+            match self.shortest_path_around_zones() {
+                None => found.push(Impossibility::KeepOut { around_m: None, max_travel_m }),
+                // The way found is at most AROUND_TOLERANCE longer than the shortest.
+                Some(around) if around > max_travel_m * (1.0 + AROUND_TOLERANCE) => {
+                    found.push(Impossibility::KeepOut { around_m: Some(around), max_travel_m })
+                }
+                Some(_) => {}
+            }
         }
 
         // The closest the UAV can come to a ground node: its projection clamped to the area.

@@ -16,6 +16,7 @@ pub mod bessel;
 pub mod diagnose;
 pub mod fastmath;
 pub mod genome;
+pub mod keepout;
 pub mod model;
 pub mod propulsion;
 pub mod repair;
@@ -28,7 +29,10 @@ pub mod units;
 pub use diagnose::Impossibility;
 pub use model::{FEASIBILITY_TOLERANCE, Fitness, Model, Report, Slacks, Slot, SlotTable, Totals};
 pub use propulsion::RotorPower;
-pub use scenario::{Doppler, EnergyForm, Lambda1, PRESETS, Scenario, ScenarioBuilder, ScenarioError, ScenarioErrors};
+pub use scenario::{
+    Doppler, EnergyForm, KeepOut, Lambda1, MAX_KEEP_OUT, PRESETS, Scenario, ScenarioBuilder, ScenarioError,
+    ScenarioErrors,
+};
 pub use simd::{Simd, Unsupported};
 pub use solution::{Solution, SolutionError, SolutionFile};
 pub use split::{SplitStatus, SplitTerms};

@@ -76,6 +76,18 @@ pub struct Slacks {
     pub energy: f64,
     /// min_i (V_max σ_t − Δ_i) [m] (eq. 23).
     pub speed: f64,
+    /// min over segments and keep-out zones of the clearance [m] (docs/model.md §14);
+    /// +∞ without zones, and then absent from the JSON.
+    #[serde(default = "unbounded", skip_serializing_if = "is_unbounded")]
+    pub keep_out: f64,
+}
+
+fn unbounded() -> f64 {
+    f64::INFINITY
+}
+
+fn is_unbounded(v: &f64) -> bool {
+    *v == f64::INFINITY
 }
 
 /// What the algorithms need of one evaluation.
@@ -164,6 +176,10 @@ pub struct Report {
     pub totals: Totals,
     /// Per-slot arrays.
     pub slots: SlotTable,
+    /// Each keep-out zone's smallest clearance over the segments [m] (negative when a
+    /// segment enters it), in the scenario's order; absent without zones.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub keep_out_clearance_m: Vec<f64>,
 }
 
 /// Running sums over the slots, in four lanes: slot i goes to lane i mod 4, in slot
@@ -549,7 +565,7 @@ impl Model {
         let cached_power = if l.cache_fraction > 0.0 { p.p_u_w } else { 0.0 };
         let doppler_x_per_speed = c.doppler_x_per_speed();
         let mut model = Model {
-            scenario: *s,
+            scenario: s.clone(),
             n: s.slots(),
             slot_s,
             step_max: g.v_max_mps * slot_s,
@@ -1073,7 +1089,9 @@ impl Model {
         [self.area_lo[0] + x * self.area_width[0], self.area_lo[1] + y * self.area_width[1]]
     }
 
-    fn finish(&self, acc: &Acc) -> (Fitness, Slacks) {
+    /// The fitness from the kernel's sums and the trajectory's clearance from the
+    /// keep-out zones ([`Model::clearance_along`]).
+    fn finish(&self, acc: &Acc, keep_out: f64) -> (Fitness, Slacks) {
         let t = &acc.totals();
         let slack = Slacks {
             relay: self.relay_base + t.bits_u - t.bits_d,
@@ -1083,18 +1101,21 @@ impl Model {
                 EnergyForm::Causal => acc.min_energy_prefix,
             },
             speed: acc.min_step_slack(),
+            keep_out,
         };
         let scale = Slacks {
             relay: self.demand_scale,
             demand: self.demand_scale,
             energy: t.e_consumed_j.max(f64::MIN_POSITIVE),
             speed: self.step_max,
+            keep_out: if keep_out.is_finite() { self.step_max } else { f64::INFINITY },
         };
         let pairs = [
             (slack.relay, scale.relay),
             (slack.demand, scale.demand),
             (slack.energy, scale.energy),
             (slack.speed, scale.speed),
+            (slack.keep_out, scale.keep_out),
         ];
         let mut violation = 0.0;
         let mut feasible = true;
@@ -1115,6 +1136,7 @@ impl Model {
         &self,
         [step, bits_u, bits_d, e_fly, harvest]: [&[f64]; 5],
         delta: &[f64],
+        keep_out: f64,
     ) -> Fitness {
         let n = delta.len();
         let columns = Columns {
@@ -1132,7 +1154,7 @@ impl Model {
             Simd::Avx512 | Simd::Avx2 => unsafe { self.add_avx2(&mut acc, &columns, delta) },
             _ => acc.add_batch(self, &columns, delta),
         }
-        self.finish(&acc).0
+        self.finish(&acc, keep_out).0
     }
 
     /// [`Acc::add_batch`] on AVX2 vectors. The sums have no multiply-add to fuse, so every
@@ -1147,7 +1169,7 @@ impl Model {
     fn degenerate() -> Fitness {
         Fitness {
             delivered_bits: 0.0,
-            slack: Slacks { relay: f64::NAN, demand: f64::NAN, energy: f64::NAN, speed: f64::NAN },
+            slack: Slacks { relay: f64::NAN, demand: f64::NAN, energy: f64::NAN, speed: f64::NAN, keep_out: f64::NAN },
             violation: f64::INFINITY,
             feasible: false,
         }
@@ -1181,8 +1203,9 @@ impl Model {
 
     #[inline(always)]
     fn fitness_along(&self, waypoint: impl Waypoints, delta: &[f64]) -> Fitness {
+        let keep_out = self.clearance_along(&waypoint);
         let sum = self.extremes(waypoint, Sum { model: self, delta, acc: Acc::new() });
-        self.finish(&sum.acc).0
+        self.finish(&sum.acc, keep_out).0
     }
 
     /// The fitness of a solution; it must have passed [`Model::check_solution`].
@@ -1227,7 +1250,7 @@ impl Model {
         let sum = Sum { model: self, delta: &solution.delta, acc: Acc::new() };
         let Rows { sum: Sum { acc, .. }, t, .. } =
             self.extremes(|j| w[j], Rows { sum, waypoints: w, t: SlotTable::default() });
-        let (fitness, slack_scale) = self.finish(&acc);
+        let (fitness, slack_scale) = self.finish(&acc, self.clearance_along(&|j: usize| w[j]));
         Report {
             delivered_bits: fitness.delivered_bits,
             delivered_mbit: fitness.delivered_bits * 1e-6,
@@ -1237,6 +1260,7 @@ impl Model {
             slack_scale,
             totals: acc.totals(),
             slots: t,
+            keep_out_clearance_m: self.clearance_per_zone(w),
         }
     }
     pub(crate) fn area_lo(&self) -> [f64; 2] {

@@ -15,6 +15,11 @@
 //! ‖γ_F − γ_{j−1}‖ ≤ (k + 1) L, so A ∩ B is not empty and the result is feasible.
 //! Projections aim at radii shrunk by 1e-12 (relative), so a repaired trajectory passes
 //! the exact membership test on a second pass: the repair is idempotent.
+//!
+//! With keep-out zones the repair then pushes the segments that enter a zone out of it
+//! ([`Model::push_out_of_zones`](crate::model::Model)) and, when it moved a waypoint,
+//! projects the speeds again; what is still in a zone after that is left to the
+//! constraint handling (the zones' slack).
 
 use crate::model::Model;
 use crate::simd::Simd;
@@ -133,13 +138,26 @@ impl Model {
         }
     }
 
-    /// Repairs the free waypoints of a solution in place (see the module docs).
+    /// Repairs the free waypoints of a solution in place (see the module docs): the speed
+    /// projection; with keep-out zones, the push out of them and the speed projection
+    /// again.
     pub fn repair(&self, solution: &mut Solution) {
         let limits = self.limits();
         let n = self.slots();
-        for j in 1..n {
-            let prev = solution.waypoints[j - 1];
-            solution.waypoints[j] = limits.project(prev, solution.waypoints[j], n - j);
+        let walk = |w: &mut [[f64; 2]]| {
+            for j in 1..n {
+                w[j] = limits.project(w[j - 1], w[j], n - j);
+            }
+        };
+        walk(&mut solution.waypoints);
+        let w = &mut solution.waypoints;
+        if self.push_out_of_zones(&mut |k, to| {
+            if let Some(q) = to {
+                w[k] = q;
+            }
+            w[k]
+        }) {
+            walk(w);
         }
     }
 
@@ -184,9 +202,31 @@ impl Model {
             Simd::Avx512 | Simd::Avx2 => unsafe { self.all_fit_avx2(&limits, x, y) },
             _ => self.all_fit(&limits, x, y),
         };
-        if fit {
-            return false;
+        if !fit {
+            self.walk_genome(&limits, genome);
         }
+        if self.keep_out().is_empty() {
+            return !fit;
+        }
+        let pushed = self.push_out_of_zones(&mut |k, to| {
+            if let Some(q) = to {
+                for c in 0..2 {
+                    genome[c * m + k - 1] = if w[c] > 0.0 { ((q[c] - lo[c]) / w[c]).clamp(0.0, 1.0) } else { 0.0 };
+                }
+            }
+            self.genome_waypoint(genome, k)
+        });
+        if pushed {
+            self.walk_genome(&limits, genome);
+        }
+        !fit || pushed
+    }
+
+    /// The speed projection of a genome's waypoints, in order (see the module docs).
+    fn walk_genome(&self, limits: &Limits, genome: &mut [f64]) {
+        let n = self.slots();
+        let m = n - 1;
+        let (lo, w) = (self.area_lo(), self.area_width());
         let mut prev = self.start();
         for j in 1..n {
             let p = self.genome_waypoint(genome, j);
@@ -201,6 +241,5 @@ impl Model {
                 prev = p;
             }
         }
-        true
     }
 }

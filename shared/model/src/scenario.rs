@@ -20,8 +20,89 @@ pub struct Time {
     pub slot_s: f64,
 }
 
-/// Positions, altitude, speed limit and area.
+/// A keep-out zone: a disc on the ground, an infinite-height cylinder at the flight
+/// altitude, which no segment of the trajectory may enter (docs/model.md §14).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeepOut {
+    /// c_k, the centre [x, y] [m].
+    pub center: [f64; 2],
+    /// r_k, the radius [m] (0: the zone is a point).
+    pub radius_m: f64,
+}
+
+impl KeepOut {
+    /// ‖p − c_k‖ − r_k: how far the point is outside the zone [m] (negative inside).
+    pub fn clearance_of_point(&self, p: [f64; 2]) -> f64 {
+        (p[0] - self.center[0]).hypot(p[1] - self.center[1]) - self.radius_m
+    }
+
+    /// clear_{n,k}: the distance from the centre to the closest point of the straight
+    /// segment from `a` to `b`, less the radius [m] (negative when the segment enters).
+    pub fn clearance(&self, a: [f64; 2], b: [f64; 2]) -> f64 {
+        let d = [b[0] - a[0], b[1] - a[1]];
+        let len2 = d[0] * d[0] + d[1] * d[1];
+        let t = if len2 > 0.0 {
+            (((self.center[0] - a[0]) * d[0] + (self.center[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        self.clearance_of_point([a[0] + t * d[0], a[1] + t * d[1]])
+    }
+
+    /// The direction to move segment [a, b] out of the zone by, within the box
+    /// [lo, hi]: [`KeepOut::away`] when the segment is clear (so a clear segment's
+    /// half-plane holds it) or when that half-plane meets the box; otherwise its opposite,
+    /// when that half-plane (x − c_k)·u ≥ r_k meets the box: a zone on the area's edge is
+    /// passed on its inner side. (Not the directions in between: the segments on either
+    /// side of a waypoint would ask for half-planes that exclude each other.)
+    pub fn escape(&self, a: [f64; 2], b: [f64; 2], lo: [f64; 2], hi: [f64; 2]) -> [f64; 2] {
+        let u = self.away(a, b);
+        if self.clearance(a, b) >= 0.0 {
+            return u;
+        }
+        let reach = |u: [f64; 2]| {
+            // The box's farthest extent along u, from the centre.
+            let x = if u[0] >= 0.0 { hi[0] } else { lo[0] };
+            let y = if u[1] >= 0.0 { hi[1] } else { lo[1] };
+            (x - self.center[0]) * u[0] + (y - self.center[1]) * u[1]
+        };
+        let opposite = [-u[0], -u[1]];
+        if reach(u) <= self.radius_m && reach(opposite) > self.radius_m { opposite } else { u }
+    }
+
+    /// The unit direction from the centre to the closest point of segment [a, b]:
+    /// every point x of the segment has (x − c_k)·u ≥ ‖closest − c_k‖, so the half-plane
+    /// (x − c_k)·u ≥ r_k holding both ends keeps the whole segment clear (the SCA
+    /// restriction and the repair's push). Perpendicular to the segment when the centre
+    /// lies on it, +x for a point segment on the centre.
+    pub fn away(&self, a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+        let d = [b[0] - a[0], b[1] - a[1]];
+        let len2 = d[0] * d[0] + d[1] * d[1];
+        let t = if len2 > 0.0 {
+            (((self.center[0] - a[0]) * d[0] + (self.center[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let away = [a[0] + t * d[0] - self.center[0], a[1] + t * d[1] - self.center[1]];
+        let norm = away[0].hypot(away[1]);
+        if norm > 1e-12 * (1.0 + self.radius_m) {
+            [away[0] / norm, away[1] / norm]
+        } else if len2 > 0.0 {
+            let len = len2.sqrt();
+            [-d[1] / len, d[0] / len]
+        } else {
+            [1.0, 0.0]
+        }
+    }
+}
+
+/// The most keep-out zones a scenario may have (every evaluation checks each segment
+/// against each zone).
+pub const MAX_KEEP_OUT: usize = 64;
+
+/// Positions, altitude, speed limit and area.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Geometry {
     /// Flight altitude H [m].
@@ -40,6 +121,8 @@ pub struct Geometry {
     pub area_x: [f64; 2],
     /// [min, max] y of the free waypoints [m].
     pub area_y: [f64; 2],
+    /// Keep-out zones (none in the seed's model).
+    pub keep_out: Vec<KeepOut>,
 }
 
 /// Which Doppler correlation factor ζ the channel uses.
@@ -168,7 +251,7 @@ pub struct Propulsion {
 }
 
 /// Every parameter of the system model.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct Scenario {
     /// Time discretization.
@@ -202,6 +285,7 @@ impl Default for Geometry {
             end: [20.0, 10.0],
             area_x: [0.0, 20.0],
             area_y: [0.0, 10.0],
+            keep_out: Vec::new(),
         }
     }
 }
@@ -357,6 +441,32 @@ impl Scenario {
                 );
             }
         }
+        if g.keep_out.len() > MAX_KEEP_OUT {
+            p.push("geometry.keep_out", format!("{} zones, more than the supported {MAX_KEEP_OUT}", g.keep_out.len()));
+        }
+        for (k, zone) in g.keep_out.iter().enumerate().take(MAX_KEEP_OUT) {
+            let key = format!("geometry.keep_out[{k}]");
+            if !zone.center.iter().all(|v| v.is_finite()) {
+                p.push(&key, format!("center {:?} is not finite", zone.center));
+                continue;
+            }
+            if !(zone.radius_m.is_finite() && zone.radius_m >= 0.0) {
+                p.push(&key, format!("radius_m {} must be a finite number ≥ 0", zone.radius_m));
+                continue;
+            }
+            for (which, pt) in [("start", g.start), ("end", g.end)] {
+                let clear = zone.clearance_of_point(pt);
+                if pt.iter().all(|v| v.is_finite()) && clear < 0.0 {
+                    p.push(
+                        &key,
+                        format!(
+                            "the {which} ({}, {}) lies inside the zone (centre ({}, {}), radius {} m; {:.3} m inside)",
+                            pt[0], pt[1], zone.center[0], zone.center[1], zone.radius_m, -clear
+                        ),
+                    );
+                }
+            }
+        }
         for (key, node) in [("geometry.gbs", g.gbs), ("geometry.user", g.user)] {
             if node[2].is_finite() && g.altitude_m.is_finite() && node[2] >= g.altitude_m {
                 p.push(key, format!("height {} m is not below the flight altitude {} m", node[2], g.altitude_m));
@@ -470,6 +580,9 @@ fn key_doc(key: &str) -> Option<&'static str> {
         "geometry.end" => "γ_F, end [x, y] at altitude H [m]",
         "geometry.area_x" => "[min, max] x of the free waypoints [m]",
         "geometry.area_y" => "[min, max] y of the free waypoints [m]",
+        "geometry.keep_out" => {
+            "keep-out zones, no segment may enter: [{ center = [x, y], radius_m = r }, …] or [[geometry.keep_out]] tables"
+        }
         "channel.omega0" => "ω0, channel power gain at 1 m",
         "channel.alpha" => "α, path-loss exponent",
         "channel.bandwidth_hz" => "B, bandwidth [Hz]",
@@ -767,7 +880,47 @@ mod tests {
             b.merge_toml_str(&text).unwrap();
             assert_eq!(b.build().unwrap(), s);
         }
-        assert_eq!(Scenario::keys().len(), 39);
+        assert_eq!(Scenario::keys().len(), 40);
         assert!(Scenario::keys().iter().all(|k| key_doc(k).is_some()));
+    }
+
+    #[test]
+    fn keep_out_zones_are_read_from_tables_and_overrides_and_checked() {
+        let file = "[[geometry.keep_out]]\ncenter = [10, 3]\nradius_m = 2.5\n\n[[geometry.keep_out]]\ncenter = [4.0, 6.0]\nradius_m = 1\n";
+        let s = Scenario::from_toml_str(file).unwrap();
+        let zones = [KeepOut { center: [10.0, 3.0], radius_m: 2.5 }, KeepOut { center: [4.0, 6.0], radius_m: 1.0 }];
+        assert_eq!(s.geometry.keep_out, zones);
+        // The commented file of a scenario with zones reads back as the scenario.
+        let mut b = ScenarioBuilder::new(Scenario::default());
+        b.merge_toml_str(&s.to_commented_toml()).unwrap();
+        assert_eq!(b.build().unwrap(), s);
+        let mut b = ScenarioBuilder::new(Scenario::default());
+        b.set("geometry.keep_out=[{center = [10, 3], radius_m = 2.5}]").unwrap();
+        assert_eq!(b.build().unwrap().geometry.keep_out, zones[..1]);
+        // A start inside a zone, a bad radius and an unknown key are refused, each naming
+        // the zone.
+        for (set, key, reason) in [
+            (
+                "geometry.keep_out=[{center = [1, 9], radius_m = 2}]",
+                "geometry.keep_out[0]",
+                "the start (0, 10) lies inside",
+            ),
+            (
+                "geometry.keep_out=[{center = [5, 5], radius_m = 1}, {center = [20, 9], radius_m = 1.5}]",
+                "geometry.keep_out[1]",
+                "the end (20, 10) lies inside",
+            ),
+            ("geometry.keep_out=[{center = [5, 5], radius_m = -1}]", "geometry.keep_out[0]", "finite number ≥ 0"),
+            ("geometry.keep_out=[{center = [5, 5], r = 1}]", "geometry.keep_out", "unknown field"),
+        ] {
+            let mut b = ScenarioBuilder::new(Scenario::default());
+            b.set(set).unwrap();
+            let e = b.build().unwrap_err();
+            assert!(e.0.iter().any(|e| e.key == key && e.reason.contains(reason)), "{set}: {e}");
+        }
+        // On the boundary is allowed.
+        let mut b = ScenarioBuilder::new(Scenario::default());
+        b.set("geometry.keep_out=[{center = [0, 8], radius_m = 2}]").unwrap();
+        assert!(b.build().is_ok());
     }
 }

@@ -34,7 +34,7 @@ pub struct SolutionFile {
 impl SolutionFile {
     /// The file of `solution`, made for `scenario`.
     pub fn new(solution: &Solution, scenario: &Scenario) -> Self {
-        Self { waypoints: solution.waypoints.clone(), delta: solution.delta.clone(), scenario: Some(*scenario) }
+        Self { waypoints: solution.waypoints.clone(), delta: solution.delta.clone(), scenario: Some(scenario.clone()) }
     }
 
     /// The solution, and the scenario the file names.

@@ -248,8 +248,9 @@ impl Model {
         if !self.all_finite(genome) {
             return (SplitStatus::Unsolved, self.fitness(genome));
         }
+        let keep_out = self.clearance_along(&GenomePath { model: self, genome });
         self.split_genome_with(genome, |status, t, delta| {
-            (status, self.fitness_of_columns([&t.step, &t.bits_u, &t.bits_d, &t.fly, &t.harvest], delta))
+            (status, self.fitness_of_columns([&t.step, &t.bits_u, &t.bits_d, &t.fly, &t.harvest], delta, keep_out))
         })
     }
 

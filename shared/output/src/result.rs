@@ -179,7 +179,7 @@ impl RunResult {
             version: env!("CARGO_PKG_VERSION").to_string(),
             method: facts.method.to_string(),
             scenario_source: facts.scenario_source,
-            scenario: *model.scenario(),
+            scenario: model.scenario().clone(),
             run_config: facts.run_config,
             seed: facts.seed,
             delivered_mbit: report.delivered_mbit,
