@@ -51,8 +51,10 @@ __all__ = [
 ]
 
 
-def _toml_value(value: Any) -> str:
-    """A Python value as the TOML value of a ``--set KEY=VALUE`` override."""
+def _toml_value(value: Any, nested: bool = False) -> str:
+    """A Python value as the TOML value of a ``--set KEY=VALUE`` override: numbers, bools,
+    strings, lists (``[6, 0, 0]``) and dicts (a keep-out zone's ``{"center": [10, 3],
+    "radius_m": 2.5}``)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (int, np.integer)):
@@ -66,8 +68,12 @@ def _toml_value(value: Any) -> str:
         return repr(v)
     if isinstance(value, str):
         # Text that is not a TOML value (e.g. ``30 dBW``) is taken as a string.
-        return value
-    raise ValueError(f"{value!r}: a scenario value must be a number, a bool or a string")
+        return json.dumps(value) if nested else value
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_toml_value(v, nested=True) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(v, nested=True)}" for k, v in value.items()) + "}"
+    raise ValueError(f"{value!r}: a scenario value must be a number, a bool, a string, a list or a dict")
 
 
 class Scenario:
@@ -95,8 +101,19 @@ class Scenario:
 
     def with_(self, **overrides: Any) -> "Scenario":
         """This scenario with keys replaced, e.g. ``with_(**{"power.p_wpt_w": "30 dBW"})``
-        or ``with_(power__p_wpt_w="30 dBW")`` (``__`` stands for the dot)."""
-        sets = [f"{key.replace('__', '.')}={_toml_value(v)}" for key, v in overrides.items()]
+        or ``with_(power__p_wpt_w="30 dBW")`` (``__`` stands for the dot). A key without a
+        section names the section that has it: ``with_(keep_out=[{"center": [10, 3],
+        "radius_m": 2.5}])`` sets ``geometry.keep_out``."""
+        sections = self.to_dict()
+
+        def full(key: str) -> str:
+            key = key.replace("__", ".")
+            if "." in key:
+                return key
+            owners = [s for s, keys in sections.items() if key in keys]
+            return f"{owners[0]}.{key}" if len(owners) == 1 else key
+
+        sets = [f"{full(key)}={_toml_value(v)}" for key, v in overrides.items()]
         return Scenario(self._native.with_sets(sets))
 
     def to_dict(self) -> Dict[str, Dict[str, Any]]:

@@ -62,6 +62,21 @@ def test_the_same_seed_gives_the_same_result_and_history():
     assert best[-1] == pytest.approx(a.delivered_mbit, abs=0)
 
 
+def test_keep_out_zones_from_python_and_a_plan_through_one_is_infeasible():
+    zone = SEED.with_(keep_out=[{"center": [10, 9], "radius_m": 1.5}])
+    assert zone.to_dict()["geometry"]["keep_out"] == [{"center": [10.0, 9.0], "radius_m": 1.5}]
+    assert zone == SEED.with_(geometry__keep_out=[{"center": np.array([10.0, 9.0]), "radius_m": 1.5}])
+    assert SEED.with_(geometry__gbs=[6, 0, 0]).to_dict()["geometry"]["gbs"] == [6.0, 0.0, 0.0]
+    straight = np.column_stack([np.linspace(0, 20, SEED.slots + 1), np.full(SEED.slots + 1, 10.0)])
+    inside = skyisles.evaluate(zone, straight, np.full(SEED.slots, 0.5))
+    assert not inside.feasible and inside.slack["keep_out"] == pytest.approx(-0.5)
+    assert "keep_out" not in skyisles.evaluate(SEED, straight, np.full(SEED.slots, 0.5)).slack
+    with pytest.raises(ValueError, match=r"geometry.keep_out\[0\].*start"):
+        SEED.with_(keep_out=[{"center": [1, 9], "radius_m": 2}])
+    r = skyisles.optimize(zone, islands="ga:1", seed=2, max_generations=60, population=20)
+    assert r.feasible and r.report.slack["keep_out"] >= 0, r.report.slack
+
+
 def test_an_infeasible_result_says_by_how_much():
     r = skyisles.optimize(SEED.with_(power__p_wpt_w="20 dBW"), islands="ga:1", seed=1, max_generations=20,
                           population=12, polish=False)

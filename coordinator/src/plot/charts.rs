@@ -326,6 +326,10 @@ where
     let mut ys: Vec<f64> = wp.iter().map(|p| p[1]).collect();
     xs.extend([g.gbs[0], g.user[0], g.area_x[0], g.area_x[1]]);
     ys.extend([g.gbs[1], g.user[1], g.area_y[0], g.area_y[1]]);
+    for z in &g.keep_out {
+        xs.extend([z.center[0] - z.radius_m, z.center[0] + z.radius_m]);
+        ys.extend([z.center[1] - z.radius_m, z.center[1] + z.radius_m]);
+    }
     let (x0, x1) = span(&xs, 0.06);
     let (y0, y1) = span(&ys, 0.1);
     let mut chart = ChartBuilder::on(&left)
@@ -344,6 +348,24 @@ where
         .light_line_style(RGBColor(238, 238, 238))
         .draw()
         .map_err(pe)?;
+    // Keep-out zones, under the path: the disc and its edge.
+    let disc = |z: &skyisles_model::KeepOut| -> Vec<(f64, f64)> {
+        (0..=96)
+            .map(|v| {
+                let a = std::f64::consts::TAU * v as f64 / 96.0;
+                (z.center[0] + z.radius_m * a.cos(), z.center[1] + z.radius_m * a.sin())
+            })
+            .collect()
+    };
+    let zone_color = RGBColor(214, 39, 40);
+    for (k, z) in g.keep_out.iter().enumerate() {
+        chart.draw_series([Polygon::new(disc(z), zone_color.mix(0.15).filled())]).map_err(pe)?;
+        let edge = chart.draw_series([PathElement::new(disc(z), zone_color.stroke_width(1))]).map_err(pe)?;
+        if k == 0 {
+            edge.label("keep-out zone")
+                .legend(move |(x, y)| Rectangle::new([(x + 3, y - 5), (x + 13, y + 5)], zone_color.mix(0.3).filled()));
+        }
+    }
     chart
         .draw_series([PathElement::new(
             wp.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(),

@@ -144,6 +144,10 @@ struct Slot {
     slowest_gap: Duration,
     /// Lost while its process still ran: respawn once that process has exited.
     respawn_pending: bool,
+    /// A remote island whose host left after the stop was sent: its final report may
+    /// still be on its way (zenoh carries the liveliness token and the data separately),
+    /// so it is waited for until the stop's deadline.
+    gone_after_stop: bool,
 }
 
 impl Slot {
@@ -352,6 +356,7 @@ async fn supervise(
                     last_report_at: None,
                     slowest_gap: Duration::ZERO,
                     respawn_pending: false,
+                    gone_after_stop: false,
                 })
                 .collect(),
             tally: Tally::new(n as usize, criteria, config.migration.sync),
@@ -687,6 +692,11 @@ impl Coordinator<'_> {
                     }
                 }
                 HubEvent::Up(i) => tracing::debug!(island = i, "remote island's worker is up"),
+                HubEvent::Gone(i) if self.stop_sent => {
+                    // The final report decides (or the stop's deadline).
+                    tracing::debug!(island = i, "remote island's host left after the stop");
+                    self.slots[i as usize].gone_after_stop = true;
+                }
                 HubEvent::Gone(i) => {
                     if self.slots[i as usize].active() {
                         tracing::warn!(island = i, "island {i} lost: its host went away (or its worker died there)");
@@ -841,7 +851,7 @@ impl Coordinator<'_> {
                     slot.status = Status::Died;
                 }
             }
-            if slot.status == Status::Starting {
+            if slot.status == Status::Starting || (slot.gone_after_stop && slot.status != Status::Finished) {
                 slot.status = Status::Died;
             }
         }

@@ -129,11 +129,8 @@ impl Model {
         let mut done = vec![false; count];
         dist[0] = 0.0;
         loop {
-            let Some(i) =
-                (0..count).filter(|&i| !done[i] && dist[i].is_finite()).min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
-            else {
-                return None;
-            };
+            let i =
+                (0..count).filter(|&i| !done[i] && dist[i].is_finite()).min_by(|&a, &b| dist[a].total_cmp(&dist[b]))?;
             if i == 1 {
                 return Some(dist[1]);
             }
