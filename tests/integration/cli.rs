@@ -28,6 +28,36 @@ fn scenario_check_diagnoses_zeng_physical_with_numbers() {
         .stdout_has(&["unreachable"]);
 }
 
+/// Keep-out zones end to end: zones that wall the end off are diagnosed impossible, a
+/// way around them longer than the flight allows is named with both lengths, a start
+/// inside a zone is refused naming it, a straight plan through a zone is infeasible for
+/// `evaluate` (which names the zone's clearance), and a run's answer keeps out of it.
+#[test]
+fn keep_out_zones_are_diagnosed_evaluated_and_kept_out_of() {
+    let sb = Sandbox::new();
+    let wall = "geometry.keep_out=[{center=[18,10],radius_m=1.5},{center=[20,8],radius_m=1.5},{center=[18.5,8.5],radius_m=1.5}]";
+    run(sb.skyisles().args(["scenario", "check", "--set", wall])).expect_code(1).stdout_has(&["wall the end off"]);
+    let long = ["--set", "geometry.keep_out=[{center=[10,7],radius_m=4}]", "--set", "time.flight_s=1.2"];
+    run(sb.skyisles().args(["scenario", "check"]).args(long))
+        .expect_code(1)
+        .stdout_has(&["out of reach around the keep-out zones", "allows only 20.000 m"]);
+    run(sb.skyisles().args(["scenario", "check", "--set", "geometry.keep_out=[{center=[1,9],radius_m=2}]"]))
+        .expect_code(2)
+        .stderr_has(&["geometry.keep_out[0]", "the start (0, 10) lies inside"]);
+    let zone = "geometry.keep_out=[{center=[10,9],radius_m=1.5}]";
+    let sol = sb.write("straight.json", &straight_solution_json(40, 0.5));
+    run(sb.skyisles().args(["evaluate", "--set", zone, "--solution"]).arg(&sol))
+        .expect_code(0)
+        .stdout_has(&["INFEASIBLE", "keep-out", "VIOLATED", "keep-out zone 0: smallest clearance -0.500000 m"]);
+    run(sb.skyisles().args(["evaluate", "--solution"]).arg(&sol)).expect_code(0).stdout_has(&["(feasible"]);
+    run(sb.skyisles().args(["run", "--set", zone, "--out", "z"]).args(TINY_RUN)).expect_code(0);
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sb.path().join("z/result.json")).unwrap()).unwrap();
+    assert_eq!(result["feasible"], true, "{}", result["report"]["slack"]);
+    assert!(result["report"]["slack"]["keep_out"].as_f64().unwrap() >= 0.0, "{}", result["report"]["slack"]);
+    run(sb.skyisles().args(["evaluate", "--solution", "z"])).expect_code(0).stdout_has(&["keep-out zone 0"]);
+}
+
 /// One GA island of 8 for 5 generations, quietly.
 const TINY_RUN: [&str; 7] = ["--islands", "ga:1", "--population", "8", "--max-generations", "5", "--quiet"];
 
