@@ -44,6 +44,10 @@
 //! 7. **Relay.** τξ + Σ δ_i (D_u^i − D_d^i) ≥ 0 uses the lower bound of D_u and the same
 //!    first-order expansion of D_d (an upper bound of D_d would need exponential cones,
 //!    and the relay constraint has wide slack in every preset); first order only.
+//! 8. **Keep-out zones.** For each segment and zone within reach of the trust region,
+//!    both free ends in the half-plane (q − c_k)·u ≥ r_k, u the unit vector from c_k to
+//!    the current segment's closest point (`KeepOut::escape`; docs/model.md (M56)): the
+//!    whole segment stays clear, and a clear segment satisfies it.
 //!
 //! Every bound is tight at q^k (u = u^k, t = Δ^k, e = (Δ^k)², p = (Δ^k)³, y = ι(V^k)),
 //! so the surrogate's value at q^k equals the true objective and a feasible q^k stays
