@@ -46,9 +46,12 @@ fn keep_out_zones_are_diagnosed_evaluated_and_kept_out_of() {
         .stderr_has(&["geometry.keep_out[0]", "the start (0, 10) lies inside"]);
     let zone = "geometry.keep_out=[{center=[10,9],radius_m=1.5}]";
     let sol = sb.write("straight.json", &straight_solution_json(40, 0.5));
-    run(sb.skyisles().args(["evaluate", "--set", zone, "--solution"]).arg(&sol))
-        .expect_code(0)
-        .stdout_has(&["INFEASIBLE", "keep-out", "VIOLATED", "keep-out zone 0: smallest clearance -0.500000 m"]);
+    run(sb.skyisles().args(["evaluate", "--set", zone, "--solution"]).arg(&sol)).expect_code(0).stdout_has(&[
+        "INFEASIBLE",
+        "keep-out",
+        "VIOLATED",
+        "keep-out zone 0: smallest clearance -0.500000 m",
+    ]);
     run(sb.skyisles().args(["evaluate", "--solution"]).arg(&sol)).expect_code(0).stdout_has(&["(feasible"]);
     run(sb.skyisles().args(["run", "--set", zone, "--out", "z"]).args(TINY_RUN)).expect_code(0);
     let result: serde_json::Value =
