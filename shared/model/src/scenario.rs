@@ -40,6 +40,12 @@ impl KeepOut {
     /// clear_{n,k}: the distance from the centre to the closest point of the straight
     /// segment from `a` to `b`, less the radius [m] (negative when the segment enters).
     pub fn clearance(&self, a: [f64; 2], b: [f64; 2]) -> f64 {
+        self.clearance_of_point(self.closest(a, b))
+    }
+
+    /// The point of segment [a, b] closest to the centre: a + t* (b − a), t* the
+    /// projection clamped to [0, 1] (a for a point segment).
+    fn closest(&self, a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
         let d = [b[0] - a[0], b[1] - a[1]];
         let len2 = d[0] * d[0] + d[1] * d[1];
         let t = if len2 > 0.0 {
@@ -47,7 +53,7 @@ impl KeepOut {
         } else {
             0.0
         };
-        self.clearance_of_point([a[0] + t * d[0], a[1] + t * d[1]])
+        [a[0] + t * d[0], a[1] + t * d[1]]
     }
 
     /// The direction to move segment [a, b] out of the zone by, within the box
@@ -77,19 +83,14 @@ impl KeepOut {
     /// restriction and the repair's push). Perpendicular to the segment when the centre
     /// lies on it, +x for a point segment on the centre.
     pub fn away(&self, a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
-        let d = [b[0] - a[0], b[1] - a[1]];
-        let len2 = d[0] * d[0] + d[1] * d[1];
-        let t = if len2 > 0.0 {
-            (((self.center[0] - a[0]) * d[0] + (self.center[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let away = [a[0] + t * d[0] - self.center[0], a[1] + t * d[1] - self.center[1]];
+        let p = self.closest(a, b);
+        let away = [p[0] - self.center[0], p[1] - self.center[1]];
         let norm = away[0].hypot(away[1]);
+        let d = [b[0] - a[0], b[1] - a[1]];
+        let len = d[0].hypot(d[1]);
         if norm > 1e-12 * (1.0 + self.radius_m) {
             [away[0] / norm, away[1] / norm]
-        } else if len2 > 0.0 {
-            let len = len2.sqrt();
+        } else if len > 0.0 {
             [-d[1] / len, d[0] / len]
         } else {
             [1.0, 0.0]
