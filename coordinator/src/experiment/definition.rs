@@ -59,6 +59,9 @@ pub enum Method {
     /// `skyisles run`'s default island model: the exact split, Deb's rules and the final
     /// polish (not in the seed).
     Islands,
+    /// `skyisles run --algorithm multistart`: our BCD's blocks from the run's random
+    /// starts (16 by default), in-process (not in the seed).
+    Multistart,
 }
 
 impl Method {
@@ -80,8 +83,16 @@ impl Method {
 
     /// Every method; a method's place here is its colour in the figures (Tran's BCD
     /// last, so that the other methods keep theirs).
-    pub const ALL: [Method; 7] =
-        [Method::Ga, Method::Ipso, Method::Pso, Method::Bcd, Method::Hybrid, Method::Islands, Method::BcdTran];
+    pub const ALL: [Method; 8] = [
+        Method::Ga,
+        Method::Ipso,
+        Method::Pso,
+        Method::Bcd,
+        Method::Hybrid,
+        Method::Islands,
+        Method::BcdTran,
+        Method::Multistart,
+    ];
 
     /// The short name used in files.
     pub fn name(self) -> &'static str {
@@ -93,6 +104,7 @@ impl Method {
             Method::BcdTran => "bcd-tran",
             Method::Hybrid => "hybrid",
             Method::Islands => "islands",
+            Method::Multistart => "multistart",
         }
     }
 
@@ -106,6 +118,7 @@ impl Method {
             Method::BcdTran => "BCD (Tran)",
             Method::Hybrid => "Islands (GA+IPSO)",
             Method::Islands => "Islands (default)",
+            Method::Multistart => "Multi-start BCD",
         }
     }
 }

@@ -415,6 +415,26 @@ mod tests {
     }
 
     #[test]
+    fn the_keep_out_experiments_load_and_sweep_a_zones_radius() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/experiments");
+        for profile in ["quick", "full"] {
+            let all = definition::load(&[dir.join("keepout-all.toml")], profile).unwrap();
+            let ids: Vec<&str> = all.iter().map(|e| e.id.as_str()).collect();
+            assert_eq!(ids, ["keepout", "keepout-plans", "keepout-two"]);
+            for e in &all {
+                assert!(e.methods.contains(&Method::Multistart) && e.methods.contains(&Method::Islands), "{}", e.id);
+                // Every point's scenario has its zone of the swept radius.
+                for (point, &radius) in e.sweep.values.iter().enumerate() {
+                    let spec = runner::RunSpec::new(e, point, Method::Bcd, 0);
+                    assert_eq!(spec.scenario().unwrap().geometry.keep_out[0].radius_m, radius, "{}", e.id);
+                }
+            }
+            let planned = definition::planned_runs(&all).unwrap();
+            assert!(planned <= definition::CONFIRM_RUNS as u64, "{profile}: {planned} runs planned");
+        }
+    }
+
+    #[test]
     fn slugs_are_file_names() {
         assert_eq!(slug("30 dBW"), "30dBW");
         assert_eq!(slug("2.5 mW"), "2.5mW");

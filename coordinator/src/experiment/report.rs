@@ -121,7 +121,7 @@ fn what_islands_add(experiment: &Experiment, table: &SummaryTable) -> Option<Str
         .map(|(m, _)| m);
     let parts: Vec<String> = seed_best
         .into_iter()
-        .chain([Method::BcdTran, Method::Bcd].into_iter().filter(|m| methods.contains(m)))
+        .chain([Method::BcdTran, Method::Bcd, Method::Multistart].into_iter().filter(|m| methods.contains(m)))
         .filter_map(versus)
         .collect();
     Some(format!(

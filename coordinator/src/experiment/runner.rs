@@ -207,6 +207,7 @@ pub fn execute(spec: &RunSpec, dir: &Path, exe: &SelfCommand) -> anyhow::Result<
             run_island(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?
         }
         Method::Bcd | Method::BcdTran => run_bcd(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?,
+        Method::Multistart => run_multistart(spec, &OutputDir::claim(dir, Layout::Single, false)?, source)?,
         // `skyisles run` claims the folder itself (beside the config file put there).
         Method::Hybrid | Method::Islands => {
             std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -317,6 +318,25 @@ fn run_bcd(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<Ru
     let name = spec.method.name();
     let (result, history) = crate::run::bcd::solve_to_result(&model, &options, name, source, 0)?;
     let history: Vec<HistoryRow> = history.iter().map(|r| HistoryRow::new(r, name)).collect();
+    out.write(Outputs { result: &result, history: Ok(history.as_slice()), migrations: None })?;
+    Ok(result)
+}
+
+/// The multi-start from the run's seed, in this thread and its helpers (see
+/// [`crate::run::bcd::multistart_to_result`]): `skyisles run --algorithm multistart`'s
+/// defaults on the point's scenario.
+fn run_multistart(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<RunResult> {
+    let model = Model::new(&spec.scenario()?).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let settings = RunSettings {
+        method: skyisles_run::Method::Multistart,
+        seed: Some(spec.seed),
+        scenario: ScenarioRef { preset: Some(spec.preset.clone()), file: None, set: spec.set.clone() },
+        ..RunSettings::default()
+    };
+    let config = settings.check(model.genome_len()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let (result, history) = crate::run::bcd::multistart_to_result(&model, &config, source, &never)?;
+    let history: Vec<HistoryRow> = history.iter().map(|r| HistoryRow::new(r, "multistart")).collect();
     out.write(Outputs { result: &result, history: Ok(history.as_slice()), migrations: None })?;
     Ok(result)
 }

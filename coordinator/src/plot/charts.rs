@@ -90,7 +90,7 @@ pub struct Series {
 
 /// The colour of a series' style.
 pub fn palette(i: usize) -> RGBColor {
-    const COLORS: [RGBColor; 7] = [
+    const COLORS: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),
         RGBColor(44, 160, 44),
@@ -98,6 +98,7 @@ pub fn palette(i: usize) -> RGBColor {
         RGBColor(148, 103, 189),
         RGBColor(255, 127, 14),
         RGBColor(140, 86, 75),
+        RGBColor(23, 190, 207),
     ];
     COLORS[i % COLORS.len()]
 }

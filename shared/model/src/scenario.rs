@@ -661,6 +661,9 @@ impl ScenarioBuilder {
         let Some((section, name)) = key.split_once('.') else {
             return Err(ScenarioErrors::one(key, "unknown key: expected section.key, e.g. time.flight_s".into()));
         };
+        if let Some((array, rest)) = name.split_once('[') {
+            return self.set_element(key, section, array, rest, parsed);
+        }
         let mut layer = toml::Table::new();
         let mut inner = toml::Table::new();
         inner.insert(name.to_string(), parsed);
@@ -668,6 +671,40 @@ impl ScenarioBuilder {
         let mut unknown = Vec::new();
         merge(&mut self.table, layer, "", &mut unknown);
         if unknown.is_empty() { Ok(()) } else { Err(ScenarioErrors(unknown)) }
+    }
+
+    /// `section.array[k].field = value`: one field of an element the array already has
+    /// (a keep-out zone's radius, `geometry.keep_out[0].radius_m=3`).
+    fn set_element(
+        &mut self,
+        key: &str,
+        section: &str,
+        array: &str,
+        rest: &str,
+        value: toml::Value,
+    ) -> Result<(), ScenarioErrors> {
+        let bad = |reason: String| Err(ScenarioErrors::one(key, reason));
+        let Some((index, field)) = rest.split_once("].") else {
+            return bad(format!("expected {section}.{array}[K].FIELD, e.g. geometry.keep_out[0].radius_m"));
+        };
+        let Ok(index) = index.parse::<usize>() else {
+            return bad(format!("[{index}] is not an index (0, 1, …)"));
+        };
+        let Some(toml::Value::Array(elements)) = self.table.get_mut(section).and_then(|s| s.get_mut(array)) else {
+            return bad(format!("unknown key: {section}.{array} is not a list"));
+        };
+        let count = elements.len();
+        let Some(toml::Value::Table(element)) = elements.get_mut(index) else {
+            return bad(format!("{section}.{array} has {count} entries, so [{index}] is none of them"));
+        };
+        if !element.contains_key(field) {
+            return bad(format!(
+                "unknown key `{field}` (known: {})",
+                element.keys().cloned().collect::<Vec<_>>().join(", ")
+            ));
+        }
+        element.insert(field.to_string(), value);
+        Ok(())
     }
 
     /// The scenario, with every type and value problem reported.
@@ -918,6 +955,20 @@ mod tests {
             b.set(set).unwrap();
             let e = b.build().unwrap_err();
             assert!(e.0.iter().any(|e| e.key == key && e.reason.contains(reason)), "{set}: {e}");
+        }
+        // One field of a zone, as an experiment sweeps it.
+        let mut b = ScenarioBuilder::new(Scenario::default());
+        b.set("geometry.keep_out=[{center = [10, 3], radius_m = 2.5}, {center = [4, 6], radius_m = 1}]").unwrap();
+        b.set("geometry.keep_out[1].radius_m=0.5").unwrap();
+        assert_eq!(b.build().unwrap().geometry.keep_out[1], KeepOut { center: [4.0, 6.0], radius_m: 0.5 });
+        for (set, reason) in [
+            ("geometry.keep_out[2].radius_m=1", "has 0 entries"),
+            ("geometry.keep_out[x].radius_m=1", "not an index"),
+            ("geometry.area_x[0].radius_m=1", "has 2 entries, so [0] is none"),
+            ("geometry.keep_out[0]=1", "expected geometry.keep_out[K].FIELD"),
+        ] {
+            let e = ScenarioBuilder::new(Scenario::default()).set(set).unwrap_err();
+            assert!(e.0[0].reason.contains(reason), "{set}: {e}");
         }
         // On the boundary is allowed.
         let mut b = ScenarioBuilder::new(Scenario::default());
