@@ -141,11 +141,21 @@ class Scenario:
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Scenario) and self._native == other._native
 
+    def __reduce__(self) -> tuple:
+        # Pickled (and deep-copied) as its complete TOML and its source: multiprocessing
+        # and joblib sweeps hand scenarios to other processes.
+        return (_scenario_from_toml, (self.to_toml(), self.source))
+
     def __hash__(self) -> int:
         return hash(self._native.to_json())
 
     def __repr__(self) -> str:
         return repr(self._native)
+
+
+def _scenario_from_toml(text: str, source: str) -> Scenario:
+    """A pickled :class:`Scenario` back."""
+    return Scenario(_skyisles.Scenario.from_toml_text(text, source))
 
 
 class Report:
@@ -295,9 +305,23 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def _island_spec(islands: Any) -> Optional[str]:
+    """``islands`` as the settings' spec: ``"ga:1,ipso:1"`` as it is, ``{"ga": 1, "ipso": 1}``
+    (or pairs) joined into it."""
+    if islands is None or isinstance(islands, str):
+        return islands
+    pairs = islands.items() if isinstance(islands, dict) else islands
+    try:
+        return ",".join(f"{name}:{int(count)}" for name, count in pairs)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"islands: {islands!r}: expected \"ga:1,ipso:1\" or {{\"ga\": 1, \"ipso\": 1}} ({e})") from None
+
+
 def _settings(config: Any, settings: Dict[str, Any]) -> tuple:
     """The native calls' settings: a settings file (or None) and the keyword arguments as
     a JSON object of settings keys (a ``None`` keeps the default)."""
+    if "islands" in settings:
+        settings = dict(settings, islands=_island_spec(settings["islands"]))
     return json.dumps(_plain(settings)), (os.fspath(config) if config is not None else None)
 
 
@@ -318,7 +342,7 @@ _settings_file = settings
 
 def optimize(
     scenario: Any,
-    islands: Optional[str] = None,
+    islands: Union[str, Dict[str, int], None] = None,
     *,
     config: Optional[Union[str, "os.PathLike[str]"]] = None,
     callback: Optional[Callable[[Progress], Any]] = None,
@@ -490,7 +514,7 @@ def _finish(process: Any, scratch: str) -> None:
 
 def start(
     scenario: Scenario,
-    islands: Optional[str] = None,
+    islands: Union[str, Dict[str, int], None] = None,
     *,
     out: Optional[Union[str, "os.PathLike[str]"]] = None,
     config: Optional[Union[str, "os.PathLike[str]"]] = None,
@@ -518,7 +542,7 @@ def start(
         raise
 
 
-def run(scenario: Scenario, islands: Optional[str] = None, **options: Any) -> Result:
+def run(scenario: Scenario, islands: Union[str, Dict[str, int], None] = None, **options: Any) -> Result:
     """Optimizes ``scenario`` as ``skyisles run`` does: a coordinator process and one worker
     process per island, migrants through shared memory. The arguments are :func:`optimize`'s
     (but ``callback``); ``out`` keeps the run's output folder (``result.json``,

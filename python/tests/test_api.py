@@ -77,6 +77,22 @@ def test_keep_out_zones_from_python_and_a_plan_through_one_is_infeasible():
     assert r.feasible and r.report.slack["keep_out"] >= 0, r.report.slack
 
 
+def test_a_scenario_pickles_and_copies_and_islands_take_a_dict():
+    import copy
+    import pickle
+
+    zone = SEED.with_(keep_out=[{"center": [10, 9], "radius_m": 1.5}], power__p_wpt_w="30 dBW")
+    for s in (SEED, zone, skyisles.Scenario.preset("zeng-physical")):
+        back = pickle.loads(pickle.dumps(s))
+        assert back == s and back.source == s.source and back.to_dict() == s.to_dict()
+        assert copy.deepcopy(s) == s
+    a = skyisles.optimize(SEED, {"ga": 1, "ipso": 1}, seed=7, max_generations=40, population=20, polish=False)
+    b = skyisles.optimize(SEED, "ga:1,ipso:1", seed=7, max_generations=40, population=20, polish=False)
+    assert [i["algorithm"] for i in a.islands] == ["ga", "ipso"] and a.delivered_mbit == b.delivered_mbit
+    with pytest.raises(ValueError, match="islands"):
+        skyisles.optimize(SEED, {"ga": "many"}, max_generations=5)
+
+
 def test_an_infeasible_result_says_by_how_much():
     r = skyisles.optimize(SEED.with_(power__p_wpt_w="20 dBW"), islands="ga:1", seed=1, max_generations=20,
                           population=12, polish=False)
