@@ -37,7 +37,7 @@ fn keep_out_zones_are_diagnosed_evaluated_and_kept_out_of() {
     let sb = Sandbox::new();
     let wall = "geometry.keep_out=[{center=[18,10],radius_m=1.5},{center=[20,8],radius_m=1.5},{center=[18.5,8.5],radius_m=1.5}]";
     run(sb.skyisles().args(["scenario", "check", "--set", wall])).expect_code(1).stdout_has(&["wall the end off"]);
-    let long = ["--set", "geometry.keep_out=[{center=[10,7],radius_m=4}]", "--set", "time.flight_s=1.2"];
+    let long = ["--set", "geometry.keep_out=[{center=[10,7],radius_m=4}]", "--set", "time.flight_s=1"];
     run(sb.skyisles().args(["scenario", "check"]).args(long))
         .expect_code(1)
         .stdout_has(&["out of reach around the keep-out zones", "allows only 20.000 m"]);

@@ -416,6 +416,17 @@ impl Scenario {
         } else if t.flight_s > 0.0 && t.slot_s > 0.0 && self.slots() == 0 {
             p.push("time.slot_s", "N = round(T / slot) is 0: no slot to plan".to_string());
         }
+        let ratio = t.flight_s / t.slot_s;
+        if ratio.is_finite() && self.slots() > 0 && (ratio - ratio.round()).abs() > 1e-9 * ratio {
+            let (lo, hi) = (ratio.floor() * t.slot_s, ratio.ceil() * t.slot_s);
+            p.push(
+                "time.flight_s",
+                format!(
+                    "{} s is not a whole number of {} s slots (T / σ_t = {ratio}): use {lo} or {hi}",
+                    t.flight_s, t.slot_s
+                ),
+            );
+        }
         if self.slots() > 100_000 {
             p.push("time.slot_s", format!("N = {} slots is more than the supported 100000", self.slots()));
         }
@@ -539,7 +550,8 @@ impl Scenario {
         let table = self.to_table();
         let mut out = String::from(
             "# skyisles scenario. Every key is optional: a missing key keeps the `seed` preset's value.\n\
-             # Powers may be written in watts or as strings with a unit: \"40 dBW\", \"16 dBm\", \"5 mW\".\n",
+             # Powers may be written in watts or as strings with a unit: \"40 dBW\", \"16 dBm\", \"5 mW\"\n\
+             # (\"40 dB\" is read as dBW, as the paper writes it: docs/model.md R6).\n",
         );
         for (section, keys) in &table {
             out.push_str(&format!("\n[{section}]\n"));
@@ -970,6 +982,11 @@ mod tests {
             let e = ScenarioBuilder::new(Scenario::default()).set(set).unwrap_err();
             assert!(e.0[0].reason.contains(reason), "{set}: {e}");
         }
+        // A flight time that is not a whole number of slots is refused, naming both neighbours.
+        let mut b = ScenarioBuilder::new(Scenario::default());
+        b.set("time.flight_s=21.3").unwrap();
+        let e = b.build().unwrap_err();
+        assert!(e.0.iter().any(|e| e.key == "time.flight_s" && e.reason.contains("use 21 or 21.5")), "{e}");
         // On the boundary is allowed.
         let mut b = ScenarioBuilder::new(Scenario::default());
         b.set("geometry.keep_out=[{center = [0, 8], radius_m = 2}]").unwrap();

@@ -34,7 +34,10 @@ pub fn parse_power(text: &str) -> Result<f64, String> {
         "dBW" | "dB" => 10f64.powf(value / 10.0),
         "dBm" => 10f64.powf(value / 10.0) * 1e-3,
         other => {
-            return Err(format!("`{text}`: unknown power unit `{other}` (use W, kW, mW, uW, nW, pW, dBW or dBm)"));
+            return Err(format!(
+                "`{text}`: unknown power unit `{other}` (use W, kW, mW, uW, nW, pW, dBW or dBm; dB is read as dBW, \
+                 as the paper writes it)"
+            ));
         }
     };
     Ok(watts)
