@@ -187,7 +187,6 @@ impl Model {
         let limits = self.limits();
         let n = self.slots();
         let m = n - 1;
-        let (lo, w) = (self.area_lo(), self.area_width());
         // Most genomes need no change: one pass over every waypoint, without the walk's
         // dependence of each waypoint on the one before, finds out. Free waypoint g + 1
         // has genes x[g], y[g] and is n − 1 − g steps before the end.
@@ -210,9 +209,7 @@ impl Model {
         }
         let pushed = self.push_out_of_zones(&mut |k, to| {
             if let Some(q) = to {
-                for c in 0..2 {
-                    genome[c * m + k - 1] = if w[c] > 0.0 { ((q[c] - lo[c]) / w[c]).clamp(0.0, 1.0) } else { 0.0 };
-                }
+                self.write_waypoint(genome, k, q);
             }
             self.genome_waypoint(genome, k)
         });
@@ -222,19 +219,24 @@ impl Model {
         !fit || pushed
     }
 
+    /// Writes free waypoint `j`'s genes so that the genome decodes to `q` (clamped to the
+    /// area).
+    fn write_waypoint(&self, genome: &mut [f64], j: usize, q: [f64; 2]) {
+        let (m, lo, w) = (self.slots() - 1, self.area_lo(), self.area_width());
+        for k in 0..2 {
+            genome[k * m + j - 1] = if w[k] > 0.0 { ((q[k] - lo[k]) / w[k]).clamp(0.0, 1.0) } else { 0.0 };
+        }
+    }
+
     /// The speed projection of a genome's waypoints, in order (see the module docs).
     fn walk_genome(&self, limits: &Limits, genome: &mut [f64]) {
         let n = self.slots();
-        let m = n - 1;
-        let (lo, w) = (self.area_lo(), self.area_width());
         let mut prev = self.start();
         for j in 1..n {
             let p = self.genome_waypoint(genome, j);
             let q = limits.project(prev, p, n - j);
             if q != p {
-                for k in 0..2 {
-                    genome[k * m + j - 1] = if w[k] > 0.0 { ((q[k] - lo[k]) / w[k]).clamp(0.0, 1.0) } else { 0.0 };
-                }
+                self.write_waypoint(genome, j, q);
                 // Continue from the point the genome now decodes to.
                 prev = self.genome_waypoint(genome, j);
             } else {
