@@ -1,7 +1,9 @@
-//! The published reproduction (`docs/reproduction/`): the full profile's REPORT.md and
-//! figures, committed so a reader sees the results without the compute. The report must
-//! cover every experiment of `deploy/experiments/` completely: a section per experiment,
-//! no missing run, a full row per swept value in every table, and every figure it shows.
+//! The published reports: the seed's reproduction (`docs/reproduction/`, the full profile
+//! of `deploy/experiments/*.toml`) and the keep-out experiments (`docs/keepout/`, of
+//! `deploy/experiments/keepout/*.toml`), each REPORT.md and its figures committed so a
+//! reader sees the results without the compute. A report must cover every experiment of
+//! its folder completely: a section per experiment, no missing run, a full row per swept
+//! value in every table, and every figure it shows.
 
 use std::path::{Path, PathBuf};
 
@@ -16,8 +18,8 @@ struct Definition {
     plots: Vec<String>,
 }
 
-fn definitions() -> Vec<Definition> {
-    let dir = root().join("deploy/experiments");
+fn definitions(folder: &str) -> Vec<Definition> {
+    let dir = root().join(folder);
     let mut found: Vec<Definition> = std::fs::read_dir(&dir)
         .expect("deploy/experiments")
         .map(|e| e.expect("an entry").path())
@@ -64,19 +66,20 @@ fn tables(section: &str) -> Vec<Vec<Vec<String>>> {
     tables
 }
 
-#[test]
-fn the_committed_reproduction_covers_every_figure_completely() {
-    let dir = root().join("docs/reproduction");
-    let report = std::fs::read_to_string(dir.join("REPORT.md")).expect("docs/reproduction/REPORT.md");
-    let about = std::fs::read_to_string(dir.join("README.md")).expect("docs/reproduction/README.md");
+/// Checks the report in `published` against the experiments of `experiments`: at least
+/// `at_least` of them, each judging its claims under `claims`.
+fn covers_every_figure_completely(published: &str, experiments: &str, at_least: usize, claims: &str) {
+    let dir = root().join(published);
+    let report = std::fs::read_to_string(dir.join("REPORT.md")).expect("the published REPORT.md");
+    let about = std::fs::read_to_string(dir.join("README.md")).expect("the published README.md");
     for fact in ["Date:", "Machine:", "Command:", "Wall time:"] {
-        assert!(about.contains(fact), "docs/reproduction/README.md states {fact}");
+        assert!(about.contains(fact), "{published}/README.md states {fact}");
     }
     assert!(!report.contains("runs are missing"), "the published report has every run");
-    let definitions = definitions();
-    assert!(definitions.len() >= 6, "the six figures of the seed");
+    let definitions = definitions(experiments);
+    assert!(definitions.len() >= at_least, "{experiments}: at least {at_least} experiments");
     for d in &definitions {
-        let s = section(&report, &d.id).unwrap_or_else(|| panic!("REPORT.md has no section for {}", d.id));
+        let s = section(&report, &d.id).unwrap_or_else(|| panic!("{published}/REPORT.md has no section for {}", d.id));
         for plot in &d.plots {
             let image = format!("{}/{plot}.png", d.id);
             assert!(s.contains(&format!("({image})")), "{}: the section shows {image}", d.id);
@@ -94,9 +97,19 @@ fn the_committed_reproduction_covers_every_figure_completely() {
                 assert!(row.iter().all(|c| !c.is_empty() && c != "—"), "{}: every cell has a value: {row:?}", d.id);
             }
         }
-        assert!(s.contains("Claims of the seed") || d.id == "fig5", "{}: the claims are judged", d.id);
+        assert!(s.contains(claims) || d.id == "fig5", "{}: the claims are judged", d.id);
         assert!(!s.contains("**not tested**"), "{}: every claim is tested", d.id);
     }
+}
+
+#[test]
+fn the_committed_reproduction_covers_every_figure_completely() {
+    covers_every_figure_completely("docs/reproduction", "deploy/experiments", 6, "Claims of the seed:");
+}
+
+#[test]
+fn the_committed_keep_out_report_covers_every_experiment_completely() {
+    covers_every_figure_completely("docs/keepout", "deploy/experiments/keepout", 3, "Claims (not in the seed):");
 }
 
 #[test]

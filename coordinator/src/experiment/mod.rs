@@ -418,7 +418,7 @@ mod tests {
     fn the_keep_out_experiments_load_and_sweep_a_zones_radius() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/experiments");
         for profile in ["quick", "full"] {
-            let all = definition::load(&[dir.join("keepout-all.toml")], profile).unwrap();
+            let all = definition::load(&[dir.join("keepout/all.toml")], profile).unwrap();
             let ids: Vec<&str> = all.iter().map(|e| e.id.as_str()).collect();
             assert_eq!(ids, ["keepout", "keepout-plans", "keepout-two"]);
             for e in &all {
