@@ -333,6 +333,15 @@ where
     }
     let (x0, x1) = span(&xs, 0.06);
     let (y0, y1) = span(&ys, 0.1);
+    // Equal scales on both axes (a zone is a circle, a turn is the angle it is): the
+    // plotting area's size in pixels, less the margins, label areas and caption below.
+    let (w_px, h_px) = left.dim_in_pixel();
+    let (w_px, h_px) =
+        (f64::from(w_px.saturating_sub(2 * 12 + 50).max(1)), f64::from(h_px.saturating_sub(2 * 12 + 40 + 25).max(1)));
+    let per_px = ((x1 - x0) / w_px).max((y1 - y0) / h_px);
+    let (xm, ym) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let (x0, x1) = (xm - 0.5 * per_px * w_px, xm + 0.5 * per_px * w_px);
+    let (y0, y1) = (ym - 0.5 * per_px * h_px, ym + 0.5 * per_px * h_px);
     let mut chart = ChartBuilder::on(&left)
         .caption("Top view (colour: δ, blue 0 = harvest … red 1 = transmit)", ("sans-serif", 15))
         .margin(12)
