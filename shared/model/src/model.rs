@@ -1124,6 +1124,8 @@ impl Model {
             if s.is_nan() || s < -FEASIBILITY_TOLERANCE * sc {
                 feasible = false;
             }
+            // Without keep-out zones that slack and its scale are +∞: −∞/∞ is NaN, and
+            // f64::max gives the 0.0 (no shortfall).
             let shortfall = (-s / sc).max(0.0);
             violation += if shortfall.is_nan() { f64::INFINITY } else { shortfall };
         }
