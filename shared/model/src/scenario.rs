@@ -472,7 +472,7 @@ impl Scenario {
                     p.push(
                         &key,
                         format!(
-                            "the {which} ({}, {}) lies inside the zone (centre ({}, {}), radius {} m; {:.3} m inside)",
+                            "the {which} ({}, {}) lies inside the zone (centre ({:?}, {:?}), radius {:?} m; {:.3} m inside)",
                             pt[0], pt[1], zone.center[0], zone.center[1], zone.radius_m, -clear
                         ),
                     );
