@@ -97,6 +97,10 @@ const STOP_GRACE: Duration = Duration::from_secs(5);
 const STOP_WAIT_MAX: Duration = Duration::from_secs(600);
 /// How long the coordinator waits for the remote islands' files after the stop.
 const UPLOAD_WAIT: Duration = Duration::from_secs(30);
+/// How long a remote island's final report may trail its host's departure: zenoh
+/// carries the liveliness token and the data separately, so a host that finished and
+/// left can be seen gone before its last report is in.
+const GONE_GRACE: Duration = Duration::from_secs(3);
 /// Respawns per island at most.
 const MAX_RESPAWNS: u32 = 3;
 
@@ -144,10 +148,9 @@ struct Slot {
     slowest_gap: Duration,
     /// Lost while its process still ran: respawn once that process has exited.
     respawn_pending: bool,
-    /// A remote island whose host left after the stop was sent: its final report may
-    /// still be on its way (zenoh carries the liveliness token and the data separately),
-    /// so it is waited for until the stop's deadline.
-    gone_after_stop: bool,
+    /// When the host of this remote island was seen leaving: the island is lost if no
+    /// final report follows within [`GONE_GRACE`].
+    gone_since: Option<Instant>,
 }
 
 impl Slot {
@@ -356,7 +359,7 @@ async fn supervise(
                     last_report_at: None,
                     slowest_gap: Duration::ZERO,
                     respawn_pending: false,
-                    gone_after_stop: false,
+                    gone_since: None,
                 })
                 .collect(),
             tally: Tally::new(n as usize, criteria, config.migration.sync),
@@ -492,7 +495,8 @@ impl Coordinator<'_> {
             control.update_connections()?;
             self.drain(progress, control)?;
             self.check_children(control)?;
-            self.hub_events(control)?;
+            self.hub_events()?;
+            self.check_gone(control)?;
             self.check_joins(control)?;
             if last_reap.elapsed() >= REAP_EVERY {
                 last_reap = Instant::now();
@@ -678,9 +682,9 @@ impl Coordinator<'_> {
     }
 
     /// What the hosts of the remote islands did: a remote island whose liveliness token
-    /// went before its final report (its host died or was cut off, or its worker
-    /// died) is lost, like a local worker that dies.
-    fn hub_events(&mut self, control: &mut ControlSender) -> anyhow::Result<()> {
+    /// went and no final report followed within [`GONE_GRACE`] (its host died or was
+    /// cut off, or its worker died) is lost, like a local worker that dies.
+    fn hub_events(&mut self) -> anyhow::Result<()> {
         let Some(hub) = &self.hub else { return Ok(()) };
         for event in hub.events() {
             match event {
@@ -691,22 +695,34 @@ impl Coordinator<'_> {
                         self.slots[i as usize].since = Instant::now();
                     }
                 }
-                HubEvent::Up(i) => tracing::debug!(island = i, "remote island's worker is up"),
-                HubEvent::Gone(i) if self.stop_sent => {
-                    // The final report decides (or the stop's deadline).
-                    tracing::debug!(island = i, "remote island's host left after the stop");
-                    self.slots[i as usize].gone_after_stop = true;
+                HubEvent::Up(i) => {
+                    tracing::debug!(island = i, "remote island's worker is up");
+                    self.slots[i as usize].gone_since = None;
                 }
                 HubEvent::Gone(i) => {
-                    if self.slots[i as usize].active() {
-                        tracing::warn!(island = i, "island {i} lost: its host went away (or its worker died there)");
-                        self.island_died(i, control)?;
+                    // Its final report decides, if it comes within the grace.
+                    tracing::debug!(island = i, "remote island's host left");
+                    let slot = &mut self.slots[i as usize];
+                    if slot.active() && slot.gone_since.is_none() {
+                        slot.gone_since = Some(Instant::now());
                     }
                 }
                 HubEvent::Files(i) => {
                     self.uploaded.insert(i);
                 }
                 HubEvent::Refused { reason } => tracing::debug!("refused: {reason}"),
+            }
+        }
+        Ok(())
+    }
+
+    /// Remote islands whose host left [`GONE_GRACE`] ago without a final report: lost.
+    fn check_gone(&mut self, control: &mut ControlSender) -> anyhow::Result<()> {
+        for id in 0..self.slots.len() {
+            let slot = &self.slots[id];
+            if slot.active() && slot.gone_since.is_some_and(|t| t.elapsed() >= GONE_GRACE) {
+                tracing::warn!(island = id, "island {id} lost: its host went away (or its worker died there)");
+                self.island_died(id as u32, control)?;
             }
         }
         Ok(())
@@ -813,7 +829,8 @@ impl Coordinator<'_> {
             control.update_connections()?;
             self.drain(progress, control)?;
             self.check_children(control)?;
-            self.hub_events(control)?;
+            self.hub_events()?;
+            self.check_gone(control)?;
             self.reap(endpoint, control)?;
             let waited_for = |s: &Slot| s.child.is_some() || (s.active() && s.last.is_some());
             // A worker started by hand has no exit status to wait for: its node shows
@@ -851,7 +868,11 @@ impl Coordinator<'_> {
                     slot.status = Status::Died;
                 }
             }
-            if slot.status == Status::Starting || (slot.gone_after_stop && slot.status != Status::Finished) {
+            if slot.active() && slot.gone_since.is_some() {
+                tracing::warn!(island = slot.id, "island {} lost: its host went away (or its worker died there)", slot.id);
+                slot.status = Status::Died;
+            }
+            if slot.status == Status::Starting {
                 slot.status = Status::Died;
             }
         }
