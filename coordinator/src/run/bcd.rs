@@ -153,8 +153,8 @@ pub fn multistart_to_result(
 ) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
     let started = Instant::now();
     let problem = UavProblem::from_model(model.clone(), config.init).with_split(config.split);
-    let ctx = StepContext { handling: skyisles_evolve::ConstraintHandling::Feasibility, repair: true, generation: 0 };
     let draw = |k: usize| -> Solution {
+        let ctx = StepContext::new(skyisles_evolve::ConstraintHandling::Feasibility, true, 0);
         let mut rng = island_rng(config.seed, k as u64);
         model.decode(&ctx.start(&problem, &mut rng).genome)
     };

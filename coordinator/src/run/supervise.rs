@@ -869,7 +869,11 @@ impl Coordinator<'_> {
                 }
             }
             if slot.active() && slot.gone_since.is_some() {
-                tracing::warn!(island = slot.id, "island {} lost: its host went away (or its worker died there)", slot.id);
+                tracing::warn!(
+                    island = slot.id,
+                    "island {} lost: its host went away (or its worker died there)",
+                    slot.id
+                );
                 slot.status = Status::Died;
             }
             if slot.status == Status::Starting {

@@ -39,17 +39,42 @@ impl ConfigError {
 }
 
 /// What an algorithm's generation needs to know besides its own state.
-#[derive(Debug, Clone, Copy)]
-pub struct StepContext {
+#[derive(Clone, Copy)]
+pub struct StepContext<'a> {
     /// How infeasible solutions are ranked.
     pub handling: ConstraintHandling,
     /// Whether the problem's repair follows the adjustment into `[0, 1]`.
     pub repair: bool,
     /// Generations completed before this one.
     pub generation: u64,
+    /// Whether the loop around the step has been told to end (a stop, a signal, the
+    /// coordinator gone): a step that would wait (the memetic island for its climb)
+    /// asks it, and gives up waiting when it says so. Called on the step's thread.
+    pub interrupt: Option<&'a dyn Fn() -> bool>,
 }
 
-impl StepContext {
+impl std::fmt::Debug for StepContext<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StepContext")
+            .field("handling", &self.handling)
+            .field("repair", &self.repair)
+            .field("generation", &self.generation)
+            .field("interrupt", &self.interrupt.is_some())
+            .finish()
+    }
+}
+
+impl StepContext<'_> {
+    /// The context of a step nobody interrupts.
+    pub fn new(handling: ConstraintHandling, repair: bool, generation: u64) -> Self {
+        StepContext { handling, repair, generation, interrupt: None }
+    }
+
+    /// Whether the loop around the step has been told to end.
+    pub fn interrupted(&self) -> bool {
+        self.interrupt.is_some_and(|f| f())
+    }
+
     /// The individual adjustment into `[0, 1]`, then the optional repair, then the
     /// evaluation: the one place every algorithm brings a new genome back into shape
     /// (see [`Problem::repair_and_evaluate`]).

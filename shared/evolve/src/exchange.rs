@@ -224,4 +224,10 @@ impl<L: Link> Migrator for EpochMigrator<L> {
     fn status(&self) -> MigrationStatus {
         self.status
     }
+
+    /// The run's control halts the island (an unreadable control counts as a halt:
+    /// the next gate reports its error).
+    fn interrupted(&mut self) -> bool {
+        self.link.control().map_or(true, |c| c.halt.is_some())
+    }
 }

@@ -71,6 +71,12 @@ pub trait Migrator {
 
     /// The counters so far.
     fn status(&self) -> MigrationStatus;
+
+    /// Whether the loop has been told to end (its next [`gate`](Self::gate) would not
+    /// step): asked by a generation that would otherwise wait. Default: never.
+    fn interrupted(&mut self) -> bool {
+        false
+    }
 }
 
 impl<M: Migrator + ?Sized> Migrator for &mut M {
@@ -84,6 +90,10 @@ impl<M: Migrator + ?Sized> Migrator for &mut M {
 
     fn status(&self) -> MigrationStatus {
         (**self).status()
+    }
+
+    fn interrupted(&mut self) -> bool {
+        (**self).interrupted()
     }
 }
 
@@ -241,7 +251,14 @@ impl<'a> Executor<'a> {
                 Gate::Stop => break Ending::Requested,
                 Gate::Leave => break Ending::Abandoned,
             }
-            self.island.step(self.problem);
+            {
+                // A generation that would wait gives up once the loop is ending: the
+                // migrator halts it, or the time limit has passed.
+                let limit = self.stop.as_ref().and_then(|s| s.criteria().time_limit);
+                let (started, migrator) = (self.started, std::cell::RefCell::new(&mut self.migrator));
+                let interrupt = || limit.is_some_and(|l| started.elapsed() >= l) || migrator.borrow_mut().interrupted();
+                self.island.step_interruptible(self.problem, Some(&interrupt));
+            }
             self.tell(|o, v| o.stepped(v))?;
             let after = self.migrator.migrate(&mut self.island, self.problem)?;
             self.tell(|o, v| o.migrated(v))?;

@@ -185,7 +185,7 @@ impl Island {
             return Err(ConfigError::new("problem.dimension", "must be at least 1"));
         }
         let mut rng = island_rng(run_seed, island_id);
-        let ctx = StepContext { handling: constraints, repair, generation: 0 };
+        let ctx = StepContext::new(constraints, repair, 0);
         let population = algorithm.init(problem, &ctx, &mut rng);
         let evaluations = algorithm.population() as u64;
         Ok(Self {
@@ -247,15 +247,18 @@ impl Island {
         })
     }
 
-    fn context(&self) -> StepContext {
-        StepContext { handling: self.constraints, repair: self.repair, generation: self.generation }
-    }
-
     /// Advances one generation. `problem` must be the one the island was created
     /// with (its dimension is checked).
     pub fn step(&mut self, problem: &dyn Problem) {
+        self.step_interruptible(problem, None);
+    }
+
+    /// [`Island::step`], telling a step that would wait (the memetic island for its
+    /// climb) to give up when `interrupt` says the loop is ending: the generation is
+    /// then complete but its climb is not collected (a checkpoint keeps it pending).
+    pub fn step_interruptible(&mut self, problem: &dyn Problem, interrupt: Option<&dyn Fn() -> bool>) {
         assert_eq!(problem.dimension(), self.dimension, "island stepped with a problem of another dimension");
-        let ctx = self.context();
+        let ctx = StepContext { interrupt, ..StepContext::new(self.constraints, self.repair, self.generation) };
         self.evaluations += self.population.step(problem, &ctx, &mut self.rng);
         self.generation += 1;
     }
@@ -297,7 +300,7 @@ impl Island {
         let residents = self.member_evaluations();
         let incoming: Vec<Evaluation> = valid.iter().map(|m| m.evaluation).collect();
         let plan = replacement.plan(&residents, &incoming, self.constraints, &mut self.rng);
-        let ctx = self.context();
+        let ctx = StepContext::new(self.constraints, self.repair, self.generation);
         for &(slot, i) in &plan.moves {
             self.population.replace(slot, valid[i], &ctx);
         }

@@ -33,12 +33,16 @@
 use std::any::Any;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
+use std::time::Duration;
 
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
 use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_state, save_state};
 use crate::problem::{ConstraintHandling, Evaluation, Individual, LocalSearch, Problem};
+
+/// How often an island waiting for its search asks whether its loop is ending.
+const INTERRUPT_POLL: Duration = Duration::from_millis(20);
 
 /// What the island keeps of its searches (saved with it).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -138,12 +142,20 @@ impl Ticket {
         Arc::new(Ticket(job))
     }
 
-    fn wait(&self) -> Vec<Vec<f64>> {
+    /// The search's plans once it is done; `None` (the search told to give up) if
+    /// `interrupted` says so first, asked every [`INTERRUPT_POLL`].
+    fn wait(&self, interrupted: impl Fn() -> bool) -> Option<Vec<Vec<f64>>> {
         let mut slot = self.0.result.lock().unwrap_or_else(|e| e.into_inner());
-        while slot.is_none() {
-            slot = self.0.done.wait(slot).unwrap_or_else(|e| e.into_inner());
+        loop {
+            if let Some(plans) = slot.as_ref() {
+                return Some(plans.clone());
+            }
+            if interrupted() {
+                self.0.cancel.store(true, Ordering::Relaxed);
+                return None;
+            }
+            slot = self.0.done.wait_timeout(slot, INTERRUPT_POLL).unwrap_or_else(|e| e.into_inner()).0;
         }
-        slot.clone().unwrap_or_default()
     }
 }
 
@@ -186,7 +198,14 @@ impl MemeticPopulation {
         if self.state.pending.as_ref().is_none_or(|(_, due)| done < *due) {
             return 0;
         }
-        let improved = self.job.take().map(|job| job.wait()).unwrap_or_default();
+        let improved = match self.job.take() {
+            Some(job) => match job.wait(|| ctx.interrupted()) {
+                Some(plans) => plans,
+                // The loop is ending: the search stays pending (a checkpoint resumes it).
+                None => return 0,
+            },
+            None => Vec::new(),
+        };
         self.state.pending = None;
         self.state.searches += 1;
         let mut evaluations = 0;

@@ -894,7 +894,7 @@ mod tests {
     fn sphere_swarm(config: PsoConfig, n: usize) -> (crate::benchmarks::Benchmark, Swarm) {
         use crate::benchmarks::{Benchmark, TestFunction};
         let p = Benchmark::new(TestFunction::Sphere, 4);
-        let ctx = StepContext { handling: ConstraintHandling::Paper, repair: false, generation: 0 };
+        let ctx = StepContext::new(ConstraintHandling::Paper, false, 0);
         let mut rng = Pcg64::seed_from_u64(5);
         let swarm = Swarm::init(PsoConfig { population: n, ..config }.params(), &p, &ctx, &mut rng);
         (p, swarm)
@@ -935,7 +935,7 @@ mod tests {
         let p = Benchmark::new(TestFunction::Sphere, 6);
         for (at_bound, limit) in [(AtBound::Stop, 0.2), (AtBound::Clamp, 0.05)] {
             let config = PsoConfig { population: 12, velocity_limit: Some(limit), at_bound, ..PsoConfig::default() };
-            let ctx = StepContext { handling: ConstraintHandling::Paper, repair: false, generation: 0 };
+            let ctx = StepContext::new(ConstraintHandling::Paper, false, 0);
             let mut rng = Pcg64::seed_from_u64(9);
             let mut swarm = Swarm::init(config.params(), &p, &ctx, &mut rng);
             // Uniform initial velocities fill ±limit.
@@ -969,7 +969,7 @@ mod tests {
                 Evaluation { objective: 0.0, violation: 1.0, feasible: false, fitness: -1.0 }
             }
         }
-        let ctx = StepContext { handling: ConstraintHandling::Paper, repair: false, generation: 0 };
+        let ctx = StepContext::new(ConstraintHandling::Paper, false, 0);
         for (rule, follows) in [(PersonalBest::Improving, false), (PersonalBest::NotWorse, true)] {
             let config = IpsoConfig { population: 6, personal_best: rule, ..IpsoConfig::default() };
             let mut rng = Pcg64::seed_from_u64(2);
@@ -993,7 +993,7 @@ mod tests {
     fn the_global_best_mutation_is_evaluated_and_never_loses() {
         use crate::benchmarks::{Benchmark, TestFunction};
         let p = Benchmark::new(TestFunction::Rastrigin, 5);
-        let ctx = StepContext { handling: ConstraintHandling::Paper, repair: false, generation: 0 };
+        let ctx = StepContext::new(ConstraintHandling::Paper, false, 0);
         let config = IpsoConfig { population: 10, mutation: MutationTarget::GlobalBest, ..IpsoConfig::default() };
         let mut rng = Pcg64::seed_from_u64(4);
         let mut swarm = Swarm::init(config.params(), &p, &ctx, &mut rng);
@@ -1055,7 +1055,7 @@ mod tests {
         ];
         let (mut subnormal, mut moving) = (Vec::new(), Vec::new());
         for (name, params) in swarms {
-            let ctx = StepContext { handling: ConstraintHandling::Paper, repair: false, generation: 0 };
+            let ctx = StepContext::new(ConstraintHandling::Paper, false, 0);
             let mut rng = Pcg64::seed_from_u64(3);
             let mut swarm = Swarm::init(params, &p, &ctx, &mut rng);
             for g in 0..4000 {

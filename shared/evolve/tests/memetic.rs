@@ -4,7 +4,7 @@
 //! local search it is its base, and a broken search does not stop it.
 
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use skyisles_evolve::{
@@ -213,4 +213,47 @@ fn bad_parameters_are_named() {
     let mut bad_base = MemeticConfig::default();
     bad_base.base.set_population(0);
     assert!(bad_base.validate().unwrap_err().field.starts_with("ga."), "the base's own checks apply");
+}
+
+/// A climb that runs until it is cancelled (at most 30 s), then says whether it was.
+#[derive(Debug, Default)]
+struct UntilCancelled {
+    saw_cancel: AtomicBool,
+}
+
+impl LocalSearch for UntilCancelled {
+    fn improve(&self, genome: &[f64], cancel: &AtomicBool) -> Option<Vec<f64>> {
+        let deadline = std::time::Instant::now() + Duration::from_secs(30);
+        while std::time::Instant::now() < deadline {
+            if cancel.load(Ordering::Relaxed) {
+                self.saw_cancel.store(true, Ordering::Relaxed);
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        Some(genome.to_vec())
+    }
+}
+
+#[test]
+fn an_island_waiting_for_its_climb_gives_up_when_its_loop_is_told_to_end() {
+    let search = Arc::new(UntilCancelled::default());
+    let problem = Bowl(Some(search.clone()));
+    let mut island = Island::new(&problem, memetic(2), 5, 0).unwrap();
+    island.step(&problem);
+    island.step(&problem);
+    assert!(matches!(searches(&island).pending, Some((SearchStart::Plan(_), 3))), "{:?}", searches(&island));
+    // Generation 3 collects the climb: it would wait; the loop says it is ending.
+    let asked = std::sync::atomic::AtomicU32::new(0);
+    let interrupt = || asked.fetch_add(1, Ordering::Relaxed) >= 2;
+    island.step_interruptible(&problem, Some(&interrupt));
+    assert_eq!(island.generation(), 3, "the generation itself is complete");
+    let state = searches(&island);
+    assert_eq!(state.searches, 0, "nothing collected: {state:?}");
+    assert!(matches!(state.pending, Some((SearchStart::Plan(_), 3))), "the climb stays pending: {state:?}");
+    let told = (0..3000).any(|_| {
+        std::thread::sleep(Duration::from_millis(10));
+        search.saw_cancel.load(Ordering::Relaxed)
+    });
+    assert!(told, "the climb was told to give up");
 }
