@@ -34,6 +34,7 @@ from ._skyisles import __version__
 
 __all__ = [
     "Scenario",
+    "Problem",
     "Report",
     "Result",
     "Progress",
@@ -290,6 +291,167 @@ def evaluate(scenario: Scenario, waypoints: Any, delta: Any) -> Report:
     if d.ndim != 1:
         raise ValueError(f"delta: shape {d.shape}, expected (N,) = ({scenario.slots},)")
     return Report(json.loads(_skyisles.evaluate(scenario._native, w.tolist(), d.tolist())))
+
+
+class Problem:
+    """The model of a scenario as a problem for any optimizer: pygmo's user-defined
+    problem form and scipy's, evaluated by the same Rust kernel as everything else.
+
+    The decision vector ``x`` (metres, then time splits): the free waypoints' x
+    coordinates x_2..x_N, their y coordinates y_2..y_N (inside the flight area), and,
+    with ``split="genome"`` only, the time splits δ_1..δ_N in [0, 1]. With
+    ``split="exact"`` (the default, as ``skyisles run``) every trajectory gets the exact
+    optimal δ (docs/model.md §13), so ``x`` has 2(N − 1) values. A point outside the
+    bounds is evaluated at its projection onto them.
+
+    ``constraints="penalty"`` (the default): ``fitness(x)`` is ``[−Mbit + penalty ×
+    violation]``, one number for unconstrained optimizers (pygmo's ``pso``, ``de``,
+    ``cmaes``; nevergrad; optuna). ``constraints="vector"``: ``fitness(x)`` is ``[−Mbit,
+    c_relay, c_demand, c_energy, c_speed(, c_keep_out)]``, pygmo's constrained form
+    (``get_nic()`` inequality constraints ``c ≤ 0``, each a slack over its scale, with
+    tolerance ``c_tol``; in pygmo set ``pg.problem(p).c_tol = p.c_tol``). "Mbit" is what
+    the plan delivers (docs/model.md); a plan is feasible exactly when every ``c ≤
+    c_tol``, as :func:`evaluate` says.
+
+    For scipy: ``scipy.optimize.minimize(**p.scipy(), method="SLSQP")``.
+    """
+
+    _SPLITS = ("exact", "genome")
+    _CONSTRAINTS = ("penalty", "vector")
+
+    def __init__(
+        self, scenario: Scenario, split: str = "exact", constraints: str = "penalty", penalty: float = 1000.0
+    ) -> None:
+        if not isinstance(scenario, Scenario):
+            raise TypeError(f"scenario: a skyisles.Scenario, not {type(scenario).__name__}")
+        if split not in self._SPLITS:
+            raise ValueError(f"split: {split!r} is not one of {', '.join(self._SPLITS)}")
+        if constraints not in self._CONSTRAINTS:
+            raise ValueError(f"constraints: {constraints!r} is not one of {', '.join(self._CONSTRAINTS)}")
+        penalty = float(penalty)
+        if not (math.isfinite(penalty) and penalty >= 0):
+            raise ValueError(f"penalty: {penalty} must be a finite number ≥ 0")
+        self.scenario = scenario
+        self.split = split
+        self.constraints = constraints
+        self.penalty = penalty
+        self._native = _skyisles.ModelProblem(scenario._native, split == "exact")
+        self._dim: int = self._native.dimension()
+        #: The constraints' names, in the fitness vector's order (``constraints="vector"``).
+        self.constraint_names: List[str] = list(self._native.constraint_names())
+        nic = len(self.constraint_names) if constraints == "vector" else 0
+        #: Each constraint's tolerance (pygmo's ``c_tol``).
+        self.c_tol: List[float] = [self._native.tolerance()] * nic
+
+    def _rows(self, xs: Any) -> np.ndarray:
+        """Rows of (Mbit, violation, feasible, constraint values…) for the vectors of ``xs``."""
+        a = np.ascontiguousarray(xs, dtype=np.float64)
+        if a.ndim == 1:
+            a = a.reshape(1, -1) if a.size == self._dim else a
+        if a.ndim == 1:
+            if a.size % self._dim:
+                raise ValueError(f"x: {a.size} values; this problem has {self._dim} per decision vector")
+            a = a.reshape(-1, self._dim)
+        if a.ndim != 2 or a.shape[1] != self._dim:
+            raise ValueError(f"x: shape {a.shape}; this problem has {self._dim} values per decision vector")
+        rows = np.frombuffer(self._native.rows(a.tobytes()), dtype=np.float64)
+        return rows.reshape(a.shape[0], 3 + len(self.constraint_names))
+
+    def _fitness_rows(self, rows: np.ndarray) -> np.ndarray:
+        if self.constraints == "vector":
+            return np.column_stack([-rows[:, 0], rows[:, 3:]])
+        with np.errstate(invalid="ignore"):
+            return (-rows[:, 0] + self.penalty * rows[:, 1]).reshape(-1, 1)
+
+    def fitness(self, x: Any) -> np.ndarray:
+        """pygmo's fitness vector of one decision vector (see the class doc)."""
+        return self._fitness_rows(self._rows(np.asarray(x, dtype=float).reshape(1, -1)))[0]
+
+    def batch_fitness(self, dvs: Any) -> np.ndarray:
+        """Fitness vectors of many decision vectors at once, without the GIL: pygmo's
+        form (one flat array in, one flat array out) or a 2-D array (one row each)."""
+        a = np.asarray(dvs, dtype=float)
+        out = self._fitness_rows(self._rows(a))
+        return out if a.ndim == 2 else out.ravel()
+
+    def has_batch_fitness(self) -> bool:
+        return True
+
+    def get_bounds(self) -> tuple:
+        """(lower, upper): the flight area for the coordinates, [0, 1] for δ."""
+        lower, upper = self._native.bounds()
+        return np.asarray(lower), np.asarray(upper)
+
+    def get_nec(self) -> int:
+        return 0
+
+    def get_nic(self) -> int:
+        return len(self.c_tol)
+
+    def get_name(self) -> str:
+        return f"skyisles UAV relay plan ({self.scenario.source}, N = {self.scenario.slots})"
+
+    def get_extra_info(self) -> str:
+        return f"split = {self.split}, constraints = {self.constraints}" + (
+            f", penalty = {self.penalty}" if self.constraints == "penalty" else ""
+        )
+
+    def delivered_mbit(self, x: Any) -> float:
+        """What the plan of ``x`` delivers [Mbit], feasible or not."""
+        return float(self._rows(np.asarray(x, dtype=float).reshape(1, -1))[0, 0])
+
+    def constraint_values(self, x: Any) -> np.ndarray:
+        """Each constraint's value at ``x`` (feasible at ≤ its ``c_tol``), in
+        ``constraint_names``' order, whatever ``constraints`` is."""
+        return self._rows(np.asarray(x, dtype=float).reshape(1, -1))[0, 3:]
+
+    def is_feasible(self, x: Any) -> bool:
+        return bool(self._rows(np.asarray(x, dtype=float).reshape(1, -1))[0, 2])
+
+    def decode(self, x: Any) -> tuple:
+        """The plan of ``x``: waypoints (N + 1) × 2 (start and end included) and δ (N,)."""
+        waypoints, delta = self._native.decode(np.asarray(x, dtype=float).ravel().tolist())
+        return np.asarray(waypoints, dtype=float), np.asarray(delta, dtype=float)
+
+    def encode(self, waypoints: Any, delta: Any = None) -> np.ndarray:
+        """The decision vector of a plan (``delta`` may be left out with the exact split)."""
+        w = np.asarray(waypoints, dtype=float)
+        if w.ndim != 2 or w.shape[1] != 2:
+            raise ValueError(f"waypoints: shape {w.shape}, expected (N + 1, 2) = ({self.scenario.slots + 1}, 2)")
+        if delta is None:
+            if self.split != "exact":
+                raise ValueError("delta: needed with split='genome'")
+            delta = np.full(self.scenario.slots, 0.5)
+        d = np.asarray(delta, dtype=float).ravel()
+        return np.asarray(self._native.encode(w.tolist(), d.tolist()), dtype=float)
+
+    def straight(self) -> np.ndarray:
+        """The straight start-to-end path at constant speed: a start for local optimizers."""
+        return np.asarray(self._native.straight(), dtype=float)
+
+    def evaluate(self, x: Any) -> Report:
+        """The full report of the plan of ``x`` (as :func:`evaluate`)."""
+        return evaluate(self.scenario, *self.decode(x))
+
+    def scipy(self) -> Dict[str, Any]:
+        """Keyword arguments for ``scipy.optimize.minimize``: ``fun`` (−Mbit, or the
+        penalized value), ``x0`` (the straight path), ``bounds`` and, with
+        ``constraints="vector"``, the constraints as ``{"type": "ineq"}`` (≥ 0 feasible)."""
+        lower, upper = self.get_bounds()
+        args: Dict[str, Any] = {"x0": self.straight(), "bounds": list(zip(lower.tolist(), upper.tolist()))}
+        if self.constraints == "vector":
+            tol = np.asarray(self.c_tol)
+            args["fun"] = lambda x: -self.delivered_mbit(x)
+            args["constraints"] = [{"type": "ineq", "fun": lambda x: tol - self.constraint_values(x)}]
+        else:
+            args["fun"] = lambda x: float(self.fitness(x)[0])
+        return args
+
+    def __reduce__(self) -> tuple:
+        return (Problem, (self.scenario, self.split, self.constraints, self.penalty))
+
+    def __repr__(self) -> str:
+        return f"Problem({self.scenario!r}, split={self.split!r}, constraints={self.constraints!r}, dimension={self._dim})"
 
 
 def _plain(value: Any) -> Any:

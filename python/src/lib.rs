@@ -15,6 +15,7 @@ use skyisles::embed::{self, Finished, InputError, Method, Progress};
 use skyisles_evolve::{Glimpse, Watch};
 use skyisles_model::{Model, Scenario as ModelScenario, ScenarioBuilder, ScenarioErrors, Solution};
 
+mod problem;
 mod process;
 mod udp;
 
@@ -297,7 +298,10 @@ fn main(py: Python<'_>, args: Vec<String>, launcher: Vec<String>) -> PyResult<u8
 #[pymodule]
 mod _skyisles {
     #[pymodule_export]
-    use super::{PyScenario, bcd, evaluate, main, optimize, process::Process, settings_toml, udp::optimize_problem};
+    use super::{
+        PyScenario, bcd, evaluate, main, optimize, problem::ModelProblem, process::Process, settings_toml,
+        udp::optimize_problem,
+    };
 
     #[pymodule_init]
     fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {

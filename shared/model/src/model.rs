@@ -1200,19 +1200,32 @@ impl Model {
         if !self.all_finite(genome) {
             return Model::degenerate();
         }
+        self.fitness_along(GenomePath { model: self, genome }, &genome[2 * (self.n - 1)..]).0
+    }
+
+    /// [`Model::fitness`] and the scale each slack's tolerance is relative to (as
+    /// [`Report::slack_scale`]): slack / scale is the constraint value a general-purpose
+    /// optimizer sees, feasible at ≥ −[`FEASIBILITY_TOLERANCE`]. A genome with a NaN or
+    /// infinite value has NaN slacks and unit scales.
+    pub fn fitness_scaled(&self, genome: &[f64]) -> (Fitness, Slacks) {
+        debug_assert_eq!(genome.len(), self.genome_len());
+        if !self.all_finite(genome) {
+            let one = Slacks { relay: 1.0, demand: 1.0, energy: 1.0, speed: 1.0, keep_out: 1.0 };
+            return (Model::degenerate(), one);
+        }
         self.fitness_along(GenomePath { model: self, genome }, &genome[2 * (self.n - 1)..])
     }
 
     #[inline(always)]
-    fn fitness_along(&self, waypoint: impl Waypoints, delta: &[f64]) -> Fitness {
+    fn fitness_along(&self, waypoint: impl Waypoints, delta: &[f64]) -> (Fitness, Slacks) {
         let keep_out = self.clearance_along(&waypoint);
         let sum = self.extremes(waypoint, Sum { model: self, delta, acc: Acc::new() });
-        self.finish(&sum.acc, keep_out).0
+        self.finish(&sum.acc, keep_out)
     }
 
     /// The fitness of a solution; it must have passed [`Model::check_solution`].
     pub fn fitness_of(&self, solution: &Solution) -> Fitness {
-        self.fitness_along(|j| solution.waypoints[j], &solution.delta)
+        self.fitness_along(|j| solution.waypoints[j], &solution.delta).0
     }
 
     /// The full report of a solution; it must have passed [`Model::check_solution`].
@@ -1265,11 +1278,14 @@ impl Model {
             keep_out_clearance_m: self.clearance_per_zone(w),
         }
     }
-    pub(crate) fn area_lo(&self) -> [f64; 2] {
+
+    /// The flight area's lower corner [m].
+    pub fn area_lo(&self) -> [f64; 2] {
         self.area_lo
     }
 
-    pub(crate) fn area_width(&self) -> [f64; 2] {
+    /// The flight area's extent along x and y [m].
+    pub fn area_width(&self) -> [f64; 2] {
         self.area_width
     }
 

@@ -1,0 +1,174 @@
+//! The model as a problem for other optimizers (`skyisles.Problem`): a plan as a
+//! decision vector in metres, and its evaluation by the model's own kernel, one vector
+//! or a batch of them with the GIL released. The Python half (`skyisles.Problem`) shapes
+//! these rows into pygmo's and scipy's forms; no formula lives here or there.
+//!
+//! The decision vector: the free waypoints' x coordinates x_2..x_N, their y coordinates
+//! y_2..y_N (metres, inside the flight area), then, with the genome split only, the
+//! time splits δ_1..δ_N (in [0, 1]). With the exact split the δ of every trajectory are
+//! the exact optimum for it (docs/model.md §13). A point outside the bounds is
+//! evaluated at its projection onto them (as the islands' genomes are clamped).
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+use skyisles_evolve::UavInit;
+use skyisles_model::{FEASIBILITY_TOLERANCE, Model, Solution};
+
+use crate::PyScenario;
+
+/// The constraints of a row, in order (`keep_out` only with zones).
+const CONSTRAINTS: [&str; 5] = ["relay", "demand", "energy", "speed", "keep_out"];
+
+/// The model of a scenario as rows of numbers for a general-purpose optimizer.
+#[pyclass(frozen, module = "skyisles._skyisles", name = "ModelProblem")]
+pub struct ModelProblem {
+    model: Model,
+    exact: bool,
+    constraints: usize,
+    /// The δ a trajectory keeps when no split is feasible (the islands' start δ).
+    delta: f64,
+}
+
+impl ModelProblem {
+    fn free(&self) -> usize {
+        self.model.slots() - 1
+    }
+
+    fn dim(&self) -> usize {
+        if self.exact { 2 * self.free() } else { self.model.genome_len() }
+    }
+
+    /// The genome of decision vector `x` (projected onto the bounds; NaN stays NaN),
+    /// split exactly when asked.
+    fn genome(&self, x: &[f64], genome: &mut Vec<f64>) {
+        let (m, lo, w) = (self.free(), self.model.area_lo(), self.model.area_width());
+        let unit = |v: f64| if v.is_nan() { v } else { v.clamp(0.0, 1.0) };
+        genome.clear();
+        for (k, coords) in x[..2 * m].chunks(m).enumerate() {
+            genome.extend(coords.iter().map(|&v| if w[k] > 0.0 { unit((v - lo[k]) / w[k]) } else { 0.0 }));
+        }
+        if self.exact {
+            genome.resize(self.model.genome_len(), self.delta);
+            if genome.iter().all(|g| g.is_finite()) {
+                self.model.split_genome(genome);
+            }
+        } else {
+            genome.extend(x[2 * m..].iter().map(|&d| unit(d)));
+        }
+    }
+
+    /// One row: delivered Mbit, violation, feasible (1 or 0), then each constraint's
+    /// value (−slack / scale: feasible at ≤ the tolerance; +∞ when undefined).
+    fn row(&self, x: &[f64], genome: &mut Vec<f64>, out: &mut Vec<f64>) {
+        self.genome(x, genome);
+        let (fitness, scale) = self.model.fitness_scaled(genome);
+        let (s, c) = (fitness.slack, scale);
+        let values = [(s.relay, c.relay), (s.demand, c.demand), (s.energy, c.energy), (s.speed, c.speed), (s.keep_out, c.keep_out)];
+        out.push(fitness.delivered_bits * 1e-6);
+        out.push(fitness.violation);
+        out.push(if fitness.feasible { 1.0 } else { 0.0 });
+        out.extend(values[..self.constraints].iter().map(|&(slack, scale)| {
+            let v = -slack / scale;
+            if v.is_nan() { f64::INFINITY } else { v }
+        }));
+    }
+
+    fn check_len(&self, x: &[f64]) -> PyResult<()> {
+        if x.len() == self.dim() {
+            return Ok(());
+        }
+        Err(PyValueError::new_err(format!("x: {} values; this problem has {} (see Problem's doc)", x.len(), self.dim())))
+    }
+}
+
+#[pymethods]
+impl ModelProblem {
+    #[new]
+    fn new(scenario: &PyScenario, exact: bool) -> PyResult<Self> {
+        let model = scenario.model()?;
+        let constraints = if model.scenario().geometry.keep_out.is_empty() { 4 } else { 5 };
+        Ok(Self { model, exact, constraints, delta: UavInit::default().delta })
+    }
+
+    /// The decision vector's length.
+    fn dimension(&self) -> usize {
+        self.dim()
+    }
+
+    /// (lower, upper): the flight area for the coordinates, [0, 1] for δ.
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let (m, lo, w) = (self.free(), self.model.area_lo(), self.model.area_width());
+        let mut lower = [vec![lo[0]; m], vec![lo[1]; m]].concat();
+        let mut upper = [vec![lo[0] + w[0]; m], vec![lo[1] + w[1]; m]].concat();
+        if !self.exact {
+            lower.extend(vec![0.0; m + 1]);
+            upper.extend(vec![1.0; m + 1]);
+        }
+        (lower, upper)
+    }
+
+    /// The constraints' names, in the rows' order.
+    fn constraint_names(&self) -> Vec<&'static str> {
+        CONSTRAINTS[..self.constraints].to_vec()
+    }
+
+    /// The tolerance of every constraint value (the model's feasibility tolerance).
+    #[staticmethod]
+    fn tolerance() -> f64 {
+        FEASIBILITY_TOLERANCE
+    }
+
+    /// The rows of `xs` (n × dimension float64 values, native byte order): n × (3 +
+    /// constraints) float64 values, computed without the GIL.
+    fn rows<'py>(&self, py: Python<'py>, xs: &[u8]) -> PyResult<Bound<'py, PyBytes>> {
+        let width = 8 * self.dim();
+        if xs.len() % width != 0 {
+            return Err(PyValueError::new_err(format!(
+                "xs: {} bytes is not a whole number of decision vectors of {} float64 values",
+                xs.len(),
+                self.dim()
+            )));
+        }
+        let out = py.detach(|| {
+            let (mut x, mut genome) = (Vec::with_capacity(self.dim()), Vec::new());
+            let mut out = Vec::with_capacity(xs.len() / width * (3 + self.constraints));
+            for chunk in xs.chunks_exact(width) {
+                x.clear();
+                x.extend(chunk.chunks_exact(8).map(|b| f64::from_ne_bytes(b.try_into().expect("8 bytes"))));
+                self.row(&x, &mut genome, &mut out);
+            }
+            out.iter().flat_map(|v| v.to_ne_bytes()).collect::<Vec<u8>>()
+        });
+        Ok(PyBytes::new(py, &out))
+    }
+
+    /// The plan of `x`: waypoints (start and end included) and δ (with the exact split,
+    /// the exact optimum for the trajectory).
+    fn decode(&self, x: Vec<f64>) -> PyResult<(Vec<[f64; 2]>, Vec<f64>)> {
+        self.check_len(&x)?;
+        let mut genome = Vec::new();
+        self.genome(&x, &mut genome);
+        let solution = self.model.decode(&genome);
+        Ok((solution.waypoints, solution.delta))
+    }
+
+    /// The decision vector of a plan (δ is dropped with the exact split).
+    fn encode(&self, waypoints: Vec<[f64; 2]>, delta: Vec<f64>) -> PyResult<Vec<f64>> {
+        let solution = Solution { waypoints, delta };
+        self.model.check_solution(&solution).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let m = self.free();
+        let w = &solution.waypoints[1..=m];
+        let mut x: Vec<f64> = w.iter().map(|p| p[0]).chain(w.iter().map(|p| p[1])).collect();
+        if !self.exact {
+            x.extend(&solution.delta);
+        }
+        Ok(x)
+    }
+
+    /// The straight start-to-end path at constant speed (δ = the islands' start δ).
+    fn straight(&self) -> PyResult<Vec<f64>> {
+        let s = self.model.straight_solution(self.delta);
+        self.encode(s.waypoints, s.delta)
+    }
+}
