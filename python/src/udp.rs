@@ -1,9 +1,12 @@
 //! A user-defined problem (pygmo's UDP convention) on the same islands: a Python object
 //! with `fitness(x)` and `get_bounds()`, and optionally `get_nec()`/`get_nic()` (the
 //! fitness vector is then `[f, ec…, ic…]`, equality constraints `ec = 0`, inequality
-//! constraints `ic ≤ 0`) and `c_tol` (the constraints' tolerance, 0 by default). The
-//! islands evolve genomes in `[0, 1]^d`; each call maps them onto the bounds and takes the
-//! GIL only around `fitness`.
+//! constraints `ic ≤ 0`) and `c_tol` (the constraints' tolerance, 0 by default: one
+//! number for all, or one per constraint as pygmo's). The islands evolve genomes in
+//! `[0, 1]^d`; each call maps them onto the bounds and takes the GIL only around
+//! `fitness`. What the islands cannot do is refused by name: integer variables
+//! (`get_nix() > 0`) and several objectives (`get_nobj() > 1`). A NaN anywhere in the
+//! fitness vector makes the point infeasible (infinite violation), never feasible.
 
 use std::sync::{Arc, Mutex};
 
@@ -21,7 +24,8 @@ struct PyProblem {
     width: Vec<f64>,
     equalities: usize,
     inequalities: usize,
-    tolerance: f64,
+    /// Each constraint's tolerance (equalities first).
+    tolerance: Vec<f64>,
     /// numpy.asarray, so `fitness` gets an array as pygmo's UDPs do.
     asarray: Py<PyAny>,
     /// The first exception `fitness` raised (the run is interrupted then).
@@ -70,20 +74,42 @@ impl PyProblem {
                 lower[i], upper[i]
             )));
         }
-        let tolerance = if bound.hasattr("c_tol")? {
-            let t: f64 =
-                bound.getattr("c_tol")?.extract().map_err(|_| PyValueError::new_err("c_tol: must be a number"))?;
-            if !(t.is_finite() && t >= 0.0) {
-                return Err(PyValueError::new_err(format!("c_tol: {t} must be a finite number ≥ 0")));
+        for (method, most) in [("get_nix", 0), ("get_nobj", 1)] {
+            let n = count(bound, method)?;
+            if n > most {
+                let what = if most == 0 { "integer variables are" } else { "several objectives are" };
+                return Err(PyValueError::new_err(format!(
+                    "{method}() = {n}: {what} not supported by the islands (pygmo's own algorithms handle them)"
+                )));
             }
-            t
+        }
+        let (equalities, inequalities) = (count(bound, "get_nec")?, count(bound, "get_nic")?);
+        let constraints = equalities + inequalities;
+        let tolerance = if bound.hasattr("c_tol")? {
+            let c_tol = bound.getattr("c_tol")?;
+            let tolerance: Vec<f64> = match c_tol.extract::<f64>() {
+                Ok(t) => vec![t; constraints],
+                Err(_) => c_tol.extract().map_err(|_| {
+                    PyValueError::new_err("c_tol: must be a number or a sequence of numbers, one per constraint")
+                })?,
+            };
+            if tolerance.len() != constraints {
+                return Err(PyValueError::new_err(format!(
+                    "c_tol: {} values for {constraints} constraints ({equalities} equality, {inequalities} inequality)",
+                    tolerance.len()
+                )));
+            }
+            if let Some((i, t)) = tolerance.iter().enumerate().find(|(_, t)| !(t.is_finite() && **t >= 0.0)) {
+                return Err(PyValueError::new_err(format!("c_tol[{i}]: {t} must be a finite number ≥ 0")));
+            }
+            tolerance
         } else {
-            0.0
+            vec![0.0; constraints]
         };
         let width = lower.iter().zip(&upper).map(|(l, u)| u - l).collect();
         Ok(Self {
-            equalities: count(bound, "get_nec")?,
-            inequalities: count(bound, "get_nic")?,
+            equalities,
+            inequalities,
             asarray: py.import("numpy")?.getattr("asarray")?.unbind(),
             udp,
             lower,
@@ -118,9 +144,13 @@ impl PyProblem {
             )));
         }
         let (ec, ic) = values[1..].split_at(self.equalities);
-        let violation: f64 = ec.iter().map(|c| (c.abs() - self.tolerance).max(0.0)).sum::<f64>()
-            + ic.iter().map(|c| (c - self.tolerance).max(0.0)).sum::<f64>();
+        let (ec_tol, ic_tol) = self.tolerance.split_at(self.equalities);
+        let excess = |c: f64, tol: f64| if c.is_nan() { f64::INFINITY } else { (c - tol).max(0.0) };
+        let violation: f64 = ec.iter().zip(ec_tol).map(|(c, t)| excess(c.abs(), *t)).sum::<f64>()
+            + ic.iter().zip(ic_tol).map(|(c, t)| excess(*c, *t)).sum::<f64>();
         let objective = values[0];
+        // A NaN objective is no measure of anything: infeasible, ranked last.
+        let (objective, violation) = if objective.is_nan() { (f64::INFINITY, f64::INFINITY) } else { (objective, violation) };
         let feasible = violation == 0.0;
         Ok(Evaluation {
             objective,

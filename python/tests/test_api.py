@@ -400,7 +400,48 @@ def test_a_bad_problem_is_named():
             return [float("nan")]
 
     r = skyisles.optimize(Nan(3), islands="ga:1", max_generations=5)
-    assert np.isnan(r.f) and "f = nan" in repr(r)
+    assert not r.feasible and r.violation == float("inf"), "a NaN fitness is no feasible point"
+
+    class NanConstraint(Constrained):
+        def fitness(self, x):
+            return [x[0] + x[1], float("nan")]
+
+    r = skyisles.optimize(NanConstraint(), islands="ga:1", max_generations=5)
+    assert not r.feasible and r.violation == float("inf")
+
+    class Integers(Sphere):
+        def get_nix(self):
+            return 1
+
+    with pytest.raises(ValueError, match=r"get_nix\(\) = 1: integer variables are not supported"):
+        skyisles.optimize(Integers(3))
+
+    class TwoObjectives(Sphere):
+        def get_nobj(self):
+            return 2
+
+    with pytest.raises(ValueError, match=r"get_nobj\(\) = 2: several objectives are not supported"):
+        skyisles.optimize(TwoObjectives(3))
+
+    class WrongTolerances(Constrained):
+        c_tol = [1e-6, 1e-6]
+
+    with pytest.raises(ValueError, match=r"c_tol: 2 values for 1 constraints"):
+        skyisles.optimize(WrongTolerances())
+
+    class NegativeTolerance(Constrained):
+        c_tol = [-1.0]
+
+    with pytest.raises(ValueError, match=r"c_tol\[0\]: -1 must be a finite number"):
+        skyisles.optimize(NegativeTolerance())
+
+
+def test_c_tol_may_be_one_tolerance_per_constraint_as_in_pygmo():
+    class Loose(Constrained):
+        c_tol = [0.5]  # x0 x1 >= 0.5: optimum 2 sqrt(0.5) at x0 = x1
+
+    r = skyisles.optimize(Loose(), islands="ga:1,ipso:1", seed=2, max_generations=300, population=40)
+    assert r.feasible and r.x[0] * r.x[1] >= 0.5 and r.f == pytest.approx(2 * 0.5**0.5, abs=2e-2), r
 
 
 def test_no_process_outlives_a_garbage_collected_run(tmp_path):
