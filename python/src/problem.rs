@@ -64,7 +64,13 @@ impl ModelProblem {
         self.genome(x, genome);
         let (fitness, scale) = self.model.fitness_scaled(genome);
         let (s, c) = (fitness.slack, scale);
-        let values = [(s.relay, c.relay), (s.demand, c.demand), (s.energy, c.energy), (s.speed, c.speed), (s.keep_out, c.keep_out)];
+        let values = [
+            (s.relay, c.relay),
+            (s.demand, c.demand),
+            (s.energy, c.energy),
+            (s.speed, c.speed),
+            (s.keep_out, c.keep_out),
+        ];
         out.push(fitness.delivered_bits * 1e-6);
         out.push(fitness.violation);
         out.push(if fitness.feasible { 1.0 } else { 0.0 });
@@ -78,7 +84,11 @@ impl ModelProblem {
         if x.len() == self.dim() {
             return Ok(());
         }
-        Err(PyValueError::new_err(format!("x: {} values; this problem has {} (see Problem's doc)", x.len(), self.dim())))
+        Err(PyValueError::new_err(format!(
+            "x: {} values; this problem has {} (see Problem's doc)",
+            x.len(),
+            self.dim()
+        )))
     }
 }
 

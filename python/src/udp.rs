@@ -150,7 +150,8 @@ impl PyProblem {
             + ic.iter().zip(ic_tol).map(|(c, t)| excess(*c, *t)).sum::<f64>();
         let objective = values[0];
         // A NaN objective is no measure of anything: infeasible, ranked last.
-        let (objective, violation) = if objective.is_nan() { (f64::INFINITY, f64::INFINITY) } else { (objective, violation) };
+        let (objective, violation) =
+            if objective.is_nan() { (f64::INFINITY, f64::INFINITY) } else { (objective, violation) };
         let feasible = violation == 0.0;
         Ok(Evaluation {
             objective,

@@ -1,6 +1,9 @@
 //! The UAV problem's local search for the memetic island: BCD's convex blocks (the
 //! exact time split and the SCA trajectory step, `skyisles_bcd`) from a genome's plan,
-//! with the run's `[bcd]` options. It lives here, not in the evolve crate, so that the
+//! with the run's `[bcd]` options. Its own starts are BCD's (its V and visit path) and,
+//! at small N, SLSQP on the exact split's reduced problem from the straight path
+//! (`skyisles_bcd::sqp`), which reaches a better basin than BCD's starts on the seed's
+//! scenarios (at 30 dBW 37.4095 Mbit against BCD's 37.4005, in 0.16 s). It lives here, not in the evolve crate, so that the
 //! population methods need nothing from the BCD crate.
 
 use std::sync::Arc;
@@ -17,13 +20,17 @@ pub struct BcdClimb {
     options: BcdOptions,
     /// BCD's own starts with `options` (`skyisles_bcd::own_starts`).
     starts: Vec<Solution>,
+    /// SLSQP's start, the straight path, where N is small enough for it.
+    sqp_start: Option<Solution>,
 }
 
 impl BcdClimb {
     /// The climb on `model` with `options`.
     pub fn new(model: Model, options: BcdOptions) -> Self {
         let starts = skyisles_bcd::own_starts(&model, &options);
-        Self { model, options, starts }
+        let small = model.slots() <= skyisles_bcd::sqp::MAX_SLOTS;
+        let sqp_start = small.then(|| model.straight_solution(options.start_delta));
+        Self { model, options, starts, sqp_start }
     }
 
     /// `problem` with this climb (on its own model) as its local search.
@@ -47,13 +54,20 @@ impl LocalSearch for BcdClimb {
     }
 
     fn own_starts(&self) -> usize {
-        self.starts.len()
+        self.starts.len() + usize::from(self.sqp_start.is_some())
     }
 
-    /// The plan `--algorithm bcd` reaches from its start `k`, when feasible.
+    /// The plan `--algorithm bcd` reaches from its start `k`, when feasible; after BCD's
+    /// starts, SLSQP's best feasible plan from the straight path.
     fn improve_own(&self, k: usize, cancel: &AtomicBool) -> Option<Vec<f64>> {
-        let outcome = skyisles_bcd::polish_until(&self.model, self.starts.get(k)?, &self.options, cancel).ok()??;
-        outcome.report.feasible.then(|| self.model.encode(&outcome.solution))
+        if let Some(start) = self.starts.get(k) {
+            let outcome = skyisles_bcd::polish_until(&self.model, start, &self.options, cancel).ok()??;
+            return outcome.report.feasible.then(|| self.model.encode(&outcome.solution));
+        }
+        let start = self.sqp_start.as_ref().filter(|_| k == self.starts.len())?;
+        let give_up = || cancel.load(std::sync::atomic::Ordering::Relaxed);
+        let outcome = skyisles_bcd::sqp_polish(&self.model, start, skyisles_bcd::sqp::MAX_EVALUATIONS, &give_up);
+        (outcome.improved && !give_up()).then(|| self.model.encode(&outcome.solution))
     }
 }
 
@@ -86,7 +100,7 @@ mod tests {
         let options = BcdOptions::default();
         let climb = BcdClimb::new(model.clone(), options);
         assert_eq!(climb.own_starts(), skyisles_bcd::own_starts(&model, &options).len());
-        assert_eq!(climb.own_starts(), 2);
+        assert_eq!(climb.own_starts(), 2, "N = 80: no SLSQP start");
         let never = AtomicBool::new(false);
         let best = (0..climb.own_starts())
             .map(|k| {
@@ -100,5 +114,24 @@ mod tests {
         assert!(best >= bcd * (1.0 - 1e-12), "the island's copy {best} vs BCD's {bcd}");
         assert_eq!(climb.improve_own(2, &never), None, "no third start");
         assert_eq!(climb.improve_own(0, &AtomicBool::new(true)), None, "cancelled");
+    }
+
+    #[test]
+    fn at_small_n_slsqp_from_the_straight_path_is_one_more_own_start() {
+        let model = Model::seed_with(&["power.p_wpt_w=\"30 dBW\""]).unwrap();
+        let options = BcdOptions::default();
+        let climb = BcdClimb::new(model.clone(), options);
+        assert_eq!(climb.own_starts(), 3, "BCD's two and SLSQP's");
+        let genome = climb.improve_own(2, &AtomicBool::new(false)).expect("a feasible plan");
+        let plan = model.evaluate(&model.decode(&genome));
+        let bcd = skyisles_bcd::solve(&model, &options).unwrap().report;
+        assert!(
+            plan.feasible && plan.delivered_bits > bcd.delivered_bits,
+            "{} vs BCD's {}",
+            plan.delivered_mbit,
+            bcd.delivered_mbit
+        );
+        assert_eq!(climb.improve_own(2, &AtomicBool::new(true)), None, "cancelled");
+        assert_eq!(climb.improve_own(3, &AtomicBool::new(false)), None, "no fourth start");
     }
 }

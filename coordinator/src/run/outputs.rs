@@ -105,10 +105,11 @@ impl Summary {
                 let _ = match (&p.note, p.applied) {
                     (_, true) => writeln!(
                         text,
-                        "polish: islands' best {islands} → {:.6} Mbit ({} plan{} polished, {:.2} s{})",
+                        "polish: islands' best {islands} → {:.6} Mbit ({} plan{} polished{}, {:.2} s{})",
                         r.delivered_mbit,
                         p.starts,
                         if p.starts == 1 { "" } else { "s" },
+                        if p.refined { ", refined by SLSQP" } else { "" },
                         p.wall_time_s,
                         if p.from_bcd_start { "; from one of BCD's own starts" } else { "" }
                     ),

@@ -2,7 +2,9 @@
 //! the exact time split and the SCA trajectory step) started from the islands' best,
 //! from each island's own best (islands that settled in other basins) and from BCD's
 //! own starts (its V and visit path, so the answer is never worse than `--algorithm
-//! bcd`'s). The islands find the basin; the convex method climbs to its top. The result
+//! bcd`'s). The islands find the basin; the convex method climbs to its top; at small N
+//! SLSQP on the exact split's reduced problem (`skyisles_bcd::sqp`) refines the best
+//! polished plan where BCD's SCA steps stall. The result
 //! is the polished plan only when it is feasible and at least as good, so a polish
 //! never makes a run's answer worse. A polish with a deadline (the run's time limit)
 //! stops there and keeps what it reached.
@@ -110,6 +112,7 @@ pub fn polish(
         starts: 0,
         from_bcd_start: false,
         iterations: 0,
+        refined: false,
         wall_time_s: 0.0,
         note: None,
     };
@@ -150,6 +153,26 @@ pub fn polish(
             feasible: best_bits.is_some(),
             iterations: summary.iterations,
         });
+    }
+    // The best so far, the islands' included, refined by SLSQP where N is small.
+    let refine = match &winner {
+        Some((s, bits, bcd)) if islands_bits.is_none_or(|b| *bits >= b) => Some((s.clone(), *bcd)),
+        _ => islands_bits.map(|_| (best.clone(), false)),
+    };
+    let small = model.slots() <= skyisles_bcd::sqp::MAX_SLOTS;
+    if let Some((start, bcd)) = refine.filter(|_| small && !past_deadline()) {
+        let refined = skyisles_bcd::sqp_polish(model, &start, skyisles_bcd::sqp::MAX_EVALUATIONS, &past_deadline);
+        if refined.improved {
+            summary.refined = true;
+            let bits = model.fitness_of(&refined.solution).delivered_bits;
+            winner = Some((refined.solution, bits, bcd));
+            steps.push(PolishStep {
+                time_s: started.elapsed().as_secs_f64(),
+                best_mbit: bits * 1e-6,
+                feasible: true,
+                iterations: summary.iterations,
+            });
+        }
     }
     let solution = match winner {
         Some((solution, bits, bcd)) if !before.feasible || bits >= before.delivered_bits => {

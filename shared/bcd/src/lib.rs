@@ -36,9 +36,11 @@
 
 mod conic;
 pub mod split;
+pub mod sqp;
 pub mod start;
 pub mod trajectory;
 
+pub use sqp::{SqpOutcome, sqp_polish};
 pub use start::{VisitOrder, own_starts, starts, v_shape, visit_path};
 
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -110,6 +110,10 @@ pub struct PolishSummary {
     pub from_bcd_start: bool,
     /// Outer BCD iterations of the polish (all starts).
     pub iterations: u64,
+    /// Whether SLSQP on the exact split's reduced problem refined the best polished plan
+    /// further (small N only; `skyisles_bcd::sqp`).
+    #[serde(default)]
+    pub refined: bool,
     /// Wall time of the polish [s].
     pub wall_time_s: f64,
     /// Why it was not applied, when it was not.

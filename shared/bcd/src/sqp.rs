@@ -1,0 +1,250 @@
+//! SLSQP (Kraft's sequential least-squares quadratic programming, the `slsqp` crate) on
+//! the exact split's reduced problem: the free waypoints are the variables, every
+//! trajectory gets its exact optimal δ (docs/model.md §13), the objective is −Mbit and
+//! the constraints are the model's slacks over their scales (relay, demand, energy,
+//! speed, and the keep-out clearance with zones), feasible at ≤ 0. Gradients are forward
+//! differences of the model's own kernel.
+//!
+//! It is the last refinement of a plan BCD has climbed: BCD's SCA steps move the
+//! trajectory within a trust region around the current one and stall where the
+//! concave surrogates flatten; SLSQP's quasi-Newton steps on the reduced problem go on
+//! from there (on the seed preset from 73.050–73.054 to 73.057–73.059 Mbit). Its dense
+//! quadratic subproblems cost O(N³) a step, so the polish uses it only for small N.
+//!
+//! What it returns is the best feasible plan it evaluated (every evaluation is an exact
+//! one), so a step that SLSQP takes outside the feasible set is never the answer.
+
+use std::cell::RefCell;
+
+use skyisles_model::{Model, Solution};
+use slsqp::{Func, StopTols, minimize};
+
+/// SLSQP is used on plans of at most this many slots: its quadratic subproblems are
+/// dense, O(N³) a step (on 2 cores a climb takes 0.15–0.4 s at N = 40, about 5 s at
+/// N = 80).
+pub const MAX_SLOTS: usize = 48;
+/// Model evaluations a climb may make (finite differences included; at N = 40 one
+/// converges in 10 000–27 000).
+pub const MAX_EVALUATIONS: u64 = 60_000;
+
+/// SLSQP runs at most this many times in a row, each from the best point of the last.
+const ROUNDS: usize = 4;
+/// The relative gain below which another round does not pay.
+const ROUND_GAIN: f64 = 1e-8;
+
+/// What [`sqp_polish`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SqpOutcome {
+    /// The best feasible plan evaluated, or the start when none beat it.
+    pub solution: Solution,
+    /// Whether `solution` is better than the start (or feasible where the start was not).
+    pub improved: bool,
+    /// Model evaluations made (finite differences included).
+    pub evaluations: u64,
+}
+
+/// The variables' count, the constraints' count and the values at one point.
+struct Reduced<'a> {
+    model: &'a Model,
+    m: usize,
+    constraints: usize,
+    /// The δ a trajectory keeps when no split is feasible: the start's.
+    delta: &'a [f64],
+    max_evaluations: u64,
+    give_up: &'a dyn Fn() -> bool,
+    state: RefCell<State>,
+}
+
+#[derive(Default)]
+struct State {
+    evaluations: u64,
+    stopped: bool,
+    genome: Vec<f64>,
+    /// The best feasible genome evaluated and its Σ D_d.
+    best: Option<(Vec<f64>, f64)>,
+    /// The point whose values (objective first) and, once asked, Jacobian rows are kept.
+    at: Vec<f64>,
+    values: Vec<f64>,
+    jacobian: Vec<Vec<f64>>,
+}
+
+impl Reduced<'_> {
+    /// Objective and constraint values at `x`; the best feasible point is kept.
+    fn values(&self, x: &[f64], out: &mut Vec<f64>) {
+        let mut state = self.state.borrow_mut();
+        let state = &mut *state;
+        state.evaluations += 1;
+        if state.evaluations >= self.max_evaluations || (self.give_up)() {
+            state.stopped = true;
+        }
+        let (lo, w) = (self.model.area_lo(), self.model.area_width());
+        let genome = &mut state.genome;
+        genome.clear();
+        for (k, coords) in x.chunks(self.m).enumerate() {
+            genome.extend(coords.iter().map(|&v| if w[k] > 0.0 { ((v - lo[k]) / w[k]).clamp(0.0, 1.0) } else { 0.0 }));
+        }
+        genome.extend_from_slice(self.delta);
+        self.model.split_genome(genome);
+        let (fitness, scale) = self.model.fitness_scaled(genome);
+        if fitness.feasible && state.best.as_ref().is_none_or(|(_, b)| fitness.delivered_bits > *b) {
+            state.best = Some((genome.clone(), fitness.delivered_bits));
+        }
+        let (s, c) = (fitness.slack, scale);
+        let pairs = [
+            (s.relay, c.relay),
+            (s.demand, c.demand),
+            (s.energy, c.energy),
+            (s.speed, c.speed),
+            (s.keep_out, c.keep_out),
+        ];
+        out.clear();
+        out.push(-fitness.delivered_bits * 1e-6);
+        out.extend(pairs[..self.constraints].iter().map(|&(slack, scale)| {
+            let v = -slack / scale;
+            if v.is_finite() { v } else { 1e30 }
+        }));
+    }
+
+    /// Value `k` at `x` (0 the objective, then the constraints) and, when asked, its
+    /// gradient; values and Jacobian are computed once per point. Once stopped, the
+    /// gradients are zero, so SLSQP sees no progress to make and ends.
+    fn value(&self, k: usize, x: &[f64], gradient: Option<&mut [f64]>, bounds: &[(f64, f64)]) -> f64 {
+        let fresh = self.state.borrow().at != x;
+        if fresh {
+            let mut values = Vec::new();
+            self.values(x, &mut values);
+            let mut state = self.state.borrow_mut();
+            state.at = x.to_vec();
+            state.values = values;
+            state.jacobian.clear();
+        }
+        if let Some(g) = gradient {
+            if self.state.borrow().stopped {
+                g.fill(0.0);
+            } else {
+                if self.state.borrow().jacobian.is_empty() {
+                    let jacobian = self.jacobian(x, bounds);
+                    self.state.borrow_mut().jacobian = jacobian;
+                }
+                let state = self.state.borrow();
+                for (gi, row) in g.iter_mut().zip(&state.jacobian) {
+                    *gi = row[k];
+                }
+            }
+        }
+        self.state.borrow().values[k] - if k > 0 { 1e-10 } else { 0.0 }
+    }
+
+    /// Forward differences (backward at an upper bound) of every value at `x`.
+    fn jacobian(&self, x: &[f64], bounds: &[(f64, f64)]) -> Vec<Vec<f64>> {
+        let base = self.state.borrow().values.clone();
+        let (mut probe, mut values) = (x.to_vec(), Vec::new());
+        (0..x.len())
+            .map(|i| {
+                let h = 1.49e-8 * x[i].abs().max(1.0);
+                let h = if x[i] + h > bounds[i].1 { -h } else { h };
+                probe[i] = x[i] + h;
+                self.values(&probe, &mut values);
+                probe[i] = x[i];
+                values.iter().zip(&base).map(|(v, b)| (v - b) / h).collect()
+            })
+            .collect()
+    }
+}
+
+/// SLSQP from `start` (a plan that passed [`Model::check_solution`]) on the reduced
+/// problem, for at most `max_evaluations` model evaluations or until `give_up` says
+/// so: the best feasible plan it evaluated.
+pub fn sqp_polish(model: &Model, start: &Solution, max_evaluations: u64, give_up: &dyn Fn() -> bool) -> SqpOutcome {
+    let m = model.slots() - 1;
+    let constraints = if model.scenario().geometry.keep_out.is_empty() { 4 } else { 5 };
+    let reduced = Reduced {
+        model,
+        m,
+        constraints,
+        delta: &start.delta,
+        max_evaluations,
+        give_up,
+        state: RefCell::new(State::default()),
+    };
+    let before = model.fitness_of(start);
+    let (lo, w) = (model.area_lo(), model.area_width());
+    let bounds: Vec<(f64, f64)> = (0..2 * m).map(|i| (lo[i / m], lo[i / m] + w[i / m])).collect();
+    let x_of = |plan: &Solution| -> Vec<f64> {
+        let inner = &plan.waypoints[1..=m];
+        inner.iter().map(|p| p[0]).chain(inner.iter().map(|p| p[1])).collect()
+    };
+    let (problem, box_) = (&reduced, &bounds[..]);
+    let value = |k: usize| move |x: &[f64], g: Option<&mut [f64]>, _: &mut ()| problem.value(k, x, g, box_);
+    let objective = value(0);
+    let conditions: Vec<_> = (1..=constraints).map(value).collect();
+    let conditions: Vec<&dyn Func<()>> = conditions.iter().map(|c| c as &dyn Func<()>).collect();
+    // SLSQP's own call limit is a backstop; the evaluation limit above is what binds.
+    let calls = (max_evaluations / (2 * m as u64 + 1)).max(1) as usize + 10;
+    let tolerances = StopTols { ftol_rel: 1e-10, ..StopTols::default() };
+    // Whatever SLSQP ends with (converged, out of calls, stuck), the answer is the
+    // best feasible point evaluated. A round that ended early (its quasi-Newton model
+    // gone stale) is followed by a fresh one from the best point, while that pays.
+    let mut x0 = x_of(start);
+    for _ in 0..ROUNDS {
+        let before_round = reduced.state.borrow().best.as_ref().map(|(_, b)| *b);
+        let _ = minimize(&objective, &x0, &bounds, &conditions, (), calls, Some(tolerances.clone()));
+        let state = reduced.state.borrow();
+        let Some((genome, bits)) = state.best.as_ref().filter(|_| !state.stopped) else { break };
+        if before_round.is_some_and(|b| *bits <= b * (1.0 + ROUND_GAIN)) {
+            break;
+        }
+        x0 = x_of(&model.decode(genome));
+    }
+    let state = reduced.state.into_inner();
+    let better = state.best.filter(|(_, bits)| !before.feasible || *bits > before.delivered_bits);
+    match better {
+        Some((genome, _)) => {
+            SqpOutcome { solution: model.decode(&genome), improved: true, evaluations: state.evaluations }
+        }
+        None => SqpOutcome { solution: start.clone(), improved: false, evaluations: state.evaluations },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn from_bcds_answer_it_finds_a_better_feasible_plan() {
+        let model = Model::seed_with(&[]).unwrap();
+        let options = crate::BcdOptions::default();
+        let bcd = crate::solve(&model, &options).unwrap();
+        let out = sqp_polish(&model, &bcd.solution, 100_000, &|| false);
+        let after = model.evaluate(&out.solution);
+        assert!(out.improved && after.feasible, "{out:?}");
+        assert!(
+            after.delivered_bits > bcd.report.delivered_bits,
+            "{} vs {}",
+            after.delivered_mbit,
+            bcd.report.delivered_mbit
+        );
+    }
+
+    #[test]
+    fn its_budget_binds_and_it_never_returns_worse() {
+        let model = Model::seed_with(&[]).unwrap();
+        let start = model.straight_solution(0.5);
+        let before = model.fitness_of(&start);
+        let out = sqp_polish(&model, &start, 500, &|| false);
+        assert!(out.evaluations <= 500 + 2 * 39 + 1, "{}", out.evaluations);
+        let after = model.fitness_of(&out.solution);
+        assert!(after.feasible && after.delivered_bits >= before.delivered_bits);
+        let stopped = sqp_polish(&model, &start, 1_000_000, &|| true);
+        assert!(stopped.evaluations <= 2 * 39 + 2, "give_up stops it at once: {}", stopped.evaluations);
+    }
+
+    #[test]
+    fn with_a_zone_its_plans_stay_clear() {
+        let model = Model::seed_with(&["geometry.keep_out=[{center = [10, 8], radius_m = 2}]"]).unwrap();
+        let start = crate::solve(&model, &crate::BcdOptions::default()).unwrap().solution;
+        let out = sqp_polish(&model, &start, 100_000, &|| false);
+        let report = model.evaluate(&out.solution);
+        assert!(report.feasible && report.slack.keep_out >= -1e-9 * model.step_max(), "{:?}", report.slack);
+    }
+}
