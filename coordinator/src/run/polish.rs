@@ -257,7 +257,7 @@ mod tests {
             |s: &Solution| m.fitness_of(&polish(&m, s.clone(), &[], &[], &options, None).solution).delivered_bits;
         let Polished { solution: both, summary, steps } =
             polish(&m, straight.clone(), &[v.clone(), straight.clone(), v.clone()], &[], &options, None);
-        assert_eq!(steps.len(), 2);
+        assert_eq!(steps.len(), 2 + usize::from(summary.refined), "one step a start, one for SLSQP's refinement");
         assert!(steps[0].time_s <= steps[1].time_s && steps[0].best_mbit <= steps[1].best_mbit, "{steps:?}");
         assert_eq!(summary.starts, 2, "duplicates are polished once: {summary:?}");
         let value = m.fitness_of(&both).delivered_bits;
