@@ -188,7 +188,7 @@ pub fn sqp_polish(model: &Model, start: &Solution, max_evaluations: u64, give_up
     let mut x0 = x_of(start);
     for _ in 0..ROUNDS {
         let before_round = reduced.state.borrow().best.as_ref().map(|(_, b)| *b);
-        let _ = minimize(&objective, &x0, &bounds, &conditions, (), calls, Some(tolerances.clone()));
+        let _ = minimize(objective, &x0, &bounds, &conditions, (), calls, Some(tolerances.clone()));
         let state = reduced.state.borrow();
         let Some((genome, bits)) = state.best.as_ref().filter(|_| !state.stopped) else { break };
         if before_round.is_some_and(|b| *bits <= b * (1.0 + ROUND_GAIN)) {
