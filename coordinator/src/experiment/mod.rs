@@ -227,7 +227,8 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
             ));
         }
     }
-    report::write_report(&out)?;
+    let ran: Vec<definition::Method> = experiments.iter().flat_map(|e| e.methods.iter().copied()).collect();
+    report::write_report(&out, &ran)?;
     if !args.quiet {
         crate::output::to_stderr(&format!(
             "done in {:.1} s: {}\n",

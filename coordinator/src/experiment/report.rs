@@ -28,7 +28,7 @@ pub fn section(
     let methods: Vec<&str> = experiment.methods.iter().map(|m| m.label()).collect();
     let _ = writeln!(
         s,
-        "Profile `{}`: {} seeds (BCD is deterministic: one run per point), at most {} generations, stop after {} without improvement, population {}, constraint handling `{}`, start `{}`; island hybrid `{}`. Swept `{}` over {}. Methods: {}.\n",
+        "Profile `{}`: {} seeds (BCD is deterministic: one run per point), at most {} generations, stop after {} without improvement, population {}, constraint handling `{}`, start `{}`{}. Swept `{}` over {}. Methods: {}.\n",
         experiment.profile_name,
         p.seeds,
         p.generations,
@@ -36,7 +36,7 @@ pub fn section(
         p.population,
         serde_json::to_value(p.constraints).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default(),
         serde_json::to_value(p.init).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default(),
-        p.islands,
+        if experiment.methods.contains(&Method::Hybrid) { format!("; island hybrid `{}`", p.islands) } else { String::new() },
         experiment.sweep.key,
         experiment.sweep.values.iter().map(|v| experiment.sweep.point_label(*v)).collect::<Vec<_>>().join(", "),
         methods.join(", ")
@@ -151,46 +151,72 @@ fn cell(table: &SummaryTable, metric: Metric, point: usize, m: Method) -> String
     )
 }
 
-/// Writes `REPORT.md` in `out` from every `*/section.md` there, in name order.
-/// What each method runs, with the parameters the runner gives it (the profile sets the
-/// population, the generation budget and the constraint handling).
-fn methods() -> String {
+/// What each method in `ran` runs, with the parameters the runner gives it (the profile
+/// sets the population, the generation budget and the constraint handling), in the
+/// order of [`Method`].
+fn methods(ran: &[Method]) -> String {
     let json = |v: serde_json::Value| v.to_string();
-    let ga = json(serde_json::json!(skyisles_evolve::GaConfig::default()));
-    let ipso = json(serde_json::json!(super::runner::experiment_ipso()));
-    let pso = json(serde_json::json!(skyisles_evolve::PsoConfig::default()));
-    let bcd = json(serde_json::json!(skyisles_bcd::BcdOptions::default()));
-    let tran = json(serde_json::json!(skyisles_bcd::BcdOptions::tran()));
-    format!(
-        "## Methods\n\n\
-         Readings (R1–R18) are those of docs/model.md §7; methods revision {revision}.\n\n\
-         - **GA**: the seed's Algorithm 1, one island: `{ga}`.\n\
-         - **IPSO**: the seed's Algorithm 2, one island, with the readings that reproduce its low-power \
-         result under its own fitness (R18): the Gaussian mutation applies to an evaluated copy of the \
-         global best, and a personal best moves to a position that is not worse: `{ipso}`.\n\
-         - **PSO**: the standard global-best PSO as the literature runs it (R7: inertia w = 0.7298, Clerc \
-         and Kennedy's χ; c1 = c2 = 1.5; each velocity bounded by half its gene's range; Bratton and \
-         Kennedy 2007), one island: `{pso}`. pygmo's own `pso` on the same model is measured by \
-         `deploy/peers/` (R7 gives its value).\n\
-         - **BCD (ours)**: block coordinate descent over the exact δ LP and the SCA trajectory block, \
-         with the joint δ step and multi-start: `{bcd}`.\n\
-         - **BCD (Tran)**: Tran et al.'s BCD as published (V-shaped start, the δ LP alternating with the \
-         SCA block, no joint step, one start); the claims that name BCD are judged against it, and \
-         against ours beside: `{tran}`.\n\
-         - **Islands (GA+IPSO)**: the seed's GA and IPSO as two islands exchanging migrants (`skyisles run \
-         --islands ga:1,ipso:1` with the seed's δ genes and no polish).\n\
-         - **Islands (default)**: `skyisles run` as a user runs it on two cores (`--islands {islands}`: a \
-         GA island and a memetic island whose BCD climbs of BCD's own starts, then of its best and of \
-         fresh starts join its population, docs/model.md §9.6), the exact split (§13), Deb's feasibility \
-         rules, the stall rule (the run stops once the last quarter of its time brought nothing) and the \
-         final BCD polish from the islands' bests (not in the seed).\n         - **Multi-start BCD**: `skyisles run --algorithm multistart`, our BCD's blocks from 16 random \
-         starts drawn as the islands draw their initial members, the best feasible one kept (not in the seed).\n\n",
-        islands = skyisles_run::island_spec_for(2),
-        revision = super::runner::METHODS_REVISION,
-    )
+    let mut ran = ran.to_vec();
+    ran.sort();
+    ran.dedup();
+    let entry = |m: Method| -> String {
+        let what = match m {
+            Method::Ga => {
+                format!("the seed's Algorithm 1, one island: `{}`.", json(serde_json::json!(skyisles_evolve::GaConfig::default())))
+            }
+            Method::Ipso => format!(
+                "the seed's Algorithm 2, one island, with the readings that reproduce its low-power result under its \
+                 own fitness (R18): the Gaussian mutation applies to an evaluated copy of the global best, and a \
+                 personal best moves to a position that is not worse: `{}`.",
+                json(serde_json::json!(super::runner::experiment_ipso()))
+            ),
+            Method::Pso => format!(
+                "the standard global-best PSO as the literature runs it (R7: inertia w = 0.7298, Clerc and \
+                 Kennedy's χ; c1 = c2 = 1.5; each velocity bounded by half its gene's range; Bratton and Kennedy \
+                 2007), one island: `{}`. pygmo's own `pso` on the same model is measured by `deploy/peers/` (R7 \
+                 gives its value).",
+                json(serde_json::json!(skyisles_evolve::PsoConfig::default()))
+            ),
+            Method::Bcd => format!(
+                "block coordinate descent over the exact δ LP and the SCA trajectory block, with the joint δ step \
+                 and multi-start: `{}`.",
+                json(serde_json::json!(skyisles_bcd::BcdOptions::default()))
+            ),
+            Method::BcdTran => format!(
+                "Tran et al.'s BCD as published (V-shaped start, the δ LP alternating with the SCA block, no joint \
+                 step, one start); the claims that name BCD are judged against it, and against ours beside: `{}`.",
+                json(serde_json::json!(skyisles_bcd::BcdOptions::tran()))
+            ),
+            Method::Hybrid => "the seed's GA and IPSO as two islands exchanging migrants (`skyisles run --islands \
+                 ga:1,ipso:1` with the seed's δ genes and no polish)."
+                .to_string(),
+            Method::Islands => format!(
+                "`skyisles run` as a user runs it on two cores (`--islands {}`: a GA island and a memetic island \
+                 whose climbs of BCD's own starts (and at N ≤ 48 SLSQP's from the straight path), then of its \
+                 best and of fresh starts join its population, docs/model.md §9.6), the exact split (§13), Deb's \
+                 feasibility rules, the stall rule (the run stops once the last quarter of its time brought \
+                 nothing) and the final polish from the islands' bests (BCD, then at N ≤ 48 SLSQP; not in the \
+                 seed).",
+                skyisles_run::island_spec_for(2)
+            ),
+            Method::Multistart => "`skyisles run --algorithm multistart`, our BCD's blocks from 16 random starts \
+                 drawn as the islands draw their initial members, the best feasible one kept (not in the seed)."
+                .to_string(),
+        };
+        format!("- **{}**: {what}\n", m.label())
+    };
+    let mut text = format!(
+        "## Methods\n\nReadings (R1–R18) are those of docs/model.md §7; methods revision {}.\n\n",
+        super::runner::METHODS_REVISION
+    );
+    text.extend(ran.into_iter().map(entry));
+    text.push('\n');
+    text
 }
 
-pub fn write_report(out: &Path) -> anyhow::Result<()> {
+/// Writes `REPORT.md` in `out` from every `*/section.md` there, in name order, with the
+/// description of the methods in `ran`.
+pub fn write_report(out: &Path, ran: &[Method]) -> anyhow::Result<()> {
     let mut sections: Vec<_> = std::fs::read_dir(out)?
         .filter_map(Result::ok)
         .map(|e| e.path().join("section.md"))
@@ -211,9 +237,27 @@ pub fn write_report(out: &Path) -> anyhow::Result<()> {
          An infeasible result counts as 0 Mbit delivered. A verdict compares means; \"within the 95 % CIs\" marks a \
          difference smaller than the intervals' combined half-width, which more seeds may overturn.\n\n",
     );
-    text.push_str(&methods());
+    text.push_str(&methods(ran));
     for section in sections {
         text.push_str(&section);
     }
     Ok(write_atomic(&out.join("REPORT.md"), text.as_bytes())?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_method_list_describes_the_methods_run_and_no_other() {
+        let text = methods(&[Method::Multistart, Method::Ga, Method::Islands, Method::Ga]);
+        let entries: Vec<&str> = text.lines().filter(|l| l.trim_start().starts_with("- **")).collect();
+        assert_eq!(entries.len(), 3, "{text}");
+        assert!(entries.iter().all(|l| l.starts_with("- **")), "no entry indented: {text}");
+        for (entry, label) in entries.iter().zip(["GA", "Islands (default)", "Multi-start BCD"]) {
+            assert!(entry.starts_with(&format!("- **{label}**: ")), "{entry}");
+        }
+        assert!(!text.contains("IPSO") && !text.contains("Tran"), "{text}");
+        assert!(text.contains(&format!("methods revision {}", super::super::runner::METHODS_REVISION)));
+    }
 }

@@ -79,8 +79,10 @@ pub struct RunSpec {
 /// The revision of what the methods run, beyond the spec's fields: 1 is the standard
 /// PSO with pagmo2's ring and the experiments' IPSO reading ([`experiment_ipso`]); 2
 /// the standard global-best PSO (docs/model.md R7); 3 the default islands' memetic
-/// island climbing BCD's own starts first, and their stall rule.
-pub const METHODS_REVISION: u32 = 3;
+/// island climbing BCD's own starts first, and their stall rule; 4 SLSQP on the
+/// reduced problem at N ≤ 48 (the memetic island's third own start, the polish's
+/// refinement).
+pub const METHODS_REVISION: u32 = 4;
 
 /// The experiments' IPSO: the seed's Algorithm 2 with the readings that reproduce its
 /// low-power result under its own fitness (docs/model.md §7 R18): the Gaussian
