@@ -1,9 +1,12 @@
 #!/usr/bin/env python3
 """Peer benchmark: pygmo's `pso` and `sga` on skyisles' model.
 
-The fitness is not computed here: every genome goes to a co-process,
-`skyisles evaluate --genomes -`, which answers with the model's hot-path fitness
-(skyisles_model::Model::fitness, the one the islands use). This script holds no
+The fitness is not computed here. By default (`--via problem`) pygmo runs on
+`skyisles.Problem` (the Python package, `pip install ./python`): the model's own kernel
+in-process, a population at a time through `batch_fitness`, over the genome's variables
+in metres (split "genome": waypoints and δ, the islands' seed encoding). With
+`--via pipe` every genome goes to a co-process, `skyisles evaluate --genomes -`, which
+answers with the same kernel (skyisles_model::Model::fitness). This script holds no
 formula of the model; the genome's shape and the straight path come from
 `skyisles evaluate --genome-info`.
 
@@ -24,7 +27,7 @@ import sys
 import time
 
 CSV_FIELDS = ["scenario", "algorithm", "seed", "best_mbit", "feasible", "violation", "evaluations", "wall_s",
-              "generations", "population", "fitness", "init"]
+              "generations", "population", "fitness", "init", "via"]
 
 
 def fail(message):
@@ -114,17 +117,41 @@ class SkyislesProblem:
         return "skyisles model (co-process)"
 
 
-def one_run(skyisles, sets, label, algorithm, seed, generations, population, fitness, init, wire):
+class InProcess:
+    """`skyisles.Problem` (split "genome") as the co-process's stand-in: a genome in
+    [0, 1]^(3N-2) is its decision vector scaled to the bounds."""
+
+    def __init__(self, sets, fitness):
+        import skyisles
+        scenario = skyisles.Scenario.preset("seed")
+        if sets:
+            scenario = skyisles.Scenario(scenario._native.with_sets(list(sets)))
+        self.problem = skyisles.Problem(scenario, split="genome", constraints=fitness, penalty=SkyislesProblem.PENALTY)
+
+    def to_x(self, genome):
+        return self.problem.genome_to_x(genome)
+
+    def evaluate(self, x):
+        report = self.problem.evaluate(x)
+        return report.delivered_mbit, report.violation, report.feasible
+
+    def close(self):
+        pass
+
+
+def one_run(skyisles, sets, label, algorithm, seed, generations, population, fitness, init, wire, via):
     """One pygmo run; returns its CSV row."""
     import numpy as np
     import pygmo as pg
 
     info = genome_info(skyisles, sets)
     dim = info["genome_len"]
-    coprocess = CoProcess(skyisles, sets, wire)
+    coprocess = InProcess(sets, fitness) if via == "problem" else CoProcess(skyisles, sets, wire)
+    to_x = coprocess.to_x if via == "problem" else (lambda g: g)
     try:
         started = time.perf_counter()
-        prob = pg.problem(SkyislesProblem(coprocess, dim, fitness))
+        udp = coprocess.problem if via == "problem" else SkyislesProblem(coprocess, dim, fitness)
+        prob = pg.problem(udp)
         if init == "uniform":
             pop = pg.population(prob, size=population, seed=seed)
         else:
@@ -134,7 +161,7 @@ def one_run(skyisles, sets, label, algorithm, seed, generations, population, fit
             mean = np.array(info["straight_genome"])
             pop = pg.population(prob, size=0, seed=seed)
             for _ in range(population):
-                pop.push_back(np.clip(mean + rng.normal(0.0, 0.1, dim), 0.0, 1.0))
+                pop.push_back(to_x(np.clip(mean + rng.normal(0.0, 0.1, dim), 0.0, 1.0)))
         if algorithm == "pso":
             algo = pg.algorithm(pg.pso(gen=generations, variant=5, seed=seed))
         else:
@@ -149,8 +176,13 @@ def one_run(skyisles, sets, label, algorithm, seed, generations, population, fit
         "scenario": label, "algorithm": algorithm, "seed": seed, "best_mbit": repr(mbit),
         "feasible": int(feasible), "violation": repr(violation), "evaluations": evaluations,
         "wall_s": f"{wall:.2f}", "generations": generations, "population": population, "fitness": fitness,
-        "init": init,
+        "init": init, "via": via,
     }
+
+
+def via_of(row):
+    """How a CSV row's run reached the model (rows from before `--via` used the pipe)."""
+    return row.get("via") or "pipe"
 
 
 def read_rows(path):
@@ -164,19 +196,19 @@ def summary(rows):
     """Markdown table per scenario x algorithm (in the order first seen)."""
     groups = {}
     for r in rows:
-        key = (r["scenario"], r["algorithm"], r["fitness"], r["init"], r["generations"], r["population"])
+        key = (r["scenario"], r["algorithm"], r["fitness"], r["init"], r["generations"], r["population"], via_of(r))
         groups.setdefault(key, []).append(r)
-    out = ["| scenario | algorithm | fitness | init | gen × pop | seeds | feasible runs | mean Mbit | worst Mbit "
+    out = ["| scenario | algorithm | fitness | init | via | gen × pop | seeds | feasible runs | mean Mbit | worst Mbit "
            "| mean wall s | mean evaluations |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for (scenario, algorithm, fitness, init, gen, pop), rs in groups.items():
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for (scenario, algorithm, fitness, init, gen, pop, via), rs in groups.items():
         ok = [float(r["best_mbit"]) for r in rs if r["feasible"] == "1"]
         mean = f"{sum(ok) / len(ok):.2f}" if ok else "—"
         worst = f"{min(ok):.2f}" if ok else "—"
         wall = sum(float(r["wall_s"]) for r in rs) / len(rs)
         evals = sum(int(r["evaluations"]) for r in rs) / len(rs)
         seeds = ",".join(sorted((r["seed"] for r in rs), key=int))
-        out.append(f"| {scenario} | {algorithm} | {fitness} | {init} | {gen} × {pop} | {seeds} | {len(ok)}/{len(rs)} "
+        out.append(f"| {scenario} | {algorithm} | {fitness} | {init} | {via} | {gen} × {pop} | {seeds} | {len(ok)}/{len(rs)} "
                    f"| {mean} | {worst} | {wall:.1f} | {evals:.0f} |")
     return "\n".join(out)
 
@@ -230,6 +262,8 @@ def main():
     p.add_argument("--init", choices=["uniform", "straight"], default="uniform",
                    help="uniform: pygmo's default random population; straight: the straight path "
                         "(delta 0.5) + N(0, 0.1) per gene, clamped")
+    p.add_argument("--via", choices=["problem", "pipe"], default="problem",
+                   help="problem: skyisles.Problem in-process (batch_fitness); pipe: the skyisles evaluate co-process")
     p.add_argument("--wire", choices=["bits", "decimal"], default="bits",
                    help="how genomes go to the co-process: bits (exact hex of the doubles, fast) or decimal")
     p.add_argument("--jobs", type=int, default=1, help="runs at once (each with its own co-process)")
@@ -256,11 +290,22 @@ def main():
     seeds = parse_seeds(a.seeds)
     label = a.label or (" ".join(a.set) if a.set else "seed")
 
-    done = {(r["scenario"], r["algorithm"], r["seed"], r["fitness"], r["init"], r["generations"], r["population"])
-            for r in read_rows(a.csv)}
+    if a.via == "problem":
+        try:
+            import skyisles  # noqa: F401
+        except ImportError:
+            fail("--via problem needs the skyisles Python package: pip install ./python (or give --via pipe)")
+    done = {(r["scenario"], r["algorithm"], r["seed"], r["fitness"], r["init"], r["generations"], r["population"],
+             via_of(r)) for r in read_rows(a.csv)}
     todo = [(alg, seed) for seed in seeds for alg in algorithms
-            if (label, alg, str(seed), a.fitness, a.init, str(a.generations), str(a.population)) not in done]
+            if (label, alg, str(seed), a.fitness, a.init, str(a.generations), str(a.population), a.via) not in done]
     new_file = not os.path.exists(a.csv)
+    if not new_file:
+        with open(a.csv, newline="") as f:
+            header = next(csv.reader(f), [])
+        if header and header != CSV_FIELDS:
+            fail(f"--csv {a.csv}: its columns are {','.join(header)}, not this version's {','.join(CSV_FIELDS)}; "
+                 "give a new file")
     with open(a.csv, "a", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         if new_file:
@@ -268,7 +313,7 @@ def main():
             f.flush()
         with concurrent.futures.ProcessPoolExecutor(max_workers=max(1, a.jobs)) as pool:
             futures = [pool.submit(one_run, a.skyisles, a.set, label, alg, seed, a.generations, a.population,
-                                   a.fitness, a.init, a.wire) for alg, seed in todo]
+                                   a.fitness, a.init, a.wire, a.via) for alg, seed in todo]
             for fut in concurrent.futures.as_completed(futures):
                 row = fut.result()
                 writer.writerow(row)

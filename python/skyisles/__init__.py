@@ -309,7 +309,9 @@ class Problem:
     ``cmaes``; nevergrad; optuna). ``constraints="vector"``: ``fitness(x)`` is ``[−Mbit,
     c_relay, c_demand, c_energy, c_speed(, c_keep_out)]``, pygmo's constrained form
     (``get_nic()`` inequality constraints ``c ≤ 0``, each a slack over its scale, with
-    tolerance ``c_tol``; in pygmo set ``pg.problem(p).c_tol = p.c_tol``). "Mbit" is what
+    tolerance ``c_tol``; in pygmo set ``pg.problem(p).c_tol = p.c_tol``).
+    ``constraints="paper"``: the seed's fitness, ``[−Mbit]`` when feasible and ``[−1]``
+    otherwise (docs/model.md (M38)). "Mbit" is what
     the plan delivers (docs/model.md); a plan is feasible exactly when every ``c ≤
     c_tol``, as :func:`evaluate` says.
 
@@ -317,7 +319,7 @@ class Problem:
     """
 
     _SPLITS = ("exact", "genome")
-    _CONSTRAINTS = ("penalty", "vector")
+    _CONSTRAINTS = ("penalty", "vector", "paper")
 
     def __init__(
         self, scenario: Scenario, split: str = "exact", constraints: str = "penalty", penalty: float = 1000.0
@@ -360,6 +362,8 @@ class Problem:
     def _fitness_rows(self, rows: np.ndarray) -> np.ndarray:
         if self.constraints == "vector":
             return np.column_stack([-rows[:, 0], rows[:, 3:]])
+        if self.constraints == "paper":
+            return np.where(rows[:, 2] == 1.0, -rows[:, 0], -1.0).reshape(-1, 1)
         with np.errstate(invalid="ignore"):
             return (-rows[:, 0] + self.penalty * rows[:, 1]).reshape(-1, 1)
 
@@ -446,6 +450,12 @@ class Problem:
         else:
             args["fun"] = lambda x: float(self.fitness(x)[0])
         return args
+
+    def genome_to_x(self, genome: Any) -> np.ndarray:
+        """The decision vector of a genome in [0, 1]^d (docs/model.md §8: each value over
+        its bound's range): ``lower + genome × (upper − lower)``."""
+        lower, upper = self.get_bounds()
+        return lower + np.asarray(genome, dtype=float) * (upper - lower)
 
     def __reduce__(self) -> tuple:
         return (Problem, (self.scenario, self.split, self.constraints, self.penalty))

@@ -24,6 +24,7 @@ def points(problem: skyisles.Problem, n: int, seed: int) -> np.ndarray:
 def test_every_number_is_what_evaluate_says(split, scenario):
     vector = skyisles.Problem(scenario, split=split, constraints="vector")
     penalty = skyisles.Problem(scenario, split=split, penalty=250.0)
+    paper = skyisles.Problem(scenario, split=split, constraints="paper")
     names = NAMES + (["keep_out"] if scenario is ZONE else [])
     assert vector.constraint_names == names and vector.get_nic() == len(names) and vector.get_nec() == 0
     assert vector.c_tol == [1e-9] * len(names) and penalty.get_nic() == 0
@@ -39,6 +40,7 @@ def test_every_number_is_what_evaluate_says(split, scenario):
         assert np.array_equal(f[1:], [-report.slack[k] / scale[k] for k in names])
         assert vector.is_feasible(x) == report.feasible == bool(np.all(f[1:] <= vector.c_tol))
         assert penalty.fitness(x)[0] == pytest.approx(-report.delivered_mbit + 250.0 * report.violation, rel=1e-12)
+        assert paper.fitness(x)[0] == (-report.delivered_mbit if report.feasible else -1.0)
         feasible_seen.add(report.feasible)
     assert feasible_seen == {True, False}, "the points include feasible and infeasible plans"
 
@@ -58,6 +60,8 @@ def test_the_decision_vector_round_trips_and_nan_or_out_of_bounds_points_are_han
     genome = skyisles.Problem(SEED, split="genome", constraints="vector")
     x = points(genome, 1, seed=9)[1]
     assert np.array_equal(genome.encode(*genome.decode(x)), x)
+    lower, upper = genome.get_bounds()
+    assert np.allclose(genome.genome_to_x((x - lower) / (upper - lower)), x, rtol=0, atol=1e-12)
     exact = skyisles.Problem(SEED)
     waypoints, delta = exact.decode(exact.straight())
     assert waypoints.shape == (41, 2) and delta.shape == (40,) and np.all((0 <= delta) & (delta <= 1))
