@@ -271,6 +271,10 @@ class ProblemResult:
         self.evaluations: int = raw["evaluations"]
         self.wall_time_s: float = raw["wall_time_s"]
         self.islands: List[Dict[str, Any]] = raw["islands"]
+        #: What the final polish (SLSQP from the islands' best) did: ``applied``,
+        #: ``islands_f``, ``islands_feasible``, ``evaluations``, ``wall_time_s``; None
+        #: with ``polish=False``.
+        self.polish: Optional[Dict[str, Any]] = raw.get("polish")
         self.history = _history(rows, "best_f")
 
     def to_json(self) -> str:

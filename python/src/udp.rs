@@ -7,13 +7,22 @@
 //! `fitness`. What the islands cannot do is refused by name: integer variables
 //! (`get_nix() > 0`) and several objectives (`get_nobj() > 1`). A NaN anywhere in the
 //! fitness vector makes the point infeasible (infinite violation), never feasible.
+//!
+//! Unless the settings say `polish = false`, the islands' best is then polished as a
+//! model run's is: SLSQP with forward differences (`skyisles_bcd::slsqp`) on the
+//! problem as given, each equality constraint as the pair `ec ≤ tol`, `−ec ≤ tol`; the
+//! polished point replaces the islands' best only when it is better by the islands' own
+//! ranking (feasible first). Equality constraints are what the islands alone solve
+//! worst (their random moves leave the constraint's surface); the polish walks along it.
 
 use std::sync::{Arc, Mutex};
 
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use skyisles::embed::{self, Method};
-use skyisles_evolve::{ArchipelagoConfig, Evaluation, Glimpse, Problem, StopReason, Watch, evolve_watched};
+use skyisles_evolve::{
+    ArchipelagoConfig, ConstraintHandling, Evaluation, Glimpse, Problem, StopReason, Watch, evolve_watched,
+};
 
 use crate::{run_error, watched};
 
@@ -124,7 +133,9 @@ impl PyProblem {
         genome.iter().zip(self.lower.iter().zip(&self.width)).map(|(g, (l, w))| l + g * w).collect()
     }
 
-    fn call(&self, py: Python<'_>, genome: &[f64]) -> PyResult<Evaluation> {
+    /// The fitness vector at `genome`: the objective, the equality and then the
+    /// inequality constraints.
+    fn values(&self, py: Python<'_>, genome: &[f64]) -> PyResult<Vec<f64>> {
         let x = self.asarray.call1(py, (self.point(genome),))?;
         let answer = self.udp.call_method1(py, "fitness", (x,))?;
         let answer = answer.bind(py);
@@ -143,6 +154,11 @@ impl PyProblem {
                 self.inequalities
             )));
         }
+        Ok(values)
+    }
+
+    /// The islands' evaluation of a fitness vector.
+    fn evaluation(&self, values: &[f64]) -> Evaluation {
         let (ec, ic) = values[1..].split_at(self.equalities);
         let (ec_tol, ic_tol) = self.tolerance.split_at(self.equalities);
         let excess = |c: f64, tol: f64| if c.is_nan() { f64::INFINITY } else { (c - tol).max(0.0) };
@@ -153,14 +169,68 @@ impl PyProblem {
         let (objective, violation) =
             if objective.is_nan() { (f64::INFINITY, f64::INFINITY) } else { (objective, violation) };
         let feasible = violation == 0.0;
-        Ok(Evaluation {
-            objective,
-            violation,
-            feasible,
-            fitness: if feasible { objective } else { objective + violation },
-        })
+        Evaluation { objective, violation, feasible, fitness: if feasible { objective } else { objective + violation } }
+    }
+
+    fn call(&self, py: Python<'_>, genome: &[f64]) -> PyResult<Evaluation> {
+        Ok(self.evaluation(&self.values(py, genome)?))
+    }
+
+    /// The first exception of a call, kept for the caller (the run is interrupted then).
+    fn fail(&self, e: PyErr) {
+        let mut failure = self.failure.lock().unwrap_or_else(|p| p.into_inner());
+        failure.get_or_insert(e);
+        self.watch.interrupt();
     }
 }
+
+/// The problem for SLSQP: genomes in [0, 1]^d, the constraints as `value − tol ≤ 0`
+/// (each equality twice, with both signs), the best point by the islands' ranking.
+struct Polish<'a> {
+    problem: &'a PyProblem,
+    calls: std::cell::Cell<u64>,
+    best: std::cell::RefCell<Option<(Vec<f64>, Evaluation)>>,
+}
+
+impl skyisles_bcd::Smooth for Polish<'_> {
+    fn constraints(&self) -> usize {
+        2 * self.problem.equalities + self.problem.inequalities
+    }
+
+    fn values(&self, x: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        let genome: Vec<f64> = x.iter().map(|g| g.clamp(0.0, 1.0)).collect();
+        self.calls.set(self.calls.get() + 1);
+        let values = match Python::attach(|py| self.problem.values(py, &genome)) {
+            Ok(values) => values,
+            Err(e) => {
+                self.problem.fail(e);
+                out.resize(1 + self.constraints(), f64::INFINITY);
+                return;
+            }
+        };
+        let evaluation = self.problem.evaluation(&values);
+        let mut best = self.best.borrow_mut();
+        if best.as_ref().is_none_or(|(_, b)| ConstraintHandling::Feasibility.better(&evaluation, b)) {
+            *best = Some((genome, evaluation));
+        }
+        let p = self.problem;
+        let (ec, ic) = values[1..].split_at(p.equalities);
+        let (ec_tol, ic_tol) = p.tolerance.split_at(p.equalities);
+        out.push(values[0]);
+        out.extend(ec.iter().zip(ec_tol).flat_map(|(c, t)| [c - t, -c - t]));
+        out.extend(ic.iter().zip(ic_tol).map(|(c, t)| c - t));
+    }
+
+    fn best(&self) -> Option<(Vec<f64>, f64)> {
+        self.best.borrow().as_ref().filter(|(_, e)| e.feasible).map(|(g, e)| (g.clone(), e.objective))
+    }
+}
+
+/// Calls of the problem the polish of a user-defined problem may make: this many per
+/// variable and one, at most [`POLISH_MAX_CALLS`].
+const POLISH_CALLS_PER_VARIABLE: u64 = 200;
+const POLISH_MAX_CALLS: u64 = 50_000;
 
 impl Problem for PyProblem {
     fn dimension(&self) -> usize {
@@ -170,9 +240,7 @@ impl Problem for PyProblem {
     fn evaluate(&self, genome: &[f64]) -> Evaluation {
         Python::attach(|py| {
             self.call(py, genome).unwrap_or_else(|e| {
-                let mut failure = self.failure.lock().unwrap_or_else(|p| p.into_inner());
-                failure.get_or_insert(e);
-                self.watch.interrupt();
+                self.fail(e);
                 Evaluation {
                     objective: f64::INFINITY,
                     violation: f64::INFINITY,
@@ -213,7 +281,8 @@ pub fn optimize_problem(
             config.method
         )));
     }
-    let mut stop = config.stop.clone();
+    let started = std::time::Instant::now();
+    let mut stop = config.islands_stop();
     // The flag is in Mbit delivered (maximized); here it is the objective (minimized).
     stop.target = stop.target.map(|t| -t);
     let archipelago = ArchipelagoConfig {
@@ -231,7 +300,40 @@ pub fn optimize_problem(
         return Err(e);
     }
     let outcome = outcome.map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    let best = &outcome.best;
+    let islands_best = outcome.best.clone();
+    let mut best = islands_best.clone();
+    let mut polish = serde_json::Value::Null;
+    let mut polish_calls = 0;
+    if config.polish && outcome.stop != StopReason::Interrupted {
+        let polished = Polish { problem: &problem, calls: Default::default(), best: Default::default() };
+        let deadline = config.deadline(started);
+        let give_up = || {
+            watch.interrupted()
+                || deadline.is_some_and(|d| std::time::Instant::now() >= d)
+                || Python::attach(|py| py.check_signals()).is_err()
+        };
+        let budget = (POLISH_CALLS_PER_VARIABLE * (problem.dimension() as u64 + 1)).min(POLISH_MAX_CALLS);
+        let bounds = vec![(0.0, 1.0); problem.dimension()];
+        let polish_started = std::time::Instant::now();
+        skyisles_bcd::slsqp(&polished, &best.genome, &bounds, budget, &give_up);
+        if let Some(e) = problem.failure.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            return Err(e);
+        }
+        polish_calls = polished.calls.get();
+        let found = polished.best.into_inner();
+        let applied = found.as_ref().is_some_and(|(_, e)| ConstraintHandling::Feasibility.better(e, &best.evaluation));
+        if let Some((genome, evaluation)) = found.filter(|_| applied) {
+            best = skyisles_evolve::Individual { genome, evaluation };
+        }
+        polish = serde_json::json!({
+            "applied": applied,
+            "islands_f": islands_best.evaluation.objective,
+            "islands_feasible": islands_best.evaluation.feasible,
+            "evaluations": polish_calls,
+            "wall_time_s": polish_started.elapsed().as_secs_f64(),
+        });
+    }
+    let best = &best;
     let result = serde_json::json!({
         "x": problem.point(&best.genome),
         "f": best.evaluation.objective,
@@ -241,8 +343,9 @@ pub fn optimize_problem(
         "interrupted": outcome.stop == StopReason::Interrupted,
         "seed": config.seed,
         "generations": outcome.trace.last().map_or(0, |g| g.generation),
-        "evaluations": outcome.islands.iter().map(|i| i.evaluations).sum::<u64>(),
-        "wall_time_s": outcome.elapsed.as_secs_f64(),
+        "evaluations": outcome.islands.iter().map(|i| i.evaluations).sum::<u64>() + polish_calls,
+        "wall_time_s": started.elapsed().as_secs_f64(),
+        "polish": polish,
         "islands": outcome.islands.iter().enumerate().map(|(id, i)| serde_json::json!({
             "id": id,
             "algorithm": config.algorithm_of(id as u32),
@@ -252,7 +355,7 @@ pub fn optimize_problem(
             "feasible": i.best.evaluation.feasible,
         })).collect::<Vec<_>>(),
     });
-    let rows = outcome
+    let mut rows: Vec<_> = outcome
         .trace
         .iter()
         .map(|g| {
@@ -260,5 +363,13 @@ pub fn optimize_problem(
             (generation, best, feasible, evaluations, g.time_s)
         })
         .collect();
+    if polish["applied"] == true {
+        // The polish's answer as the last row (the islands' last generation, all
+        // evaluations, the run's time).
+        let (generation, evaluations) = rows.last().map_or((0, 0), |r| (r.0, r.3));
+        let e = &best.evaluation;
+        let f = if e.feasible { e.objective } else { f64::NAN };
+        rows.push((generation, f, e.feasible, evaluations + polish_calls, started.elapsed().as_secs_f64()));
+    }
     Ok((result.to_string(), rows))
 }

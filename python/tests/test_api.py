@@ -366,6 +366,38 @@ def test_constraints_follow_pygmos_convention():
     assert r.feasible and r.x[0] * r.x[1] >= 1.0 and r.f == pytest.approx(2.0, abs=2e-2), r
 
 
+class Equality:
+    """min x0² + x1² subject to x0 − 2 x1 = 0 and x0 + x1 ≥ 1: optimum 5/9 at (2/3, 1/3)."""
+
+    c_tol = 1e-6
+
+    def fitness(self, x):
+        return [x[0] ** 2 + x[1] ** 2, x[0] - 2 * x[1], 1 - x[0] - x[1]]
+
+    def get_bounds(self):
+        return ([-5.0, -5.0], [5.0, 5.0])
+
+    def get_nec(self):
+        return 1
+
+    def get_nic(self):
+        return 1
+
+
+def test_equality_constraints_are_solved_by_the_polish():
+    BUDGET = dict(max_generations=300, population=40)
+    results = {seed: skyisles.optimize(Equality(), islands="ga:1,pso:1", seed=seed, **BUDGET) for seed in (1, 2, 3)}
+    for r in results.values():
+        # c_tol lets x0 − 2 x1 be 1e-6 off, which f may use: within 2e-6 of 5/9 (f ≥ 5/9 − 2e-6).
+        assert r.feasible and abs(r.f - 5 / 9) < 1e-5, r
+        assert abs(r.x[0] - 2 * r.x[1]) <= 1e-6 and r.x[0] + r.x[1] >= 1 - 1e-6, r.x
+        assert r.polish["applied"] and r.polish["islands_f"] > r.f, r.polish
+        assert r.history["best_f"][-1] == r.f
+    alone = skyisles.optimize(Equality(), islands="ga:1,pso:1", seed=1, polish=False, **BUDGET)
+    assert alone.polish is None and alone.f == results[1].polish["islands_f"], "the same islands, unpolished"
+    assert alone.f > 5 / 9 + 1e-3, "the islands alone stay off the optimum"
+
+
 def test_a_bad_problem_is_named():
     class NoBounds:
         def fitness(self, x):

@@ -36,7 +36,11 @@ pub fn section(
         p.population,
         serde_json::to_value(p.constraints).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default(),
         serde_json::to_value(p.init).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default(),
-        if experiment.methods.contains(&Method::Hybrid) { format!("; island hybrid `{}`", p.islands) } else { String::new() },
+        if experiment.methods.contains(&Method::Hybrid) {
+            format!("; island hybrid `{}`", p.islands)
+        } else {
+            String::new()
+        },
         experiment.sweep.key,
         experiment.sweep.values.iter().map(|v| experiment.sweep.point_label(*v)).collect::<Vec<_>>().join(", "),
         methods.join(", ")
@@ -162,7 +166,10 @@ fn methods(ran: &[Method]) -> String {
     let entry = |m: Method| -> String {
         let what = match m {
             Method::Ga => {
-                format!("the seed's Algorithm 1, one island: `{}`.", json(serde_json::json!(skyisles_evolve::GaConfig::default())))
+                format!(
+                    "the seed's Algorithm 1, one island: `{}`.",
+                    json(serde_json::json!(skyisles_evolve::GaConfig::default()))
+                )
             }
             Method::Ipso => format!(
                 "the seed's Algorithm 2, one island, with the readings that reproduce its low-power result under its \

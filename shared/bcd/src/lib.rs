@@ -40,7 +40,7 @@ pub mod sqp;
 pub mod start;
 pub mod trajectory;
 
-pub use sqp::{SqpOutcome, sqp_polish};
+pub use sqp::{Smooth, SqpOutcome, slsqp, sqp_polish};
 pub use start::{VisitOrder, own_starts, starts, v_shape, visit_path};
 
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -43,51 +43,180 @@ pub struct SqpOutcome {
     pub evaluations: u64,
 }
 
-/// The variables' count, the constraints' count and the values at one point.
+/// A problem SLSQP minimizes by forward differences: at a point, its objective and its
+/// constraints' values (feasible at ≤ 0). It keeps its own best point (by its own
+/// feasibility test, which may be the exact one rather than SLSQP's), which rounds
+/// restart from.
+pub trait Smooth {
+    /// How many constraint values follow the objective.
+    fn constraints(&self) -> usize;
+    /// The objective and then the constraint values at `x`, into `out`.
+    fn values(&self, x: &[f64], out: &mut Vec<f64>);
+    /// The best point evaluated so far and its objective, if any is good enough to keep.
+    fn best(&self) -> Option<(Vec<f64>, f64)>;
+}
+
+/// The point whose values (objective first) and, once asked, Jacobian rows are kept.
+#[derive(Default)]
+struct Cache {
+    evaluations: u64,
+    stopped: bool,
+    at: Vec<f64>,
+    values: Vec<f64>,
+    jacobian: Vec<Vec<f64>>,
+}
+
+/// [`Smooth`] with SLSQP's callbacks: values and Jacobian once per point, counted; the
+/// evaluation limit and `give_up` stop it (zero gradients: SLSQP sees no progress to
+/// make and ends).
+struct Driver<'a> {
+    problem: &'a dyn Smooth,
+    bounds: &'a [(f64, f64)],
+    max_evaluations: u64,
+    give_up: &'a dyn Fn() -> bool,
+    cache: RefCell<Cache>,
+}
+
+impl Driver<'_> {
+    fn values(&self, x: &[f64], out: &mut Vec<f64>) {
+        {
+            let mut cache = self.cache.borrow_mut();
+            cache.evaluations += 1;
+            if cache.evaluations >= self.max_evaluations || (self.give_up)() {
+                cache.stopped = true;
+            }
+        }
+        self.problem.values(x, out);
+        for v in out.iter_mut() {
+            if !v.is_finite() {
+                *v = 1e30;
+            }
+        }
+    }
+
+    /// Value `k` at `x` (0 the objective, then the constraints, held a margin of
+    /// [`MARGIN`] inside) and, when asked, its gradient.
+    fn value(&self, k: usize, x: &[f64], gradient: Option<&mut [f64]>) -> f64 {
+        if self.cache.borrow().at != x {
+            let mut values = Vec::new();
+            self.values(x, &mut values);
+            let mut cache = self.cache.borrow_mut();
+            cache.at = x.to_vec();
+            cache.values = values;
+            cache.jacobian.clear();
+        }
+        if let Some(g) = gradient {
+            if self.cache.borrow().stopped {
+                g.fill(0.0);
+            } else {
+                if self.cache.borrow().jacobian.is_empty() {
+                    let jacobian = self.jacobian(x);
+                    self.cache.borrow_mut().jacobian = jacobian;
+                }
+                let cache = self.cache.borrow();
+                for (gi, row) in g.iter_mut().zip(&cache.jacobian) {
+                    *gi = row[k];
+                }
+            }
+        }
+        self.cache.borrow().values[k] - if k > 0 { MARGIN } else { 0.0 }
+    }
+
+    /// Forward differences (backward at an upper bound) of every value at `x`.
+    fn jacobian(&self, x: &[f64]) -> Vec<Vec<f64>> {
+        let base = self.cache.borrow().values.clone();
+        let (mut probe, mut values) = (x.to_vec(), Vec::new());
+        (0..x.len())
+            .map(|i| {
+                let h = 1.49e-8 * x[i].abs().max(1.0);
+                let h = if x[i] + h > self.bounds[i].1 { -h } else { h };
+                probe[i] = x[i] + h;
+                self.values(&probe, &mut values);
+                probe[i] = x[i];
+                values.iter().zip(&base).map(|(v, b)| (v - b) / h).collect()
+            })
+            .collect()
+    }
+}
+
+/// SLSQP's constraints are held this far inside (c ≤ −margin).
+const MARGIN: f64 = 1e-10;
+
+/// SLSQP with forward differences on `problem` from `x0` within `bounds`, for at most
+/// `max_evaluations` evaluations (differences included) or until `give_up` says so,
+/// restarted from the problem's best point while a round gains more than
+/// [`ROUND_GAIN`] (at most [`ROUNDS`] rounds). Returns the evaluations made; the answer
+/// is the problem's [`Smooth::best`].
+pub fn slsqp(
+    problem: &dyn Smooth,
+    x0: &[f64],
+    bounds: &[(f64, f64)],
+    max_evaluations: u64,
+    give_up: &dyn Fn() -> bool,
+) -> u64 {
+    let driver = Driver { problem, bounds, max_evaluations, give_up, cache: RefCell::new(Cache::default()) };
+    let driver = &driver;
+    let value = |k: usize| move |x: &[f64], g: Option<&mut [f64]>, _: &mut ()| driver.value(k, x, g);
+    let objective = value(0);
+    let conditions: Vec<_> = (1..=problem.constraints()).map(value).collect();
+    let conditions: Vec<&dyn Func<()>> = conditions.iter().map(|c| c as &dyn Func<()>).collect();
+    // SLSQP's own call limit is a backstop; the evaluation limit above is what binds.
+    let calls = (max_evaluations / (x0.len() as u64 + 1)).max(1) as usize + 10;
+    let tolerances = StopTols { ftol_rel: 1e-10, ..StopTols::default() };
+    // Whatever SLSQP ends with (converged, out of calls, stuck), the answer is the
+    // problem's best point. A round that ended early (its quasi-Newton model gone
+    // stale) is followed by a fresh one from the best point, while that pays.
+    let mut x = x0.to_vec();
+    for _ in 0..ROUNDS {
+        let before = problem.best().map(|(_, f)| f);
+        let _ = minimize(objective, &x, bounds, &conditions, (), calls, Some(tolerances.clone()));
+        let Some((best, f)) = problem.best().filter(|_| !driver.cache.borrow().stopped) else { break };
+        if before.is_some_and(|b| f >= b - ROUND_GAIN * b.abs()) {
+            break;
+        }
+        x = best;
+    }
+    driver.cache.borrow().evaluations
+}
+
+/// The exact split's reduced problem of a model (the module docs).
 struct Reduced<'a> {
     model: &'a Model,
     m: usize,
     constraints: usize,
     /// The δ a trajectory keeps when no split is feasible: the start's.
     delta: &'a [f64],
-    max_evaluations: u64,
-    give_up: &'a dyn Fn() -> bool,
-    state: RefCell<State>,
-}
-
-#[derive(Default)]
-struct State {
-    evaluations: u64,
-    stopped: bool,
-    genome: Vec<f64>,
-    /// The best feasible genome evaluated and its Σ D_d.
-    best: Option<(Vec<f64>, f64)>,
-    /// The point whose values (objective first) and, once asked, Jacobian rows are kept.
-    at: Vec<f64>,
-    values: Vec<f64>,
-    jacobian: Vec<Vec<f64>>,
+    /// The genome of the last point and the best feasible genome evaluated with its
+    /// Σ D_d.
+    genome: RefCell<Vec<f64>>,
+    best: RefCell<Option<(Vec<f64>, f64)>>,
 }
 
 impl Reduced<'_> {
-    /// Objective and constraint values at `x`; the best feasible point is kept.
+    fn x_of(&self, plan: &Solution) -> Vec<f64> {
+        let inner = &plan.waypoints[1..=self.m];
+        inner.iter().map(|p| p[0]).chain(inner.iter().map(|p| p[1])).collect()
+    }
+}
+
+impl Smooth for Reduced<'_> {
+    fn constraints(&self) -> usize {
+        self.constraints
+    }
+
     fn values(&self, x: &[f64], out: &mut Vec<f64>) {
-        let mut state = self.state.borrow_mut();
-        let state = &mut *state;
-        state.evaluations += 1;
-        if state.evaluations >= self.max_evaluations || (self.give_up)() {
-            state.stopped = true;
-        }
         let (lo, w) = (self.model.area_lo(), self.model.area_width());
-        let genome = &mut state.genome;
+        let mut genome = self.genome.borrow_mut();
         genome.clear();
         for (k, coords) in x.chunks(self.m).enumerate() {
             genome.extend(coords.iter().map(|&v| if w[k] > 0.0 { ((v - lo[k]) / w[k]).clamp(0.0, 1.0) } else { 0.0 }));
         }
         genome.extend_from_slice(self.delta);
-        self.model.split_genome(genome);
-        let (fitness, scale) = self.model.fitness_scaled(genome);
-        if fitness.feasible && state.best.as_ref().is_none_or(|(_, b)| fitness.delivered_bits > *b) {
-            state.best = Some((genome.clone(), fitness.delivered_bits));
+        self.model.split_genome(&mut genome);
+        let (fitness, scale) = self.model.fitness_scaled(&genome);
+        let mut best = self.best.borrow_mut();
+        if fitness.feasible && best.as_ref().is_none_or(|(_, b)| fitness.delivered_bits > *b) {
+            *best = Some((genome.clone(), fitness.delivered_bits));
         }
         let (s, c) = (fitness.slack, scale);
         let pairs = [
@@ -99,56 +228,12 @@ impl Reduced<'_> {
         ];
         out.clear();
         out.push(-fitness.delivered_bits * 1e-6);
-        out.extend(pairs[..self.constraints].iter().map(|&(slack, scale)| {
-            let v = -slack / scale;
-            if v.is_finite() { v } else { 1e30 }
-        }));
+        out.extend(pairs[..self.constraints].iter().map(|&(slack, scale)| -slack / scale));
     }
 
-    /// Value `k` at `x` (0 the objective, then the constraints) and, when asked, its
-    /// gradient; values and Jacobian are computed once per point. Once stopped, the
-    /// gradients are zero, so SLSQP sees no progress to make and ends.
-    fn value(&self, k: usize, x: &[f64], gradient: Option<&mut [f64]>, bounds: &[(f64, f64)]) -> f64 {
-        let fresh = self.state.borrow().at != x;
-        if fresh {
-            let mut values = Vec::new();
-            self.values(x, &mut values);
-            let mut state = self.state.borrow_mut();
-            state.at = x.to_vec();
-            state.values = values;
-            state.jacobian.clear();
-        }
-        if let Some(g) = gradient {
-            if self.state.borrow().stopped {
-                g.fill(0.0);
-            } else {
-                if self.state.borrow().jacobian.is_empty() {
-                    let jacobian = self.jacobian(x, bounds);
-                    self.state.borrow_mut().jacobian = jacobian;
-                }
-                let state = self.state.borrow();
-                for (gi, row) in g.iter_mut().zip(&state.jacobian) {
-                    *gi = row[k];
-                }
-            }
-        }
-        self.state.borrow().values[k] - if k > 0 { 1e-10 } else { 0.0 }
-    }
-
-    /// Forward differences (backward at an upper bound) of every value at `x`.
-    fn jacobian(&self, x: &[f64], bounds: &[(f64, f64)]) -> Vec<Vec<f64>> {
-        let base = self.state.borrow().values.clone();
-        let (mut probe, mut values) = (x.to_vec(), Vec::new());
-        (0..x.len())
-            .map(|i| {
-                let h = 1.49e-8 * x[i].abs().max(1.0);
-                let h = if x[i] + h > bounds[i].1 { -h } else { h };
-                probe[i] = x[i] + h;
-                self.values(&probe, &mut values);
-                probe[i] = x[i];
-                values.iter().zip(&base).map(|(v, b)| (v - b) / h).collect()
-            })
-            .collect()
+    fn best(&self) -> Option<(Vec<f64>, f64)> {
+        let best = self.best.borrow();
+        best.as_ref().map(|(genome, bits)| (self.x_of(&self.model.decode(genome)), -bits * 1e-6))
     }
 }
 
@@ -163,46 +248,17 @@ pub fn sqp_polish(model: &Model, start: &Solution, max_evaluations: u64, give_up
         m,
         constraints,
         delta: &start.delta,
-        max_evaluations,
-        give_up,
-        state: RefCell::new(State::default()),
+        genome: RefCell::new(Vec::new()),
+        best: RefCell::new(None),
     };
     let before = model.fitness_of(start);
     let (lo, w) = (model.area_lo(), model.area_width());
     let bounds: Vec<(f64, f64)> = (0..2 * m).map(|i| (lo[i / m], lo[i / m] + w[i / m])).collect();
-    let x_of = |plan: &Solution| -> Vec<f64> {
-        let inner = &plan.waypoints[1..=m];
-        inner.iter().map(|p| p[0]).chain(inner.iter().map(|p| p[1])).collect()
-    };
-    let (problem, box_) = (&reduced, &bounds[..]);
-    let value = |k: usize| move |x: &[f64], g: Option<&mut [f64]>, _: &mut ()| problem.value(k, x, g, box_);
-    let objective = value(0);
-    let conditions: Vec<_> = (1..=constraints).map(value).collect();
-    let conditions: Vec<&dyn Func<()>> = conditions.iter().map(|c| c as &dyn Func<()>).collect();
-    // SLSQP's own call limit is a backstop; the evaluation limit above is what binds.
-    let calls = (max_evaluations / (2 * m as u64 + 1)).max(1) as usize + 10;
-    let tolerances = StopTols { ftol_rel: 1e-10, ..StopTols::default() };
-    // Whatever SLSQP ends with (converged, out of calls, stuck), the answer is the
-    // best feasible point evaluated. A round that ended early (its quasi-Newton model
-    // gone stale) is followed by a fresh one from the best point, while that pays.
-    let mut x0 = x_of(start);
-    for _ in 0..ROUNDS {
-        let before_round = reduced.state.borrow().best.as_ref().map(|(_, b)| *b);
-        let _ = minimize(objective, &x0, &bounds, &conditions, (), calls, Some(tolerances.clone()));
-        let state = reduced.state.borrow();
-        let Some((genome, bits)) = state.best.as_ref().filter(|_| !state.stopped) else { break };
-        if before_round.is_some_and(|b| *bits <= b * (1.0 + ROUND_GAIN)) {
-            break;
-        }
-        x0 = x_of(&model.decode(genome));
-    }
-    let state = reduced.state.into_inner();
-    let better = state.best.filter(|(_, bits)| !before.feasible || *bits > before.delivered_bits);
+    let evaluations = slsqp(&reduced, &reduced.x_of(start), &bounds, max_evaluations, give_up);
+    let better = reduced.best.into_inner().filter(|(_, bits)| !before.feasible || *bits > before.delivered_bits);
     match better {
-        Some((genome, _)) => {
-            SqpOutcome { solution: model.decode(&genome), improved: true, evaluations: state.evaluations }
-        }
-        None => SqpOutcome { solution: start.clone(), improved: false, evaluations: state.evaluations },
+        Some((genome, _)) => SqpOutcome { solution: model.decode(&genome), improved: true, evaluations },
+        None => SqpOutcome { solution: start.clone(), improved: false, evaluations },
     }
 }
 
