@@ -63,21 +63,11 @@ impl ModelProblem {
     fn row(&self, x: &[f64], genome: &mut Vec<f64>, out: &mut Vec<f64>) {
         self.genome(x, genome);
         let (fitness, scale) = self.model.fitness_scaled(genome);
-        let (s, c) = (fitness.slack, scale);
-        let values = [
-            (s.relay, c.relay),
-            (s.demand, c.demand),
-            (s.energy, c.energy),
-            (s.speed, c.speed),
-            (s.keep_out, c.keep_out),
-        ];
         out.push(fitness.delivered_bits * 1e-6);
         out.push(fitness.violation);
         out.push(if fitness.feasible { 1.0 } else { 0.0 });
-        out.extend(values[..self.constraints].iter().map(|&(slack, scale)| {
-            let v = -slack / scale;
-            if v.is_nan() { f64::INFINITY } else { v }
-        }));
+        let values = fitness.slack.constraint_values(&scale);
+        out.extend(values[..self.constraints].iter().map(|&v| if v.is_nan() { f64::INFINITY } else { v }));
     }
 
     fn check_len(&self, x: &[f64]) -> PyResult<()> {

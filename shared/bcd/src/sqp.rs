@@ -218,17 +218,9 @@ impl Smooth for Reduced<'_> {
         if fitness.feasible && best.as_ref().is_none_or(|(_, b)| fitness.delivered_bits > *b) {
             *best = Some((genome.clone(), fitness.delivered_bits));
         }
-        let (s, c) = (fitness.slack, scale);
-        let pairs = [
-            (s.relay, c.relay),
-            (s.demand, c.demand),
-            (s.energy, c.energy),
-            (s.speed, c.speed),
-            (s.keep_out, c.keep_out),
-        ];
         out.clear();
         out.push(-fitness.delivered_bits * 1e-6);
-        out.extend(pairs[..self.constraints].iter().map(|&(slack, scale)| -slack / scale));
+        out.extend(&fitness.slack.constraint_values(&scale)[..self.constraints]);
     }
 
     fn best(&self) -> Option<(Vec<f64>, f64)> {

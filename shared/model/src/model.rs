@@ -82,6 +82,27 @@ pub struct Slacks {
     pub keep_out: f64,
 }
 
+impl Slacks {
+    /// Each slack beside its scale (`scale`, as [`Report::slack_scale`]), in the order
+    /// relay, demand, energy, speed, keep-out.
+    pub fn with_scales(&self, scale: &Slacks) -> [(f64, f64); 5] {
+        [
+            (self.relay, scale.relay),
+            (self.demand, scale.demand),
+            (self.energy, scale.energy),
+            (self.speed, scale.speed),
+            (self.keep_out, scale.keep_out),
+        ]
+    }
+
+    /// The constraint values a general-purpose optimizer sees, −slack / scale in the
+    /// order of [`Slacks::with_scales`]: feasible at ≤ [`FEASIBILITY_TOLERANCE`] (NaN for
+    /// a degenerate plan, and for keep-out without zones).
+    pub fn constraint_values(&self, scale: &Slacks) -> [f64; 5] {
+        self.with_scales(scale).map(|(slack, scale)| -slack / scale)
+    }
+}
+
 fn unbounded() -> f64 {
     f64::INFINITY
 }
@@ -1110,16 +1131,9 @@ impl Model {
             speed: self.step_max,
             keep_out: if keep_out.is_finite() { self.step_max } else { f64::INFINITY },
         };
-        let pairs = [
-            (slack.relay, scale.relay),
-            (slack.demand, scale.demand),
-            (slack.energy, scale.energy),
-            (slack.speed, scale.speed),
-            (slack.keep_out, scale.keep_out),
-        ];
         let mut violation = 0.0;
         let mut feasible = true;
-        for (s, sc) in pairs {
+        for (s, sc) in slack.with_scales(&scale) {
             // NaN slacks (a degenerate genome) count as infeasible.
             if s.is_nan() || s < -FEASIBILITY_TOLERANCE * sc {
                 feasible = false;
