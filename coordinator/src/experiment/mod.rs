@@ -186,11 +186,11 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
             let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             let line = match &d.result {
                 Ok(r) => format!(
-                    "{}: {:.2} Mbit{} in {:.1} s",
+                    "{}: {:.2} Mbit{} in {}",
                     d.task.label,
                     r.delivered_mbit,
                     if r.feasible { "" } else { " (infeasible)" },
-                    r.wall_time_s
+                    duration(r.wall_time_s)
                 ),
                 Err(e) => format!("{}: FAILED: {e:#}", d.task.label),
             };
@@ -380,6 +380,18 @@ fn slug(s: &str) -> String {
     s.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '.' || *c == '-').collect()
 }
 
+/// A run's wall time as a progress line shows it: milliseconds below 0.1 s (a fast BCD
+/// run is no "0.0 s"), two decimals below 10 s, one above.
+fn duration(seconds: f64) -> String {
+    if seconds < 0.1 {
+        format!("{:.0} ms", seconds * 1e3)
+    } else if seconds < 10.0 {
+        format!("{seconds:.2} s")
+    } else {
+        format!("{seconds:.1} s")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -433,6 +445,14 @@ mod tests {
             let planned = definition::planned_runs(&all).unwrap();
             assert!(planned <= definition::CONFIRM_RUNS as u64, "{profile}: {planned} runs planned");
         }
+    }
+
+    #[test]
+    fn short_durations_keep_their_digits() {
+        assert_eq!(duration(0.0432), "43 ms");
+        assert_eq!(duration(0.0004), "0 ms");
+        assert_eq!(duration(2.345), "2.35 s");
+        assert_eq!(duration(71.26), "71.3 s");
     }
 
     #[test]

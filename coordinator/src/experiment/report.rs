@@ -155,11 +155,16 @@ fn cell(table: &SummaryTable, metric: Metric, point: usize, m: Method) -> String
     )
 }
 
-/// What each method in `ran` runs, with the parameters the runner gives it (the profile
-/// sets the population, the generation budget and the constraint handling), in the
-/// order of [`Method`].
+/// What each method in `ran` runs, with the parameters the runner gives it, in the order
+/// of [`Method`]. The population is left out of them: each section's profile sets it
+/// (with the generation budget and the constraint handling).
 fn methods(ran: &[Method]) -> String {
-    let json = |v: serde_json::Value| v.to_string();
+    let json = |mut v: serde_json::Value| {
+        if let Some(o) = v.as_object_mut() {
+            o.remove("population");
+        }
+        v.to_string()
+    };
     let mut ran = ran.to_vec();
     ran.sort();
     ran.dedup();
@@ -213,7 +218,8 @@ fn methods(ran: &[Method]) -> String {
         format!("- **{}**: {what}\n", m.label())
     };
     let mut text = format!(
-        "## Methods\n\nReadings (R1–R18) are those of docs/model.md §7; methods revision {}.\n\n",
+        "## Methods\n\nReadings (R1–R18) are those of docs/model.md §7; methods revision {}. The population, \
+         the generation budget and the constraint handling are each section's profile's.\n\n",
         super::runner::METHODS_REVISION
     );
     text.extend(ran.into_iter().map(entry));
@@ -266,5 +272,6 @@ mod tests {
         }
         assert!(!text.contains("IPSO") && !text.contains("Tran"), "{text}");
         assert!(text.contains(&format!("methods revision {}", super::super::runner::METHODS_REVISION)));
+        assert!(!text.contains("\"population\""), "the profile's population, not a default one: {text}");
     }
 }
