@@ -160,7 +160,21 @@ def _scenario_from_toml(text: str, source: str) -> Scenario:
 
 
 class Report:
-    """The exact evaluation of a plan: totals, slacks and per-slot numpy arrays."""
+    """The exact evaluation of a plan: totals, slacks and per-slot numpy arrays
+    (``skyisles evaluate --json``, docs/model.md §11).
+
+    Attributes:
+        delivered_mbit, delivered_bits: Σ D_d, what the plan delivers [Mbit], [bit].
+        feasible: every slack ≥ −10⁻⁹ × its scale.
+        violation: Σ over the slacks of max(0, −slack / scale), 0 when feasible (M35).
+        slack: ``relay`` [bit] τξ + Σ D_u − Σ D_d (eq. 20); ``demand`` [bit] Σ D_d − ξ
+            (eq. 21); ``energy`` [J] harvested − consumed, or its causal form (eq. 22);
+            ``speed`` [m] min over slots of V_max σ_t − Δ (eq. 23); ``keep_out`` [m] the
+            smallest clearance from the zones (only with zones). Each ≥ 0 when it holds.
+        totals: sums over the slots (bits, energies [J]).
+        slots: per-slot numpy arrays (distances [m], rates, bits, energies [J], δ).
+        raw: the JSON object itself (``slack_scale`` among the rest).
+    """
 
     def __init__(self, raw: Dict[str, Any]) -> None:
         self.raw = raw
@@ -210,7 +224,22 @@ def _history(rows: Sequence[tuple], best: str = "best_mbit") -> Any:
 
 
 class Result:
-    """What a run found: the ``result.json`` of ``skyisles run``, with numpy arrays."""
+    """What a run found: the ``result.json`` of ``skyisles run``, with numpy arrays.
+
+    Attributes:
+        delivered_mbit, feasible, violation: the best plan's Σ D_d [Mbit] and whether it
+            holds every constraint (look at both before using the number).
+        waypoints: (N + 1) × 2 [m], start and end included; delta: the N time splits.
+        report: the best plan's :class:`Report`.
+        method, seed, stop_reason, interrupted, generations, generations_to_best,
+        evaluations: what ran and why it stopped.
+        wall_time_s, time_to_best_s, time_to_s: seconds (the whole run, polish included;
+            when the best first reached its final value; and 99 %, 99.9 %, 99.99 % of it).
+        islands: each island's summary; polish: what the final polish did.
+        history: the best so far per generation and second (a dict of arrays, or a
+            pandas DataFrame when pandas is installed).
+        raw: the JSON object itself.
+    """
 
     #: The output folder of a :func:`run` given ``out`` (None otherwise).
     out: Optional[str] = None

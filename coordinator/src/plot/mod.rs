@@ -143,7 +143,11 @@ impl Curves {
                 (label, rising(&mut own))
             })
             .collect();
-        Ok(Curves { label: format!("{} seed {}", result.method, result.seed), run: rising(&mut rows.iter()), parts })
+        Ok(Curves {
+            label: format!("{} {}", result.method, seed_label(result.seed)),
+            run: rising(&mut rows.iter()),
+            parts,
+        })
     }
 }
 
@@ -185,18 +189,25 @@ pub fn draw_convergence(runs: &[Curves], stem: &std::path::Path) -> anyhow::Resu
     charts::line_chart(stem, &title, "wall time [s]", "gap to the best [%]", &series, true)
 }
 
+/// A seed as a figure's title names it: whole when short, else its first digits (a
+/// drawn seed has 16 or more; `result.json` holds it whole).
+fn seed_label(seed: u64) -> String {
+    let digits = seed.to_string();
+    if digits.len() <= 6 { format!("seed {digits}") } else { format!("seed {}…", &digits[..4]) }
+}
+
 /// The trajectory figure of a run, at `stem`.svg / `stem`.png.
 pub fn draw_run(result: &RunResult, stem: &std::path::Path) -> anyhow::Result<charts::Written> {
     let p_wpt_dbw = 10.0 * result.scenario.power.p_wpt_w.log10();
     let title = format!(
-        "{} seed {}: {:.2} Mbit{} (P_WPT = {:.1} dBW, T = {} s, H = {} m)",
+        "{}: {:.2} Mbit{} (P_WPT = {:.1} dBW, T = {} s, H = {} m; {})",
         result.method,
-        result.seed,
         result.delivered_mbit,
         if result.feasible { "" } else { ", infeasible" },
         p_wpt_dbw,
         result.scenario.time.flight_s,
-        result.scenario.geometry.altitude_m
+        result.scenario.geometry.altitude_m,
+        seed_label(result.seed)
     );
     charts::trajectory_figure(stem, &title, &result.scenario, &result.solution, &result.report)
 }
@@ -204,6 +215,14 @@ pub fn draw_run(result: &RunResult, stem: &std::path::Path) -> anyhow::Result<ch
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_titles_seed_is_short() {
+        assert_eq!(seed_label(7), "seed 7");
+        assert_eq!(seed_label(123_456), "seed 123456");
+        assert_eq!(seed_label(5_648_082_276_754_896), "seed 5648…");
+        assert_eq!(seed_label(u64::MAX), "seed 1844…");
+    }
 
     fn result(method: &str) -> RunResult {
         let model = Model::seed_with(&[]).unwrap();

@@ -892,7 +892,7 @@ impl Coordinator<'_> {
         };
         let stop = &self.config.stop;
         let header = format!(
-            "best {best} | generation {}/{} | stagnation {}/{} | {:.1} s",
+            "best {best} | slowest island at generation {}/{} | stagnation {}/{} | {:.1} s",
             self.tally.generation(),
             stop.max_generations,
             self.tally.generation().saturating_sub(self.tally.leader().map_or(0, |l| l.generation)),
