@@ -42,19 +42,17 @@ impl ModelProblem {
     /// The genome of decision vector `x` (projected onto the bounds; NaN stays NaN),
     /// split exactly when asked.
     fn genome(&self, x: &[f64], genome: &mut Vec<f64>) {
-        let (m, lo, w) = (self.free(), self.model.area_lo(), self.model.area_width());
-        let unit = |v: f64| if v.is_nan() { v } else { v.clamp(0.0, 1.0) };
+        let m = self.free();
         genome.clear();
-        for (k, coords) in x[..2 * m].chunks(m).enumerate() {
-            genome.extend(coords.iter().map(|&v| if w[k] > 0.0 { unit((v - lo[k]) / w[k]) } else { 0.0 }));
-        }
+        self.model.extend_with_coordinates(&x[..2 * m], genome);
         if self.exact {
             genome.resize(self.model.genome_len(), self.delta);
             if genome.iter().all(|g| g.is_finite()) {
                 self.model.split_genome(genome);
             }
         } else {
-            genome.extend(x[2 * m..].iter().map(|&d| unit(d)));
+            // NaN stays NaN (f64::clamp keeps it), so the plan is degenerate, not clamped.
+            genome.extend(x[2 * m..].iter().map(|&d| d.clamp(0.0, 1.0)));
         }
     }
 
@@ -98,14 +96,11 @@ impl ModelProblem {
 
     /// (lower, upper): the flight area for the coordinates, [0, 1] for δ.
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        let (m, lo, w) = (self.free(), self.model.area_lo(), self.model.area_width());
-        let mut lower = [vec![lo[0]; m], vec![lo[1]; m]].concat();
-        let mut upper = [vec![lo[0] + w[0]; m], vec![lo[1] + w[1]; m]].concat();
+        let mut bounds = self.model.free_coordinate_bounds();
         if !self.exact {
-            lower.extend(vec![0.0; m + 1]);
-            upper.extend(vec![1.0; m + 1]);
+            bounds.resize(self.dim(), (0.0, 1.0));
         }
-        (lower, upper)
+        bounds.into_iter().unzip()
     }
 
     /// The constraints' names, in the rows' order.
@@ -157,9 +152,7 @@ impl ModelProblem {
     fn encode(&self, waypoints: Vec<[f64; 2]>, delta: Vec<f64>) -> PyResult<Vec<f64>> {
         let solution = Solution { waypoints, delta };
         self.model.check_solution(&solution).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let m = self.free();
-        let w = &solution.waypoints[1..=m];
-        let mut x: Vec<f64> = w.iter().map(|p| p[0]).chain(w.iter().map(|p| p[1])).collect();
+        let mut x = self.model.free_coordinates(&solution);
         if !self.exact {
             x.extend(&solution.delta);
         }

@@ -182,7 +182,6 @@ pub fn slsqp(
 /// The exact split's reduced problem of a model (the module docs).
 struct Reduced<'a> {
     model: &'a Model,
-    m: usize,
     constraints: usize,
     /// The δ a trajectory keeps when no split is feasible: the start's.
     delta: &'a [f64],
@@ -192,25 +191,15 @@ struct Reduced<'a> {
     best: RefCell<Option<(Vec<f64>, f64)>>,
 }
 
-impl Reduced<'_> {
-    fn x_of(&self, plan: &Solution) -> Vec<f64> {
-        let inner = &plan.waypoints[1..=self.m];
-        inner.iter().map(|p| p[0]).chain(inner.iter().map(|p| p[1])).collect()
-    }
-}
-
 impl Smooth for Reduced<'_> {
     fn constraints(&self) -> usize {
         self.constraints
     }
 
     fn values(&self, x: &[f64], out: &mut Vec<f64>) {
-        let (lo, w) = (self.model.area_lo(), self.model.area_width());
         let mut genome = self.genome.borrow_mut();
         genome.clear();
-        for (k, coords) in x.chunks(self.m).enumerate() {
-            genome.extend(coords.iter().map(|&v| if w[k] > 0.0 { ((v - lo[k]) / w[k]).clamp(0.0, 1.0) } else { 0.0 }));
-        }
+        self.model.extend_with_coordinates(x, &mut genome);
         genome.extend_from_slice(self.delta);
         self.model.split_genome(&mut genome);
         let (fitness, scale) = self.model.fitness_scaled(&genome);
@@ -225,7 +214,7 @@ impl Smooth for Reduced<'_> {
 
     fn best(&self) -> Option<(Vec<f64>, f64)> {
         let best = self.best.borrow();
-        best.as_ref().map(|(genome, bits)| (self.x_of(&self.model.decode(genome)), -bits * 1e-6))
+        best.as_ref().map(|(genome, bits)| (self.model.free_coordinates(&self.model.decode(genome)), -bits * 1e-6))
     }
 }
 
@@ -233,20 +222,12 @@ impl Smooth for Reduced<'_> {
 /// problem, for at most `max_evaluations` model evaluations or until `give_up` says
 /// so: the best feasible plan it evaluated.
 pub fn sqp_polish(model: &Model, start: &Solution, max_evaluations: u64, give_up: &dyn Fn() -> bool) -> SqpOutcome {
-    let m = model.slots() - 1;
     let constraints = if model.scenario().geometry.keep_out.is_empty() { 4 } else { 5 };
-    let reduced = Reduced {
-        model,
-        m,
-        constraints,
-        delta: &start.delta,
-        genome: RefCell::new(Vec::new()),
-        best: RefCell::new(None),
-    };
+    let reduced =
+        Reduced { model, constraints, delta: &start.delta, genome: RefCell::new(Vec::new()), best: RefCell::new(None) };
     let before = model.fitness_of(start);
-    let (lo, w) = (model.area_lo(), model.area_width());
-    let bounds: Vec<(f64, f64)> = (0..2 * m).map(|i| (lo[i / m], lo[i / m] + w[i / m])).collect();
-    let evaluations = slsqp(&reduced, &reduced.x_of(start), &bounds, max_evaluations, give_up);
+    let bounds = model.free_coordinate_bounds();
+    let evaluations = slsqp(&reduced, &model.free_coordinates(start), &bounds, max_evaluations, give_up);
     let better = reduced.best.into_inner().filter(|(_, bits)| !before.feasible || *bits > before.delivered_bits);
     match better {
         Some((genome, _)) => SqpOutcome { solution: model.decode(&genome), improved: true, evaluations },

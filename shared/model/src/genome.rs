@@ -12,16 +12,34 @@ impl Model {
 
     /// The genome of a solution (which must fit the scenario).
     pub fn encode(&self, s: &Solution) -> Vec<f64> {
-        let n = self.slots();
-        let (lo, w) = (self.area_lo(), self.area_width());
-        let norm = |v: f64, k: usize| {
-            if w[k] > 0.0 { ((v - lo[k]) / w[k]).clamp(0.0, 1.0) } else { 0.0 }
-        };
         let mut g = Vec::with_capacity(self.genome_len());
-        g.extend(s.waypoints[1..n].iter().map(|p| norm(p[0], 0)));
-        g.extend(s.waypoints[1..n].iter().map(|p| norm(p[1], 1)));
+        self.extend_with_coordinates(&self.free_coordinates(s), &mut g);
         g.extend(s.delta.iter().copied());
         g
+    }
+
+    /// The free waypoints' coordinates of a solution, x_2..x_N then y_2..y_N [m]: the
+    /// genome's first 2(N − 1) genes in metres (the variables of docs/model.md §9.6's
+    /// reduced problem and of `skyisles.Problem`).
+    pub fn free_coordinates(&self, s: &Solution) -> Vec<f64> {
+        let inner = &s.waypoints[1..self.slots()];
+        inner.iter().map(|p| p[0]).chain(inner.iter().map(|p| p[1])).collect()
+    }
+
+    /// The bounds of [`Model::free_coordinates`]: the flight area along x, then along y.
+    pub fn free_coordinate_bounds(&self) -> Vec<(f64, f64)> {
+        let (m, lo, w) = (self.slots() - 1, self.area_lo(), self.area_width());
+        (0..2 * m).map(|i| (lo[i / m], lo[i / m] + w[i / m])).collect()
+    }
+
+    /// Appends the genes of free coordinates laid out as [`Model::free_coordinates`]
+    /// gives them: each one's place in the area, projected into [0, 1] (NaN stays NaN; 0
+    /// along an axis the area has no extent in).
+    pub fn extend_with_coordinates(&self, coordinates: &[f64], genome: &mut Vec<f64>) {
+        let (lo, w) = (self.area_lo(), self.area_width());
+        for (k, axis) in coordinates.chunks(self.slots() - 1).enumerate() {
+            genome.extend(axis.iter().map(|&v| if w[k] > 0.0 { ((v - lo[k]) / w[k]).clamp(0.0, 1.0) } else { 0.0 }));
+        }
     }
 
     /// The solution of a genome of [`Model::genome_len`] values in [0, 1].
