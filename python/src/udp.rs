@@ -17,7 +17,7 @@
 
 use std::sync::{Arc, Mutex};
 
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use skyisles::embed::{self, Method};
 use skyisles_evolve::{
@@ -176,10 +176,14 @@ impl PyProblem {
         Ok(self.evaluation(&self.values(py, genome)?))
     }
 
-    /// The first exception of a call, kept for the caller (the run is interrupted then).
-    fn fail(&self, e: PyErr) {
-        let mut failure = self.failure.lock().unwrap_or_else(|p| p.into_inner());
-        failure.get_or_insert(e);
+    /// A call that raised interrupts the run; its exception (the first) is kept for the
+    /// caller, unless it is Ctrl-C's: a KeyboardInterrupt inside `fitness` stops the run
+    /// as one anywhere else does, with the best so far.
+    fn fail(&self, py: Python<'_>, e: PyErr) {
+        if !e.is_instance_of::<PyKeyboardInterrupt>(py) {
+            let mut failure = self.failure.lock().unwrap_or_else(|p| p.into_inner());
+            failure.get_or_insert(e);
+        }
         self.watch.interrupt();
     }
 }
@@ -201,10 +205,9 @@ impl skyisles_bcd::Smooth for Polish<'_> {
         out.clear();
         let genome: Vec<f64> = x.iter().map(|g| g.clamp(0.0, 1.0)).collect();
         self.calls.set(self.calls.get() + 1);
-        let values = match Python::attach(|py| self.problem.values(py, &genome)) {
+        let values = match Python::attach(|py| self.problem.values(py, &genome).map_err(|e| self.problem.fail(py, e))) {
             Ok(values) => values,
-            Err(e) => {
-                self.problem.fail(e);
+            Err(()) => {
                 out.resize(1 + self.constraints(), f64::INFINITY);
                 return;
             }
@@ -240,7 +243,7 @@ impl Problem for PyProblem {
     fn evaluate(&self, genome: &[f64]) -> Evaluation {
         Python::attach(|py| {
             self.call(py, genome).unwrap_or_else(|e| {
-                self.fail(e);
+                self.fail(py, e);
                 Evaluation {
                     objective: f64::INFINITY,
                     violation: f64::INFINITY,
@@ -307,10 +310,13 @@ pub fn optimize_problem(
     if config.polish && outcome.stop != StopReason::Interrupted {
         let polished = Polish { problem: &problem, calls: Default::default(), best: Default::default() };
         let deadline = config.deadline(started);
+        // Ctrl-C stops the polish as it stops the islands: the best so far, marked
+        // interrupted.
         let give_up = || {
-            watch.interrupted()
-                || deadline.is_some_and(|d| std::time::Instant::now() >= d)
-                || Python::attach(|py| py.check_signals()).is_err()
+            if Python::attach(|py| py.check_signals()).is_err() {
+                watch.interrupt();
+            }
+            watch.interrupted() || deadline.is_some_and(|d| std::time::Instant::now() >= d)
         };
         let budget = (POLISH_CALLS_PER_VARIABLE * (problem.dimension() as u64 + 1)).min(POLISH_MAX_CALLS);
         let bounds = vec![(0.0, 1.0); problem.dimension()];
@@ -331,6 +337,7 @@ pub fn optimize_problem(
             "islands_feasible": islands_best.evaluation.feasible,
             "evaluations": polish_calls,
             "wall_time_s": polish_started.elapsed().as_secs_f64(),
+            "interrupted": watch.interrupted(),
         });
     }
     let best = &best;
@@ -340,7 +347,7 @@ pub fn optimize_problem(
         "feasible": best.evaluation.feasible,
         "violation": best.evaluation.violation,
         "stop_reason": outcome.stop.to_string(),
-        "interrupted": outcome.stop == StopReason::Interrupted,
+        "interrupted": outcome.stop == StopReason::Interrupted || watch.interrupted(),
         "seed": config.seed,
         "generations": outcome.trace.last().map_or(0, |g| g.generation),
         "evaluations": outcome.islands.iter().map(|i| i.evaluations).sum::<u64>() + polish_calls,

@@ -398,6 +398,39 @@ def test_equality_constraints_are_solved_by_the_polish():
     assert alone.f > 5 / 9 + 1e-3, "the islands alone stay off the optimum"
 
 
+def test_ctrl_c_during_the_polish_returns_the_best_so_far_marked_interrupted():
+    import signal as signals
+
+    budget = dict(islands="ga:1", seed=1, max_generations=5, population=20)
+    calm = skyisles.optimize(Equality(), **budget)
+    islands_calls = calm.evaluations - calm.polish["evaluations"]
+    assert calm.polish["evaluations"] > 3 and not calm.interrupted, calm.polish
+
+    class Interrupted(Equality):
+        calls = 0
+
+        def fitness(self, x):
+            Interrupted.calls += 1
+            if Interrupted.calls == islands_calls + 2:  # the polish's second call (the same islands first)
+                signals.raise_signal(signals.SIGINT)
+            return super().fitness(x)
+
+    r = skyisles.optimize(Interrupted(), **budget)
+    assert r.interrupted and r.polish["interrupted"], r.polish
+    assert r.polish["evaluations"] < calm.polish["evaluations"], "it stopped at once"
+    assert r.feasible == calm.polish["islands_feasible"] or r.polish["applied"]
+
+    class EarlyCtrlC(Sphere):
+        def fitness(self, x):
+            if self.calls == 50:  # inside the islands' first generations
+                signals.raise_signal(signals.SIGINT)
+            return super().fitness(x)
+
+    udp = EarlyCtrlC(3)
+    early = skyisles.optimize(udp, islands="ga:1", max_generations=1_000_000, stagnation=0)
+    assert early.interrupted and early.polish is None and udp.calls < 10_000, (early, udp.calls)
+
+
 def test_a_bad_problem_is_named():
     class NoBounds:
         def fitness(self, x):
