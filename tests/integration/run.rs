@@ -891,7 +891,10 @@ fn external_workers_that_never_join_end_the_wait() {
     let mut c_flags = vec!["--islands", "ga:1,pso:1", "--join-timeout", "2"];
     c_flags.extend(common);
     let c = Spawned::start(&mut skyisles_run(&sb, &id_c, "c", &c_flags), sb.path(), "c");
-    let mut b_flags = vec!["--islands", "ga:1,ipso:1", "--max-generations", "40", "--join-timeout", "10", "--json"];
+    // 20 s: the hand-started worker's first report follows its first checkpoint (an
+    // fsync), which a loaded 2-core machine running the other tests can delay for
+    // seconds; island 1 never starts and is lost at the timeout either way.
+    let mut b_flags = vec!["--islands", "ga:1,ipso:1", "--max-generations", "40", "--join-timeout", "20", "--json"];
     b_flags.extend(common);
     let b = Spawned::start(&mut skyisles_run(&sb, &id_b, "b", &b_flags), sb.path(), "b");
     assert!(wait_until(RUN_TIMEOUT, || sb.path().join("b/islands/plan.json").is_file()));
