@@ -273,7 +273,9 @@ fn the_systemd_units_verify_and_run_a_run_with_two_external_workers() {
         let id = run_id(&format!("units{round}"));
         let environment = [
             ("SKYISLES_ISLANDS", "ga:1,pso:1".to_string()),
-            ("SKYISLES_RUN_FLAGS", format!("--population 12 --max-generations 30 --run-id {id}")),
+            // A loaded machine may start a hand-started worker late; the join timeout
+            // has tests of its own.
+            ("SKYISLES_RUN_FLAGS", format!("--population 12 --max-generations 30 --join-timeout 600 --run-id {id}")),
         ];
         let shell = |lines: Vec<String>| {
             let mut c = command(&sb, "sh");
@@ -288,16 +290,18 @@ fn the_systemd_units_verify_and_run_a_run_with_two_external_workers() {
             .iter()
             .map(|i| Spawned::start(&mut shell(steps(&worker, i)), sb.path(), &format!("w{i}-{round}")))
             .collect();
-        running.wait(TIMEOUT).expect_code(0);
-        for w in workers {
-            w.wait(TIMEOUT).expect_code(0);
+        let coordinator_ran = running.wait(TIMEOUT).expect_code(0);
+        let mut logs = format!("round {round}, the coordinator's stderr:\n{}", coordinator_ran.stderr);
+        for (i, w) in workers.into_iter().enumerate() {
+            let ran = w.wait(TIMEOUT).expect_code(0);
+            logs += &format!("worker {i}'s stderr:\n{}", ran.stderr);
         }
         let result: serde_json::Value = serde_json::from_str(&read(&state.join("run/result.json"))).unwrap();
         let islands = result["islands"].as_array().unwrap();
         assert_eq!(islands.len(), 2, "{result}");
         for island in islands {
-            assert_eq!(island["status"], "finished", "{island}");
-            assert_eq!(island["generations"], 30, "{island}");
+            assert_eq!(island["status"], "finished", "{island}\n{logs}");
+            assert_eq!(island["generations"], 30, "{island}\n{logs}");
         }
         let plan: serde_json::Value = serde_json::from_str(&read(&state.join("run/islands/plan.json"))).unwrap();
         assert_eq!(plan["run_id"], id.as_str());
