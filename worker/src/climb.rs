@@ -3,11 +3,14 @@
 //! with the run's `[bcd]` options. Its own starts are BCD's (its V and visit path) and,
 //! at small N, SLSQP on the exact split's reduced problem from the straight path
 //! (`skyisles_bcd::sqp`), which reaches a better basin than BCD's starts on the seed's
-//! scenarios (at 30 dBW 37.4095 Mbit against BCD's 37.4005, in 0.16 s). It lives here, not in the evolve crate, so that the
-//! population methods need nothing from the BCD crate.
+//! scenarios (at 30 dBW 37.4095 Mbit against BCD's 37.4005, in 0.16 s). SLSQP's plan and
+//! every plan climbed from a genome are refined (`skyisles_bcd::refine`: re-timing
+//! moves, then SLSQP or BCD again).
+//! It lives here, not in the evolve crate, so that the population methods need nothing
+//! from the BCD crate.
 
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use skyisles_bcd::BcdOptions;
 use skyisles_evolve::{LocalSearch, UavProblem};
@@ -50,7 +53,7 @@ impl LocalSearch for BcdClimb {
         let outcome = skyisles_bcd::polish_until(&self.model, &start, &self.options, cancel).ok().flatten()?;
         let better =
             outcome.report.feasible && (!before.feasible || outcome.report.delivered_bits > before.delivered_bits);
-        better.then(|| self.model.encode(&outcome.solution))
+        better.then(|| self.refined(&outcome.solution, cancel))
     }
 
     fn own_starts(&self) -> usize {
@@ -58,16 +61,27 @@ impl LocalSearch for BcdClimb {
     }
 
     /// The plan `--algorithm bcd` reaches from its start `k`, when feasible; after BCD's
-    /// starts, SLSQP's best feasible plan from the straight path.
+    /// starts, SLSQP's best feasible plan from the straight path, refined. (BCD's own
+    /// starts are climbed as BCD climbs them: the climbs of the island's best refine
+    /// what they gave.)
     fn improve_own(&self, k: usize, cancel: &AtomicBool) -> Option<Vec<f64>> {
         if let Some(start) = self.starts.get(k) {
             let outcome = skyisles_bcd::polish_until(&self.model, start, &self.options, cancel).ok()??;
             return outcome.report.feasible.then(|| self.model.encode(&outcome.solution));
         }
         let start = self.sqp_start.as_ref().filter(|_| k == self.starts.len())?;
-        let give_up = || cancel.load(std::sync::atomic::Ordering::Relaxed);
-        let outcome = skyisles_bcd::sqp_polish(&self.model, start, skyisles_bcd::sqp::MAX_EVALUATIONS, &give_up);
-        (outcome.improved && !give_up()).then(|| self.model.encode(&outcome.solution))
+        let give_up = || cancel.load(Ordering::Relaxed);
+        let outcome = skyisles_bcd::sqp_polish(&self.model, start, skyisles_bcd::sqp::FIRST_EVALUATIONS, &give_up);
+        (outcome.improved && !give_up()).then(|| self.refined(&outcome.solution, cancel))
+    }
+}
+
+impl BcdClimb {
+    /// The genome of a feasible climbed plan after `skyisles_bcd::refine` (re-timing
+    /// moves and a climb after them; a cancel keeps what it reached).
+    fn refined(&self, plan: &Solution, cancel: &AtomicBool) -> Vec<f64> {
+        let give_up = || cancel.load(Ordering::Relaxed);
+        self.model.encode(&skyisles_bcd::refine(&self.model, plan, &self.options, &give_up).solution)
     }
 }
 

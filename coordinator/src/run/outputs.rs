@@ -102,6 +102,12 @@ impl Summary {
             if let Some(p) = &r.polish {
                 let islands =
                     if p.islands_feasible { format!("{:.6} Mbit", p.islands_mbit) } else { "infeasible".into() };
+                let refined = match (p.refined, p.retimed) {
+                    (false, _) => String::new(),
+                    (true, 0) => ", refined".to_string(),
+                    (true, 1) => ", refined with 1 re-timing move".to_string(),
+                    (true, m) => format!(", refined with {m} re-timing moves"),
+                };
                 let _ = match (&p.note, p.applied) {
                     (_, true) => writeln!(
                         text,
@@ -109,7 +115,7 @@ impl Summary {
                         r.delivered_mbit,
                         p.starts,
                         if p.starts == 1 { "" } else { "s" },
-                        if p.refined { ", refined by SLSQP" } else { "" },
+                        refined,
                         p.wall_time_s,
                         if p.from_bcd_start { "; from one of BCD's own starts" } else { "" }
                     ),

@@ -2,9 +2,10 @@
 //! the exact time split and the SCA trajectory step) started from the islands' best,
 //! from each island's own best (islands that settled in other basins) and from BCD's
 //! own starts (its V and visit path, so the answer is never worse than `--algorithm
-//! bcd`'s). The islands find the basin; the convex method climbs to its top; at small N
-//! SLSQP on the exact split's reduced problem (`skyisles_bcd::sqp`) refines the best
-//! polished plan where BCD's SCA steps stall. The result
+//! bcd`'s). The islands find the basin; the convex method climbs to its top; the
+//! refinement (`skyisles_bcd::refine`: re-timing moves, which shift waypoints by a slot
+//! where no gradient step goes, and SLSQP on the exact split's reduced problem at small
+//! N) goes on from the best polished plan where BCD's SCA steps stall. The result
 //! is the polished plan only when it is feasible and at least as good, so a polish
 //! never makes a run's answer worse. A polish with a deadline (the run's time limit)
 //! stops there and keeps what it reached.
@@ -113,6 +114,7 @@ pub fn polish(
         from_bcd_start: false,
         iterations: 0,
         refined: false,
+        retimed: 0,
         wall_time_s: 0.0,
         note: None,
     };
@@ -154,14 +156,15 @@ pub fn polish(
             iterations: summary.iterations,
         });
     }
-    // The best so far, the islands' included, refined by SLSQP where N is small.
+    // The best so far, the islands' included, refined (`skyisles_bcd::refine`).
     let refine = match &winner {
         Some((s, bits, bcd)) if islands_bits.is_none_or(|b| *bits >= b) => Some((s.clone(), *bcd)),
         _ => islands_bits.map(|_| (best.clone(), false)),
     };
-    let small = model.slots() <= skyisles_bcd::sqp::MAX_SLOTS;
-    if let Some((start, bcd)) = refine.filter(|_| small && !past_deadline()) {
-        let refined = skyisles_bcd::sqp_polish(model, &start, skyisles_bcd::sqp::MAX_EVALUATIONS, &past_deadline);
+    if let Some((start, bcd)) = refine.filter(|_| !past_deadline()) {
+        let refined = skyisles_bcd::refine(model, &start, options, &past_deadline);
+        summary.iterations += refined.iterations;
+        summary.retimed = refined.moves as u64;
         if refined.improved {
             summary.refined = true;
             let bits = model.fitness_of(&refined.solution).delivered_bits;
@@ -257,11 +260,13 @@ mod tests {
             |s: &Solution| m.fitness_of(&polish(&m, s.clone(), &[], &[], &options, None).solution).delivered_bits;
         let Polished { solution: both, summary, steps } =
             polish(&m, straight.clone(), &[v.clone(), straight.clone(), v.clone()], &[], &options, None);
-        assert_eq!(steps.len(), 2 + usize::from(summary.refined), "one step a start, one for SLSQP's refinement");
+        assert_eq!(steps.len(), 2 + usize::from(summary.refined), "one step a start, one for the refinement");
         assert!(steps[0].time_s <= steps[1].time_s && steps[0].best_mbit <= steps[1].best_mbit, "{steps:?}");
         assert_eq!(summary.starts, 2, "duplicates are polished once: {summary:?}");
+        // (Each refinement ends on the same optimum up to its convergence tolerance.)
         let value = m.fitness_of(&both).delivered_bits;
-        assert!(value >= single(&straight).max(single(&v)), "{value}");
+        let better = single(&straight).max(single(&v));
+        assert!(value >= better * (1.0 - 1e-9), "{value} vs {better}");
     }
 
     #[test]

@@ -35,11 +35,13 @@
 //! [`Model::rotor`].
 
 mod conic;
+pub mod retime;
 pub mod split;
 pub mod sqp;
 pub mod start;
 pub mod trajectory;
 
+pub use retime::{Refined, RetimeOutcome, refine, retime};
 pub use sqp::{Smooth, SqpOutcome, slsqp, sqp_polish};
 pub use start::{VisitOrder, own_starts, starts, v_shape, visit_path};
 

@@ -27,6 +27,12 @@ pub const MAX_SLOTS: usize = 48;
 /// converges in 10 000–27 000).
 pub const MAX_EVALUATIONS: u64 = 60_000;
 
+/// Model evaluations of a first climb from a rough plan (the straight path) before
+/// re-timing moves (`crate::retime`): SLSQP's quasi-Newton steps find the zig-zag in
+/// about this many, and from there the moves and a second climb reach in 12–14 000 in
+/// all what one long climb (27 000 on the seed preset) reaches without the moves.
+pub const FIRST_EVALUATIONS: u64 = 8_000;
+
 /// SLSQP runs at most this many times in a row, each from the best point of the last.
 const ROUNDS: usize = 4;
 /// The relative gain below which another round does not pay.

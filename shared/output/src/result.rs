@@ -110,10 +110,14 @@ pub struct PolishSummary {
     pub from_bcd_start: bool,
     /// Outer BCD iterations of the polish (all starts).
     pub iterations: u64,
-    /// Whether SLSQP on the exact split's reduced problem refined the best polished plan
-    /// further (small N only; `skyisles_bcd::sqp`).
+    /// Whether the refinement improved the best polished plan further: re-timing moves
+    /// (`skyisles_bcd::retime`), then SLSQP on the exact split's reduced problem (small
+    /// N, `skyisles_bcd::sqp`) or BCD's climb again.
     #[serde(default)]
     pub refined: bool,
+    /// Re-timing moves the refinement took.
+    #[serde(default)]
+    pub retimed: u64,
     /// Wall time of the polish [s].
     pub wall_time_s: f64,
     /// Why it was not applied, when it was not.
