@@ -48,6 +48,7 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
     let progress = endpoint.progress_sender(id, genome_len)?;
 
     let config = &plan.islands[id as usize];
+    yield_to_climbs(plan, id);
     let owner = Owner { run_id: &plan.run_id, island: id, algorithm: config.algorithm.name() };
     let checkpoint_path = plan.checkpoint_path(id);
     let resumed = match resume.then(|| checkpoint::read(&checkpoint_path, owner)).transpose()?.flatten() {
@@ -148,6 +149,28 @@ pub fn run(plan: &WorkerPlan, id: u32, resume: bool, join_timeout: Duration) -> 
                 anyhow::bail!("the coordinator did not acknowledge the final report within {FINAL_ACK_TIMEOUT:?}")
             }
         },
+    }
+}
+
+/// How much lower (in nice levels) an island without climbs runs than one with them.
+const CLIMB_PRIORITY: libc::c_int = 10;
+
+/// In a run with a memetic island, an island that climbs nothing lowers its CPU priority
+/// by [`CLIMB_PRIORITY`]: where the islands' threads outnumber the cores, the memetic
+/// island's first climbs (BCD's and SLSQP's own starts, side by side, the run's answer at
+/// small N) go first, and the other islands take what they leave (on 2 cores the seed
+/// preset's best comes 0.1–0.2 s sooner). Where cores are free it changes nothing. A
+/// refusal (a sandbox without `setpriority`) is logged and ignored.
+fn yield_to_climbs(plan: &WorkerPlan, id: u32) {
+    let climbs = |i: &skyisles_evolve::IslandConfig| i.algorithm.own_starts_climbed_after().is_some();
+    if climbs(&plan.islands[id as usize]) || !plan.islands.iter().any(climbs) {
+        return;
+    }
+    // SAFETY: setpriority(2) on this process (who = 0) reads and writes no memory of ours.
+    #[allow(unsafe_code)]
+    let done = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, CLIMB_PRIORITY) };
+    if done != 0 {
+        tracing::debug!(island = id, error = %std::io::Error::last_os_error(), "priority not lowered");
     }
 }
 

@@ -74,10 +74,13 @@ struct Saved {
     state: SearchState,
 }
 
-/// A search on its thread; its result (the plans it found) is written once.
+/// A search on its thread; its result (the plans it found) is written once. The plans
+/// of an own-starts search's climbs that are done are kept as they come (`finished`,
+/// by start), for a loop that ends before the whole search is.
 #[derive(Debug, Default)]
 struct Job {
     result: Mutex<Option<Vec<Vec<f64>>>>,
+    finished: Mutex<Vec<(usize, Vec<f64>)>>,
     done: Condvar,
     cancel: AtomicBool,
 }
@@ -98,7 +101,7 @@ impl Job {
     /// nothing (so the island never waits forever for it).
     fn climb(&self, search: &dyn LocalSearch, start: &SearchStart) {
         let climb = || match start {
-            SearchStart::Own => own_climbs(search, &self.cancel),
+            SearchStart::Own => own_climbs(search, &self.cancel, &self.finished),
             SearchStart::Plan(plan) => search.improve(&plan.genome, &self.cancel).into_iter().collect(),
         };
         let improved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(climb)).unwrap_or_default();
@@ -108,20 +111,32 @@ impl Job {
 }
 
 /// The local method's own starts climbed side by side, one thread each (here, where no
-/// thread can be made), their plans in start order.
-fn own_climbs(search: &dyn LocalSearch, cancel: &AtomicBool) -> Vec<Vec<f64>> {
+/// thread can be made), their plans in start order; each plan also goes to `finished`
+/// as soon as its climb is done.
+fn own_climbs(
+    search: &dyn LocalSearch,
+    cancel: &AtomicBool,
+    finished: &Mutex<Vec<(usize, Vec<f64>)>>,
+) -> Vec<Vec<f64>> {
+    let climb = |k: usize| {
+        let plan = search.improve_own(k, cancel);
+        if let Some(p) = &plan {
+            finished.lock().unwrap_or_else(|e| e.into_inner()).push((k, p.clone()));
+        }
+        plan
+    };
     std::thread::scope(|scope| {
         let climbs: Vec<_> = (0..search.own_starts())
             .map(|k| {
-                let climb = move || search.improve_own(k, cancel);
-                std::thread::Builder::new().name("local-search".into()).spawn_scoped(scope, climb).map_err(|_| k)
+                let on_thread = move || climb(k);
+                std::thread::Builder::new().name("local-search".into()).spawn_scoped(scope, on_thread).map_err(|_| k)
             })
             .collect();
         climbs
             .into_iter()
             .filter_map(|c| match c {
                 Ok(thread) => thread.join().ok().flatten(),
-                Err(k) => search.improve_own(k, cancel),
+                Err(k) => climb(k),
             })
             .collect()
     })
@@ -142,17 +157,20 @@ impl Ticket {
         Arc::new(Ticket(job))
     }
 
-    /// The search's plans once it is done; `None` (the search told to give up) if
-    /// `interrupted` says so first, asked every [`INTERRUPT_POLL`].
-    fn wait(&self, interrupted: impl Fn() -> bool) -> Option<Vec<Vec<f64>>> {
+    /// The search's plans once it is done (`Ok`); if `interrupted` says so first (asked
+    /// every [`INTERRUPT_POLL`]), the search is told to give up and `Err` holds the
+    /// plans of the climbs done by then, in start order.
+    fn wait(&self, interrupted: impl Fn() -> bool) -> Result<Vec<Vec<f64>>, Vec<Vec<f64>>> {
         let mut slot = self.0.result.lock().unwrap_or_else(|e| e.into_inner());
         loop {
             if let Some(plans) = slot.as_ref() {
-                return Some(plans.clone());
+                return Ok(plans.clone());
             }
             if interrupted() {
                 self.0.cancel.store(true, Ordering::Relaxed);
-                return None;
+                let mut done = self.0.finished.lock().unwrap_or_else(|e| e.into_inner()).clone();
+                done.sort_by_key(|(k, _)| *k);
+                return Err(done.into_iter().map(|(_, plan)| plan).collect());
             }
             slot = self.0.done.wait_timeout(slot, INTERRUPT_POLL).unwrap_or_else(|e| e.into_inner()).0;
         }
@@ -200,14 +218,22 @@ impl MemeticPopulation {
         }
         let improved = match self.job.take() {
             Some(job) => match job.wait(|| ctx.interrupted()) {
-                Some(plans) => plans,
-                // The loop is ending: the search stays pending (a checkpoint resumes it).
-                None => return 0,
+                Ok(plans) => plans,
+                // The loop is ending: what the search's climbs finished enters (the
+                // island's last report holds it), and the search stays pending (a
+                // checkpoint resumes it).
+                Err(done) => return self.enter(problem, ctx, done),
             },
             None => Vec::new(),
         };
         self.state.pending = None;
         self.state.searches += 1;
+        self.enter(problem, ctx, improved)
+    }
+
+    /// Climbed plans into the population, each in the worst member's place when it ranks
+    /// strictly better; returns the evaluations made.
+    fn enter(&mut self, problem: &dyn Problem, ctx: &StepContext, improved: Vec<Vec<f64>>) -> u64 {
         let mut evaluations = 0;
         for mut genome in improved.into_iter().filter(|g| g.len() == problem.dimension()) {
             let evaluation = ctx.adjust_and_evaluate(problem, &mut genome);

@@ -257,3 +257,49 @@ fn an_island_waiting_for_its_climb_gives_up_when_its_loop_is_told_to_end() {
     });
     assert!(told, "the climb was told to give up");
 }
+
+/// Two starts of its own: start 0 climbs until cancelled (at most 30 s), start 1 gives
+/// the bowl's bottom shifted by 0.01 at once.
+#[derive(Debug, Default)]
+struct OneSlowOneFast {
+    slow: UntilCancelled,
+}
+
+impl LocalSearch for OneSlowOneFast {
+    fn improve(&self, _genome: &[f64], _cancel: &AtomicBool) -> Option<Vec<f64>> {
+        None
+    }
+    fn own_starts(&self) -> usize {
+        2
+    }
+    fn improve_own(&self, k: usize, cancel: &AtomicBool) -> Option<Vec<f64>> {
+        match k {
+            0 => self.slow.improve(&[0.0; 6], cancel),
+            _ => Some(vec![0.31; 6]),
+        }
+    }
+}
+
+#[test]
+fn a_loop_that_ends_during_the_own_starts_keeps_the_climbs_that_were_done() {
+    let search = Arc::new(OneSlowOneFast::default());
+    let problem = Bowl(Some(search.clone()));
+    let mut island = Island::new(&problem, memetic(2), 5, 0).unwrap();
+    island.step(&problem);
+    island.step(&problem);
+    assert!(matches!(searches(&island).pending, Some((SearchStart::Own, 3))), "{:?}", searches(&island));
+    // Start 1's plan is in long before the loop ends at generation 3's collection.
+    std::thread::sleep(Duration::from_millis(100));
+    let asked = std::sync::atomic::AtomicU32::new(0);
+    let interrupt = || asked.fetch_add(1, Ordering::Relaxed) >= 2;
+    island.step_interruptible(&problem, Some(&interrupt));
+    assert_eq!(island.best().evaluation.objective, problem.evaluate(&[0.31; 6]).objective, "start 1's plan entered");
+    let state = searches(&island);
+    assert_eq!((state.searches, state.improved), (0, 1), "{state:?}");
+    assert!(matches!(state.pending, Some((SearchStart::Own, 3))), "the search stays pending: {state:?}");
+    let told = (0..3000).any(|_| {
+        std::thread::sleep(Duration::from_millis(10));
+        search.slow.saw_cancel.load(Ordering::Relaxed)
+    });
+    assert!(told, "the slow climb was told to give up");
+}
