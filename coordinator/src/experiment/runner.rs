@@ -81,8 +81,9 @@ pub struct RunSpec {
 /// the standard global-best PSO (docs/model.md R7); 3 the default islands' memetic
 /// island climbing BCD's own starts first, and their stall rule; 4 SLSQP on the
 /// reduced problem at N ≤ 48 (the memetic island's third own start, the polish's
-/// refinement).
-pub const METHODS_REVISION: u32 = 4;
+/// refinement); 5 the re-timing moves in the refinement of every climbed plan, and
+/// BCD's feasibility phase giving up once it stalls (`feasibility_patience`).
+pub const METHODS_REVISION: u32 = 5;
 
 /// The experiments' IPSO: the seed's Algorithm 2 with the readings that reproduce its
 /// low-power result under its own fitness (docs/model.md §7 R18): the Gaussian

@@ -55,6 +55,12 @@ use thiserror::Error;
 use split::{Goal, SplitLp, best_split};
 use trajectory::{BlockSettings, merit, sca_block};
 
+/// The relative fall of the violation over [`BcdOptions::feasibility_patience`] rounds
+/// below which the feasibility phase gives up: at that pace its 50 rounds would not
+/// reach a feasible point (a start that crosses a keep-out zone BCD cannot push it
+/// out of, a power level at which nothing is feasible: both stall within 5 rounds).
+pub const FEASIBILITY_PROGRESS: f64 = 1e-4;
+
 /// Settings of a BCD run; every field has a default, so a config names only what it
 /// changes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -76,6 +82,10 @@ pub struct BcdOptions {
     pub margin: f64,
     /// The most rounds of the feasibility phase.
     pub feasibility_iterations: usize,
+    /// The feasibility phase gives up once this many rounds in a row lowered the
+    /// violation by less than [`FEASIBILITY_PROGRESS`] of it in all (0: never, only
+    /// `feasibility_iterations` ends it).
+    pub feasibility_patience: usize,
     /// δ of the initial solution.
     pub start_delta: f64,
     /// Make δ a variable of every SCA step too (product minorants, see
@@ -99,6 +109,7 @@ impl Default for BcdOptions {
             min_trust_radius_m: 1e-6,
             margin: 1e-7,
             feasibility_iterations: 50,
+            feasibility_patience: 5,
             start_delta: 0.5,
             joint_delta: true,
             lp_rescore: true,
@@ -484,12 +495,17 @@ impl<'m> Bcd<'m> {
     /// false when `give_up` ended it first.
     fn make_feasible(&mut self, give_up: &dyn Fn() -> bool) -> Result<bool, BcdError> {
         let (model, o) = (self.model, self.options);
+        // The violation after each round (before the first: the start's).
+        let mut violations = vec![model.fitness_of(&self.solution).violation];
         while !model.fitness_of(&self.solution).feasible {
             if give_up() {
                 return Ok(false);
             }
             let rounds = self.feasibility_iterations;
-            if rounds == o.feasibility_iterations {
+            let stalled = o.feasibility_patience > 0
+                && rounds >= o.feasibility_patience
+                && violations[rounds] > violations[rounds - o.feasibility_patience] * (1.0 - FEASIBILITY_PROGRESS);
+            if rounds == o.feasibility_iterations || stalled {
                 let f = model.fitness_of(&self.solution);
                 return Err(BcdError::Infeasible {
                     rounds,
@@ -510,6 +526,7 @@ impl<'m> Bcd<'m> {
             };
             let sca = t.elapsed().as_secs_f64();
             let f = self.record(Phase::Feasibility, lp, sca, st);
+            violations.push(f.violation);
             tracing::debug!(round = rounds + 1, violation = f.violation, "bcd feasibility round");
             if !f.feasible && st.accepted == 0 && self.radius < o.min_trust_radius_m {
                 // Neither block can reduce the violation any further.
@@ -714,6 +731,20 @@ mod tests {
         let e = solve(&m, &BcdOptions { feasibility_iterations: 3, ..BcdOptions::default() }).unwrap_err();
         assert!(matches!(e, BcdError::Infeasible { .. }), "{e}");
         assert!(e.to_string().contains("demand"), "{e}");
+    }
+
+    #[test]
+    fn a_feasibility_phase_that_stalls_gives_up_before_its_round_limit() {
+        // At 20 dBW nothing is feasible; the violation stops falling after 4 rounds.
+        let m = model(&["power.p_wpt_w=\"20 dBW\""]);
+        let options = BcdOptions { multi_start: false, feasibility_iterations: 10, ..BcdOptions::default() };
+        let rounds = |patience| match solve(&m, &BcdOptions { feasibility_patience: patience, ..options }) {
+            Err(BcdError::Infeasible { rounds, .. }) => rounds,
+            other => panic!("{other:?}"),
+        };
+        let patient = rounds(3);
+        assert!((3..10).contains(&patient), "gave up after {patient} rounds");
+        assert_eq!(rounds(0), 10, "without patience, the round limit");
     }
 
     #[test]
