@@ -433,7 +433,7 @@ mod tests {
         for profile in ["quick", "full"] {
             let all = definition::load(&[dir.join("keepout/all.toml")], profile).unwrap();
             let ids: Vec<&str> = all.iter().map(|e| e.id.as_str()).collect();
-            assert_eq!(ids, ["keepout", "keepout-plans", "keepout-two", "keepout-classes"]);
+            assert_eq!(ids, ["keepout", "keepout-plans", "keepout-two", "keepout-classes", "keepout-wall"]);
             for e in &all {
                 assert!(e.methods.contains(&Method::Multistart) && e.methods.contains(&Method::Islands), "{}", e.id);
                 // Every point's scenario has its zone of the swept radius.

@@ -207,7 +207,7 @@ fn methods(ran: &[Method]) -> String {
                  whose climbs of BCD's own starts (and at N ≤ 48 SLSQP's from the straight path), then of its \
                  best and of fresh starts join its population, docs/model.md §9.6), the exact split (§13), Deb's \
                  feasibility rules, the stall rule (the run stops once the last quarter of its time brought \
-                 nothing) and the final polish from the islands' bests (BCD, then at N ≤ 48 SLSQP; not in the \
+                 nothing) and the final polish from the islands' bests (BCD, then re-timing moves and at N ≤ 48 SLSQP; not in the \
                  seed).",
                 skyisles_run::island_spec_for(2)
             ),
