@@ -1,8 +1,8 @@
 //! The UAV problem's local search for the memetic island: BCD's convex blocks (the
 //! exact time split and the SCA trajectory step, `skyisles_bcd`) from a genome's plan,
 //! with the run's `[bcd]` options. Its own starts are BCD's (its V and visit path) and,
-//! at small N, SLSQP on the exact split's reduced problem from the straight path
-//! (`skyisles_bcd::sqp`), which reaches a better basin than BCD's starts on the seed's
+//! at small N and climbed first, SLSQP on the exact split's reduced problem from the
+//! straight path (`skyisles_bcd::sqp`), which reaches a better basin than BCD's starts on the seed's
 //! scenarios (at 30 dBW 37.4095 Mbit against BCD's 37.4005, in 0.16 s). SLSQP's plan and
 //! every plan climbed from a genome are refined (`skyisles_bcd::refine`: re-timing
 //! moves, then SLSQP or BCD again).
@@ -57,19 +57,27 @@ impl LocalSearch for BcdClimb {
     }
 
     fn own_starts(&self) -> usize {
-        self.starts.len() + usize::from(self.sqp_start.is_some())
+        self.own_first() + self.starts.len()
     }
 
-    /// The plan `--algorithm bcd` reaches from its start `k`, when feasible; after BCD's
-    /// starts, SLSQP's best feasible plan from the straight path, refined. (BCD's own
-    /// starts are climbed as BCD climbs them: the climbs of the island's best refine
-    /// what they gave.)
+    /// SLSQP's start (where N is small) is climbed before BCD's: its plan is the best
+    /// of the three on the seed's scenarios and comes in 0.2 s.
+    fn own_first(&self) -> usize {
+        usize::from(self.sqp_start.is_some())
+    }
+
+    /// Start 0, where N is small: SLSQP's best feasible plan from the straight path,
+    /// refined. Then the plan `--algorithm bcd` reaches from each of its starts, when
+    /// feasible (climbed as BCD climbs them: the climbs of the island's best refine what
+    /// they gave).
     fn improve_own(&self, k: usize, cancel: &AtomicBool) -> Option<Vec<f64>> {
-        if let Some(start) = self.starts.get(k) {
+        let first = self.own_first();
+        if k >= first {
+            let start = self.starts.get(k - first)?;
             let outcome = skyisles_bcd::polish_until(&self.model, start, &self.options, cancel).ok()??;
             return outcome.report.feasible.then(|| self.model.encode(&outcome.solution));
         }
-        let start = self.sqp_start.as_ref().filter(|_| k == self.starts.len())?;
+        let start = self.sqp_start.as_ref()?;
         let give_up = || cancel.load(Ordering::Relaxed);
         let outcome = skyisles_bcd::sqp_polish(&self.model, start, skyisles_bcd::sqp::FIRST_EVALUATIONS, &give_up);
         (outcome.improved && !give_up()).then(|| self.refined(&outcome.solution, cancel))
@@ -114,7 +122,7 @@ mod tests {
         let options = BcdOptions::default();
         let climb = BcdClimb::new(model.clone(), options);
         assert_eq!(climb.own_starts(), skyisles_bcd::own_starts(&model, &options).len());
-        assert_eq!(climb.own_starts(), 2, "N = 80: no SLSQP start");
+        assert_eq!((climb.own_starts(), climb.own_first()), (2, 0), "N = 80: no SLSQP start");
         let never = AtomicBool::new(false);
         let best = (0..climb.own_starts())
             .map(|k| {
@@ -136,7 +144,8 @@ mod tests {
         let options = BcdOptions::default();
         let climb = BcdClimb::new(model.clone(), options);
         assert_eq!(climb.own_starts(), 3, "BCD's two and SLSQP's");
-        let genome = climb.improve_own(2, &AtomicBool::new(false)).expect("a feasible plan");
+        assert_eq!(climb.own_first(), 1, "SLSQP's first, in a search of its own");
+        let genome = climb.improve_own(0, &AtomicBool::new(false)).expect("a feasible plan");
         let plan = model.evaluate(&model.decode(&genome));
         let bcd = skyisles_bcd::solve(&model, &options).unwrap().report;
         assert!(
@@ -145,7 +154,7 @@ mod tests {
             plan.delivered_mbit,
             bcd.delivered_mbit
         );
-        assert_eq!(climb.improve_own(2, &AtomicBool::new(true)), None, "cancelled");
+        assert_eq!(climb.improve_own(0, &AtomicBool::new(true)), None, "cancelled");
         assert_eq!(climb.improve_own(3, &AtomicBool::new(false)), None, "no fourth start");
     }
 }

@@ -80,9 +80,10 @@ pub struct RunSpec {
 /// PSO with pagmo2's ring and the experiments' IPSO reading ([`experiment_ipso`]); 2
 /// the standard global-best PSO (docs/model.md R7); 3 the default islands' memetic
 /// island climbing BCD's own starts first, and their stall rule; 4 SLSQP on the
-/// reduced problem at N ≤ 48 (the memetic island's third own start, the polish's
-/// refinement); 5 the re-timing moves in the refinement of every climbed plan, and
-/// BCD's feasibility phase giving up once it stalls (`feasibility_patience`).
+/// reduced problem at N ≤ 48 (a third own start of the memetic island, the polish's
+/// refinement); 5 the re-timing moves in the refinement of every climbed plan, SLSQP's
+/// start climbed in a search of its own before BCD's, and BCD's feasibility phase
+/// giving up once it stalls (`feasibility_patience`).
 pub const METHODS_REVISION: u32 = 5;
 
 /// The experiments' IPSO: the seed's Algorithm 2 with the readings that reproduce its

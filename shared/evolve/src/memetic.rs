@@ -5,10 +5,12 @@
 //! diversity and the convex method's precision combine.
 //!
 //! **What is climbed.** First the local method's own starts
-//! ([`LocalSearch::own_starts`]; BCD's V and visit path), all in one search, side by
-//! side on threads of their own, so the island holds what the local method alone finds
-//! sooner than that method would (the base population waits for these climbs, so
-//! they have the island's core and, while they last, a share of the other's).
+//! ([`LocalSearch::own_starts`]; BCD's V and visit path, and before them, at small N,
+//! SLSQP's from the straight path), in two searches: its quick ones
+//! ([`LocalSearch::own_first`]), then the others side by side on threads of their own,
+//! so the island holds what the local method alone finds sooner than that method would
+//! (the base population waits for these climbs, so they have the island's core and,
+//! while they last, a share of the other's).
 //! Then searches alternate between the island's best member (its own
 //! or an immigrant; a fresh start instead when the best is the plan climbed last) and
 //! a fresh start drawn from the problem's initial distribution
@@ -41,6 +43,9 @@ use serde::{Deserialize, Serialize};
 use crate::algorithm::{Algorithm, ConfigError, Population, StepContext, restore_state, save_state};
 use crate::problem::{ConstraintHandling, Evaluation, Individual, LocalSearch, Problem};
 
+/// The searches of the local method's own starts, first (see [`SearchStart::Own`]).
+pub const OWN_SEARCHES: u64 = 2;
+
 /// How often an island waiting for its search asks whether its loop is ending.
 const INTERRUPT_POLL: Duration = Duration::from_millis(20);
 
@@ -62,8 +67,9 @@ pub struct SearchState {
 /// Where a search starts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum SearchStart {
-    /// Every one of the local method's own starts ([`LocalSearch::improve_own`]).
-    Own,
+    /// The local method's own starts ([`LocalSearch::improve_own`]) of one of the two
+    /// own searches: 0, its first [`LocalSearch::own_first`]; 1, the rest.
+    Own(u8),
     /// A plan: the island's best or a fresh start ([`LocalSearch::improve`]).
     Plan(Individual),
 }
@@ -101,7 +107,7 @@ impl Job {
     /// nothing (so the island never waits forever for it).
     fn climb(&self, search: &dyn LocalSearch, start: &SearchStart) {
         let climb = || match start {
-            SearchStart::Own => own_climbs(search, &self.cancel, &self.finished),
+            SearchStart::Own(group) => own_climbs(search, *group, &self.cancel, &self.finished),
             SearchStart::Plan(plan) => search.improve(&plan.genome, &self.cancel).into_iter().collect(),
         };
         let improved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(climb)).unwrap_or_default();
@@ -110,14 +116,17 @@ impl Job {
     }
 }
 
-/// The local method's own starts climbed side by side, one thread each (here, where no
-/// thread can be made), their plans in start order; each plan also goes to `finished`
-/// as soon as its climb is done.
+/// The local method's own starts of `group` (see [`SearchStart::Own`]) climbed side by
+/// side, one thread each (here, where no thread can be made), their plans in start
+/// order; each plan also goes to `finished` as soon as its climb is done.
 fn own_climbs(
     search: &dyn LocalSearch,
+    group: u8,
     cancel: &AtomicBool,
     finished: &Mutex<Vec<(usize, Vec<f64>)>>,
 ) -> Vec<Vec<f64>> {
+    let (all, first) = (search.own_starts(), search.own_first().min(search.own_starts()));
+    let starts = if group == 0 { 0..first } else { first..all };
     let climb = |k: usize| {
         let plan = search.improve_own(k, cancel);
         if let Some(p) = &plan {
@@ -126,7 +135,7 @@ fn own_climbs(
         plan
     };
     std::thread::scope(|scope| {
-        let climbs: Vec<_> = (0..search.own_starts())
+        let climbs: Vec<_> = starts
             .map(|k| {
                 let on_thread = move || climb(k);
                 std::thread::Builder::new().name("local-search".into()).spawn_scoped(scope, on_thread).map_err(|_| k)
@@ -259,9 +268,9 @@ impl MemeticPopulation {
         rng: &mut dyn RngCore,
         done: u64,
     ) -> u64 {
-        let own = u64::from(search.own_starts() > 0);
+        let own = if search.own_starts() > 0 { OWN_SEARCHES } else { 0 };
         let (start, evaluations) = if self.state.searches < own {
-            (SearchStart::Own, 0)
+            (SearchStart::Own(self.state.searches as u8), 0)
         } else {
             let best = self.base.best(ctx.handling);
             let from_best =

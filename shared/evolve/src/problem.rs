@@ -106,6 +106,13 @@ pub trait LocalSearch: Debug + Send + Sync {
         0
     }
 
+    /// How many of the own starts, the first ones, are climbed in a search before the
+    /// others: quick starts whose plans the island should hold before the slower ones
+    /// are done (0: every own start in the second search).
+    fn own_first(&self) -> usize {
+        0
+    }
+
     /// The genome of the plan the method climbs to from its own start `k`
     /// (`k < own_starts()`), or `None` (no feasible plan, or cancelled). Deterministic,
     /// as [`improve`](Self::improve).

@@ -102,11 +102,12 @@ impl AlgorithmConfig {
 
     /// After how many generations an island of this algorithm has climbed its
     /// problem's own starts ([`LocalSearch::own_starts`](crate::LocalSearch::own_starts)):
-    /// a memetic island climbs them all in its first search, collected after
-    /// generation `every + 1`. `None`: the algorithm climbs nothing.
+    /// a memetic island climbs them in its first [`OWN_SEARCHES`](crate::memetic::OWN_SEARCHES)
+    /// searches (the first started after generation 1), the last collected after
+    /// generation `2 × every + 1`. `None`: the algorithm climbs nothing.
     pub fn own_starts_climbed_after(&self) -> Option<u64> {
         match self {
-            Self::Memetic(c) => Some(c.every.saturating_add(1)),
+            Self::Memetic(c) => Some(c.every.saturating_mul(crate::memetic::OWN_SEARCHES).saturating_add(1)),
             _ => None,
         }
     }

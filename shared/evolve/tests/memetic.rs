@@ -162,9 +162,10 @@ fn a_search_that_panics_finds_nothing_and_the_island_goes_on() {
 }
 
 /// Two starts of its own: the bowl's bottom shifted by 0.01 and by 0.02 (better than
-/// anything the GA finds in a few generations); from a plan, nothing.
+/// anything the GA finds in a few generations), the first `.0` of them quick; from a
+/// plan, nothing.
 #[derive(Debug)]
-struct OwnStarts;
+struct OwnStarts(usize);
 
 impl LocalSearch for OwnStarts {
     fn improve(&self, _genome: &[f64], _cancel: &AtomicBool) -> Option<Vec<f64>> {
@@ -173,6 +174,9 @@ impl LocalSearch for OwnStarts {
     fn own_starts(&self) -> usize {
         2
     }
+    fn own_first(&self) -> usize {
+        self.0
+    }
     fn improve_own(&self, k: usize, _cancel: &AtomicBool) -> Option<Vec<f64>> {
         (k < 2).then(|| vec![0.31 + 0.01 * k as f64; 6])
     }
@@ -180,19 +184,25 @@ impl LocalSearch for OwnStarts {
 
 #[test]
 fn the_local_methods_own_starts_are_climbed_first_and_their_plans_enter() {
-    let problem = Bowl(Some(Arc::new(OwnStarts)));
+    let problem = Bowl(Some(Arc::new(OwnStarts(0))));
     let config = memetic(5);
     let after = config.algorithm.own_starts_climbed_after();
-    assert_eq!(after, Some(6), "all in the first search, started after generation 1, collected after 6");
+    assert_eq!(after, Some(11), "two own searches, started after generations 1 and 6, the second collected after 11");
     let mut island = Island::new(&problem, config, 3, 0).unwrap();
     island.step(&problem);
-    assert!(matches!(searches(&island).pending, Some((SearchStart::Own, 6))), "{:?}", searches(&island));
+    assert!(matches!(searches(&island).pending, Some((SearchStart::Own(0), 6))), "{:?}", searches(&island));
     for _ in 1..6 {
         island.step(&problem);
     }
     let state = searches(&island);
-    assert_eq!((state.searches, state.improved), (1, 2), "both plans entered: {state:?}");
-    assert!(matches!(state.pending, Some((SearchStart::Plan(_), 11))), "then plans: {state:?}");
+    assert_eq!((state.searches, state.improved), (1, 0), "no quick start: the first search is empty: {state:?}");
+    assert!(matches!(state.pending, Some((SearchStart::Own(1), 11))), "then the others: {state:?}");
+    for _ in 6..11 {
+        island.step(&problem);
+    }
+    let state = searches(&island);
+    assert_eq!((state.searches, state.improved), (2, 2), "both plans entered: {state:?}");
+    assert!(matches!(state.pending, Some((SearchStart::Plan(_), 16))), "then plans: {state:?}");
     let own_bottom = problem.evaluate(&[0.31; 6]).objective;
     assert_eq!(island.best().evaluation.objective, own_bottom);
     let second = problem.evaluate(&[0.32; 6]).objective;
@@ -200,6 +210,23 @@ fn the_local_methods_own_starts_are_climbed_first_and_their_plans_enter() {
         (0..island.population().len()).map(|i| island.population().member(i).evaluation.objective).collect();
     assert!(members.contains(&second), "start 1's plan is a member too: {members:?}");
     assert_eq!(AlgorithmName::Ga.defaults().own_starts_climbed_after(), None, "a GA climbs nothing");
+}
+
+#[test]
+fn a_quick_own_start_enters_in_the_first_search_before_the_others() {
+    let problem = Bowl(Some(Arc::new(OwnStarts(1))));
+    let mut island = Island::new(&problem, memetic(5), 3, 0).unwrap();
+    for _ in 0..6 {
+        island.step(&problem);
+    }
+    let state = searches(&island);
+    assert_eq!((state.searches, state.improved), (1, 1), "start 0's plan is in after generation 6: {state:?}");
+    assert_eq!(island.best().evaluation.objective, problem.evaluate(&[0.31; 6]).objective);
+    assert!(matches!(state.pending, Some((SearchStart::Own(1), 11))), "start 1 next: {state:?}");
+    for _ in 6..11 {
+        island.step(&problem);
+    }
+    assert_eq!(searches(&island).improved, 2, "start 1's plan entered too");
 }
 
 #[test]
@@ -272,6 +299,9 @@ impl LocalSearch for OneSlowOneFast {
     fn own_starts(&self) -> usize {
         2
     }
+    fn own_first(&self) -> usize {
+        2
+    }
     fn improve_own(&self, k: usize, cancel: &AtomicBool) -> Option<Vec<f64>> {
         match k {
             0 => self.slow.improve(&[0.0; 6], cancel),
@@ -287,7 +317,7 @@ fn a_loop_that_ends_during_the_own_starts_keeps_the_climbs_that_were_done() {
     let mut island = Island::new(&problem, memetic(2), 5, 0).unwrap();
     island.step(&problem);
     island.step(&problem);
-    assert!(matches!(searches(&island).pending, Some((SearchStart::Own, 3))), "{:?}", searches(&island));
+    assert!(matches!(searches(&island).pending, Some((SearchStart::Own(0), 3))), "{:?}", searches(&island));
     // Start 1's plan is in long before the loop ends at generation 3's collection.
     std::thread::sleep(Duration::from_millis(100));
     let asked = std::sync::atomic::AtomicU32::new(0);
@@ -296,7 +326,7 @@ fn a_loop_that_ends_during_the_own_starts_keeps_the_climbs_that_were_done() {
     assert_eq!(island.best().evaluation.objective, problem.evaluate(&[0.31; 6]).objective, "start 1's plan entered");
     let state = searches(&island);
     assert_eq!((state.searches, state.improved), (0, 1), "{state:?}");
-    assert!(matches!(state.pending, Some((SearchStart::Own, 3))), "the search stays pending: {state:?}");
+    assert!(matches!(state.pending, Some((SearchStart::Own(0), 3))), "the search stays pending: {state:?}");
     let told = (0..3000).any(|_| {
         std::thread::sleep(Duration::from_millis(10));
         search.slow.saw_cancel.load(Ordering::Relaxed)
