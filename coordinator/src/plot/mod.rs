@@ -143,11 +143,7 @@ impl Curves {
                 (label, rising(&mut own))
             })
             .collect();
-        Ok(Curves {
-            label: format!("{} {}", result.method, seed_label(result.seed)),
-            run: rising(&mut rows.iter()),
-            parts,
-        })
+        Ok(Curves { label: run_label(result), run: rising(&mut rows.iter()), parts })
     }
 }
 
@@ -196,18 +192,26 @@ fn seed_label(seed: u64) -> String {
     if digits.len() <= 6 { format!("seed {digits}") } else { format!("seed {}…", &digits[..4]) }
 }
 
+/// A run as a figure names it: its method and seed, or the method alone where the
+/// seed plays no part (BCD is deterministic; its result still records the run's seed).
+fn run_label(result: &RunResult) -> String {
+    match result.method.as_str() {
+        "bcd" | "bcd-tran" => result.method.clone(),
+        method => format!("{method} {}", seed_label(result.seed)),
+    }
+}
+
 /// The trajectory figure of a run, at `stem`.svg / `stem`.png.
 pub fn draw_run(result: &RunResult, stem: &std::path::Path) -> anyhow::Result<charts::Written> {
     let p_wpt_dbw = 10.0 * result.scenario.power.p_wpt_w.log10();
     let title = format!(
-        "{}: {:.2} Mbit{} (P_WPT = {:.1} dBW, T = {} s, H = {} m; {})",
-        result.method,
+        "{}: {:.2} Mbit{} (P_WPT = {:.1} dBW, T = {} s, H = {} m)",
+        run_label(result),
         result.delivered_mbit,
         if result.feasible { "" } else { ", infeasible" },
         p_wpt_dbw,
         result.scenario.time.flight_s,
         result.scenario.geometry.altitude_m,
-        seed_label(result.seed)
     );
     charts::trajectory_figure(stem, &title, &result.scenario, &result.solution, &result.report)
 }
@@ -222,6 +226,8 @@ mod tests {
         assert_eq!(seed_label(123_456), "seed 123456");
         assert_eq!(seed_label(5_648_082_276_754_896), "seed 5648…");
         assert_eq!(seed_label(u64::MAX), "seed 1844…");
+        assert_eq!(run_label(&result("islands")), "islands seed 1");
+        assert_eq!(run_label(&result("bcd")), "bcd", "BCD's seed plays no part");
     }
 
     fn result(method: &str) -> RunResult {
