@@ -405,11 +405,10 @@ impl RunSpace {
     /// Removes what a finished run leaves behind: iceoryx2 keeps one 16-byte node
     /// counter per prefix in shared memory (`/dev/shm/sky_<id>_…global_mgmt`) after
     /// every node is gone. Call it once the run is over (the coordinator, after its
-    /// workers exited and its endpoint is dropped). The dead nodes of the run (a
-    /// worker killed at the stop) are cleaned up first when no node is alive. Returns
-    /// `false`, removing nothing, while any node of the run still exists.
+    /// workers exited and its endpoint is dropped). Returns `false`, removing nothing,
+    /// while any node of the run, alive or dead, still exists.
     pub fn remove_residue(&self) -> Result<bool, TransportError> {
-        if self.has_live_node()? || self.node_count()? > 0 {
+        if self.node_count()? > 0 {
             return Ok(false);
         }
         // The node counter is a file of the run's prefix; no process uses the prefix

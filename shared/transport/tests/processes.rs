@@ -190,21 +190,3 @@ fn a_killed_coordinator_is_noticed_by_its_workers() {
     assert!(space.remove_residue().unwrap());
     assert_eq!(leftovers(&space), Vec::<String>::new());
 }
-
-/// A run whose last worker was killed (a stop that had to kill it) leaves a dead node;
-/// the residue's removal cleans it up and leaves nothing of the run behind.
-#[test]
-fn the_residue_of_a_run_whose_worker_was_killed_is_removed() {
-    let run_id = format!("p{}-residue", std::process::id());
-    let space = space(&run_id);
-    let mut child = spawn_child("worker", &run_id);
-    let up = wait_until(Duration::from_secs(10), || {
-        let probe = Endpoint::open(&space, Role::Coordinator).unwrap();
-        probe.peers().unwrap().iter().any(|p| p.role == Some(Role::Worker(0))).then_some(())
-    });
-    assert!(up.is_some(), "the worker never came up");
-    child.0.kill().unwrap(); // SIGKILL: its node stays, dead
-    child.0.wait().unwrap();
-    assert!(space.remove_residue().unwrap(), "the dead node is cleaned up and the counter removed");
-    assert_eq!(leftovers(&space), Vec::<String>::new());
-}
