@@ -541,7 +541,7 @@ mod tests {
     fn the_stall_rule_waits_for_the_memetic_climbs_and_is_off_in_sync_runs() {
         let islands = |spec: &str, sync: bool| RunSettings { islands: Some(spec.into()), sync, ..Default::default() };
         let c = islands("ga:1,memetic:1", false).check(GENES).unwrap();
-        assert_eq!((c.stop.stall, c.stop.min_generations), (DEFAULT_STALL, 20 + 1));
+        assert_eq!((c.stop.stall, c.stop.min_generations), (DEFAULT_STALL, 2 * 20 + 1), "its two own searches");
         let c = islands("ga:2", false).check(GENES).unwrap();
         assert_eq!((c.stop.stall, c.stop.min_generations), (DEFAULT_STALL, 0));
         let c = islands("ga:1,memetic:1", true).check(GENES).unwrap();
