@@ -13,7 +13,7 @@ use skyisles_output::{IslandSummary, RunFacts, RunResult};
 pub use crate::inputs::InputError;
 use crate::inputs::input_error;
 pub use crate::process::die_with_parent;
-pub use skyisles_run::{Method, RunConfig, RunSettings};
+pub use skyisles_run::{RunConfig, RunMethod, RunSettings};
 
 /// How the Python package's runs differ from `skyisles run`'s defaults
 /// ([`RunSettings::default`]), stated here alone: `sync`, so that a seed gives the same
@@ -48,7 +48,7 @@ pub fn run_config(settings: &RunSettings, genome_len: usize) -> anyhow::Result<R
 
 /// One point of a run's progress.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Progress {
+pub struct ProgressPoint {
     /// Generations (BCD: outer iterations).
     pub generation: u64,
     /// Seconds since the run started.
@@ -61,11 +61,11 @@ pub struct Progress {
     pub evaluations: u64,
 }
 
-impl Progress {
+impl ProgressPoint {
     /// The archipelago's state in the model's units.
     pub fn of(glimpse: &Glimpse) -> Self {
         let score = glimpse.best.unwrap_or(Score { infeasible: true, value: f64::INFINITY });
-        Progress {
+        ProgressPoint {
             generation: glimpse.generation,
             time_s: glimpse.time_s,
             best_mbit: UavProblem::delivered_mbit_or_zero(!score.infeasible, score.value),
@@ -82,7 +82,7 @@ pub struct Finished {
     pub result: RunResult,
     /// The best after each generation (BCD: iteration) at which the run's generation
     /// advanced.
-    pub history: Vec<Progress>,
+    pub history: Vec<ProgressPoint>,
 }
 
 /// Reads an input file as the command does: at most 64 MiB of UTF-8, an input error
@@ -110,7 +110,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
     let outcome = evolve_watched(&problem, &archipelago, watch)?;
     let interrupted = outcome.stop == StopReason::Interrupted;
     let best = model.decode(&outcome.best.genome);
-    let mut history: Vec<Progress> = outcome.trace.iter().map(Progress::of).collect();
+    let mut history: Vec<ProgressPoint> = outcome.trace.iter().map(ProgressPoint::of).collect();
     let (solution, polish) = if config.polish && !interrupted {
         let others: Vec<Vec<f64>> = outcome.islands.iter().map(|i| i.best.genome.clone()).collect();
         let deadline = config.deadline(started);
@@ -124,7 +124,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
         // The polish's steps continue the progress at the run's last generation.
         let generation = history.last().map_or(0, |p| p.generation);
         let evaluations = history.last().map_or(0, |p| p.evaluations);
-        history.extend(polished.steps.iter().map(|s| Progress {
+        history.extend(polished.steps.iter().map(|s| ProgressPoint {
             generation,
             time_s: offset_s + s.time_s,
             best_mbit: s.best_mbit,
@@ -142,7 +142,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
         model,
         solution,
         RunFacts {
-            method: Method::Islands.name(),
+            method: RunMethod::Islands.name(),
             scenario_source: source,
             run_config: serde_json::to_value(config).context("serializing the run config")?,
             seed: config.seed,
@@ -185,14 +185,14 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
 /// (`config.method` says which; islands runs are refused).
 pub fn bcd(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<Finished> {
     crate::run::warn_if_impossible(model);
-    if config.method == Method::Islands {
+    if config.method == RunMethod::Islands {
         return Err(input_error("--algorithm: bcd, bcd-tran or multistart is needed here"));
     }
     let never = std::sync::atomic::AtomicBool::new(false);
     let (result, rows) = crate::run::bcd::to_result(model, config, source, &never)?;
     let history = rows
         .iter()
-        .map(|r| Progress {
+        .map(|r| ProgressPoint {
             generation: r.generation,
             time_s: r.time_s,
             best_mbit: r.best_mbit,

@@ -8,12 +8,12 @@
 //! and input errors (bad flags, files, keys or values); 130 interrupted.
 
 mod commands;
+mod console;
 pub mod embed;
 mod experiment;
 mod inputs;
 #[cfg(feature = "hosts")]
 mod join;
-mod output;
 mod plot;
 pub mod process;
 mod run;
@@ -99,7 +99,7 @@ pub fn main_with(args: impl IntoIterator<Item = OsString>) -> ExitCode {
     match result {
         Ok(code) => code,
         Err(err) => {
-            output::to_stderr(&format!("error: {err:#}\n"));
+            console::to_stderr(&format!("error: {err:#}\n"));
             if err.downcast_ref::<InputError>().is_some() { ExitCode::from(2) } else { ExitCode::from(1) }
         }
     }

@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use skyisles::embed::{self, Finished, InputError, Method, Progress};
+use skyisles::embed::{self, Finished, InputError, ProgressPoint, RunMethod};
 use skyisles_evolve::{Glimpse, Watch};
 use skyisles_model::{Model, Scenario as ModelScenario, ScenarioBuilder, ScenarioErrors, Solution};
 
@@ -238,7 +238,7 @@ fn optimize(
     let model = scenario.model()?;
     let settings = embed::settings(config.as_deref(), settings).map_err(run_error)?;
     let config = embed::run_config(&settings, model.genome_len()).map_err(run_error)?;
-    if config.method != Method::Islands {
+    if config.method != RunMethod::Islands {
         return Err(PyValueError::new_err(format!(
             "method = {}: use skyisles.bcd() or skyisles.multistart()",
             config.method
@@ -251,7 +251,7 @@ fn optimize(
         move || embed::optimize(&model, &config, source, &watch)
     };
     let progress = |g: &Glimpse| {
-        let p = Progress::of(g);
+        let p = ProgressPoint::of(g);
         (p.generation, p.best_mbit, p.feasible, p.evaluations)
     };
     let finished = watched(py, &watch, callback, progress, job)?;

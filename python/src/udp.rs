@@ -19,7 +19,7 @@ use std::sync::{Arc, Mutex};
 
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use skyisles::embed::{self, Method};
+use skyisles::embed::{self, RunMethod};
 use skyisles_evolve::{
     ArchipelagoConfig, ConstraintHandling, Evaluation, Glimpse, Problem, StopReason, Watch, evolve_watched,
 };
@@ -278,7 +278,7 @@ pub fn optimize_problem(
     let problem = Arc::new(PyProblem::new(py, problem, Arc::clone(&watch))?);
     let settings = embed::settings(config.as_deref(), settings).map_err(run_error)?;
     let config = embed::run_config(&settings, problem.dimension()).map_err(run_error)?;
-    if config.method != Method::Islands {
+    if config.method != RunMethod::Islands {
         return Err(PyValueError::new_err(format!(
             "method = {}: a user-defined problem runs on islands",
             config.method

@@ -332,7 +332,7 @@ fn run_bcd(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<Ru
 fn run_multistart(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<RunResult> {
     let model = Model::new(&spec.scenario()?).map_err(|e| anyhow::anyhow!("{e}"))?;
     let settings = RunSettings {
-        method: skyisles_run::Method::Multistart,
+        method: skyisles_run::RunMethod::Multistart,
         seed: Some(spec.seed),
         scenario: ScenarioRef { preset: Some(spec.preset.clone()), file: None, set: spec.set.clone() },
         ..RunSettings::default()

@@ -50,27 +50,11 @@ impl Summary {
     }
 }
 
-/// The 0.975 quantile of Student's t with `df` degrees of freedom: tabulated for
-/// df ≤ 30, then the Cornish–Fisher expansion around the normal quantile (error below
-/// 1e-4 for df > 30).
+/// The 0.975 quantile of Student's t with `df` degrees of freedom (statrs); NaN for
+/// `df` = 0.
 pub fn t_975(df: usize) -> f64 {
-    const TABLE: [f64; 30] = [
-        12.706205, 4.302653, 3.182446, 2.776445, 2.570582, 2.446912, 2.364624, 2.306004, 2.262157, 2.228139, 2.200985,
-        2.178813, 2.160369, 2.144787, 2.131450, 2.119905, 2.109816, 2.100922, 2.093024, 2.085963, 2.079614, 2.073873,
-        2.068658, 2.063899, 2.059539, 2.055529, 2.051831, 2.048407, 2.045230, 2.042272,
-    ];
-    match df {
-        0 => f64::NAN,
-        1..=30 => TABLE[df - 1],
-        _ => {
-            let z: f64 = 1.959963984540054;
-            let v = df as f64;
-            let (z3, z5, z7) = (z.powi(3), z.powi(5), z.powi(7));
-            z + (z3 + z) / (4.0 * v)
-                + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * v * v)
-                + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * v * v * v)
-        }
-    }
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    StudentsT::new(0.0, 1.0, df as f64).map_or(f64::NAN, |t| t.inverse_cdf(0.975))
 }
 
 /// Least-squares line through (x, y): (slope, R²). R² is 1 for a constant y that the
@@ -111,9 +95,9 @@ mod tests {
         assert!(close(s.ci95, 1.78749, 1e-5), "{}", s.ci95);
         assert!(close(s.ci_low(), 3.21251, 1e-5) && close(s.ci_high(), 6.78749, 1e-5));
 
-        // Two values 10 and 12: mean 11, s = √2, half-width 12.706205 × √2 / √2.
+        // Two values 10 and 12: mean 11, s = √2, half-width t_{0.975,1} × √2 / √2.
         let s = Summary::of(&[10.0, 12.0]);
-        assert!(close(s.ci95, 12.706205, 1e-9), "{}", s.ci95);
+        assert!(close(s.ci95, 12.706204736, 1e-8), "{}", s.ci95);
 
         // One value: no spread, no interval.
         let s = Summary::of(&[3.5]);
@@ -124,9 +108,10 @@ mod tests {
 
     #[test]
     fn t_quantiles_are_student_t() {
-        assert!(close(t_975(1), 12.7062, 1e-4));
-        assert!(close(t_975(9), 2.2622, 1e-4));
-        // Beyond the table: t_{0.975,40} = 2.021075, t_{0.975,120} = 1.979930.
+        assert!(close(t_975(1), 12.706205, 1e-5), "{}", t_975(1));
+        assert!(close(t_975(7), 2.364624, 1e-6), "{}", t_975(7));
+        assert!(close(t_975(9), 2.262157, 1e-6), "{}", t_975(9));
+        // t_{0.975,40} = 2.021075, t_{0.975,120} = 1.979930.
         assert!(close(t_975(40), 2.021075, 1e-4), "{}", t_975(40));
         assert!(close(t_975(120), 1.979930, 1e-4), "{}", t_975(120));
         assert!(t_975(0).is_nan());

@@ -15,14 +15,14 @@ use skyisles_model::{Model, Solution};
 use skyisles_output::{HistoryRecord, OutputDir, RunFacts, RunResult};
 
 use super::outputs::{self, Summary};
-use skyisles_run::{Method, RunConfig};
+use skyisles_run::{RunConfig, RunMethod};
 
 /// Runs `config.method` (BCD, Tran's BCD or the multi-start) and writes the results
 /// into `out`.
 pub fn run(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -> anyhow::Result<Summary> {
     tracing::info!("running the convex baseline ({})", config.method.name());
     let interrupted = Arc::new(AtomicBool::new(false));
-    if config.method == Method::Multistart {
+    if config.method == RunMethod::Multistart {
         crate::process::on_interrupt(Arc::clone(&interrupted), "finishing with the starts climbed so far")?;
     }
     let (result, history) = to_result(model, config, source, &interrupted)?;
@@ -40,7 +40,7 @@ pub fn to_result(
     interrupted: &AtomicBool,
 ) -> anyhow::Result<(RunResult, Vec<HistoryRecord>)> {
     match config.method {
-        Method::Multistart => multistart_to_result(model, config, source, interrupted),
+        RunMethod::Multistart => multistart_to_result(model, config, source, interrupted),
         method => solve_to_result(model, &config.bcd, method.name(), source, config.seed),
     }
 }

@@ -35,7 +35,7 @@ use skyisles_output::{OutputDir, OutputError};
 use skyisles_transport::RunId;
 
 use skyisles_evolve::{ConstraintHandling, Split};
-use skyisles_run::{Method, RunConfig, RunSettings, SettingsError};
+use skyisles_run::{RunConfig, RunMethod, RunSettings, SettingsError};
 
 use crate::inputs::{ScenarioArgs, input_error, read_text};
 
@@ -53,7 +53,7 @@ pub struct RunArgs {
     /// `multistart` (BCD's convex blocks from --starts random starts drawn like the
     /// islands' initial members, one thread per core).
     #[arg(long, value_name = "METHOD")]
-    algorithm: Option<Method>,
+    algorithm: Option<RunMethod>,
     #[arg(long, value_name = "K", help = with_default("Random starts of `--algorithm multistart`", D.starts))]
     starts: Option<usize>,
     /// Islands as ALGORITHM:COUNT,… with algorithms ga, ipso, pso, memetic [default:
@@ -247,7 +247,7 @@ impl RunArgs {
         if let Some(m) = self.algorithm {
             s.method = m;
         }
-        if self.starts.is_some() && s.method != Method::Multistart {
+        if self.starts.is_some() && s.method != RunMethod::Multistart {
             return Err(input_error("--starts: only --algorithm multistart takes it"));
         }
         s.sync |= self.sync;
@@ -263,7 +263,7 @@ impl RunArgs {
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let settings = args.settings()?;
     if args.print_settings {
-        crate::output::to_stdout(&settings.to_toml())?;
+        crate::console::to_stdout(&settings.to_toml())?;
         return Ok(ExitCode::SUCCESS);
     }
     let display = display::Display::new(args.quiet);
@@ -276,19 +276,19 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     config.json = args.json;
     warn_if_impossible(&model);
     let summary = match config.method {
-        Method::Islands => {
+        RunMethod::Islands => {
             let _run_id = claim_run_id(&config.run_id, settings.run_id.is_some())?;
             let mut out = claim_out(&config, Layout::Islands, args.force)?;
             supervise::run(&config, &model, source, display, &mut out)?
         }
-        Method::Bcd | Method::BcdTran | Method::Multistart => {
+        RunMethod::Bcd | RunMethod::BcdTran | RunMethod::Multistart => {
             let out = claim_out(&config, Layout::Single, args.force)?;
             bcd::run(&config, &model, source, &out)?
         }
     };
     if let Err(e) = summary.print(&config) {
         // Every file is written already; only the summary on stdout is missing.
-        crate::output::to_stderr(&format!(
+        crate::console::to_stderr(&format!(
             "error: cannot print the summary ({e}); the results are in {}\n",
             summary.out.display()
         ));
@@ -296,7 +296,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     summary.report_failure();
     if summary.all_lost {
-        crate::output::to_stderr(&format!(
+        crate::console::to_stderr(&format!(
             "error: every island was lost; {} holds the best they reported\n",
             summary.out.display()
         ));

@@ -13,7 +13,7 @@ use skyisles_output::{
 };
 use skyisles_worker::WorkerPlan;
 
-use skyisles_run::{Method, RunConfig};
+use skyisles_run::{RunConfig, RunMethod};
 
 /// What a run produced, for printing.
 #[derive(Debug, Clone)]
@@ -86,9 +86,9 @@ impl Summary {
             };
             // What a "generation" and an "evaluation" are for each method.
             let (steps, work) = match config.method {
-                Method::Islands => ("generations", "evaluations"),
-                Method::Bcd | Method::BcdTran => ("iterations", "convex solves"),
-                Method::Multistart => ("starts", "convex solves"),
+                RunMethod::Islands => ("generations", "evaluations"),
+                RunMethod::Bcd | RunMethod::BcdTran => ("iterations", "convex solves"),
+                RunMethod::Multistart => ("starts", "convex solves"),
             };
             let _ = writeln!(
                 text,
@@ -128,18 +128,18 @@ impl Summary {
             }
             let _ = writeln!(text, "results: {}", self.out.display());
         }
-        crate::output::to_stdout(&text)
+        crate::console::to_stdout(&text)
     }
 
     /// Says on stderr which outputs could not be written (and, when solution.json is
     /// one of them, prints the best solution there, so that it is not lost).
     pub fn report_failure(&self) {
         let Some(failure) = &self.failure else { return };
-        crate::output::to_stderr(&format!("error: {failure}\n"));
+        crate::console::to_stderr(&format!("error: {failure}\n"));
         if failure.lost(SOLUTION) {
             let file = skyisles_model::SolutionFile::new(&self.result.solution, &self.result.scenario);
             let json = serde_json::to_string(&file).unwrap_or_default();
-            crate::output::to_stderr(&format!("the best solution, which {SOLUTION} should hold: {json}\n"));
+            crate::console::to_stderr(&format!("the best solution, which {SOLUTION} should hold: {json}\n"));
         }
     }
 

@@ -84,7 +84,7 @@ mod bridge {
         for e in endpoints {
             text += &format!("  skyisles join {e} --token-file TOKEN_FILE [--islands K]\n");
         }
-        crate::output::to_stderr(&text);
+        crate::console::to_stderr(&text);
         Ok(hub)
     }
 

@@ -180,7 +180,7 @@ impl Contender for Candidate {
 
 /// How the loop ended.
 #[derive(Debug, Clone)]
-enum Ending {
+enum LoopEnd {
     Criterion(StopReason),
     Interrupted,
     AllLost,
@@ -388,7 +388,7 @@ async fn supervise(
                 text +=
                     &format!("  {} worker --plan {} --island {id}\n", c.worker_bin.display(), c.plan_path.display());
             }
-            crate::output::to_stderr(&text);
+            crate::console::to_stderr(&text);
         } else {
             for id in config.local_islands() {
                 c.spawn(id, false)?;
@@ -470,7 +470,7 @@ impl Coordinator<'_> {
         progress: &mut ProgressReceiver,
         control: &mut ControlSender,
         interrupts: &mut Interrupts,
-    ) -> anyhow::Result<Ending> {
+    ) -> anyhow::Result<LoopEnd> {
         let mut events = Events::new(wake)?;
         let mut last_reap = Instant::now();
         let mut last_draw = Instant::now() - DRAW_EVERY;
@@ -490,7 +490,7 @@ impl Coordinator<'_> {
             }
             if let Some(name) = events.next(interrupts, deadline).await? {
                 tracing::warn!("interrupted ({name}): stopping the workers");
-                return Ok(Ending::Interrupted);
+                return Ok(LoopEnd::Interrupted);
             }
             control.update_connections()?;
             self.drain(progress, control)?;
@@ -507,7 +507,7 @@ impl Coordinator<'_> {
                 self.draw();
             }
             if self.slots.iter().all(|s| !s.active() && !s.respawn_pending) {
-                return Ok(Ending::AllLost);
+                return Ok(LoopEnd::AllLost);
             }
             if let Some(ending) = self.decide(control)? {
                 return Ok(ending);
@@ -777,7 +777,7 @@ impl Coordinator<'_> {
     /// Applies the stop criteria; `Some` ends the main loop. Synchronous runs let the
     /// islands run up to [`EPOCH_WINDOW`] epochs past the last decided one, once the
     /// first (every island's start: all its ports exist) is decided.
-    fn decide(&mut self, control: &mut ControlSender) -> anyhow::Result<Option<Ending>> {
+    fn decide(&mut self, control: &mut ControlSender) -> anyhow::Result<Option<LoopEnd>> {
         // A synchronous run's decisions must not depend on timing (its stop criteria
         // have no stall rule; the time limit is checked below).
         let elapsed = if self.config.migration.sync { Duration::ZERO } else { self.started.elapsed() };
@@ -786,14 +786,14 @@ impl Coordinator<'_> {
             control.continue_to(self.tally.next_epoch() + EPOCH_WINDOW - 1)?;
         }
         if let Some(reason) = due {
-            return Ok(Some(Ending::Criterion(reason)));
+            return Ok(Some(LoopEnd::Criterion(reason)));
         }
         // The time limit counts from the coordinator's start: it covers the wait for
         // workers that are slow to join (or never do); the polish has the rest.
         if let Some(limit) = self.config.islands_time_limit()
             && self.started.elapsed() >= limit
         {
-            return Ok(Some(Ending::Criterion(StopReason::TimeLimit {
+            return Ok(Some(LoopEnd::Criterion(StopReason::TimeLimit {
                 elapsed_s: self.started.elapsed().as_secs_f64(),
             })));
         }
@@ -967,10 +967,10 @@ impl Coordinator<'_> {
     async fn final_polish(
         &self,
         model: &Model,
-        ending: Ending,
+        ending: LoopEnd,
         interrupts: &mut Interrupts,
-    ) -> (Ending, Option<(Polished, f64)>) {
-        let Some(best) = self.tally.leader().filter(|_| self.config.polish && !matches!(ending, Ending::Interrupted))
+    ) -> (LoopEnd, Option<(Polished, f64)>) {
+        let Some(best) = self.tally.leader().filter(|_| self.config.polish && !matches!(ending, LoopEnd::Interrupted))
         else {
             return (ending, None);
         };
@@ -1001,7 +1001,7 @@ impl Coordinator<'_> {
             },
             signal = interrupts.recv() => {
                 tracing::warn!("{signal}: the final polish is abandoned; the islands' best is reported");
-                (Ending::Interrupted, None)
+                (LoopEnd::Interrupted, None)
             }
         }
     }
@@ -1012,7 +1012,7 @@ impl Coordinator<'_> {
         out: &OutputDir,
         model: &Model,
         source: String,
-        ending: Ending,
+        ending: LoopEnd,
         polished: Option<(Polished, f64)>,
         lost: Vec<u32>,
         islands: Vec<IslandSummary>,
@@ -1042,14 +1042,14 @@ impl Coordinator<'_> {
             anyhow::bail!("no island reported a solution (see the worker logs in {})", self.plan.dir.display());
         };
         let (stop_reason, interrupted) = match &ending {
-            Ending::Criterion(r) => (r.of_maximization(), false),
-            Ending::Interrupted => ("interrupted".to_string(), true),
-            Ending::AllLost => ("every island was lost".to_string(), false),
+            LoopEnd::Criterion(r) => (r.of_maximization(), false),
+            LoopEnd::Interrupted => ("interrupted".to_string(), true),
+            LoopEnd::AllLost => ("every island was lost".to_string(), false),
         };
         // Synchronous runs end at the stop epoch; what islands did after it is not part
         // of the result.
         let deterministic = self.config.migration.sync
-            && matches!(ending, Ending::Criterion(ref r) if !matches!(r, StopReason::TimeLimit { .. }));
+            && matches!(ending, LoopEnd::Criterion(ref r) if !matches!(r, StopReason::TimeLimit { .. }));
         let up_to = deterministic.then_some(self.tally.generation());
         let evaluations = if deterministic {
             islands.iter().map(|i| i.evaluations).sum()
@@ -1100,7 +1100,7 @@ impl Coordinator<'_> {
             "run finished: {}",
             result.stop_reason
         );
-        let all_lost = matches!(ending, Ending::AllLost);
+        let all_lost = matches!(ending, LoopEnd::AllLost);
         Ok(Summary { result, out: config.out.clone(), lost, all_lost, failure })
     }
 }

@@ -35,8 +35,8 @@
 //! [`Model::rotor`].
 
 mod conic;
+pub mod delta;
 pub mod retime;
-pub mod split;
 pub mod sqp;
 pub mod start;
 pub mod trajectory;
@@ -52,7 +52,7 @@ use serde::{Deserialize, Serialize};
 use skyisles_model::{Model, Report, Solution, SolutionError};
 use thiserror::Error;
 
-use split::{Goal, SplitLp, best_split};
+use delta::{Goal, SplitLp, best_split};
 use trajectory::{BlockSettings, merit, sca_block};
 
 /// The relative fall of the violation over [`BcdOptions::feasibility_patience`] rounds
@@ -158,14 +158,14 @@ impl BcdOptions {
 /// Why a run stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum StopReason {
+pub enum BcdStop {
     /// An outer iteration improved by less than the tolerance.
     Converged,
     /// `max_iterations` outer iterations ran.
     IterationLimit,
 }
 
-impl std::fmt::Display for StopReason {
+impl std::fmt::Display for BcdStop {
     /// In the words of the islands' stop reasons (`result.json`'s `stop_reason`).
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
@@ -235,7 +235,7 @@ pub struct BcdOutcome {
     /// Wall time of the run \[s\].
     pub wall_time_s: f64,
     /// Why it stopped.
-    pub stop_reason: StopReason,
+    pub stop_reason: BcdStop,
     /// Which of [`starts`] the result came from (0, Tran's V, for [`polish`]).
     #[serde(default)]
     pub start_index: usize,
@@ -399,7 +399,7 @@ pub struct Bcd<'m> {
     iterations: usize,
     /// Σ D_d after the last iteration \[bit\].
     previous: f64,
-    stop: Option<StopReason>,
+    stop: Option<BcdStop>,
     started: Instant,
 }
 
@@ -538,19 +538,19 @@ impl<'m> Bcd<'m> {
 
     /// One outer iteration; the stop reason once the run is over (further calls do
     /// nothing and return it again).
-    pub fn step(&mut self) -> Option<StopReason> {
+    pub fn step(&mut self) -> Option<BcdStop> {
         self.step_until(&|| false)
     }
 
     /// [`Bcd::step`] whose trajectory block ends early (after a whole SCA step) once
     /// `give_up` says so.
-    pub fn step_until(&mut self, give_up: &dyn Fn() -> bool) -> Option<StopReason> {
+    pub fn step_until(&mut self, give_up: &dyn Fn() -> bool) -> Option<BcdStop> {
         if self.stop.is_some() {
             return self.stop;
         }
         let (model, o) = (self.model, self.options);
         if self.iterations == o.max_iterations {
-            self.stop = Some(StopReason::IterationLimit);
+            self.stop = Some(BcdStop::IterationLimit);
             return self.stop;
         }
         self.iterations += 1;
@@ -577,9 +577,9 @@ impl<'m> Bcd<'m> {
         let gain = (f.delivered_bits - self.previous) / self.previous.abs().max(1.0);
         self.previous = f.delivered_bits;
         if gain < o.tolerance {
-            self.stop = Some(StopReason::Converged);
+            self.stop = Some(BcdStop::Converged);
         } else if self.iterations == o.max_iterations {
-            self.stop = Some(StopReason::IterationLimit);
+            self.stop = Some(BcdStop::IterationLimit);
         }
         self.stop
     }
@@ -597,7 +597,7 @@ impl<'m> Bcd<'m> {
     /// The outcome so far (the stop reason of a run cut short is the iteration limit).
     pub fn finish(self) -> BcdOutcome {
         let report = self.model.evaluate(&self.solution);
-        let stop = self.stop.unwrap_or(StopReason::IterationLimit);
+        let stop = self.stop.unwrap_or(BcdStop::IterationLimit);
         tracing::debug!(mbit = report.delivered_mbit, iterations = self.iterations, ?stop, "bcd finished");
         BcdOutcome {
             solution: self.solution,
@@ -677,7 +677,7 @@ mod tests {
                 mbit <= best * 1.02,
                 "{sets:?}: {mbit:.3} Mbit beats the best known {best} by > 2 %: check the model"
             );
-            assert_eq!(o.stop_reason, StopReason::Converged);
+            assert_eq!(o.stop_reason, BcdStop::Converged);
             let start = o.history[0].objective_bits;
             assert!(o.report.delivered_bits > start, "no progress from the start");
         }
@@ -692,7 +692,7 @@ mod tests {
             let m = model(sets);
             let tran = solve(&m, &BcdOptions::tran()).unwrap();
             check_run(&tran, &m);
-            assert_eq!((tran.start_index, tran.stop_reason), (0, StopReason::Converged));
+            assert_eq!((tran.start_index, tran.stop_reason), (0, BcdStop::Converged));
             let mbit = tran.report.delivered_mbit;
             assert!((mbit - measured).abs() <= 0.01 * measured, "{sets:?}: {mbit:.3} Mbit, measured {measured}");
             let ours = solve(&m, &BcdOptions::default()).unwrap().report.delivered_mbit;

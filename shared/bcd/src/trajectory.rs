@@ -96,7 +96,7 @@
 use skyisles_model::{EnergyForm, Model, Solution};
 
 use crate::conic::{Aff, Conic};
-use crate::split::{FEASIBILITY_CAP, Goal, best_split};
+use crate::delta::{FEASIBILITY_CAP, Goal, best_split};
 
 /// The solver tolerance of a surrogate (see [`Conic::with_tolerance`]).
 const SURROGATE_TOLERANCE: f64 = 1e-6;
@@ -544,7 +544,7 @@ pub(crate) fn sca_block(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::split::SplitLp;
+    use crate::delta::SplitLp;
     use skyisles_model::{Scenario, ScenarioBuilder};
 
     #[test]

@@ -12,6 +12,7 @@
 //! registered by name in [`registry`](crate::registry). Nothing here does I/O or
 //! knows about processes or migration transport.
 
+use dyn_clone::DynClone;
 use std::any::Any;
 use std::fmt::Debug;
 
@@ -103,15 +104,6 @@ pub trait Algorithm: Debug + Send + Sync {
     /// Sets the population size (an algorithm with derived sizes keeps their shares).
     fn set_population(&mut self, population: usize);
 
-    /// A schedule horizon in generations that should span the run's budget (IPSO's
-    /// inertia T); `None` for algorithms without one.
-    fn horizon(&self) -> Option<u64> {
-        None
-    }
-
-    /// Sets the horizon of [`Algorithm::horizon`]; nothing for algorithms without one.
-    fn set_horizon(&mut self, _generations: u64) {}
-
     /// Checks every parameter, naming the first one out of range.
     fn validate(&self) -> Result<(), ConfigError>;
 
@@ -123,7 +115,10 @@ pub trait Algorithm: Debug + Send + Sync {
 }
 
 /// A running search: what an algorithm holds from one generation to the next.
-pub trait Population: Debug + Send {
+///
+/// A `Box<dyn Population>` clones (dyn-clone), and `&dyn Population` upcasts to
+/// `&dyn Any` for tests and tools that inspect one algorithm's state.
+pub trait Population: Debug + Send + Any + DynClone {
     /// Advances one generation; returns the number of evaluations made.
     fn step(&mut self, problem: &dyn Problem, ctx: &StepContext, rng: &mut dyn RngCore) -> u64;
 
@@ -150,13 +145,9 @@ pub trait Population: Debug + Send {
 
     /// The whole state as bytes, for [`Algorithm::restore`].
     fn save(&self) -> Vec<u8>;
-
-    /// A copy of the population.
-    fn clone_box(&self) -> Box<dyn Population>;
-
-    /// The concrete type, for tests and tools that inspect one algorithm's state.
-    fn as_any(&self) -> &dyn Any;
 }
+
+dyn_clone::clone_trait_object!(Population);
 
 /// The binary form of saved populations (bincode's standard configuration).
 pub(crate) const BINCODE: bincode::config::Configuration = bincode::config::standard();

@@ -284,8 +284,7 @@ mod tests {
         assert_ne!(c.untimed_history(), a.untimed_history());
         // At the default budget the default horizon is the budget: nothing changes.
         let long = StopCriteria { max_generations: IpsoConfig::DEFAULT_HORIZON, ..stop };
-        let island = Island::new(&problem, default.clone(), 4, 0).unwrap();
-        assert_eq!(island.algorithm().horizon(), Some(long.max_generations));
+        assert_eq!(default.algorithm.horizon(), Some(long.max_generations));
         // The GA and PSO have no horizon.
         let mut ga = AlgorithmConfig::by_name("ga").unwrap();
         ga.set_horizon(7);

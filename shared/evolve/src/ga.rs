@@ -14,8 +14,6 @@
 //! (U = 40, 10 elites) were chosen by measurement on the `seed` preset, recorded in
 //! the crate README ("GA readings measured").
 
-use std::any::Any;
-
 use rand::RngCore;
 use rand_distr::Normal;
 use serde::{Deserialize, Serialize};
@@ -223,14 +221,6 @@ impl Population for GaState {
 
     fn save(&self) -> Vec<u8> {
         save_state(&self.members)
-    }
-
-    fn clone_box(&self) -> Box<dyn Population> {
-        Box::new(self.clone())
-    }
-
-    fn as_any(&self) -> &dyn Any {
-        self
     }
 }
 

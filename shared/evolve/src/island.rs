@@ -107,7 +107,7 @@ pub struct IslandSnapshot {
 pub type IslandId = u32;
 
 /// An island of the archipelago.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Island {
     algorithm: Arc<dyn Algorithm>,
     constraints: ConstraintHandling,
@@ -117,17 +117,6 @@ pub struct Island {
     rng: Pcg64,
     generation: u64,
     evaluations: u64,
-}
-
-impl Clone for Island {
-    fn clone(&self) -> Self {
-        Self {
-            algorithm: Arc::clone(&self.algorithm),
-            population: self.population.clone_box(),
-            rng: self.rng.clone(),
-            ..*self
-        }
-    }
 }
 
 impl PartialEq for Island {
@@ -528,7 +517,7 @@ mod tests {
         }
         let m = migrant(vec![0.25; 10], -1.0);
         assert_eq!(i.immigrate(std::slice::from_ref(&m), &Replacement::Worst).accepted, 1);
-        let s = &i.population().as_any().downcast_ref::<crate::Swarm>().expect("a swarm").state;
+        let s = &(i.population() as &dyn std::any::Any).downcast_ref::<crate::Swarm>().expect("a swarm").state;
         let particle = s.particles.iter().find(|q| q.best == m).expect("the migrant's particle");
         assert_eq!(particle.position, m.genome);
         assert!(particle.velocity.iter().all(|&v| v == 0.0));
@@ -587,7 +576,6 @@ mod tests {
     /// random search runs on an island, on the executor and migrates, with no other
     /// change anywhere.
     mod a_new_algorithm {
-        use std::any::Any;
         use std::sync::Arc;
 
         use rand::{Rng, RngCore};
@@ -652,12 +640,6 @@ mod tests {
             }
             fn save(&self) -> Vec<u8> {
                 Vec::new()
-            }
-            fn clone_box(&self) -> Box<dyn Population> {
-                Box::new(self.clone())
-            }
-            fn as_any(&self) -> &dyn Any {
-                self
             }
         }
 

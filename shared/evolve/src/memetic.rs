@@ -32,7 +32,6 @@
 //! parameters are [`MemeticConfig`](crate::MemeticConfig), listed with the other
 //! algorithms in [`registry`](crate::registry) (the config holds its base's).
 
-use std::any::Any;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
@@ -187,7 +186,7 @@ impl Ticket {
 }
 
 /// The memetic island's running search: the base's population and the search state.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct MemeticPopulation {
     base: Box<dyn Population>,
     every: u64,
@@ -323,18 +322,5 @@ impl Population for MemeticPopulation {
 
     fn save(&self) -> Vec<u8> {
         save_state(&Saved { base: self.base.save(), state: self.state.clone() })
-    }
-
-    fn clone_box(&self) -> Box<dyn Population> {
-        Box::new(MemeticPopulation {
-            base: self.base.clone_box(),
-            every: self.every,
-            state: self.state.clone(),
-            job: self.job.clone(),
-        })
-    }
-
-    fn as_any(&self) -> &dyn Any {
-        self
     }
 }

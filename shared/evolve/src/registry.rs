@@ -167,15 +167,24 @@ impl AlgorithmConfig {
         self.algorithm_mut().set_population(population);
     }
 
-    /// The inertia horizon T of IPSO; `None` for the algorithms without one.
+    /// The inertia horizon T of IPSO (also as a memetic island's base); `None` for
+    /// the algorithms without one.
     pub fn horizon(&self) -> Option<u64> {
-        self.algorithm().horizon()
+        match self {
+            Self::Ipso(c) => Some(c.horizon),
+            Self::Memetic(c) => c.base.horizon(),
+            Self::Ga(_) | Self::Pso(_) => None,
+        }
     }
 
     /// Sets IPSO's inertia horizon T to `generations` (the seed's t/T runs over
     /// the generation budget); does nothing for the GA and the PSO baseline.
     pub fn set_horizon(&mut self, generations: u64) {
-        self.algorithm_mut().set_horizon(generations);
+        match self {
+            Self::Ipso(c) => c.horizon = generations,
+            Self::Memetic(c) => c.base.set_horizon(generations),
+            Self::Ga(_) | Self::Pso(_) => {}
+        }
     }
 
     /// Checks every parameter.
@@ -222,14 +231,6 @@ impl Algorithm for MemeticConfig {
 
     fn set_population(&mut self, population: usize) {
         self.base.set_population(population);
-    }
-
-    fn horizon(&self) -> Option<u64> {
-        self.base.horizon()
-    }
-
-    fn set_horizon(&mut self, generations: u64) {
-        self.base.set_horizon(generations);
     }
 
     fn validate(&self) -> Result<(), ConfigError> {

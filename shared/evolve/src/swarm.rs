@@ -61,8 +61,6 @@
 //! new particle): the old velocity pointed away from a point it no longer holds.
 //! Velocities and personal bests of all other particles persist.
 
-use std::any::Any;
-
 use rand::{Rng, RngCore};
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -510,14 +508,6 @@ impl Algorithm for IpsoConfig {
         self.population = population;
     }
 
-    fn horizon(&self) -> Option<u64> {
-        Some(self.horizon)
-    }
-
-    fn set_horizon(&mut self, generations: u64) {
-        self.horizon = generations;
-    }
-
     fn validate(&self) -> Result<(), ConfigError> {
         IpsoConfig::validate(self)
     }
@@ -813,14 +803,6 @@ impl Population for Swarm {
 
     fn save(&self) -> Vec<u8> {
         save_state(&self.state)
-    }
-
-    fn clone_box(&self) -> Box<dyn Population> {
-        Box::new(self.clone())
-    }
-
-    fn as_any(&self) -> &dyn Any {
-        self
     }
 }
 

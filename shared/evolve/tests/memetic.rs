@@ -56,7 +56,7 @@ fn memetic(every: u64) -> IslandConfig {
 }
 
 fn searches(island: &Island) -> SearchState {
-    island.population().as_any().downcast_ref::<MemeticPopulation>().unwrap().searches().clone()
+    (island.population() as &dyn std::any::Any).downcast_ref::<MemeticPopulation>().unwrap().searches().clone()
 }
 
 #[test]

@@ -10,7 +10,7 @@ use skyisles_evolve::{IslandConfig, Migration, Split, StopCriteria, UavInit};
 /// Which method a run uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Method {
+pub enum RunMethod {
     /// GA/IPSO/PSO/memetic islands in worker processes.
     #[default]
     Islands,
@@ -23,32 +23,32 @@ pub enum Method {
     Multistart,
 }
 
-impl Method {
+impl RunMethod {
     /// Every method, in the order help texts list them.
-    pub const ALL: [Method; 4] = [Method::Islands, Method::Bcd, Method::BcdTran, Method::Multistart];
+    pub const ALL: [RunMethod; 4] = [RunMethod::Islands, RunMethod::Bcd, RunMethod::BcdTran, RunMethod::Multistart];
 
     /// The name in settings, in `--algorithm` and in `result.json`.
     pub fn name(self) -> &'static str {
         match self {
-            Method::Islands => "islands",
-            Method::Bcd => "bcd",
-            Method::BcdTran => "bcd-tran",
-            Method::Multistart => "multistart",
+            RunMethod::Islands => "islands",
+            RunMethod::Bcd => "bcd",
+            RunMethod::BcdTran => "bcd-tran",
+            RunMethod::Multistart => "multistart",
         }
     }
 }
 
-impl std::fmt::Display for Method {
+impl std::fmt::Display for RunMethod {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
     }
 }
 
-impl std::str::FromStr for Method {
+impl std::str::FromStr for RunMethod {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
-            let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+        RunMethod::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
+            let names: Vec<&str> = RunMethod::ALL.iter().map(|m| m.name()).collect();
             format!("{s:?}: expected {}", names.join(", "))
         })
     }
@@ -58,7 +58,7 @@ impl std::str::FromStr for Method {
 #[derive(Debug, Clone, Serialize)]
 pub struct RunConfig {
     /// The method.
-    pub method: Method,
+    pub method: RunMethod,
     /// The islands as given, e.g. `ga:2,ipso:2`.
     pub island_spec: String,
     /// Island `i`'s configuration.

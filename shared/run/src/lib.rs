@@ -11,6 +11,6 @@ mod config;
 mod islands;
 mod settings;
 
-pub use config::{Method, Remote, RunConfig};
+pub use config::{Remote, RunConfig, RunMethod};
 pub use islands::{default_island_spec, island_spec_for, parse_islands};
 pub use settings::{DEFAULT_STARTS, MAX_STARTS, MemeticSection, RunSettings, ScenarioRef, SettingsError};

@@ -44,7 +44,7 @@ use skyisles_evolve::{
 use skyisles_transport::{MAX_MIGRANTS_PER_BATCH, RunId};
 use thiserror::Error;
 
-use crate::config::{Method, Remote, RunConfig};
+use crate::config::{Remote, RunConfig, RunMethod};
 use crate::islands::{default_island_spec, parse_islands};
 
 /// The multi-start's random starts by default.
@@ -113,7 +113,7 @@ impl Default for MemeticSection {
 #[serde(default, deny_unknown_fields)]
 pub struct RunSettings {
     /// The method.
-    pub method: Method,
+    pub method: RunMethod,
     /// Islands as `ALGORITHM:COUNT,…` (ga, ipso, pso, memetic); none: one per core, at
     /// least two, half of them memetic, the others GA and IPSO.
     pub islands: Option<String>,
@@ -194,7 +194,7 @@ impl Default for RunSettings {
     fn default() -> Self {
         let stop = StopCriteria::default();
         RunSettings {
-            method: Method::Islands,
+            method: RunMethod::Islands,
             islands: None,
             population: None,
             constraints: ConstraintHandling::Feasibility,
@@ -261,7 +261,7 @@ impl RunSettings {
         }
         let mut base = self.clone();
         let method = patch.get("method").and_then(Value::as_str).map_or(Ok(self.method), str::parse);
-        if method == Ok(Method::BcdTran) && base.bcd.is_none() && patch.get("bcd").is_some_and(Value::is_object) {
+        if method == Ok(RunMethod::BcdTran) && base.bcd.is_none() && patch.get("bcd").is_some_and(Value::is_object) {
             base.bcd = Some(BcdOptions::tran());
         }
         let mut merged = serde_json::to_value(&base).map_err(|e| refused("settings", e.to_string()))?;
@@ -310,8 +310,11 @@ impl RunSettings {
             Ok(d) if !d.is_zero() => d,
             _ => return Err(bad("join_timeout", self.join_timeout, "must be a positive number of seconds")),
         };
-        let bcd =
-            self.bcd.unwrap_or(if self.method == Method::BcdTran { BcdOptions::tran() } else { BcdOptions::default() });
+        let bcd = self.bcd.unwrap_or(if self.method == RunMethod::BcdTran {
+            BcdOptions::tran()
+        } else {
+            BcdOptions::default()
+        });
         bcd.validate().map_err(|e| match e {
             skyisles_bcd::BcdError::Option { field, reason } => refused(format!("bcd.{field}"), reason),
             e => refused("bcd", e.to_string()),
@@ -494,7 +497,7 @@ impl RunSettings {
             }
             return Ok(None);
         };
-        if self.method != Method::Islands {
+        if self.method != RunMethod::Islands {
             return Err(bad("remote_islands", k, "only island runs have islands on other hosts"));
         }
         if k == 0 || k as usize > islands {
@@ -525,7 +528,7 @@ mod tests {
     fn the_default_is_the_documented_run() {
         let d = RunSettings::default();
         let c = d.check(GENES).unwrap();
-        assert_eq!(c.method, Method::Islands);
+        assert_eq!(c.method, RunMethod::Islands);
         assert_eq!(c.island_spec, default_island_spec());
         assert_eq!(c.stop.max_generations, 6000);
         assert_eq!(c.stop.stagnation, 200);
