@@ -4,24 +4,9 @@
 use clap::Args;
 use std::path::{Path, PathBuf};
 
-use skyisles_model::{Model, Scenario, ScenarioBuilder, ScenarioErrors, Solution, SolutionFile};
+use skyisles_model::{Model, Scenario, Solution, SolutionFile};
 
-/// A usage or input error: the user must change a flag or a file.
-#[derive(Debug)]
-pub struct InputError(pub String);
-
-impl std::fmt::Display for InputError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for InputError {}
-
-/// Shorthand for an input error.
-pub fn input_error(message: impl Into<String>) -> anyhow::Error {
-    InputError(message.into()).into()
-}
+pub use skyisles_run::input::{input_error, read_text};
 
 /// Where a scenario comes from: a preset or a file, then overrides.
 #[derive(Debug, Clone, Args)]
@@ -37,17 +22,7 @@ pub struct ScenarioArgs {
     pub set: Vec<String>,
 }
 
-fn describe(errors: &ScenarioErrors, source: &str) -> String {
-    let lines: Vec<String> = errors.0.iter().map(|e| format!("  {source}: {}: {}", e.key, e.reason)).collect();
-    lines.join("\n")
-}
-
 impl ScenarioArgs {
-    /// The scenario of a run's settings.
-    pub fn of(scenario: &skyisles_run::ScenarioRef) -> Self {
-        ScenarioArgs { preset: scenario.preset.clone(), scenario: scenario.file.clone(), set: scenario.set.clone() }
-    }
-
     /// These flags over a run's settings: a preset or a file given replaces the
     /// settings' source, overrides are added after the settings'.
     pub fn lay_over(&self, scenario: &mut skyisles_run::ScenarioRef) {
@@ -58,83 +33,30 @@ impl ScenarioArgs {
         scenario.set.extend(self.set.iter().cloned());
     }
 
-    /// A short name of the source, for messages and results.
-    pub fn source(&self) -> String {
-        match (&self.scenario, &self.preset) {
-            (Some(path), _) => path.display().to_string(),
-            (None, Some(name)) => format!("preset {name}"),
-            (None, None) => "preset seed".to_string(),
-        }
+    /// These flags as a scenario reference.
+    pub fn to_ref(&self) -> skyisles_run::ScenarioRef {
+        skyisles_run::ScenarioRef { preset: self.preset.clone(), file: self.scenario.clone(), set: self.set.clone() }
     }
 
-    /// The validated scenario. Every problem of the file, the overrides and the values
-    /// is reported at once, each with its source and key.
-    pub fn load(&self) -> anyhow::Result<Scenario> {
-        let mut problems = Vec::new();
-        let mut builder = match (&self.scenario, &self.preset) {
-            (Some(path), _) => {
-                let text = read_text(path)?;
-                let mut b = ScenarioBuilder::new(Scenario::default());
-                if let Err(e) = b.merge_toml_str(&text) {
-                    problems.push(describe(&e, &path.display().to_string()));
-                }
-                b
-            }
-            (None, preset) => {
-                let name = preset.as_deref().unwrap_or("seed");
-                let base = Scenario::preset(name)
-                    .map_err(|e| input_error(format!("invalid scenario:\n{}", describe(&e, "--preset"))))?;
-                ScenarioBuilder::new(base)
-            }
-        };
-        for assignment in &self.set {
-            if let Err(e) = builder.set(assignment) {
-                problems.push(describe(&e, "--set"));
-            }
-        }
-        let source = if self.set.is_empty() { self.source() } else { format!("{} with --set", self.source()) };
-        match builder.build() {
-            Ok(scenario) if problems.is_empty() => Ok(scenario),
-            Ok(_) => Err(input_error(format!("invalid scenario:\n{}", problems.join("\n")))),
-            Err(e) => {
-                problems.push(describe(&e, &source));
-                Err(input_error(format!("invalid scenario:\n{}", problems.join("\n"))))
-            }
-        }
+    /// A short name of the source, for messages and results.
+    pub fn source(&self) -> String {
+        self.to_ref().source()
     }
 
     /// Whether any scenario flag was given (a preset, a file or an override).
     pub fn given(&self) -> bool {
-        self.preset.is_some() || self.scenario.is_some() || !self.set.is_empty()
+        self.to_ref().given()
+    }
+
+    /// The validated scenario.
+    pub fn load(&self) -> anyhow::Result<Scenario> {
+        self.to_ref().load()
     }
 
     /// The validated scenario's model.
     pub fn model(&self) -> anyhow::Result<Model> {
-        model_of(&self.load()?, &self.source())
+        self.to_ref().model()
     }
-}
-
-/// The model of a scenario read from `source`, as an input error naming it when the
-/// scenario is invalid.
-fn model_of(scenario: &Scenario, source: &str) -> anyhow::Result<Model> {
-    let model =
-        Model::new(scenario).map_err(|e| input_error(format!("invalid scenario:\n{}", describe(&e, source))))?;
-    if let Some(bad) = model.kernel_fallback() {
-        tracing::warn!(
-            "the {bad} build of the evaluation kernel disagreed with the portable one; running {}",
-            model.simd()
-        );
-    }
-    Ok(model)
-}
-
-pub use skyisles_output::safety::MAX_INPUT_FILE;
-
-/// Reads a text file of at most [`MAX_INPUT_FILE`] bytes, as an input error naming the
-/// file when it cannot.
-pub fn read_text(path: &Path) -> anyhow::Result<String> {
-    skyisles_output::safety::read_bounded(path, MAX_INPUT_FILE)
-        .map_err(|reason| input_error(format!("{}: {reason}", path.display())))
 }
 
 /// Reads a solution file (or a run folder's `solution.json`) and the model to score it
@@ -152,7 +74,7 @@ pub fn read_solution(path: &Path, flags: &ScenarioArgs) -> anyhow::Result<(Solut
         serde_json::from_str(&text).map_err(|e| input_error(format!("{name}: not a valid solution file: {e}")))?;
     let (solution, own) = parsed.into_parts();
     let model = match own {
-        Some(own) if !flags.given() => model_of(&own, &format!("{name}: scenario"))?,
+        Some(own) if !flags.given() => skyisles_run::input::model_of(&own, &format!("{name}: scenario"))?,
         Some(own) => {
             let model = flags.model()?;
             let differ = differences(&own, model.scenario());

@@ -20,7 +20,7 @@ use skyisles_evolve::{MAX_TIME_LIMIT, Problem};
 use skyisles_worker::WorkerPlan;
 
 use crate::inputs::input_error;
-use crate::process::{self, SelfCommand, on_interrupt};
+use skyisles_run::process::{self, SelfCommand, on_interrupt};
 
 /// Join a run started elsewhere with `skyisles run --remote-islands K --listen …`:
 /// run some of its islands here.
@@ -93,7 +93,7 @@ const UPLOAD_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// Runs the subcommand.
 pub fn run(args: JoinArgs) -> anyhow::Result<ExitCode> {
-    crate::run::display::Display::new(false).init_logging(false);
+    skyisles_run::display::Display::new(false).init_logging(false);
     let token = token(&args)?;
     if args.islands == Some(0) {
         return Err(input_error("--islands 0: give at least 1 (or leave it out for all that are left)"));
@@ -105,7 +105,7 @@ pub fn run(args: JoinArgs) -> anyhow::Result<ExitCode> {
     let options =
         ZenohOptions { listen: Vec::new(), connect: vec![args.endpoint.clone()], config_file: args.zenoh_config };
     options.config().map_err(|e| input_error(e.to_string()))?;
-    let host = crate::run::remote::host_name();
+    let host = skyisles_run::remote::host_name();
     let interrupted = Arc::new(AtomicBool::new(false));
     on_interrupt(interrupted.clone(), "stopping this host's islands")?;
     let (mut spoke, grant) = match Spoke::connect(&options, &token, args.islands.unwrap_or(0), host, wait) {

@@ -1,28 +1,24 @@
 //! `skyisles`: the user-facing command. It is glue: each subcommand turns its flags into a
-//! checked configuration (see [`inputs`]) and hands it to the library crates.
-//!
-//! The binary is [`main`]; [`embed`] is what other front ends (the Python package)
-//! reach: the run's flags checked by the same code, the final polish, BCD's result.
+//! checked configuration (see [`inputs`]) and hands it to the library crates; a run goes
+//! to the run library (`skyisles_run`), which the Python package and the experiment
+//! runner call too.
 //!
 //! Exit codes: 0 success; 1 a run failed or a scenario was diagnosed impossible; 2 usage
 //! and input errors (bad flags, files, keys or values); 130 interrupted.
 
 mod commands;
-mod console;
-pub mod embed;
 mod experiment;
 mod inputs;
 #[cfg(feature = "hosts")]
 mod join;
 mod plot;
-pub mod process;
 mod run;
 
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;
 use std::process::ExitCode;
 
-use inputs::InputError;
+use skyisles_run::{InputError, console};
 
 /// Trajectory and time-splitting optimizer for a backscatter- and cache-assisted,
 /// wirelessly powered UAV relay (GA / IPSO / PSO islands, BCD baseline).

@@ -1,6 +1,6 @@
 //! `skyisles._skyisles`: the native half of the Python package. It holds no formula and
 //! no check of its own: scenarios are built by `skyisles-model`'s builder, settings are
-//! checked by `skyisles run`'s own code (`skyisles::embed`), and results are the
+//! checked by `skyisles run`'s own code (`skyisles_run::embed`), and results are the
 //! `result.json` the command writes, handed over as JSON. The Python half
 //! (`skyisles/__init__.py`) turns keyword arguments into a settings patch (JSON) and the
 //! results into numpy arrays.
@@ -11,9 +11,9 @@ use std::time::Duration;
 
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use skyisles::embed::{self, Finished, InputError, ProgressPoint, RunMethod};
 use skyisles_evolve::{Glimpse, Watch};
 use skyisles_model::{Model, Scenario as ModelScenario, ScenarioBuilder, ScenarioErrors, Solution};
+use skyisles_run::embed::{self, Finished, InputError, ProgressPoint, RunMethod};
 
 mod problem;
 mod process;
@@ -67,7 +67,7 @@ impl PyScenario {
     /// A scenario file, read as the command reads one (bounded; the message names it).
     #[staticmethod]
     fn from_toml_file(path: std::path::PathBuf) -> PyResult<Self> {
-        let text = skyisles::embed::read_input(&path).map_err(run_error)?;
+        let text = skyisles_run::embed::read_input(&path).map_err(run_error)?;
         Self::from_toml_text(&text, &path.display().to_string())
     }
 
@@ -287,7 +287,7 @@ fn main(py: Python<'_>, args: Vec<String>, launcher: Vec<String>) -> PyResult<u8
     let Some((program, leading)) = launcher.split_first() else {
         return Err(PyValueError::new_err("launcher: the program is missing"));
     };
-    skyisles::process::set(program.into(), leading.iter().map(Into::into).collect());
+    skyisles_run::process::set(program.into(), leading.iter().map(Into::into).collect());
     let argv: Vec<std::ffi::OsString> = std::iter::once("skyisles".to_string()).chain(args).map(Into::into).collect();
     let code = py.detach(|| skyisles::main_with(argv));
     // `ExitCode` shows its number only by comparison.

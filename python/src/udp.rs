@@ -19,10 +19,10 @@ use std::sync::{Arc, Mutex};
 
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use skyisles::embed::{self, RunMethod};
 use skyisles_evolve::{
     ArchipelagoConfig, ConstraintHandling, Evaluation, Glimpse, Problem, StopReason, Watch, evolve_watched,
 };
+use skyisles_run::embed::{self, RunMethod};
 
 use crate::{run_error, watched};
 

@@ -130,7 +130,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     let mine: Vec<&Planned> = plan.iter().filter(|p| shard.as_ref().is_none_or(|s| s.selects(p.index))).collect();
     if args.list {
         let text: String = mine.iter().map(|p| p.line() + "\n").collect();
-        return match crate::console::to_stdout(&text) {
+        return match skyisles_run::console::to_stdout(&text) {
             // `--list | head`: the reader has what it wanted.
             Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(ExitCode::SUCCESS),
             other => other.context("cannot print the run list").map(|()| ExitCode::SUCCESS),
@@ -155,7 +155,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
             Some(s) => format!("shard {} of {} ({}): {total} of {} runs", s.index, s.count, s.source, plan.len()),
             None => format!("{total} runs"),
         };
-        crate::console::to_stderr(&format!(
+        skyisles_run::console::to_stderr(&format!(
             "{} experiments, {of}: {} finished before, {} to do on {cores} cores → {}\n",
             experiments.len(),
             total - todo.len(),
@@ -164,7 +164,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     if !args.no_run && !todo.is_empty() {
-        let exe = crate::process::SelfCommand::current()?;
+        let exe = skyisles_run::process::SelfCommand::current()?;
         // The bar and its ETA count work (RunSpec::work), not runs: a BCD run or a
         // short island run is a small part of an experiment with long ones.
         let work: u64 = todo.iter().map(|t| t.work).sum();
@@ -196,7 +196,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
             };
             bar.set_message(format!("{n}/{runs} runs: {}", d.task.label));
             if bar.is_hidden() && !quiet {
-                crate::console::to_stderr(&format!("[{n}/{runs}] {line}\n"));
+                skyisles_run::console::to_stderr(&format!("[{n}/{runs}] {line}\n"));
             } else if d.result.is_err() {
                 bar.println(line);
             }
@@ -219,7 +219,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
             failures.push(format!("{}: {} runs missing", e.id, missing.len()));
         }
         if !missing.is_empty() && !args.quiet {
-            crate::console::to_stderr(&format!(
+            skyisles_run::console::to_stderr(&format!(
                 "{}: {} runs missing from the tables: {}\n",
                 e.id,
                 missing.len(),
@@ -230,7 +230,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     let ran: Vec<definition::Method> = experiments.iter().flat_map(|e| e.methods.iter().copied()).collect();
     report::write_report(&out, &ran)?;
     if !args.quiet {
-        crate::console::to_stderr(&format!(
+        skyisles_run::console::to_stderr(&format!(
             "done in {:.1} s: {}\n",
             started.elapsed().as_secs_f64(),
             out.join("REPORT.md").display()
@@ -243,7 +243,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
         for f in &failures {
             text += &format!("  {f}\n");
         }
-        crate::console::to_stderr(&text);
+        skyisles_run::console::to_stderr(&text);
         Ok(ExitCode::from(1))
     }
 }
@@ -252,7 +252,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
 fn shard_done(s: &shard::Shard, failures: &[String], quiet: bool) -> ExitCode {
     if failures.is_empty() {
         if !quiet {
-            crate::console::to_stderr(&format!(
+            skyisles_run::console::to_stderr(&format!(
                 "shard {} of {} done; once every shard is, an invocation without --task (or with --no-run) \
                  writes the tables and the report\n",
                 s.index, s.count
@@ -264,7 +264,7 @@ fn shard_done(s: &shard::Shard, failures: &[String], quiet: bool) -> ExitCode {
     for f in failures {
         text += &format!("  {f}\n");
     }
-    crate::console::to_stderr(&text);
+    skyisles_run::console::to_stderr(&text);
     ExitCode::from(1)
 }
 

@@ -37,11 +37,11 @@ use skyisles_model::{Model, Scenario, ScenarioBuilder};
 use skyisles_run::{RunSettings, ScenarioRef};
 
 use super::definition::{Experiment, Method, Start};
-use crate::process::{SelfCommand, die_with_parent};
 use skyisles_output::dir::{Layout, Outputs};
 use skyisles_output::lock::LockFile;
 use skyisles_output::records::HistoryRow;
 use skyisles_output::{HistoryRecord, OutputDir, RunFacts, RunResult, write_json};
+use skyisles_run::process::{SelfCommand, die_with_parent};
 
 /// Everything that determines a run's result.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -315,19 +315,19 @@ fn run_island(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result
     Ok(result)
 }
 
-/// Our BCD or Tran's, in this thread (see [`crate::run::bcd::solve_to_result`]).
+/// Our BCD or Tran's, in this thread (see [`skyisles_run::bcd::solve_to_result`]).
 fn run_bcd(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<RunResult> {
     let model = Model::new(&spec.scenario()?).map_err(|e| anyhow::anyhow!("{e}"))?;
     let options = if spec.method == Method::BcdTran { BcdOptions::tran() } else { BcdOptions::default() };
     let name = spec.method.name();
-    let (result, history) = crate::run::bcd::solve_to_result(&model, &options, name, source, 0)?;
+    let (result, history) = skyisles_run::bcd::solve_to_result(&model, &options, name, source, 0)?;
     let history: Vec<HistoryRow> = history.iter().map(|r| HistoryRow::new(r, name)).collect();
     out.write(Outputs { result: &result, history: Ok(history.as_slice()), migrations: None })?;
     Ok(result)
 }
 
 /// The multi-start from the run's seed, in this thread and its helpers (see
-/// [`crate::run::bcd::multistart_to_result`]): `skyisles run --algorithm multistart`'s
+/// [`skyisles_run::bcd::multistart_to_result`]): `skyisles run --algorithm multistart`'s
 /// defaults on the point's scenario.
 fn run_multistart(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Result<RunResult> {
     let model = Model::new(&spec.scenario()?).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -339,7 +339,7 @@ fn run_multistart(spec: &RunSpec, out: &OutputDir, source: String) -> anyhow::Re
     };
     let config = settings.check(model.genome_len()).map_err(|e| anyhow::anyhow!("{e}"))?;
     let never = std::sync::atomic::AtomicBool::new(false);
-    let (result, history) = crate::run::bcd::multistart_to_result(&model, &config, source, &never)?;
+    let (result, history) = skyisles_run::bcd::multistart_to_result(&model, &config, source, &never)?;
     let history: Vec<HistoryRow> = history.iter().map(|r| HistoryRow::new(r, "multistart")).collect();
     out.write(Outputs { result: &result, history: Ok(history.as_slice()), migrations: None })?;
     Ok(result)

@@ -233,7 +233,7 @@ mod tests {
 
     fn refused(task: Option<usize>, tasks: Option<usize>, vars: &[(&str, &str)]) -> String {
         let e = resolve(task, tasks, env(vars)).unwrap_err();
-        assert!(e.downcast_ref::<crate::inputs::InputError>().is_some(), "not an input error: {e}");
+        assert!(e.downcast_ref::<skyisles_run::InputError>().is_some(), "not an input error: {e}");
         e.to_string()
     }
 

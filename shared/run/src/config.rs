@@ -75,6 +75,9 @@ pub struct RunConfig {
     pub seed: u64,
     /// The run id (a valid `skyisles_transport::RunId`).
     pub run_id: String,
+    /// Whether the run id was given (otherwise it was generated), for messages.
+    #[serde(skip)]
+    pub run_id_given: bool,
     /// The output directory.
     pub out: PathBuf,
     /// Restart dead islands from their checkpoints.

@@ -334,6 +334,7 @@ impl RunSettings {
             migration,
             stop,
             seed,
+            run_id_given: self.run_id.is_some(),
             run_id,
             out,
             respawn: self.respawn,

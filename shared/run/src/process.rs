@@ -160,7 +160,7 @@ impl Interrupts {
 /// Sets `flag` when SIGINT, SIGTERM or SIGHUP arrives (the handlers are in place when
 /// this returns), for what runs in process (BCD, the multi-start, join's wait); the
 /// watching thread lives as long as the process.
-pub(crate) fn on_interrupt(flag: Arc<AtomicBool>, what: &'static str) -> anyhow::Result<()> {
+pub fn on_interrupt(flag: Arc<AtomicBool>, what: &'static str) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("a signal runtime")?;
     let mut interrupts = {
         let _inside = runtime.enter();

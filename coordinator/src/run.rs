@@ -1,41 +1,14 @@
-//! `skyisles run`: the island runtime's coordinator (and the BCD baseline).
-//!
-//! - [`RunArgs`]: the flags, laid over the run's settings (`skyisles_run::RunSettings`,
-//!   checked there, once);
-//! - [`supervise`]: the coordinator proper — starts one `skyisles worker` process per island,
-//!   keeps the global best it is sent, applies the global stop criteria, handles dead
-//!   workers and signals (tokio: child processes, signals, timers);
-//! - [`display`]: the live progress display on a terminal;
-//! - [`outputs`]: the output directory (result.json, solution.json, history.csv,
-//!   migrations.csv) from what the coordinator and the workers recorded;
-//! - [`bcd`]: `--algorithm bcd`, `bcd-tran` and `multistart`, in process, writing the same files.
-//!
-//! Without `--out`, results go to `runs/<run id>`, the run id being the UTC start time
-//! and the process id (`20261213-123501-4242`).
-//!
-//! Before any work the run claims its output folder (a lock for the run's life; a path
-//! that is not a folder, or a non-empty folder no skyisles run wrote, is refused unless
-//! `--force`) and, for island runs, its run id (a lock per id, so a live run's shared
-//! memory is never taken over): see [`skyisles_output::dir`].
-
-pub mod bcd;
-pub(crate) mod display;
-mod outputs;
-pub(crate) mod polish;
-pub(crate) mod remote;
-pub(crate) mod supervise;
+//! `skyisles run`: its flags ([`RunArgs`]), laid over the run's settings
+//! ([`skyisles_run::RunSettings`], checked there, once), handed to
+//! [`skyisles_run::launch`], and the summary printed.
 
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use skyisles_output::dir::Layout;
-use skyisles_output::lock::LockFile;
-use skyisles_output::{OutputDir, OutputError};
-use skyisles_transport::RunId;
-
 use skyisles_evolve::{ConstraintHandling, Split};
-use skyisles_run::{RunConfig, RunMethod, RunSettings, SettingsError};
+use skyisles_run::launch::settings_error;
+use skyisles_run::{RunMethod, RunSettings};
 
 use crate::inputs::{ScenarioArgs, input_error, read_text};
 
@@ -215,10 +188,6 @@ fn setting_toml(assignment: &str) -> anyhow::Result<String> {
 }
 
 /// A settings error as an input error (exit 2), in the settings' words.
-pub(crate) fn settings_error(e: SettingsError) -> anyhow::Error {
-    input_error(e.to_string())
-}
-
 impl RunArgs {
     /// The run's settings: the defaults, the `--config` file over them, the flags over
     /// that.
@@ -263,32 +232,20 @@ impl RunArgs {
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let settings = args.settings()?;
     if args.print_settings {
-        crate::console::to_stdout(&settings.to_toml())?;
+        skyisles_run::console::to_stdout(&settings.to_toml())?;
         return Ok(ExitCode::SUCCESS);
     }
-    let display = display::Display::new(args.quiet);
+    let display = skyisles_run::display::Display::new(args.quiet);
     display.init_logging(args.quiet);
-    let scenario = ScenarioArgs::of(&settings.scenario);
-    let model = scenario.model()?;
-    let source = scenario.source();
-    let mut config = checked(&settings, model.genome_len())?;
+    let model = settings.scenario.model()?;
+    let source = settings.scenario.source();
+    let mut config = skyisles_run::checked(&settings, model.genome_len())?;
     config.quiet = args.quiet;
     config.json = args.json;
-    warn_if_impossible(&model);
-    let summary = match config.method {
-        RunMethod::Islands => {
-            let _run_id = claim_run_id(&config.run_id, settings.run_id.is_some())?;
-            let mut out = claim_out(&config, Layout::Islands, args.force)?;
-            supervise::run(&config, &model, source, display, &mut out)?
-        }
-        RunMethod::Bcd | RunMethod::BcdTran | RunMethod::Multistart => {
-            let out = claim_out(&config, Layout::Single, args.force)?;
-            bcd::run(&config, &model, source, &out)?
-        }
-    };
+    let summary = skyisles_run::launch(&config, &model, source, display, args.force)?;
     if let Err(e) = summary.print(&config) {
         // Every file is written already; only the summary on stdout is missing.
-        crate::console::to_stderr(&format!(
+        skyisles_run::console::to_stderr(&format!(
             "error: cannot print the summary ({e}); the results are in {}\n",
             summary.out.display()
         ));
@@ -296,82 +253,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     summary.report_failure();
     if summary.all_lost {
-        crate::console::to_stderr(&format!(
+        skyisles_run::console::to_stderr(&format!(
             "error: every island was lost; {} holds the best they reported\n",
             summary.out.display()
         ));
     }
     Ok(summary.exit_code())
-}
-
-/// `settings` checked for a scenario of `genome_len` genes, with what only this host
-/// can check (the zenoh endpoints of islands on other hosts): every front end's one
-/// check.
-pub(crate) fn checked(settings: &RunSettings, genome_len: usize) -> anyhow::Result<RunConfig> {
-    let config = settings.check(genome_len).map_err(settings_error)?;
-    if config.stop.time_limit.is_some() && config.migration.sync {
-        tracing::warn!(
-            "time_limit makes a sync run depend on timing: the result is reproducible only when another criterion stops it first"
-        );
-    }
-    if let Some(remote) = &config.remote {
-        remote::check_endpoints(remote)?;
-    }
-    Ok(config)
-}
-
-/// Runs the feasibility diagnosis before any search and says what it proves: the
-/// search of a scenario its bounds prove impossible can only find the least violating
-/// plan, and takes its whole budget to do so (a run goes on: that plan, and its
-/// violation, is what some studies want).
-pub(crate) fn warn_if_impossible(model: &skyisles_model::Model) {
-    for reason in model.diagnose() {
-        tracing::warn!(
-            "the scenario is impossible, proved before any search (as `skyisles scenario check` shows): {reason}; \
-             the run can only find the least violating plan"
-        );
-    }
-}
-
-/// The output folder, claimed for this run; a wrong or busy folder is an input error
-/// naming --out.
-fn claim_out(config: &RunConfig, layout: Layout, force: bool) -> anyhow::Result<OutputDir> {
-    OutputDir::claim(&config.out, layout, force).map_err(|e| match e {
-        OutputError::Locked { holder, .. } => input_error(format!(
-            "--out {}: another skyisles run is writing into this folder{}",
-            config.out.display(),
-            holder.map(|p| format!(" (pid {p})")).unwrap_or_default()
-        )),
-        e if e.is_usage() => input_error(format!("--out: {e}")),
-        e => anyhow::Error::new(e).context(format!("--out {}", config.out.display())),
-    })
-}
-
-/// The exclusive use of the run id for this user, for as long as the run lives.
-/// `given`: the id came from --run-id (otherwise it was generated).
-fn claim_run_id(id: &str, given: bool) -> anyhow::Result<LockFile> {
-    let path = RunId::new(id)
-        .map_err(|e| input_error(format!("--run-id: {e}")))?
-        .claim_path()
-        .map_err(|e| anyhow::Error::new(e).context(format!("run id {id}: cannot claim the id")))?;
-    let claim = LockFile::acquire(&path).map_err(|e| match e {
-        OutputError::Locked { holder, .. } => {
-            let holder = holder.map(|p| format!(" (pid {p})")).unwrap_or_default();
-            input_error(if given {
-                format!("--run-id {id}: a live run of yours has this id{holder}; give another --run-id (or none)")
-            } else {
-                format!(
-                    "the generated run id {id} is taken by a live run of yours{holder}; start again, or give --run-id"
-                )
-            })
-        }
-        e => anyhow::Error::new(e).context(format!("run id {id}: cannot claim the id")),
-    })?;
-    // The claims killed runs left (the kernel released their locks, not their files).
-    if let Some(dir) = path.parent() {
-        skyisles_output::lock::remove_unheld(dir, RunId::CLAIM_PREFIX);
-    }
-    Ok(claim)
 }
 
 #[cfg(test)]

@@ -61,7 +61,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use super::remote::{Hub, HubEvent, start_hub};
+use crate::remote::{Hub, HubEvent, start_hub};
 use anyhow::Context;
 use skyisles_evolve::{
     ConstraintHandling, Contender, Evaluation, IslandReport, Membership, Problem, Score, StopReason, Tally, UavProblem,
@@ -76,12 +76,12 @@ use tokio::io::Interest;
 use tokio::io::unix::AsyncFd;
 use tokio::process::{Child, Command};
 
-use super::display::{Display, IslandLine};
-use super::outputs::{self, Summary};
-use super::polish::Polished;
+use crate::RunConfig;
+use crate::display::{Display, IslandLine};
+use crate::outputs::{self, Summary};
+use crate::polish::Polished;
 use crate::process::{self, Interrupts, SelfCommand};
 use skyisles_output::{IslandSummary, OutputDir, RunFacts, RunResult};
-use skyisles_run::RunConfig;
 
 /// How often the hub's events (joins, remote islands gone, files) are looked at: they
 /// arrive on zenoh's threads, which wake no listener.
@@ -310,7 +310,7 @@ async fn supervise(
     // Recorded in the manifest first, so the next run here removes exactly these.
     let mut files = plan.files();
     if config.remote.is_some() {
-        files.push(super::remote::join_token_path(&plan));
+        files.push(crate::remote::join_token_path(&plan));
     }
     out.will_write(&files)?;
     let plan_path = plan.write()?;
@@ -959,7 +959,7 @@ impl Coordinator<'_> {
             .collect()
     }
 
-    /// The final polish (see [`super::polish`]) of the islands' best, on a blocking
+    /// The final polish (see [`crate::polish`]) of the islands' best, on a blocking
     /// thread so that a signal still ends the run at once: then the islands' best is
     /// reported as the run's, interrupted. None when the run was interrupted already or
     /// `--no-polish` was given. The polish ends at the run's time limit; it is returned
@@ -985,7 +985,7 @@ impl Coordinator<'_> {
         let deadline = self.config.deadline(self.started);
         let offset_s = self.started.elapsed().as_secs_f64();
         let task = tokio::task::spawn_blocking(move || {
-            super::polish::final_polish(&model, start, &others, &options, climbed, deadline)
+            crate::polish::final_polish(&model, start, &others, &options, climbed, deadline)
         });
         tokio::select! {
             done = task => match done {

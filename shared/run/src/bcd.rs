@@ -14,8 +14,8 @@ use skyisles_model::{Model, Solution};
 
 use skyisles_output::{HistoryRecord, OutputDir, RunFacts, RunResult};
 
-use super::outputs::{self, Summary};
-use skyisles_run::{RunConfig, RunMethod};
+use crate::outputs::{self, Summary};
+use crate::{RunConfig, RunMethod};
 
 /// Runs `config.method` (BCD, Tran's BCD or the multi-start) and writes the results
 /// into `out`.

@@ -10,10 +10,10 @@ use skyisles_evolve::{ArchipelagoConfig, Glimpse, Score, StopReason, UavProblem,
 use skyisles_model::Model;
 use skyisles_output::{IslandSummary, RunFacts, RunResult};
 
-pub use crate::inputs::InputError;
-use crate::inputs::input_error;
+pub use crate::input::InputError;
+use crate::input::input_error;
 pub use crate::process::die_with_parent;
-pub use skyisles_run::{RunConfig, RunMethod, RunSettings};
+pub use crate::{RunConfig, RunMethod, RunSettings};
 
 /// How the Python package's runs differ from `skyisles run`'s defaults
 /// ([`RunSettings::default`]), stated here alone: `sync`, so that a seed gives the same
@@ -36,14 +36,14 @@ pub fn settings(config: Option<&std::path::Path>, patch: &str) -> anyhow::Result
         }
         base = base.with_toml(&read_input(path)?).map_err(|e| input_error(format!("{}: {e}", path.display())))?;
     }
-    base.patched(patch).map_err(crate::run::settings_error)
+    base.patched(patch).map_err(crate::launch::settings_error)
 }
 
 /// The settings checked as `skyisles run` checks them (the same check, the same
 /// messages); `genome_len` is the scenario's genome length (it bounds the population).
 /// Errors are [`InputError`]s.
 pub fn run_config(settings: &RunSettings, genome_len: usize) -> anyhow::Result<RunConfig> {
-    crate::run::checked(settings, genome_len)
+    crate::checked(settings, genome_len)
 }
 
 /// One point of a run's progress.
@@ -88,7 +88,7 @@ pub struct Finished {
 /// Reads an input file as the command does: at most 64 MiB of UTF-8, an input error
 /// naming the file otherwise.
 pub fn read_input(path: &std::path::Path) -> anyhow::Result<String> {
-    crate::inputs::read_text(path)
+    crate::input::read_text(path)
 }
 
 /// Runs `config`'s islands in this process: one thread per island, the same islands,
@@ -97,7 +97,7 @@ pub fn read_input(path: &std::path::Path) -> anyhow::Result<String> {
 /// `config.polish` is off or the run was interrupted. `watch` shows the progress and
 /// stops the run on request; the answer is then the best so far, marked interrupted.
 pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<Watch>) -> anyhow::Result<Finished> {
-    crate::run::warn_if_impossible(model);
+    crate::launch::warn_if_impossible(model);
     let problem = UavProblem::from_model(model.clone(), config.init).with_split(config.split);
     let problem = skyisles_worker::climb::BcdClimb::attach(problem, config.bcd);
     let archipelago = ArchipelagoConfig {
@@ -120,7 +120,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
             .iter()
             .zip(&config.islands)
             .any(|(i, island)| island.algorithm.own_starts_climbed_after().is_some_and(|g| i.generations >= g));
-        let polished = crate::run::polish::final_polish(model, best, &others, &config.bcd, climbed, deadline);
+        let polished = crate::polish::final_polish(model, best, &others, &config.bcd, climbed, deadline);
         // The polish's steps continue the progress at the run's last generation.
         let generation = history.last().map_or(0, |p| p.generation);
         let evaluations = history.last().map_or(0, |p| p.evaluations);
@@ -184,12 +184,12 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
 /// Runs a convex method as `skyisles run --algorithm bcd|bcd-tran|multistart` does
 /// (`config.method` says which; islands runs are refused).
 pub fn bcd(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<Finished> {
-    crate::run::warn_if_impossible(model);
+    crate::launch::warn_if_impossible(model);
     if config.method == RunMethod::Islands {
         return Err(input_error("--algorithm: bcd, bcd-tran or multistart is needed here"));
     }
     let never = std::sync::atomic::AtomicBool::new(false);
-    let (result, rows) = crate::run::bcd::to_result(model, config, source, &never)?;
+    let (result, rows) = crate::bcd::to_result(model, config, source, &never)?;
     let history = rows
         .iter()
         .map(|r| ProgressPoint {

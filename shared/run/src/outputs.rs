@@ -13,7 +13,7 @@ use skyisles_output::{
 };
 use skyisles_worker::WorkerPlan;
 
-use skyisles_run::{RunConfig, RunMethod};
+use crate::{RunConfig, RunMethod};
 
 /// What a run produced, for printing.
 #[derive(Debug, Clone)]

@@ -4,7 +4,7 @@
 //! `remote_islands`, so the stand-in here is never reached.
 
 #[cfg(feature = "hosts")]
-pub(crate) use bridge::*;
+pub use bridge::*;
 #[cfg(not(feature = "hosts"))]
 pub(crate) use without::*;
 
@@ -22,7 +22,7 @@ mod bridge {
     use skyisles_worker::WorkerPlan;
 
     use super::join_token_path;
-    use skyisles_run::{Remote, RunConfig};
+    use crate::{Remote, RunConfig};
 
     /// The bridge's zenoh options for `remote`.
     fn options(remote: &Remote) -> skyisles_bridge::ZenohOptions {
@@ -36,7 +36,7 @@ mod bridge {
     /// Whether zenoh takes the endpoints and the configuration file (an input error
     /// naming the setting when it does not).
     pub(crate) fn check_endpoints(remote: &Remote) -> anyhow::Result<()> {
-        options(remote).config().map(drop).map_err(|e| crate::inputs::input_error(e.to_string()))
+        options(remote).config().map(drop).map_err(|e| crate::input::input_error(e.to_string()))
     }
 
     /// Starts the bridge to the other hosts and prints the command they run.
@@ -89,7 +89,7 @@ mod bridge {
     }
 
     /// This machine's host name, for the printed join command and a join's request.
-    pub(crate) fn host_name() -> String {
+    pub fn host_name() -> String {
         std::fs::read_to_string("/proc/sys/kernel/hostname")
             .map(|h| h.trim().to_owned())
             .unwrap_or_else(|_| "HOST".into())
@@ -98,11 +98,11 @@ mod bridge {
 
 #[cfg(not(feature = "hosts"))]
 mod without {
-    use skyisles_run::{Remote, RunConfig};
+    use crate::{Remote, RunConfig};
 
     /// This build cannot reach other hosts.
     pub(crate) fn check_endpoints(_remote: &Remote) -> anyhow::Result<()> {
-        Err(crate::inputs::input_error(
+        Err(crate::input::input_error(
             "remote_islands: this build of skyisles has no cross-host support (the `hosts` feature)",
         ))
     }

@@ -1,0 +1,115 @@
+//! Launching a checked run: the one place every front end's run goes through after its
+//! settings are checked. [`checked`] is every front end's one check of a run's settings
+//! (with what only this host can check); [`launch`] claims the run's output folder (and,
+//! for island runs, its run id) and runs it on its runtime.
+
+use skyisles_model::Model;
+use skyisles_output::dir::Layout;
+use skyisles_output::lock::LockFile;
+use skyisles_output::{OutputDir, OutputError};
+use skyisles_transport::RunId;
+
+use crate::display::Display;
+use crate::input::input_error;
+use crate::outputs::Summary;
+use crate::{RunConfig, RunMethod, RunSettings, SettingsError, bcd, remote, supervise};
+
+/// A settings error as an input error (exit code 2), in its own words.
+pub fn settings_error(e: SettingsError) -> anyhow::Error {
+    input_error(e.to_string())
+}
+
+/// Runs `config` on `model` (its scenario read from `source`): islands as worker
+/// processes, or BCD and the multi-start in process. The output folder is claimed first
+/// (`force`: take over a folder no skyisles run wrote), and an island run's id for as
+/// long as the run lives.
+pub fn launch(
+    config: &RunConfig,
+    model: &Model,
+    source: String,
+    display: Display,
+    force: bool,
+) -> anyhow::Result<Summary> {
+    warn_if_impossible(model);
+    match config.method {
+        RunMethod::Islands => {
+            let _run_id = claim_run_id(&config.run_id, config.run_id_given)?;
+            let mut out = claim_out(config, Layout::Islands, force)?;
+            supervise::run(config, model, source, display, &mut out)
+        }
+        RunMethod::Bcd | RunMethod::BcdTran | RunMethod::Multistart => {
+            let out = claim_out(config, Layout::Single, force)?;
+            bcd::run(config, model, source, &out)
+        }
+    }
+}
+
+/// `settings` checked for a scenario of `genome_len` genes, with what only this host
+/// can check (the zenoh endpoints of islands on other hosts): every front end's one
+/// check.
+pub fn checked(settings: &RunSettings, genome_len: usize) -> anyhow::Result<RunConfig> {
+    let config = settings.check(genome_len).map_err(settings_error)?;
+    if config.stop.time_limit.is_some() && config.migration.sync {
+        tracing::warn!(
+            "time_limit makes a sync run depend on timing: the result is reproducible only when another criterion stops it first"
+        );
+    }
+    if let Some(remote) = &config.remote {
+        remote::check_endpoints(remote)?;
+    }
+    Ok(config)
+}
+
+/// Runs the feasibility diagnosis before any search and says what it proves: the
+/// search of a scenario its bounds prove impossible can only find the least violating
+/// plan, and takes its whole budget to do so (a run goes on: that plan, and its
+/// violation, is what some studies want).
+pub fn warn_if_impossible(model: &skyisles_model::Model) {
+    for reason in model.diagnose() {
+        tracing::warn!(
+            "the scenario is impossible, proved before any search (as `skyisles scenario check` shows): {reason}; \
+             the run can only find the least violating plan"
+        );
+    }
+}
+
+/// The output folder, claimed for this run; a wrong or busy folder is an input error
+/// naming --out.
+fn claim_out(config: &RunConfig, layout: Layout, force: bool) -> anyhow::Result<OutputDir> {
+    OutputDir::claim(&config.out, layout, force).map_err(|e| match e {
+        OutputError::Locked { holder, .. } => input_error(format!(
+            "--out {}: another skyisles run is writing into this folder{}",
+            config.out.display(),
+            holder.map(|p| format!(" (pid {p})")).unwrap_or_default()
+        )),
+        e if e.is_usage() => input_error(format!("--out: {e}")),
+        e => anyhow::Error::new(e).context(format!("--out {}", config.out.display())),
+    })
+}
+
+/// The exclusive use of the run id for this user, for as long as the run lives.
+/// `given`: the id came from --run-id (otherwise it was generated).
+fn claim_run_id(id: &str, given: bool) -> anyhow::Result<LockFile> {
+    let path = RunId::new(id)
+        .map_err(|e| input_error(format!("--run-id: {e}")))?
+        .claim_path()
+        .map_err(|e| anyhow::Error::new(e).context(format!("run id {id}: cannot claim the id")))?;
+    let claim = LockFile::acquire(&path).map_err(|e| match e {
+        OutputError::Locked { holder, .. } => {
+            let holder = holder.map(|p| format!(" (pid {p})")).unwrap_or_default();
+            input_error(if given {
+                format!("--run-id {id}: a live run of yours has this id{holder}; give another --run-id (or none)")
+            } else {
+                format!(
+                    "the generated run id {id} is taken by a live run of yours{holder}; start again, or give --run-id"
+                )
+            })
+        }
+        e => anyhow::Error::new(e).context(format!("run id {id}: cannot claim the id")),
+    })?;
+    // The claims killed runs left (the kernel released their locks, not their files).
+    if let Some(dir) = path.parent() {
+        skyisles_output::lock::remove_unheld(dir, RunId::CLAIM_PREFIX);
+    }
+    Ok(claim)
+}
