@@ -15,7 +15,7 @@ use skyisles_model::{Model, Solution};
 use skyisles_output::{HistoryRecord, OutputDir, RunFacts, RunResult};
 
 use crate::outputs::{self, Summary};
-use crate::{RunConfig, RunMethod};
+use crate::config::{RunConfig, RunMethod};
 
 /// Runs `config.method` (BCD, Tran's BCD or the multi-start) and writes the results
 /// into `out`.

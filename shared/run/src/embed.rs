@@ -13,7 +13,8 @@ use skyisles_output::{IslandSummary, RunFacts, RunResult};
 pub use crate::input::InputError;
 use crate::input::input_error;
 pub use crate::process::die_with_parent;
-pub use crate::{RunConfig, RunMethod, RunSettings};
+pub use crate::config::{RunConfig, RunMethod};
+pub use crate::settings::RunSettings;
 
 /// How the Python package's runs differ from `skyisles run`'s defaults
 /// ([`RunSettings::default`]), stated here alone: `sync`, so that a seed gives the same
@@ -43,7 +44,7 @@ pub fn settings(config: Option<&std::path::Path>, patch: &str) -> anyhow::Result
 /// messages); `genome_len` is the scenario's genome length (it bounds the population).
 /// Errors are [`InputError`]s.
 pub fn run_config(settings: &RunSettings, genome_len: usize) -> anyhow::Result<RunConfig> {
-    crate::checked(settings, genome_len)
+    crate::launch::checked(settings, genome_len)
 }
 
 /// One point of a run's progress.

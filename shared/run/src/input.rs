@@ -6,7 +6,7 @@ use std::path::Path;
 
 use skyisles_model::{Model, Scenario, ScenarioBuilder, ScenarioErrors};
 
-use crate::ScenarioRef;
+use crate::settings::ScenarioRef;
 
 /// A usage or input error: the user must change a flag, a setting or a file.
 #[derive(Debug)]

@@ -12,7 +12,9 @@ use skyisles_transport::RunId;
 use crate::display::Display;
 use crate::input::input_error;
 use crate::outputs::Summary;
-use crate::{RunConfig, RunMethod, RunSettings, SettingsError, bcd, remote, supervise};
+use crate::config::{RunConfig, RunMethod};
+use crate::settings::{RunSettings, SettingsError};
+use crate::{bcd, remote, supervise};
 
 /// A settings error as an input error (exit code 2), in its own words.
 pub fn settings_error(e: SettingsError) -> anyhow::Error {

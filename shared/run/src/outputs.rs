@@ -13,7 +13,7 @@ use skyisles_output::{
 };
 use skyisles_worker::WorkerPlan;
 
-use crate::{RunConfig, RunMethod};
+use crate::config::{RunConfig, RunMethod};
 
 /// What a run produced, for printing.
 #[derive(Debug, Clone)]

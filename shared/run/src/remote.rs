@@ -22,7 +22,7 @@ mod bridge {
     use skyisles_worker::WorkerPlan;
 
     use super::join_token_path;
-    use crate::{Remote, RunConfig};
+    use crate::config::{Remote, RunConfig};
 
     /// The bridge's zenoh options for `remote`.
     fn options(remote: &Remote) -> skyisles_bridge::ZenohOptions {
@@ -98,7 +98,7 @@ mod bridge {
 
 #[cfg(not(feature = "hosts"))]
 mod without {
-    use crate::{Remote, RunConfig};
+    use crate::config::{Remote, RunConfig};
 
     /// This build cannot reach other hosts.
     pub(crate) fn check_endpoints(_remote: &Remote) -> anyhow::Result<()> {

@@ -76,7 +76,7 @@ use tokio::io::Interest;
 use tokio::io::unix::AsyncFd;
 use tokio::process::{Child, Command};
 
-use crate::RunConfig;
+use crate::config::RunConfig;
 use crate::display::{Display, IslandLine};
 use crate::outputs::{self, Summary};
 use crate::polish::Polished;
