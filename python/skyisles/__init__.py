@@ -191,21 +191,27 @@ class Report:
 
 
 class Progress(NamedTuple):
-    """A running optimization's state, as the callback receives it."""
+    """A running optimization's state, as the callback receives it: the run's generation
+    (the slowest island's, or the last decided epoch), the best so far in Mbit (0 while
+    infeasible), whether it is feasible, the evaluations so far. ``final`` is True once,
+    in the last call: the result's own numbers (after the polish)."""
 
     generation: int
     best_mbit: float
     feasible: bool
     evaluations: int
+    final: bool = False
 
 
 class ProblemProgress(NamedTuple):
-    """A running optimization of a user-defined problem, as the callback receives it."""
+    """A running optimization of a user-defined problem, as the callback receives it
+    (as :class:`Progress`, with the best ``f`` so far)."""
 
     generation: int
     best_f: float
     feasible: bool
     evaluations: int
+    final: bool = False
 
 
 def _history(rows: Sequence[tuple], best: str = "best_mbit") -> Any:
@@ -536,7 +542,10 @@ def settings(*, config: Optional[Union[str, "os.PathLike[str]"]] = None, **setti
 
     The keys are ``skyisles run --print-settings``' (the flags' names with underscores,
     sections as dicts, e.g. ``ga={"population": 50}``); ``config`` is a settings file
-    they lay over. The one difference from the command's defaults is ``sync = true``.
+    they lay over. The differences from the command's defaults are ``sync = true`` and
+    ``runtime = "threads"`` (:func:`optimize`'s islands are threads of this process;
+    :func:`run` and :func:`start` run the command with ``runtime = "processes"`` unless
+    told otherwise).
     """
     patch, config = _settings(config, settings)
     return _skyisles.settings_toml(patch, config)
@@ -567,8 +576,11 @@ def optimize(
     brought nothing). ``polish`` runs the command's final BCD polish.
 
     The GIL is released while the islands run. ``callback(progress)`` is called from
-    this thread as the run advances; returning True stops the run. Ctrl-C stops it too;
-    either way the best so far is returned with ``interrupted`` set.
+    this thread for every generation of the run (with ``sync=True``: every epoch, each
+    ``migration_interval`` generations), in order, as a :class:`Progress`, and once
+    more at the end with the result's numbers (``final`` True); returning True stops
+    the run (it is not called again until the end). Ctrl-C stops it too; either
+    way the best so far is returned with ``interrupted`` set.
 
     In place of a scenario, ``scenario`` may be a user-defined problem as pygmo's UDPs
     are written: an object with ``fitness(x)`` (a number, or ``[f, ec…, ic…]`` with
@@ -590,9 +602,14 @@ def optimize(
             return callback(progress(generation, best, feasible, evaluations))
 
     if udp:
-        return ProblemResult(*_skyisles.optimize_problem(scenario, patch, config, native_callback))
-    result_json, rows = _skyisles.optimize(scenario._native, patch, config, native_callback)
-    return Result(result_json, rows)
+        solved = ProblemResult(*_skyisles.optimize_problem(scenario, patch, config, native_callback))
+        if callback is not None:
+            callback(ProblemProgress(solved.generations, solved.f, solved.feasible, solved.evaluations, True))
+        return solved
+    result = Result(*_skyisles.optimize(scenario._native, patch, config, native_callback))
+    if callback is not None:
+        callback(Progress(result.generations, result.delivered_mbit, result.feasible, result.evaluations, True))
+    return result
 
 
 def bcd(
@@ -739,7 +756,8 @@ def start(
         # The whole settings, as a file: the run reads them as they are, no flag between.
         path = os.path.join(scratch, "settings.toml")
         with open(path, "w", encoding="utf-8") as f:
-            f.write(_settings_file(config=config, **dict(settings, islands=islands, scenario=where, out=folder)))
+            given = dict({"runtime": "processes"}, **settings)
+            f.write(_settings_file(config=config, **dict(given, islands=islands, scenario=where, out=folder)))
         argv = [sys.executable, "-m", "skyisles", "run", "--quiet", "--config", path]
         return Run(argv, folder, scratch, out is not None)
     except BaseException:

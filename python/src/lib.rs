@@ -13,7 +13,7 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use skyisles_evolve::{Glimpse, Watch};
 use skyisles_model::{Model, Scenario as ModelScenario, ScenarioBuilder, ScenarioErrors, Solution};
-use skyisles_run::embed::{self, Finished, InputError, ProgressPoint, RunMethod};
+use skyisles_run::embed::{self, Finished, InputError, ProgressPoint, RunMethod, Runtime};
 
 mod problem;
 mod process;
@@ -158,9 +158,9 @@ fn hand_over(finished: Finished) -> PyResult<Handed> {
     Ok((json, rows))
 }
 
-/// Runs `job` on its own thread while this one, every [`POLL`], looks at Python's
-/// signals and calls `callback(*progress(glimpse))` once per generation the run has
-/// advanced. Ctrl-C (also while the callback runs) and a callback that returns True
+/// Runs `job` on its own thread while this one looks at Python's signals (every
+/// [`POLL`] at least) and calls `callback(*progress(glimpse))` for every state of the
+/// run's trace, in order, as it comes (one per new generation of the run). Ctrl-C (also while the callback runs) and a callback that returns True
 /// interrupt the run through `watch`: the job then returns its best so far. A callback
 /// that raises interrupts it too, and its exception is raised once the job has ended.
 pub(crate) fn watched<T: Send + 'static>(
@@ -171,28 +171,24 @@ pub(crate) fn watched<T: Send + 'static>(
     job: impl FnOnce() -> T + Send + 'static,
 ) -> PyResult<T> {
     let (tx, rx) = mpsc::channel();
-    // Shared with the GIL-free waits (a `Receiver` is not `Sync`).
-    let rx = std::sync::Mutex::new(rx);
+    let closing = Arc::clone(watch);
     let worker = std::thread::Builder::new()
         .name("skyisles-optimize".into())
         .spawn(move || {
             let _ = tx.send(job());
+            closing.close();
         })
         .map_err(|e| PyRuntimeError::new_err(format!("cannot start the run's thread: {e}")))?;
-    let mut shown = None;
     let mut raised: Option<PyErr> = None;
     let done = loop {
-        let waited = py.detach(|| rx.lock().unwrap_or_else(|p| p.into_inner()).recv_timeout(POLL));
-        match waited {
-            Ok(done) => break Ok(done),
-            Err(mpsc::RecvTimeoutError::Disconnected) => {
-                break Err(PyRuntimeError::new_err("the run's thread ended without a result"));
+        let news = py.detach(|| watch.wait_new(POLL));
+        let ended = match rx.try_recv() {
+            Ok(done) => Some(Ok(done)),
+            Err(mpsc::TryRecvError::Disconnected) => {
+                Some(Err(PyRuntimeError::new_err("the run's thread ended without a result")))
             }
-            Err(mpsc::RecvTimeoutError::Timeout) => {}
-        }
-        if watch.interrupted() {
-            continue;
-        }
+            Err(mpsc::TryRecvError::Empty) => None,
+        };
         let mut stop = |e: Option<PyErr>| {
             watch.interrupt();
             // Ctrl-C is Ctrl-C wherever it was raised.
@@ -200,20 +196,26 @@ pub(crate) fn watched<T: Send + 'static>(
                 raised = Some(e);
             }
         };
-        if let Err(e) = py.check_signals() {
-            stop(Some(e));
-            continue;
+        if !watch.interrupted() {
+            if let Err(e) = py.check_signals() {
+                stop(Some(e));
+            }
         }
-        let glimpse = watch.glimpse();
-        if let (Some(callback), Some(_)) = (&callback, glimpse.best) {
-            if shown != Some(glimpse.generation) {
-                shown = Some(glimpse.generation);
-                match callback.call1(py, progress(&glimpse)).and_then(|answer| answer.bind(py).is_truthy()) {
+        if let Some(callback) = &callback {
+            // The states that came before the end, too; none after a stop.
+            for glimpse in news.iter().filter(|g| g.best.is_some()) {
+                if watch.interrupted() {
+                    break;
+                }
+                match callback.call1(py, progress(glimpse)).and_then(|answer| answer.bind(py).is_truthy()) {
                     Ok(true) => stop(None),
                     Ok(false) => {}
                     Err(e) => stop(Some(e)),
                 }
             }
+        }
+        if let Some(done) = ended {
+            break done;
         }
     };
     let _ = worker.join();
@@ -243,6 +245,11 @@ fn optimize(
             "method = {}: use skyisles.bcd() or skyisles.multistart()",
             config.method
         )));
+    }
+    if config.runtime != Runtime::Threads {
+        return Err(PyValueError::new_err(
+            "runtime = \"processes\": optimize() runs the islands as threads; skyisles.run() runs them as worker processes",
+        ));
     }
     let watch = Arc::new(Watch::default());
     let source = scenario.source.clone();

@@ -284,6 +284,9 @@ pub fn optimize_problem(
             config.method
         )));
     }
+    if config.runtime != embed::Runtime::Threads {
+        return Err(PyValueError::new_err("runtime = \"processes\": a user-defined problem runs on threads"));
+    }
     let started = std::time::Instant::now();
     let mut stop = config.islands_stop();
     // The flag is in Mbit delivered (maximized); here it is the objective (minimized).

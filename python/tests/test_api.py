@@ -176,31 +176,40 @@ def test_a_bad_setting_is_named_in_the_same_words_by_python_and_the_command():
         assert done.stderr.strip() == f"error: {raised.value}", (done.stderr, str(raised.value))
 
 
-def test_pythons_defaults_are_the_commands_but_the_documented_sync():
+def test_pythons_defaults_are_the_commands_but_the_documented_sync_and_runtime():
     import tomllib
 
     done = subprocess.run([skyisles_command(), "run", "--print-settings"], capture_output=True, text=True, check=True)
     command = tomllib.loads(done.stdout)
     python = tomllib.loads(skyisles.settings())
     assert python.pop("sync") is True and command.pop("sync") is False
+    assert python.pop("runtime") == "threads" and command.pop("runtime") == "processes"
     assert python == command
     # A keyword is a settings key; the file it makes is what the command reads back.
     made = skyisles.settings(max_generations=50, ga={"population": 30})
     assert tomllib.loads(made)["ga"]["population"] == 30
 
 
-def test_a_callback_sees_progress_and_can_stop_the_run():
-    seen = []
+def test_a_callback_sees_every_generation_then_the_final_state_and_can_stop_the_run():
+    # Asynchronous runs: every generation; synchronous ones: every epoch.
+    for sync, step in ((False, 1), (True, 10)):
+        seen = []
 
-    def callback(p):
-        seen.append(p)
-        return p.generation >= 50
+        def callback(p):
+            seen.append(p)
+            return p.generation >= 50
 
-    r = skyisles.optimize(SEED, islands="ga:1,pso:1", seed=3, max_generations=1_000_000, stagnation=0, population=30, callback=callback)
-    assert r.interrupted and r.stop_reason == "interrupted" and r.polish is None
-    assert seen and seen[-1].generation >= 50 and r.generations < 1_000_000
-    assert all(a.generation < b.generation for a, b in zip(seen, seen[1:]))
-    assert r.feasible and r.delivered_mbit > 0
+        r = skyisles.optimize(SEED, islands="ga:1,pso:1", seed=3, max_generations=1_000_000, stagnation=0,
+                              population=30, sync=sync, migration_interval=10, callback=callback)
+        assert r.interrupted and r.stop_reason == "interrupted" and r.polish is None
+        assert r.feasible and r.delivered_mbit > 0 and r.generations < 1_000_000
+        *running, last = seen
+        assert last.final and not any(p.final for p in running)
+        assert (last.generation, last.best_mbit, last.feasible, last.evaluations) == (
+            r.generations, r.delivered_mbit, r.feasible, r.evaluations)
+        generations = [p.generation for p in running]
+        # In order, none left out, none after the one that stopped the run.
+        assert generations == list(range(generations[0], 51, step)), (sync, generations)
 
 
 def test_a_callback_that_raises_stops_the_run_and_its_error_is_raised():

@@ -349,6 +349,53 @@ fn synchronous_runs_with_the_same_seed_are_identical() {
 }
 
 /// Starts a run of three islands, waits until island 1 is under way, kills its worker.
+/// The runtime is a setting: the same synchronous run as threads of one process gives
+/// the worker processes' solution, stop and counts, in a folder of its own layout
+/// (history.csv holds the run's best, no migrations.csv, no islands/), and leaves no
+/// shared memory.
+#[test]
+fn a_run_on_threads_finds_what_the_same_run_on_worker_processes_finds() {
+    let sb = Sandbox::new();
+    let id = run_id("runtime");
+    let flags = [
+        "--sync",
+        "--islands",
+        "ga:1,ipso:1",
+        "--population",
+        "16",
+        "--max-generations",
+        "200",
+        "--migration-interval",
+        "5",
+        "--seed",
+        "5",
+        "--quiet",
+    ];
+    skyisles_tests::run(&mut skyisles_run(&sb, &id, "processes", &flags)).expect_code(0);
+    let threads_id = run_id("runtime-threads");
+    let mut threads = skyisles_run(&sb, &threads_id, "threads", &flags);
+    threads.args(["--setting", "runtime=\"threads\""]);
+    skyisles_tests::run(&mut threads).expect_code(0);
+    let read = |f: &str| std::fs::read(sb.path().join(f)).unwrap();
+    assert_eq!(read("threads/solution.json"), read("processes/solution.json"), "solutions differ");
+    let (p, t) =
+        (read_json(&sb.path().join("processes/result.json")), read_json(&sb.path().join("threads/result.json")));
+    for key in ["stop_reason", "generations", "evaluations", "delivered_mbit", "feasible"] {
+        assert_eq!(p[key], t[key], "{key}");
+    }
+    assert_eq!(t["run_config"]["runtime"], "threads");
+    let files = skyisles_tests::tree(&sb.path().join("threads"));
+    assert!(files.iter().any(|f| f == "history.csv") && !files.iter().any(|f| f.starts_with("islands")), "{files:?}");
+    assert!(!files.iter().any(|f| f == "migrations.csv"), "{files:?}");
+    assert_times_agree(&sb.path().join("threads"));
+    assert!(shared_memory_of(&threads_id).is_empty());
+    // Worker-process settings are refused on threads, naming the key.
+    let mut refused = skyisles_run(&sb, &run_id("runtime-refused"), "refused", &["--respawn"]);
+    refused.args(["--setting", "runtime=\"threads\""]);
+    skyisles_tests::run(&mut refused).expect_code(2).stderr_has(&["respawn", "needs worker processes"]);
+    assert_clean(&id);
+}
+
 fn run_and_kill_island_1(sb: &Sandbox, id: &str, extra: &[&str]) -> skyisles_tests::Finished {
     run_and_signal_island_1(sb, id, extra, libc::SIGKILL)
 }

@@ -14,7 +14,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use crate::algorithm::ConfigError;
@@ -88,11 +88,16 @@ pub enum ArchipelagoError {
 
 /// A running archipelago seen from another thread: what the board has decided so far,
 /// and a stop on request ([`evolve_watched`]). A front end polls [`Watch::glimpse`]
-/// for its progress display or callback and calls [`Watch::interrupt`] on Ctrl-C.
+/// for its progress display, or takes every new generation's state with
+/// [`Watch::wait_new`] for a callback, and calls [`Watch::interrupt`] on Ctrl-C.
 #[derive(Debug, Default)]
 pub struct Watch {
     interrupted: AtomicBool,
     glimpse: Mutex<Glimpse>,
+    /// The trace's entries that [`Watch::wait_new`] has not handed out yet.
+    news: Mutex<Vec<Glimpse>>,
+    arrived: Condvar,
+    closed: AtomicBool,
 }
 
 /// The board's state as a [`Watch`] shows it.
@@ -125,6 +130,31 @@ impl Watch {
     /// The latest state.
     pub fn glimpse(&self) -> Glimpse {
         *self.glimpse.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    /// Every state of the run's trace (one per new generation of the run, or decided
+    /// epoch) since the last call, in order; waits up to `timeout` while there is none,
+    /// unless the watch is closed.
+    pub fn wait_new(&self, timeout: Duration) -> Vec<Glimpse> {
+        let news = self.news.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let (mut news, _) = self
+            .arrived
+            .wait_timeout_while(news, timeout, |news| news.is_empty() && !self.closed.load(Ordering::Acquire))
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        std::mem::take(&mut *news)
+    }
+
+    /// Says that no more states will come (the run has ended): a [`Watch::wait_new`]
+    /// returns at once from now on.
+    pub fn close(&self) {
+        let _news = self.news.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        self.closed.store(true, Ordering::Release);
+        self.arrived.notify_all();
+    }
+
+    fn record(&self, glimpse: Glimpse) {
+        self.news.lock().unwrap_or_else(|poisoned| poisoned.into_inner()).push(glimpse);
+        self.arrived.notify_all();
     }
 }
 
@@ -173,6 +203,7 @@ impl Board {
         };
         if glimpse.best.is_some() && state.trace.last().is_none_or(|last| last.generation < glimpse.generation) {
             state.trace.push(glimpse);
+            self.watch.record(glimpse);
         }
         *self.watch.glimpse.lock().unwrap_or_else(|poisoned| poisoned.into_inner()) = glimpse;
     }
@@ -513,6 +544,35 @@ mod tests {
             assert!(a.islands.iter().all(|i| i.generations >= 30 && i.generations < 1_000_000), "sync {sync}");
             let best = a.islands.iter().map(|i| i.best.evaluation.objective).fold(f64::INFINITY, f64::min);
             assert_eq!(a.best.evaluation.objective, best, "sync {sync}");
+        }
+    }
+
+    #[test]
+    fn a_watcher_that_takes_the_news_sees_every_state_of_the_trace_in_order() {
+        for sync in [true, false] {
+            let c = config(&["ga", "pso"], "ring", sync, 80);
+            let watch = Arc::new(Watch::default());
+            let (a, seen) = std::thread::scope(|scope| {
+                let watcher = scope.spawn(|| {
+                    let mut seen = Vec::new();
+                    loop {
+                        let news = watch.wait_new(Duration::from_secs(600));
+                        if news.is_empty() {
+                            return seen;
+                        }
+                        seen.extend(news);
+                    }
+                });
+                let a = evolve_watched(&problem(), &c, &watch).unwrap();
+                watch.close();
+                (a, watcher.join().unwrap())
+            });
+            assert_eq!(seen, a.trace, "sync {sync}");
+            assert!(seen.len() >= 2 && seen.windows(2).all(|w| w[0].generation < w[1].generation), "sync {sync}");
+            if sync {
+                // One state per generation: the callback sees each of them.
+                assert_eq!(seen.last().map(|g| g.generation), Some(80));
+            }
         }
     }
 

@@ -14,8 +14,8 @@ use skyisles_model::{Model, Solution};
 
 use skyisles_output::{HistoryRecord, OutputDir, RunFacts, RunResult};
 
-use crate::outputs::{self, Summary};
 use crate::config::{RunConfig, RunMethod};
+use crate::outputs::{self, Summary};
 
 /// Runs `config.method` (BCD, Tran's BCD or the multi-start) and writes the results
 /// into `out`.

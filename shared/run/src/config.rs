@@ -54,11 +54,26 @@ impl std::str::FromStr for RunMethod {
     }
 }
 
+/// Where a run's islands evolve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Runtime {
+    /// One worker process per island, migrants over iceoryx2 shared memory, a
+    /// coordinator supervising them (and other hosts' islands over zenoh).
+    #[default]
+    Processes,
+    /// One thread per island in this process, migrants over channels: no shared
+    /// memory, no output of the islands' own (history.csv holds the run's best).
+    Threads,
+}
+
 /// Everything a run needs, checked ([`crate::RunSettings::check`]).
 #[derive(Debug, Clone, Serialize)]
 pub struct RunConfig {
     /// The method.
     pub method: RunMethod,
+    /// Where the islands evolve.
+    pub runtime: Runtime,
     /// The islands as given, e.g. `ga:2,ipso:2`.
     pub island_spec: String,
     /// Island `i`'s configuration.

@@ -10,17 +10,18 @@ use skyisles_evolve::{ArchipelagoConfig, Glimpse, Score, StopReason, UavProblem,
 use skyisles_model::Model;
 use skyisles_output::{IslandSummary, RunFacts, RunResult};
 
+pub use crate::config::{RunConfig, RunMethod, Runtime};
 pub use crate::input::InputError;
 use crate::input::input_error;
 pub use crate::process::die_with_parent;
-pub use crate::config::{RunConfig, RunMethod};
 pub use crate::settings::RunSettings;
 
 /// How the Python package's runs differ from `skyisles run`'s defaults
 /// ([`RunSettings::default`]), stated here alone: `sync`, so that a seed gives the same
-/// result bit for bit (the same as `skyisles run --sync` with that seed).
+/// result bit for bit (the same as `skyisles run --sync` with that seed), and the
+/// islands as threads of the caller's process (`runtime`).
 pub fn python_defaults() -> RunSettings {
-    RunSettings { sync: true, ..RunSettings::default() }
+    RunSettings { sync: true, runtime: Runtime::Threads, ..RunSettings::default() }
 }
 
 /// Python's settings: a run settings file (`config`, TOML) over [`python_defaults`],
@@ -82,8 +83,10 @@ pub struct Finished {
     /// What `result.json` would hold.
     pub result: RunResult,
     /// The best after each generation (BCD: iteration) at which the run's generation
-    /// advanced.
+    /// advanced, then the final polish's steps.
     pub history: Vec<ProgressPoint>,
+    /// Where the polish's steps begin in `history`.
+    pub polish_from: usize,
 }
 
 /// Reads an input file as the command does: at most 64 MiB of UTF-8, an input error
@@ -112,6 +115,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
     let interrupted = outcome.stop == StopReason::Interrupted;
     let best = model.decode(&outcome.best.genome);
     let mut history: Vec<ProgressPoint> = outcome.trace.iter().map(ProgressPoint::of).collect();
+    let polish_from = history.len();
     let (solution, polish) = if config.polish && !interrupted {
         let others: Vec<Vec<f64>> = outcome.islands.iter().map(|i| i.best.genome.clone()).collect();
         let deadline = config.deadline(started);
@@ -179,7 +183,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
         .collect();
     result.interrupted = interrupted;
     result.polish = polish;
-    Ok(Finished { result, history })
+    Ok(Finished { result, history, polish_from })
 }
 
 /// Runs a convex method as `skyisles run --algorithm bcd|bcd-tran|multistart` does
@@ -200,6 +204,6 @@ pub fn bcd(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<
             feasible: r.best_feasible,
             evaluations: r.evaluations,
         })
-        .collect();
-    Ok(Finished { result, history })
+        .collect::<Vec<_>>();
+    Ok(Finished { polish_from: history.len(), result, history })
 }

@@ -3,18 +3,46 @@
 //! (with what only this host can check); [`launch`] claims the run's output folder (and,
 //! for island runs, its run id) and runs it on its runtime.
 
+use std::sync::Arc;
+
+use skyisles_evolve::Watch;
 use skyisles_model::Model;
 use skyisles_output::dir::Layout;
 use skyisles_output::lock::LockFile;
+use skyisles_output::records::HistoryRow;
 use skyisles_output::{OutputDir, OutputError};
 use skyisles_transport::RunId;
 
+use crate::config::{RunConfig, RunMethod, Runtime};
 use crate::display::Display;
 use crate::input::input_error;
-use crate::outputs::Summary;
-use crate::config::{RunConfig, RunMethod};
+use crate::outputs::{self, Summary};
 use crate::settings::{RunSettings, SettingsError};
 use crate::{bcd, remote, supervise};
+
+/// The islands as threads of this process ([`crate::embed::optimize`]), stopped by a
+/// signal as a worker-process run is, written into `out`: history.csv holds the run's
+/// best at each of its generations (no island of its own), then the polish's steps.
+fn threads(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -> anyhow::Result<Summary> {
+    let watch = Arc::new(Watch::default());
+    let stop = Arc::clone(&watch);
+    crate::process::on_interrupt_do(move || stop.interrupt(), "stopping the islands")?;
+    let finished = crate::embed::optimize(model, config, source, &watch)?;
+    let row = |(i, p): (usize, &crate::embed::ProgressPoint)| HistoryRow {
+        island: None,
+        algorithm: if i < finished.polish_from { "islands" } else { "polish" }.to_string(),
+        generation: p.generation,
+        time_s: p.time_s,
+        best_mbit: p.best_mbit,
+        best_feasible: p.feasible,
+        mean_fitness: f64::NAN,
+        feasible_fraction: f64::NAN,
+        evaluations: p.evaluations,
+    };
+    let rows = finished.history.iter().enumerate().map(row).collect();
+    let failure = outputs::write(out, &finished.result, Ok(rows), None);
+    Ok(Summary { result: finished.result, out: config.out.clone(), lost: Vec::new(), all_lost: false, failure })
+}
 
 /// A settings error as an input error (exit code 2), in its own words.
 pub fn settings_error(e: SettingsError) -> anyhow::Error {
@@ -22,7 +50,7 @@ pub fn settings_error(e: SettingsError) -> anyhow::Error {
 }
 
 /// Runs `config` on `model` (its scenario read from `source`): islands as worker
-/// processes, or BCD and the multi-start in process. The output folder is claimed first
+/// processes or as threads, or BCD and the multi-start in process. The output folder is claimed first
 /// (`force`: take over a folder no skyisles run wrote), and an island run's id for as
 /// long as the run lives.
 pub fn launch(
@@ -34,6 +62,10 @@ pub fn launch(
 ) -> anyhow::Result<Summary> {
     warn_if_impossible(model);
     match config.method {
+        RunMethod::Islands if config.runtime == Runtime::Threads => {
+            let out = claim_out(config, Layout::Single, force)?;
+            threads(config, model, source, &out)
+        }
         RunMethod::Islands => {
             let _run_id = claim_run_id(&config.run_id, config.run_id_given)?;
             let mut out = claim_out(config, Layout::Islands, force)?;

@@ -45,7 +45,7 @@ pub mod remote;
 mod settings;
 mod supervise;
 
-pub use config::{Remote, RunConfig, RunMethod};
+pub use config::{Remote, RunConfig, RunMethod, Runtime};
 pub use input::InputError;
 pub use islands::{default_island_spec, island_spec_for, parse_islands};
 pub use launch::{checked, launch};

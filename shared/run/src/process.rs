@@ -161,6 +161,11 @@ impl Interrupts {
 /// this returns), for what runs in process (BCD, the multi-start, join's wait); the
 /// watching thread lives as long as the process.
 pub fn on_interrupt(flag: Arc<AtomicBool>, what: &'static str) -> anyhow::Result<()> {
+    on_interrupt_do(move || flag.store(true, Ordering::Relaxed), what)
+}
+
+/// Calls `act` when SIGINT, SIGTERM or SIGHUP arrives, as [`on_interrupt`].
+pub fn on_interrupt_do(act: impl FnOnce() + Send + 'static, what: &'static str) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("a signal runtime")?;
     let mut interrupts = {
         let _inside = runtime.enter();
@@ -172,7 +177,7 @@ pub fn on_interrupt(flag: Arc<AtomicBool>, what: &'static str) -> anyhow::Result
             runtime.block_on(async move {
                 let name = interrupts.recv().await;
                 tracing::warn!("interrupted ({name}): {what}");
-                flag.store(true, Ordering::Relaxed);
+                act();
             })
         })
         .context("the signal thread")?;

@@ -44,7 +44,7 @@ use skyisles_evolve::{
 use skyisles_transport::{MAX_MIGRANTS_PER_BATCH, RunId};
 use thiserror::Error;
 
-use crate::config::{Remote, RunConfig, RunMethod};
+use crate::config::{Remote, RunConfig, RunMethod, Runtime};
 use crate::islands::{default_island_spec, parse_islands};
 
 /// The multi-start's random starts by default.
@@ -114,6 +114,9 @@ impl Default for MemeticSection {
 pub struct RunSettings {
     /// The method.
     pub method: RunMethod,
+    /// Where the islands evolve: `processes` (one worker process an island, over shared
+    /// memory) or `threads` (one thread an island in this process).
+    pub runtime: Runtime,
     /// Islands as `ALGORITHM:COUNT,…` (ga, ipso, pso, memetic); none: one per core, at
     /// least two, half of them memetic, the others GA and IPSO.
     pub islands: Option<String>,
@@ -195,6 +198,7 @@ impl Default for RunSettings {
         let stop = StopCriteria::default();
         RunSettings {
             method: RunMethod::Islands,
+            runtime: Runtime::Processes,
             islands: None,
             population: None,
             constraints: ConstraintHandling::Feasibility,
@@ -299,6 +303,16 @@ impl RunSettings {
             std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
                 & ((1 << 53) - 1)
         });
+        if self.runtime == Runtime::Threads {
+            let processes_only = [
+                ("external_workers", self.external_workers),
+                ("respawn", self.respawn),
+                ("remote_islands", self.remote_islands.is_some_and(|k| k > 0)),
+            ];
+            if let Some((key, _)) = processes_only.iter().find(|(_, on)| *on) {
+                return Err(refused(*key, "needs worker processes (runtime = \"processes\"), not threads"));
+            }
+        }
         if self.external_workers && self.respawn {
             return Err(refused(
                 "respawn",
@@ -327,6 +341,7 @@ impl RunSettings {
         }
         Ok(RunConfig {
             method: self.method,
+            runtime: self.runtime,
             island_spec,
             islands,
             init: self.init,
