@@ -42,7 +42,6 @@ pub enum HubEvent {
 }
 
 /// What a hub is started with.
-#[derive(Debug)]
 pub struct HubSetup {
     /// How to reach the other hosts.
     pub options: ZenohOptions,
@@ -60,6 +59,40 @@ pub struct HubSetup {
     pub plan_json: Vec<u8>,
     /// Where island `i`'s uploaded files go: `<files_dir>/island-<i>/`.
     pub files_dir: PathBuf,
+    /// Called from the bridge's threads after each event is queued for
+    /// [`Hub::events`]: the coordinator's wake-up, so that it never polls the hub.
+    pub on_event: Arc<dyn Fn() + Send + Sync>,
+}
+
+impl std::fmt::Debug for HubSetup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HubSetup")
+            .field("options", &self.options)
+            .field("token", &self.token)
+            .field("space", &self.space)
+            .field("local", &self.local)
+            .field("remote", &self.remote)
+            .field("genome_len", &self.genome_len)
+            .field("plan_json", &self.plan_json.len())
+            .field("files_dir", &self.files_dir)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Where the bridge's callbacks put their events: the queue [`Hub::events`] drains,
+/// and the wake-up of whoever waits on it.
+#[derive(Clone)]
+struct EventSink {
+    queue: Sender<HubEvent>,
+    wake: Arc<dyn Fn() + Send + Sync>,
+}
+
+impl EventSink {
+    fn send(&self, event: HubEvent) {
+        if self.queue.send(event).is_ok() {
+            (self.wake)();
+        }
+    }
 }
 
 /// The coordinator host's bridge. Drop it (or [`Hub::close`]) after the run's last
@@ -105,7 +138,8 @@ impl Hub {
         let keys = Keys::new(setup.space.id().as_str());
         let seal = Seal::new(&setup.token);
         let session = setup.options.open()?;
-        let (events_tx, events) = std::sync::mpsc::channel();
+        let (queue, events) = std::sync::mpsc::channel();
+        let events_tx = EventSink { queue, wake: Arc::clone(&setup.on_event) };
         let refused = Arc::new(AtomicU64::new(0));
         let alive = Arc::new(Mutex::new(HashSet::new()));
         let (inbox_tx, inbox) = std::sync::mpsc::sync_channel(INBOX);
@@ -183,7 +217,7 @@ struct Shared<'a> {
     remote: &'a Arc<BTreeSet<u32>>,
     unassigned: &'a Arc<Mutex<Vec<u32>>>,
     alive: &'a Arc<Mutex<HashSet<u32>>>,
-    events: &'a Sender<HubEvent>,
+    events: &'a EventSink,
 }
 
 fn declare(
@@ -231,7 +265,7 @@ fn declare(
                         if let Ok(mut a) = alive.lock() {
                             a.insert(island);
                         }
-                        let _ = events.send(HubEvent::Up(island));
+                        events.send(HubEvent::Up(island));
                     }
                     // zenoh keeps a key alive while anyone holds a token of it: one who
                     // saw the key and declared it too cannot end it for its owner.
@@ -239,7 +273,7 @@ fn declare(
                         if let Ok(mut a) = alive.lock() {
                             a.remove(&island);
                         }
-                        let _ = events.send(HubEvent::Gone(island));
+                        events.send(HubEvent::Gone(island));
                     }
                 }
             })
@@ -255,7 +289,7 @@ fn declare(
             .callback(move |query| {
                 let send = |event| {
                     if let Ok(e) = events.lock() {
-                        let _ = e.send(event);
+                        e.send(event);
                     }
                 };
                 let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
@@ -314,7 +348,7 @@ fn declare(
                 match result {
                     Ok(island) => {
                         if let Ok(e) = events.lock() {
-                            let _ = e.send(HubEvent::Files(island));
+                            e.send(HubEvent::Files(island));
                         }
                         let _ = query.reply(key.as_str(), seal.seal(&key, b"stored")).wait();
                     }

@@ -65,6 +65,8 @@ fn samples_sealed_with_another_token_reach_no_island() {
     let token = Token::generate().unwrap();
     let port = free_port();
     let files = tempfile::tempdir().unwrap();
+    let woken = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let wakes = std::sync::Arc::clone(&woken);
     let hub = Hub::start(HubSetup {
         options: ZenohOptions { listen: vec![format!("tcp/127.0.0.1:{port}")], ..Default::default() },
         token: token.clone(),
@@ -74,6 +76,9 @@ fn samples_sealed_with_another_token_reach_no_island() {
         genome_len: GENES,
         plan_json: b"{}".to_vec(),
         files_dir: files.path().to_path_buf(),
+        on_event: std::sync::Arc::new(move || {
+            wakes.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }),
     })
     .unwrap();
 
@@ -97,6 +102,8 @@ fn samples_sealed_with_another_token_reach_no_island() {
         events.extend(hub.events());
         events.contains(&HubEvent::Up(1))
     }));
+    // Each event woke whoever waits on the hub, once: nothing needs to poll it.
+    assert_eq!(woken.load(std::sync::atomic::Ordering::Relaxed), events.len() as u64, "{events:?}");
     // Someone who saw the key declares it too and lets it go: the island is not lost
     // while its own token is held.
     let other = ZenohOptions { connect: vec![format!("tcp/127.0.0.1:{port}")], ..Default::default() }.open().unwrap();

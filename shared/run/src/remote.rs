@@ -46,6 +46,7 @@ mod bridge {
         plan: &WorkerPlan,
         space: &skyisles_transport::RunSpace,
         genome_len: usize,
+        on_event: std::sync::Arc<dyn Fn() + Send + Sync>,
     ) -> anyhow::Result<Hub> {
         let token = Token::generate()?;
         let n = plan.island_count();
@@ -58,6 +59,7 @@ mod bridge {
             genome_len,
             plan_json: serde_json::to_vec(plan).context("the plan")?,
             files_dir: plan.dir.clone(),
+            on_event,
         })
         .context("cannot start the bridge to the other hosts")?;
         // The token goes to a file of the user's alone, never onto a command line
@@ -141,6 +143,7 @@ mod without {
         _plan: &skyisles_worker::WorkerPlan,
         _space: &skyisles_transport::RunSpace,
         _genome_len: usize,
+        _on_event: std::sync::Arc<dyn Fn() + Send + Sync>,
     ) -> anyhow::Result<Hub> {
         anyhow::bail!("--remote-islands: this skyisles was built without the `hosts` feature")
     }

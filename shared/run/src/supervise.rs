@@ -5,8 +5,8 @@
 //! one loop on a single-threaded tokio runtime (iceoryx2 ports stay on the thread that
 //! made them; children are spawned from the main thread, so their parent-death signal
 //! fires only when the process dies). The loop sleeps on events ([`Events`]: a wake-up
-//! on its listener, a child's exit, a signal, the next timed scan; a hub's events are
-//! polled): on each it drains
+//! on its listener, a child's exit, a signal, a hub's event, the next timed scan): on
+//! each it drains
 //! the progress reports, keeps
 //! the global best (re-evaluated by the exact model, never taken on trust), checks its
 //! children and the run's dead nodes, applies the global stop criteria, and redraws the
@@ -59,6 +59,7 @@
 //! ends with exit code 1 (its results still hold the best any island reported).
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::remote::{Hub, HubEvent, start_hub};
@@ -83,9 +84,6 @@ use crate::polish::Polished;
 use crate::process::{self, Interrupts, SelfCommand};
 use skyisles_output::{IslandSummary, OutputDir, RunFacts, RunResult};
 
-/// How often the hub's events (joins, remote islands gone, files) are looked at: they
-/// arrive on zenoh's threads, which wake no listener.
-const HUB_POLL: Duration = Duration::from_millis(20);
 /// How often dead nodes are looked for.
 const REAP_EVERY: Duration = Duration::from_millis(200);
 /// How often the display is redrawn.
@@ -187,12 +185,14 @@ enum LoopEnd {
 }
 
 /// Everything the coordinator waits on, in one place: a wake-up on its listener (a
-/// report, a peer's death), a child's exit (SIGCHLD), a termination signal, a
-/// deadline. tokio's event loop waits on all of them at once; nothing polls.
+/// report, a peer's death), a child's exit (SIGCHLD), a termination signal, an event
+/// of the hub (a join, a remote island gone, its files; notified from zenoh's
+/// threads), a deadline. tokio's event loop waits on all of them at once; nothing polls.
 struct Events<'w> {
     wake: &'w WakeListener,
     ready: AsyncFd<Socket<'w>>,
     exits: tokio::signal::unix::Signal,
+    hub: Arc<tokio::sync::Notify>,
 }
 
 /// The wake-up listener's socket, borrowed for as long as it is waited on.
@@ -205,7 +205,7 @@ impl std::os::fd::AsRawFd for Socket<'_> {
 }
 
 impl<'w> Events<'w> {
-    fn new(wake: &'w WakeListener) -> anyhow::Result<Self> {
+    fn new(wake: &'w WakeListener, hub: Arc<tokio::sync::Notify>) -> anyhow::Result<Self> {
         // SAFETY: the descriptor is the listener's, which the borrow keeps open (and the
         // same) for the whole life of the AsyncFd; the AsyncFd only polls it.
         #[allow(unsafe_code)]
@@ -216,6 +216,7 @@ impl<'w> Events<'w> {
             wake,
             ready,
             exits: tokio::signal::unix::signal(tokio::signal::unix::SignalKind::child()).context("SIGCHLD handler")?,
+            hub,
         })
     }
 
@@ -232,6 +233,7 @@ impl<'w> Events<'w> {
                 None
             }
             _ = self.exits.recv() => None,
+            () = self.hub.notified() => None,
             () = tokio::time::sleep_until(deadline.into()) => None,
         };
         self.wake.try_wait()?;
@@ -259,6 +261,8 @@ struct Coordinator<'a> {
     hub: Option<Hub>,
     /// Remote islands whose files arrived.
     uploaded: std::collections::BTreeSet<u32>,
+    /// Notified by the hub after each of its events.
+    hub_events: Arc<tokio::sync::Notify>,
 }
 
 /// Runs the islands and writes the output folder `out` (claimed by the caller).
@@ -333,8 +337,12 @@ async fn supervise(
         let mut progress = endpoint.progress_receiver(genome_len)?;
         let mut control = endpoint.control_sender(ControlState::default())?;
         let wake = endpoint.wake_listener()?;
+        let hub_events = Arc::new(tokio::sync::Notify::new());
         let hub = match &config.remote {
-            Some(remote) => Some(start_hub(config, remote, &plan, &space, genome_len)?),
+            Some(remote) => {
+                let notify = Arc::clone(&hub_events);
+                Some(start_hub(config, remote, &plan, &space, genome_len, Arc::new(move || notify.notify_one()))?)
+            }
             None => None,
         };
         let criteria = skyisles_evolve::StopCriteria { time_limit: None, ..config.stop.clone() };
@@ -369,6 +377,7 @@ async fn supervise(
             display,
             hub,
             uploaded: Default::default(),
+            hub_events,
         };
         tracing::info!(
             run = %config.run_id,
@@ -471,7 +480,7 @@ impl Coordinator<'_> {
         control: &mut ControlSender,
         interrupts: &mut Interrupts,
     ) -> anyhow::Result<LoopEnd> {
-        let mut events = Events::new(wake)?;
+        let mut events = Events::new(wake, Arc::clone(&self.hub_events))?;
         let mut last_reap = Instant::now();
         let mut last_draw = Instant::now() - DRAW_EVERY;
         loop {
@@ -484,9 +493,6 @@ impl Coordinator<'_> {
             }
             if let Some(due) = self.tally.stall_due() {
                 deadline = deadline.min(self.started + due);
-            }
-            if self.hub.is_some() {
-                deadline = deadline.min(Instant::now() + HUB_POLL);
             }
             if let Some(name) = events.next(interrupts, deadline).await? {
                 tracing::warn!("interrupted ({name}): stopping the workers");
@@ -736,18 +742,21 @@ impl Coordinator<'_> {
         let expected: Vec<u32> =
             (n - remote.islands..n).filter(|&i| self.slots[i as usize].status == Status::Finished).collect();
         let until = Instant::now() + UPLOAD_WAIT;
-        let mut tick = tokio::time::interval(HUB_POLL);
-        while expected.iter().any(|i| !self.uploaded.contains(i)) && Instant::now() < until {
-            tokio::select! {
-                _ = tick.tick() => {}
-                _ = interrupts.recv() => break,
-            }
+        loop {
             if let Some(hub) = &self.hub {
                 for event in hub.events() {
                     if let HubEvent::Files(i) = event {
                         self.uploaded.insert(i);
                     }
                 }
+            }
+            if expected.iter().all(|i| self.uploaded.contains(i)) {
+                break;
+            }
+            tokio::select! {
+                () = self.hub_events.notified() => {}
+                () = tokio::time::sleep_until(until.into()) => break,
+                _ = interrupts.recv() => break,
             }
         }
         let missing: Vec<u32> = expected.into_iter().filter(|i| !self.uploaded.contains(i)).collect();
@@ -818,7 +827,7 @@ impl Coordinator<'_> {
         // checkpoint).
         let grace = |s: &Slot| STOP_GRACE + 2 * s.slowest_gap;
         let mut deadline = stopped + self.slots.iter().map(grace).max().unwrap_or(STOP_GRACE).min(STOP_WAIT_MAX);
-        let mut events = Events::new(wake)?;
+        let mut events = Events::new(wake, Arc::clone(&self.hub_events))?;
         loop {
             // Final reports wake the coordinator, exits are SIGCHLD; the dead-node scan
             // (hand-started workers, remote ones) and the checkpoint check are timed.
