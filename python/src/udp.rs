@@ -7,6 +7,9 @@
 //! `fitness`. What the islands cannot do is refused by name: integer variables
 //! (`get_nix() > 0`) and several objectives (`get_nobj() > 1`). A NaN anywhere in the
 //! fitness vector makes the point infeasible (infinite violation), never feasible.
+//! A problem with pygmo's `batch_fitness(dvs)` (and no `has_batch_fitness()` saying
+//! False) gets each generation's new points in one call: one flat array of n·d numbers
+//! in, n fitness vectors out (flat, or one row each).
 //!
 //! Unless the settings say `polish = false`, the islands' best is then polished as a
 //! model run's is: SLSQP with forward differences (`skyisles_bcd::slsqp`) on the
@@ -35,6 +38,8 @@ struct PyProblem {
     inequalities: usize,
     /// Each constraint's tolerance (equalities first).
     tolerance: Vec<f64>,
+    /// The problem evaluates many points in one call (pygmo's `batch_fitness`).
+    batch: bool,
     /// numpy.asarray, so `fitness` gets an array as pygmo's UDPs do.
     asarray: Py<PyAny>,
     /// The first exception `fitness` raised (the run is interrupted then).
@@ -116,7 +121,10 @@ impl PyProblem {
             vec![0.0; constraints]
         };
         let width = lower.iter().zip(&upper).map(|(l, u)| u - l).collect();
+        let batch = bound.hasattr("batch_fitness")?
+            && (!bound.hasattr("has_batch_fitness")? || bound.call_method0("has_batch_fitness")?.is_truthy()?);
         Ok(Self {
+            batch,
             equalities,
             inequalities,
             asarray: py.import("numpy")?.getattr("asarray")?.unbind(),
@@ -174,6 +182,30 @@ impl PyProblem {
 
     fn call(&self, py: Python<'_>, genome: &[f64]) -> PyResult<Evaluation> {
         Ok(self.evaluation(&self.values(py, genome)?))
+    }
+
+    /// The evaluations of `genomes` from one `batch_fitness` call.
+    fn call_batch(&self, py: Python<'_>, genomes: &[&mut [f64]], out: &mut [Evaluation]) -> PyResult<()> {
+        let flat: Vec<f64> = genomes.iter().flat_map(|g| self.point(g)).collect();
+        let x = self.asarray.call1(py, (flat,))?;
+        let answer = self.udp.call_method1(py, "batch_fitness", (x,))?;
+        let answer = self.asarray.call1(py, (answer,))?.call_method0(py, "ravel")?;
+        let values: Vec<f64> = answer.extract(py).map_err(|_| {
+            PyValueError::new_err("batch_fitness(dvs): must return numbers, the fitness vectors one after the other")
+        })?;
+        let want = 1 + self.equalities + self.inequalities;
+        if values.len() != want * genomes.len() {
+            return Err(PyValueError::new_err(format!(
+                "batch_fitness(dvs): returned {} values for {} points, expected {} ({want} each)",
+                values.len(),
+                genomes.len(),
+                want * genomes.len()
+            )));
+        }
+        for (evaluation, vector) in out.iter_mut().zip(values.chunks_exact(want)) {
+            *evaluation = self.evaluation(vector);
+        }
+        Ok(())
     }
 
     /// A call that raised interrupts the run; its exception (the first) is kept for the
@@ -244,16 +276,44 @@ impl Problem for PyProblem {
         Python::attach(|py| {
             self.call(py, genome).unwrap_or_else(|e| {
                 self.fail(py, e);
-                Evaluation {
-                    objective: f64::INFINITY,
-                    violation: f64::INFINITY,
-                    feasible: false,
-                    fitness: f64::INFINITY,
-                }
+                FAILED
             })
         })
     }
+
+    /// A generation's points under one attachment to the interpreter (attaching a
+    /// thread that Python did not start costs more than a small `fitness` call): in one
+    /// `batch_fitness` call where the problem has one, else `fitness` after `fitness`.
+    /// No repair of its own: the genes are in [0, 1] already.
+    fn evaluate_batch(&self, genomes: &mut [&mut [f64]], _repair: bool, out: &mut [Evaluation]) {
+        Python::attach(|py| {
+            if self.batch && genomes.len() > 1 {
+                if let Err(e) = self.call_batch(py, genomes, out) {
+                    self.fail(py, e);
+                    out.fill(FAILED);
+                }
+                return;
+            }
+            // After a call that raised, the run is interrupted: no more calls.
+            let mut failed = false;
+            for (genome, evaluation) in genomes.iter().zip(out) {
+                *evaluation = if failed {
+                    FAILED
+                } else {
+                    self.call(py, genome).unwrap_or_else(|e| {
+                        failed = true;
+                        self.fail(py, e);
+                        FAILED
+                    })
+                };
+            }
+        });
+    }
 }
+
+/// What a call that raised counts as: infeasible, ranked last (the run is interrupted).
+const FAILED: Evaluation =
+    Evaluation { objective: f64::INFINITY, violation: f64::INFINITY, feasible: false, fitness: f64::INFINITY };
 
 /// A point of the run's progress: generation, best objective (NaN while none is
 /// feasible), feasible, evaluations.

@@ -393,6 +393,60 @@ class Equality:
         return 1
 
 
+class Counted:
+    """A 4-D sphere that counts its calls."""
+
+    def __init__(self):
+        self.fitness_calls = 0
+
+    def fitness(self, x):
+        self.fitness_calls += 1
+        return [float(np.sum((np.asarray(x) - 0.3) ** 2))]
+
+    def get_bounds(self):
+        return ([-1.0] * 4, [1.0] * 4)
+
+
+class Batched(Counted):
+    """The same sphere with pygmo's batch_fitness: flat points in, flat fitness out."""
+
+    def __init__(self):
+        super().__init__()
+        self.batch_calls = 0
+
+    def batch_fitness(self, dvs):
+        self.batch_calls += 1
+        xs = np.asarray(dvs).reshape(-1, 4)
+        return np.sum((xs - 0.3) ** 2, axis=1)
+
+
+def test_batch_fitness_takes_each_generations_points_in_one_call_with_the_same_result():
+    budget = dict(islands="ga:1,pso:1", seed=2, max_generations=30, population=20, polish=False)
+    one_by_one, batched = Counted(), Batched()
+    a = skyisles.optimize(one_by_one, **budget)
+    b = skyisles.optimize(batched, **budget)
+    assert (a.f, list(a.x), a.evaluations) == (b.f, list(b.x), b.evaluations)
+    # Two islands × 30 generations: one call each; single calls are left for the
+    # initial members and the migrants' re-evaluations only.
+    assert batched.batch_calls >= 2 * 30, batched.batch_calls
+    assert batched.fitness_calls < one_by_one.fitness_calls / 5, (batched.fitness_calls, one_by_one.fitness_calls)
+
+    class Declined(Batched):
+        def has_batch_fitness(self):
+            return False
+
+    declined = Declined()
+    skyisles.optimize(declined, **budget)
+    assert declined.batch_calls == 0
+
+    class Short(Batched):
+        def batch_fitness(self, dvs):
+            return super().batch_fitness(dvs)[:-1]
+
+    with pytest.raises(ValueError, match=r"batch_fitness\(dvs\): returned \d+ values for \d+ points, expected"):
+        skyisles.optimize(Short(), **budget)
+
+
 def test_equality_constraints_are_solved_by_the_polish():
     BUDGET = dict(max_generations=300, population=40)
     results = {seed: skyisles.optimize(Equality(), islands="ga:1,pso:1", seed=seed, **BUDGET) for seed in (1, 2, 3)}

@@ -84,6 +84,15 @@ impl StepContext<'_> {
         if self.repair { problem.repair_and_evaluate(genome) } else { problem.evaluate(genome) }
     }
 
+    /// [`StepContext::adjust_and_evaluate`] of a generation's new genomes at once
+    /// ([`Problem::evaluate_batch`]), their evaluations written to `out` in order.
+    pub fn adjust_and_evaluate_batch(&self, problem: &dyn Problem, genomes: &mut [&mut [f64]], out: &mut [Evaluation]) {
+        for genome in genomes.iter_mut() {
+            clamp_unit(genome);
+        }
+        problem.evaluate_batch(genomes, self.repair, out);
+    }
+
     /// A heuristic start: the problem's initial genome, adjusted and evaluated.
     pub fn start(&self, problem: &dyn Problem, rng: &mut dyn RngCore) -> Individual {
         let mut genome = problem.initial(rng);

@@ -95,6 +95,7 @@ struct Scratch {
     values: Vec<f64>,
     weights: Vec<f64>,
     cumulative: Vec<f64>,
+    evaluated: Vec<Evaluation>,
 }
 
 impl Algorithm for GaConfig {
@@ -174,7 +175,6 @@ impl Population for GaState {
         cumulate(&sc.weights, &mut sc.cumulative);
 
         let mutation = GaussianMutation::new(config.mutation_rate, config.noise());
-        let mut evaluations = 0;
         let mut slot = elite;
         while slot < s {
             let a = &members[roulette_pick(&sc.cumulative, rng)].genome;
@@ -185,18 +185,22 @@ impl Population for GaState {
             let second_genome = if has_second { &mut tail[0].genome } else { &mut sc.spare };
             arithmetic_crossover(a, b, config.crossover_rate, rng, &mut first.genome, second_genome);
             mutation.apply(&mut first.genome, rng);
-            first.evaluation = ctx.adjust_and_evaluate(problem, &mut first.genome);
-            evaluations += 1;
             if has_second {
-                let second = &mut tail[0];
-                mutation.apply(&mut second.genome, rng);
-                second.evaluation = ctx.adjust_and_evaluate(problem, &mut second.genome);
-                evaluations += 1;
+                mutation.apply(&mut tail[0].genome, rng);
             }
             slot += 2;
         }
+        // The children, evaluated together (no evaluation draws a random number, so
+        // the draws are those of evaluating each child as it is made).
+        let children = &mut sc.next[elite..];
+        let mut genomes: Vec<&mut [f64]> = children.iter_mut().map(|c| c.genome.as_mut_slice()).collect();
+        sc.evaluated.resize(genomes.len(), Evaluation::unconstrained(f64::INFINITY));
+        ctx.adjust_and_evaluate_batch(problem, &mut genomes, &mut sc.evaluated);
+        for (child, evaluation) in children.iter_mut().zip(&sc.evaluated) {
+            child.evaluation = *evaluation;
+        }
         std::mem::swap(&mut self.members, &mut sc.next);
-        evaluations
+        (s - elite) as u64
     }
 
     fn best(&self, handling: ConstraintHandling) -> &Individual {

@@ -78,6 +78,17 @@ pub trait Problem {
         self.evaluate(genome)
     }
 
+    /// A generation's new genomes at once (already clamped to `[0, 1]`): each
+    /// repaired and evaluated as [`Problem::repair_and_evaluate`] does (only
+    /// evaluated when `repair` is off), its evaluation written to `out` at its index.
+    /// The default takes them one by one; a problem that is cheaper in batches (a
+    /// Python problem's `batch_fitness`) overrides it, with the same results.
+    fn evaluate_batch(&self, genomes: &mut [&mut [f64]], repair: bool, out: &mut [Evaluation]) {
+        for (genome, evaluation) in genomes.iter_mut().zip(out) {
+            *evaluation = if repair { self.repair_and_evaluate(genome) } else { self.evaluate(genome) };
+        }
+    }
+
     /// A starting genome. Default: uniform in `[0, 1]^d`. Problems with a good
     /// heuristic (the UAV's straight path) override this.
     fn initial(&self, rng: &mut dyn RngCore) -> Vec<f64> {
@@ -134,6 +145,9 @@ impl<P: Problem + ?Sized> Problem for &P {
     }
     fn repair_and_evaluate(&self, genome: &mut [f64]) -> Evaluation {
         (**self).repair_and_evaluate(genome)
+    }
+    fn evaluate_batch(&self, genomes: &mut [&mut [f64]], repair: bool, out: &mut [Evaluation]) {
+        (**self).evaluate_batch(genomes, repair, out)
     }
     fn initial(&self, rng: &mut dyn RngCore) -> Vec<f64> {
         (**self).initial(rng)

@@ -604,6 +604,8 @@ pub struct Swarm {
     guides: Vec<f64>,
     /// Scratch: a particle's random draws, one per gene (its r1 and r2).
     draws: Vec<u64>,
+    /// Scratch: the generation's evaluations of the new positions.
+    evaluated: Vec<Evaluation>,
 }
 
 impl Swarm {
@@ -630,7 +632,13 @@ impl Swarm {
             .min_by(|a, b| ctx.handling.compare(&a.evaluation, &b.evaluation))
             .expect("a swarm has at least two particles")
             .clone();
-        Self { params, state: SwarmState { particles, global }, guides: Vec::new(), draws: Vec::new() }
+        Self {
+            params,
+            state: SwarmState { particles, global },
+            guides: Vec::new(),
+            draws: Vec::new(),
+            evaluated: Vec::new(),
+        }
     }
 
     fn restore(name: &str, params: SwarmParams, saved: &[u8]) -> Result<Self, ConfigError> {
@@ -639,7 +647,7 @@ impl Swarm {
             let reason = format!("{} particles, not {}", state.particles.len(), params.population);
             return Err(ConfigError::new(format!("{name}.state"), reason));
         }
-        Ok(Self { params, state, guides: Vec::new(), draws: Vec::new() })
+        Ok(Self { params, state, guides: Vec::new(), draws: Vec::new(), evaluated: Vec::new() })
     }
 
     /// For every particle, the personal best it follows: the best among its ring
@@ -742,12 +750,15 @@ impl Population for Swarm {
             let motion = Motion { w, c1: params.c1, c2: params.c2, chi: params.chi, vmax };
             let genes =
                 Genes { x: &mut p.position, v: &mut p.velocity, pbest: &p.best.genome, lbest, draws: &self.draws };
-            if stop {
-                fly_widest::<true>(genes, &motion)
-            } else {
-                fly_widest::<false>(genes, &motion)
-            }
-            p.current = ctx.adjust_and_evaluate(problem, &mut p.position);
+            if stop { fly_widest::<true>(genes, &motion) } else { fly_widest::<false>(genes, &motion) }
+        }
+        // The new positions, evaluated together (the guides are the generation's start's,
+        // and no evaluation draws a random number: the same as one by one).
+        let mut positions: Vec<&mut [f64]> = state.particles.iter_mut().map(|p| p.position.as_mut_slice()).collect();
+        self.evaluated.resize(positions.len(), Evaluation::unconstrained(f64::INFINITY));
+        ctx.adjust_and_evaluate_batch(problem, &mut positions, &mut self.evaluated);
+        for (p, current) in state.particles.iter_mut().zip(&self.evaluated) {
+            p.current = *current;
             evaluations += 1;
             if params.personal_best.moves(ctx.handling, &p.current, &p.best.evaluation) {
                 p.best.genome.clone_from(&p.position);
