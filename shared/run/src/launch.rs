@@ -60,12 +60,13 @@ pub fn launch(
     display: Display,
     force: bool,
 ) -> anyhow::Result<Summary> {
+    if config.method == RunMethod::Islands && config.runtime == Runtime::Threads {
+        // The in-process islands say what the diagnosis proves themselves (as Python's).
+        let out = claim_out(config, Layout::Single, force)?;
+        return threads(config, model, source, &out);
+    }
     warn_if_impossible(model);
     match config.method {
-        RunMethod::Islands if config.runtime == Runtime::Threads => {
-            let out = claim_out(config, Layout::Single, force)?;
-            threads(config, model, source, &out)
-        }
         RunMethod::Islands => {
             let _run_id = claim_run_id(&config.run_id, config.run_id_given)?;
             let mut out = claim_out(config, Layout::Islands, force)?;
