@@ -85,7 +85,7 @@ impl WorkerPlan {
 
     /// The scenario.
     pub fn scenario(&self) -> Result<Scenario, String> {
-        Scenario::from_toml_str(&self.scenario_toml).map_err(|e| format!("scenario: {e:?}"))
+        Scenario::from_toml_str(&self.scenario_toml).map_err(|e| format!("scenario: {e}"))
     }
 
     /// The scenario as the plan carries it.
@@ -95,7 +95,7 @@ impl WorkerPlan {
 
     /// The optimization problem every island of the run solves.
     pub fn problem(&self) -> Result<UavProblem, String> {
-        let model = Model::new(&self.scenario()?).map_err(|e| format!("scenario: {e:?}"))?;
+        let model = Model::new(&self.scenario()?).map_err(|e| format!("scenario: {e}"))?;
         if let Some(bad) = model.kernel_fallback() {
             tracing::warn!(
                 "the {bad} build of the evaluation kernel disagreed with the portable one; running {}",
@@ -239,7 +239,7 @@ impl WorkerPlan {
         if islands > MAX_ISLANDS as usize {
             return Err(format!("islands: {islands} islands; a run has at most {MAX_ISLANDS}"));
         }
-        let genome_len = Model::new(&self.scenario()?).map_err(|e| format!("scenario: {e:?}"))?.genome_len();
+        let genome_len = Model::new(&self.scenario()?).map_err(|e| format!("scenario: {e}"))?.genome_len();
         for (i, island) in self.islands.iter().enumerate() {
             let population_field = format!("{}.population", island.algorithm.name());
             island
