@@ -29,7 +29,7 @@ from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Un
 
 import numpy as np
 
-from . import _skyisles
+from . import _processes, _skyisles
 from ._skyisles import __version__
 
 __all__ = [
@@ -588,7 +588,10 @@ def optimize(
     tolerance ``c_tol``) and ``get_bounds()`` returning ``(lower, upper)``; ``f`` is
     minimized and ``target`` is a value of ``f``. The GIL is taken around each call of
     ``fitness``. The result is then a :class:`ProblemResult` and the callback gets a
-    :class:`ProblemProgress`.
+    :class:`ProblemProgress`. With ``runtime="processes"`` the problem is pickled once
+    into one worker process per island (pygmo's ``mp_island``): each generation's points
+    are evaluated there, so the islands evaluate in parallel; the result is the same as
+    with threads (the islands, their migration and the polish stay in this process).
     """
     patch, config = _settings(config, dict(settings, islands=islands))
     udp = not isinstance(scenario, Scenario)
@@ -601,6 +604,16 @@ def optimize(
         def native_callback(generation: int, best: float, feasible: bool, evaluations: int) -> Any:
             return callback(progress(generation, best, feasible, evaluations))
 
+    if udp and settings.get("runtime") == "processes":
+        # The islands stay threads here; their evaluations go to worker processes.
+        patch, config = _settings(config, dict(settings, islands=islands, runtime="threads"))
+        spec = _island_spec(islands)
+        count = sum(int(part.split(":")[1]) for part in spec.split(",")) if spec else max(2, os.cpu_count() or 1)
+        with _processes.ProcessEvaluator(scenario, count) as evaluator:
+            solved = ProblemResult(*_skyisles.optimize_problem(evaluator, patch, config, native_callback))
+        if callback is not None:
+            callback(ProblemProgress(solved.generations, solved.f, solved.feasible, solved.evaluations, True))
+        return solved
     if udp:
         solved = ProblemResult(*_skyisles.optimize_problem(scenario, patch, config, native_callback))
         if callback is not None:

@@ -447,6 +447,40 @@ def test_batch_fitness_takes_each_generations_points_in_one_call_with_the_same_r
         skyisles.optimize(Short(), **budget)
 
 
+class Logged:
+    """A 6-D sphere whose fitness writes down the process that computed it."""
+
+    def __init__(self, log):
+        self.log = str(log)
+
+    def fitness(self, x):
+        with open(self.log, "a") as f:
+            f.write(f"{os.getpid()}\n")
+        return [float(np.sum(np.asarray(x) ** 2))]
+
+    def get_bounds(self):
+        return ([-1.0] * 6, [1.0] * 6)
+
+
+def test_process_islands_evaluate_in_worker_processes_and_find_what_threads_find(tmp_path):
+    budget = dict(islands="ga:1,pso:1", seed=4, max_generations=20, population=16, polish=False)
+    threads = skyisles.optimize(Logged(tmp_path / "threads.log"), **budget)
+    processes = skyisles.optimize(Logged(tmp_path / "processes.log"), runtime="processes", **budget)
+    assert (processes.f, list(processes.x), processes.evaluations) == (threads.f, list(threads.x), threads.evaluations)
+    here = str(os.getpid())
+    assert set((tmp_path / "threads.log").read_text().split()) == {here}
+    # The initial members and the migrants here, the generations in one worker per island.
+    pids = set((tmp_path / "processes.log").read_text().split())
+    assert here in pids and len(pids - {here}) == 2, pids
+
+    import threading
+
+    unpicklable = Logged(tmp_path / "x.log")
+    unpicklable.lock = threading.Lock()
+    with pytest.raises(ValueError, match=r"runtime = \"processes\": the problem does not pickle"):
+        skyisles.optimize(unpicklable, runtime="processes", **budget)
+
+
 def test_equality_constraints_are_solved_by_the_polish():
     BUDGET = dict(max_generations=300, population=40)
     results = {seed: skyisles.optimize(Equality(), islands="ga:1,pso:1", seed=seed, **BUDGET) for seed in (1, 2, 3)}

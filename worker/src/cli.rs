@@ -116,7 +116,7 @@ pub fn main(args: &WorkerArgs) -> ExitCode {
     // run (it does nothing while any node of the run, alive or dead, remains).
     if let Ok(space) = plan.space() {
         match space.remove_residue() {
-            Ok(removed) => tracing::trace!(removed, "shared memory residue of the run"),
+            Ok(gone) => tracing::trace!(gone, "shared memory residue of the run"),
             Err(e) => tracing::debug!("removing the run's shared memory: {e}"),
         }
     }

@@ -185,7 +185,7 @@ impl StopTracker {
     pub fn stall_due(&self, generation: u64) -> Option<Duration> {
         let c = &self.criteria;
         let (_, at) = self.stall_reference?;
-        (c.stall > 0.0 && generation >= c.min_generations)
+        (c.stall > 0.0 && generation >= c.min_generations.max(STALL_MIN_GENERATIONS))
             .then(|| Duration::try_from_secs_f64(at / (1.0 - c.stall)).ok())
             .flatten()
     }
@@ -243,6 +243,7 @@ impl StopTracker {
         }
         if let Some((_, at)) = self.stall_reference
             && c.stall > 0.0
+            && generation >= STALL_MIN_GENERATIONS
             && now > 0.0
             && now - at >= c.stall * now
         {
@@ -251,6 +252,10 @@ impl StopTracker {
         None
     }
 }
+
+/// The stall rule judges a run's time from this many generations on: before, a pause
+/// of a few milliseconds between two reports is no evidence that the run is done.
+pub const STALL_MIN_GENERATIONS: u64 = 20;
 
 /// Serializes an optional duration as seconds (a float), which reads well in
 /// TOML and JSON.
@@ -356,25 +361,34 @@ mod tests {
     #[test]
     fn stall_stops_once_the_last_share_of_the_time_brought_nothing() {
         let secs = Duration::from_secs_f64;
-        let c = StopCriteria { stall: 0.25, stall_tol: 1e-3, stagnation: 0, min_generations: 3, ..Default::default() };
+        const G: u64 = STALL_MIN_GENERATIONS;
+        let c =
+            StopCriteria { stall: 0.25, stall_tol: 1e-3, stagnation: 0, min_generations: G + 3, ..Default::default() };
         let mut t = StopTracker::new(c);
-        assert_eq!(t.observe(0, -100.0, 0, secs(0.1)), None);
-        assert_eq!(t.observe(1, -110.0, 0, secs(3.0)), None, "an improvement at 3 s");
-        assert_eq!(t.observe(2, -110.0, 0, secs(10.0)), None, "not before min_generations");
-        assert_eq!(t.observe(3, -110.05, 0, secs(3.9)), None, "3.9 − 3 < 0.25 × 3.9; below stall_tol");
+        assert_eq!(t.observe(G, -100.0, 0, secs(0.1)), None);
+        assert_eq!(t.observe(G + 1, -110.0, 0, secs(3.0)), None, "an improvement at 3 s");
+        assert_eq!(t.observe(G + 2, -110.0, 0, secs(10.0)), None, "not before min_generations");
+        assert_eq!(t.observe(G + 3, -110.05, 0, secs(3.9)), None, "3.9 − 3 < 0.25 × 3.9; below stall_tol");
         assert_eq!(
-            t.observe(4, -110.05, 0, secs(4.0)),
+            t.observe(G + 4, -110.05, 0, secs(4.0)),
             Some(StopReason::Stall { elapsed_s: 4.0, last_improvement_s: 3.0 }),
             "the last quarter of 4 s brought 0.05 < 1e-3 × 110"
         );
-        let r = t.observe(5, -110.05, 0, secs(4.0)).unwrap().to_string();
+        let r = t.observe(G + 5, -110.05, 0, secs(4.0)).unwrap().to_string();
         assert!(r.contains("since 3.000 s") && r.contains("25 %"), "{r}");
         // An improvement moves the reference; without the rule nothing stops.
         let mut t = StopTracker::new(StopCriteria { stall: 0.25, stagnation: 0, ..Default::default() });
-        assert_eq!(t.observe(0, -100.0, 0, secs(3.0)), None);
-        assert_eq!(t.observe(1, -101.0, 0, secs(3.9)), None);
-        assert_eq!(t.observe(2, -101.0, 0, secs(5.1)), None);
-        assert!(t.observe(3, -101.0, 0, secs(5.2)).is_some());
+        assert_eq!(t.observe(G, -100.0, 0, secs(3.0)), None);
+        assert_eq!(t.observe(G + 1, -101.0, 0, secs(3.9)), None);
+        assert_eq!(t.observe(G + 2, -101.0, 0, secs(5.1)), None);
+        assert!(t.observe(G + 3, -101.0, 0, secs(5.2)).is_some());
+        // The first generations come milliseconds apart: a pause between two of them is
+        // no stall, whatever share of the run's time it is.
+        let mut t = StopTracker::new(StopCriteria { stall: 0.25, stagnation: 0, ..Default::default() });
+        assert_eq!(t.observe(0, -100.0, 0, secs(0.0001)), None);
+        assert_eq!(t.observe(1, -100.0, 0, secs(0.001)), None, "before {G} generations");
+        assert_eq!(t.stall_due(1), None);
+        assert_eq!(t.stall_due(G), Some(secs(0.0001 / 0.75)));
         let mut t = StopTracker::new(StopCriteria { stagnation: 0, ..Default::default() });
         assert_eq!(t.observe(0, -100.0, 0, secs(0.1)), None);
         assert_eq!(t.observe(1, -100.0, 0, secs(1000.0)), None, "stall is off by default");

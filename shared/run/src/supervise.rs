@@ -445,12 +445,24 @@ async fn supervise(
 /// run, alive or dead, remains).
 struct Residue<'a>(&'a skyisles_transport::RunSpace);
 
+/// How long the coordinator's last clean-up waits for the run's other nodes to go: a
+/// worker that is leaving (or a last worker out that saw the coordinator's node and left
+/// the counter to it) takes a moment; a dead node never goes, and its residue is left
+/// for the next run to clean.
+const RESIDUE_WAIT: Duration = Duration::from_millis(500);
+
 impl Drop for Residue<'_> {
     fn drop(&mut self) {
-        match self.0.remove_residue() {
-            Ok(true) => tracing::trace!("shared memory of the run removed"),
-            Ok(false) => tracing::debug!("nodes of the run remain; shared memory left for the next run to clean"),
-            Err(e) => tracing::debug!("removing the run's shared memory: {e}"),
+        let until = Instant::now() + RESIDUE_WAIT;
+        loop {
+            match self.0.remove_residue() {
+                Ok(true) => return tracing::trace!("shared memory of the run removed"),
+                Ok(false) if Instant::now() < until => std::thread::sleep(Duration::from_millis(25)),
+                Ok(false) => {
+                    return tracing::debug!("nodes of the run remain; shared memory left for the next run to clean");
+                }
+                Err(e) => return tracing::debug!("removing the run's shared memory: {e}"),
+            }
         }
     }
 }

@@ -406,7 +406,8 @@ impl RunSpace {
     /// counter per prefix in shared memory (`/dev/shm/sky_<id>_…global_mgmt`) after
     /// every node is gone. Call it once the run is over (the coordinator, after its
     /// workers exited and its endpoint is dropped). Returns `false`, removing nothing,
-    /// while any node of the run, alive or dead, still exists.
+    /// while any node of the run, alive or dead, still exists; `true` once none does
+    /// (the counter removed now, or by another process before).
     pub fn remove_residue(&self) -> Result<bool, TransportError> {
         if self.node_count()? > 0 {
             return Ok(false);
@@ -415,8 +416,7 @@ impl RunSpace {
         // any more (no node of the run exists, and a run's nodes are only created while
         // it runs). Only regular files of the calling user are removed.
         let prefix = &self.prefix;
-        let Ok(entries) = std::fs::read_dir(SHM_DIR) else { return Ok(false) };
-        let mut removed = false;
+        let Ok(entries) = std::fs::read_dir(SHM_DIR) else { return Ok(true) };
         for entry in entries.flatten() {
             let name = entry.file_name();
             let Some(name) = name.to_str() else { continue };
@@ -424,10 +424,9 @@ impl RunSpace {
                 std::fs::remove_file(entry.path()).map_err(|e| TransportError::NodeList {
                     reason: format!("removing the node counter {name}: {e}"),
                 })?;
-                removed = true;
             }
         }
-        Ok(removed)
+        Ok(true)
     }
 
     /// How many nodes of the run exist, alive or dead.
