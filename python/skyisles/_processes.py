@@ -69,7 +69,14 @@ class ProcessEvaluator:
         except Exception as e:
             raise ValueError(f"runtime = \"processes\": the problem does not pickle ({e})") from None
         self._problem = problem
-        self._dimension = len(problem.get_bounds()[0]) if hasattr(problem, "get_bounds") else None
+        # The bounds as the islands read them: get_bounds(), or a bounds attribute.
+        if hasattr(problem, "get_bounds"):
+            bounds = problem.get_bounds()
+        elif hasattr(problem, "bounds"):
+            bounds = problem.bounds() if callable(problem.bounds) else problem.bounds
+        else:
+            raise ValueError("problem: a user-defined problem needs get_bounds() (or bounds)")
+        self._dimension = len(bounds[0])
         context = multiprocessing.get_context("spawn")
         self._workers: List[Tuple[Any, Any]] = []
         self._free: "queue.Queue[Tuple[Any, Any]]" = queue.Queue()
@@ -86,13 +93,13 @@ class ProcessEvaluator:
             raise
 
     def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
         return getattr(self._problem, name)
 
     def batch_fitness(self, dvs: Any) -> np.ndarray:
         """The fitness vectors of a batch (pygmo's flat form), from a free worker."""
-        points = np.asarray(dvs, dtype=float)
-        if self._dimension:
-            points = points.reshape(-1, self._dimension)
+        points = np.asarray(dvs, dtype=float).reshape(-1, self._dimension)
         worker, connection = self._free.get()
         try:
             connection.send(points)
