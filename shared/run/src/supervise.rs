@@ -447,15 +447,16 @@ struct Residue<'a>(&'a skyisles_transport::RunSpace);
 
 /// How long the coordinator's last clean-up waits for the run's other nodes to go: a
 /// worker that is leaving (or a last worker out that saw the coordinator's node and left
-/// the counter to it) takes a moment; a dead node never goes, and its residue is left
-/// for the next run to clean.
+/// the counter to it) takes a moment; a dead node (a worker killed at the stop) is
+/// cleaned up once no node is alive; one whose clean-up fails leaves its residue for the
+/// next run to clean.
 const RESIDUE_WAIT: Duration = Duration::from_millis(500);
 
 impl Drop for Residue<'_> {
     fn drop(&mut self) {
         let until = Instant::now() + RESIDUE_WAIT;
         loop {
-            match self.0.remove_residue() {
+            match self.0.remove_residue_and_dead_nodes() {
                 Ok(true) => return tracing::trace!("shared memory of the run removed"),
                 Ok(false) if Instant::now() < until => std::thread::sleep(Duration::from_millis(25)),
                 Ok(false) => {

@@ -429,6 +429,17 @@ impl RunSpace {
         Ok(true)
     }
 
+    /// What the coordinator calls last: once no node of the run is alive, its dead nodes
+    /// are cleaned up (a worker killed at the stop leaves one) and then
+    /// [`RunSpace::remove_residue`]. `false` while a node is alive, or a dead one's
+    /// clean-up failed (its residue is left for the next run to clean).
+    pub fn remove_residue_and_dead_nodes(&self) -> Result<bool, TransportError> {
+        if self.has_live_node()? {
+            return Ok(false);
+        }
+        self.remove_residue()
+    }
+
     /// How many nodes of the run exist, alive or dead.
     fn node_count(&self) -> Result<usize, TransportError> {
         let mut nodes = 0usize;
