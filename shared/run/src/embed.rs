@@ -8,6 +8,7 @@ use std::sync::Arc;
 use anyhow::Context;
 use skyisles_evolve::{ArchipelagoConfig, Glimpse, Score, StopReason, UavProblem, Watch, evolve_watched};
 use skyisles_model::Model;
+use skyisles_output::records::HistoryRow;
 use skyisles_output::{IslandSummary, RunFacts, RunResult};
 
 pub use crate::config::{RunConfig, RunMethod, Runtime};
@@ -83,10 +84,11 @@ pub struct Finished {
     /// What `result.json` would hold.
     pub result: RunResult,
     /// The best after each generation (BCD: iteration) at which the run's generation
-    /// advanced, then the final polish's steps.
+    /// advanced, then the final polish's steps (one per row of `polish_rows`).
     pub history: Vec<ProgressPoint>,
-    /// Where the polish's steps begin in `history`.
-    pub polish_from: usize,
+    /// The final polish's steps as `history.csv` rows (the same rows a worker-process
+    /// run writes; empty without a polish).
+    pub polish_rows: Vec<HistoryRow>,
 }
 
 /// Reads an input file as the command does: at most 64 MiB of UTF-8, an input error
@@ -115,7 +117,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
     let interrupted = outcome.stop == StopReason::Interrupted;
     let best = model.decode(&outcome.best.genome);
     let mut history: Vec<ProgressPoint> = outcome.trace.iter().map(ProgressPoint::of).collect();
-    let polish_from = history.len();
+    let mut polish_rows = Vec::new();
     let (solution, polish) = if config.polish && !interrupted {
         let others: Vec<Vec<f64>> = outcome.islands.iter().map(|i| i.best.genome.clone()).collect();
         let deadline = config.deadline(started);
@@ -136,6 +138,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
             feasible: s.feasible,
             evaluations,
         }));
+        polish_rows = polished.rows(offset_s);
         (polished.solution, Some(polished.summary))
     } else {
         (best, None)
@@ -183,7 +186,7 @@ pub fn optimize(model: &Model, config: &RunConfig, source: String, watch: &Arc<W
         .collect();
     result.interrupted = interrupted;
     result.polish = polish;
-    Ok(Finished { result, history, polish_from })
+    Ok(Finished { result, history, polish_rows })
 }
 
 /// Runs a convex method as `skyisles run --algorithm bcd|bcd-tran|multistart` does
@@ -204,6 +207,6 @@ pub fn bcd(model: &Model, config: &RunConfig, source: String) -> anyhow::Result<
             feasible: r.best_feasible,
             evaluations: r.evaluations,
         })
-        .collect::<Vec<_>>();
-    Ok(Finished { polish_from: history.len(), result, history })
+        .collect();
+    Ok(Finished { result, history, polish_rows: Vec::new() })
 }

@@ -22,15 +22,16 @@ use crate::{bcd, remote, supervise};
 
 /// The islands as threads of this process ([`crate::embed::optimize`]), stopped by a
 /// signal as a worker-process run is, written into `out`: history.csv holds the run's
-/// best at each of its generations (no island of its own), then the polish's steps.
+/// best at each of its generations (no island of its own), then the polish's rows.
 fn threads(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -> anyhow::Result<Summary> {
     let watch = Arc::new(Watch::default());
     let stop = Arc::clone(&watch);
     crate::process::on_interrupt_do(move || stop.interrupt(), "stopping the islands")?;
     let finished = crate::embed::optimize(model, config, source, &watch)?;
-    let row = |(i, p): (usize, &crate::embed::ProgressPoint)| HistoryRow {
+    let islands = finished.history.len() - finished.polish_rows.len();
+    let row = |p: &crate::embed::ProgressPoint| HistoryRow {
         island: None,
-        algorithm: if i < finished.polish_from { "islands" } else { "polish" }.to_string(),
+        algorithm: "islands".to_string(),
         generation: p.generation,
         time_s: p.time_s,
         best_mbit: p.best_mbit,
@@ -39,7 +40,7 @@ fn threads(config: &RunConfig, model: &Model, source: String, out: &OutputDir) -
         feasible_fraction: f64::NAN,
         evaluations: p.evaluations,
     };
-    let rows = finished.history.iter().enumerate().map(row).collect();
+    let rows = finished.history[..islands].iter().map(row).chain(finished.polish_rows.iter().cloned()).collect();
     let failure = outputs::write(out, &finished.result, Ok(rows), None);
     Ok(Summary { result: finished.result, out: config.out.clone(), lost: Vec::new(), all_lost: false, failure })
 }
