@@ -2,26 +2,25 @@
 //! program (Tran et al., IEEE TVT 2022, doi 10.1109/TVT.2022.3155190, sub-problem in δ).
 //!
 //! With the waypoints fixed every step length, hence every speed and every ζ_i, is fixed,
-//! so every per-slot rate is a constant. Each per-slot quantity of [`Model::slot`] is
-//! then affine in δ_i: bits D^i(δ) = δ D^i(1), and the net energy
-//! E_h^i(δ) − E_con^i(δ) = n_0^i + δ (n_1^i − n_0^i), where n_0 and n_1 are the model's
-//! values at δ = 0 and δ = 1. The coefficients are read off the model at those two
-//! points, so no formula is written here. The LP is
+//! so every per-slot rate is a constant, and each slot's bits and energy are affine in
+//! δ_i. The coefficients are the model's own ([`Model::split_terms`]: a_i = D_d^i(1),
+//! u_i = D_u^i(1), the harvest h_i at δ = 0, the flight energy f_i and the circuit energy
+//! c at δ = 1), so no formula is written here. The LP is
 //!
-//! maximize Σ δ_i D_d^i(1)
-//! s.t. relay:  τξ + Σ δ_i (D_u^i(1) − D_d^i(1)) ≥ m ξ
-//!      demand: Σ δ_i D_d^i(1) − ξ ≥ m ξ
-//!      energy: Σ_i n_0^i + δ_i (n_1^i − n_0^i) ≥ m E   (or each prefix sum, `causal`)
+//! maximize Σ δ_i a_i
+//! s.t. relay:  τξ + Σ δ_i (u_i − a_i) ≥ m ξ
+//!      demand: Σ δ_i a_i − ξ ≥ m ξ
+//!      energy: Σ_i (h_i − f_i) − δ_i (h_i + c) ≥ m E   (or each prefix sum, `causal`)
 //!      0 ≤ δ_i ≤ 1,
 //!
 //! with a small relative margin m (an interior-point solution meets its constraints only
 //! to the solver's tolerance; the margin keeps the result feasible for the model's exact
-//! check). τξ and ξ are the relay and demand slacks at δ = 0, again read off the model.
+//! check); E = Σ (f_i + c) is the energy at δ = 1.
 //!
 //! The feasibility goal maximizes θ, the smallest of the normalized slacks, instead
 //! (capped at `FEASIBILITY_CAP`), which always has a solution.
 
-use skyisles_model::{EnergyForm, Model, Solution};
+use skyisles_model::{EnergyForm, Model, Solution, SplitTerms};
 
 use crate::conic::{Aff, Conic};
 
@@ -40,79 +39,53 @@ pub(crate) const FEASIBILITY_CAP: f64 = 1e-2;
 /// The constants of the LP for one trajectory.
 #[derive(Debug, Clone)]
 pub(crate) struct SplitLp {
-    /// D_d^i(1) [bit].
-    pub bits_d: Vec<f64>,
-    /// D_u^i(1) [bit].
-    pub bits_u: Vec<f64>,
-    /// n_0^i: net energy at δ = 0 [J].
-    pub net0: Vec<f64>,
-    /// n_1^i − n_0^i [J].
-    pub dnet: Vec<f64>,
-    /// τξ [bit].
-    pub relay_base: f64,
-    /// ξ [bit].
-    pub demand: f64,
+    /// The model's coefficients.
+    pub terms: SplitTerms,
     /// The normalization of the bit constraints, max(ξ, 1) [bit].
     pub bit_scale: f64,
     /// The normalization of the energy constraint: Σ E_con at δ = 1 [J].
     pub energy_scale: f64,
-    /// Total or causal energy constraint.
-    pub form: EnergyForm,
 }
 
 impl SplitLp {
-    /// Reads the LP's coefficients off the model along `waypoints`.
+    /// The LP of the trajectory `waypoints`.
     pub fn new(model: &Model, waypoints: &[[f64; 2]]) -> SplitLp {
-        let n = model.slots();
-        let mut lp = SplitLp {
-            bits_d: Vec::with_capacity(n),
-            bits_u: Vec::with_capacity(n),
-            net0: Vec::with_capacity(n),
-            dnet: Vec::with_capacity(n),
-            relay_base: 0.0,
-            demand: 0.0,
-            bit_scale: 1.0,
-            energy_scale: 0.0,
-            form: model.scenario().link.energy,
-        };
-        for i in 0..n {
-            let s0 = model.slot(waypoints[i], waypoints[i + 1], 0.0);
-            let s1 = model.slot(waypoints[i], waypoints[i + 1], 1.0);
-            lp.bits_d.push(s1.bits_d);
-            lp.bits_u.push(s1.bits_u);
-            let n0 = s0.e_harvest - s0.e_consumed();
-            lp.net0.push(n0);
-            lp.dnet.push(s1.e_harvest - s1.e_consumed() - n0);
-            lp.energy_scale += s1.e_consumed();
-        }
-        let zero = model.fitness_of(&Solution { waypoints: waypoints.to_vec(), delta: vec![0.0; n] });
-        lp.relay_base = zero.slack.relay;
-        lp.demand = -zero.slack.demand;
-        lp.bit_scale = lp.demand.max(1.0);
-        lp.energy_scale = lp.energy_scale.max(f64::MIN_POSITIVE);
-        lp
+        let terms = model.split_terms(waypoints);
+        let energy_scale = terms.fly.iter().map(|f| f + terms.circuit).sum::<f64>().max(f64::MIN_POSITIVE);
+        SplitLp { bit_scale: terms.demand.max(1.0), energy_scale, terms }
+    }
+
+    /// n_0^i: slot i's net energy at δ = 0 [J].
+    pub fn net0(&self, i: usize) -> f64 {
+        self.terms.harvest[i] - self.terms.fly[i]
+    }
+
+    /// n_1^i − n_0^i: what δ_i = 1 changes in slot i's net energy [J].
+    pub fn dnet(&self, i: usize) -> f64 {
+        -(self.terms.harvest[i] + self.terms.circuit)
     }
 
     /// The normalized constraint rows `slack(δ) / scale`, affine in the δ variables
     /// `delta_vars`: relay, demand, then one (total) or N (causal) energy rows.
     #[allow(clippy::needless_range_loop)] // several arrays indexed by slot
     fn rows(&self, delta_vars: &[usize]) -> Vec<Aff> {
-        let n = self.bits_d.len();
-        let mut relay = Aff::constant(self.relay_base / self.bit_scale);
-        let mut demand = Aff::constant(-self.demand / self.bit_scale);
+        let t = &self.terms;
+        let n = t.slots();
+        let mut relay = Aff::constant(t.relay_base / self.bit_scale);
+        let mut demand = Aff::constant(-t.demand / self.bit_scale);
         for i in 0..n {
-            relay = relay.add(delta_vars[i], (self.bits_u[i] - self.bits_d[i]) / self.bit_scale);
-            demand = demand.add(delta_vars[i], self.bits_d[i] / self.bit_scale);
+            relay = relay.add(delta_vars[i], (t.bits_u[i] - t.bits_d[i]) / self.bit_scale);
+            demand = demand.add(delta_vars[i], t.bits_d[i] / self.bit_scale);
         }
         let mut rows = vec![relay, demand];
         let mut prefix = Aff::default();
         for i in 0..n {
-            prefix = prefix.plus(self.net0[i] / self.energy_scale).add(delta_vars[i], self.dnet[i] / self.energy_scale);
-            if self.form == EnergyForm::Causal {
+            prefix = prefix.plus(self.net0(i) / self.energy_scale).add(delta_vars[i], self.dnet(i) / self.energy_scale);
+            if t.energy == EnergyForm::Causal {
                 rows.push(prefix.clone());
             }
         }
-        if self.form == EnergyForm::Total {
+        if t.energy == EnergyForm::Total {
             rows.push(prefix);
         }
         rows
@@ -126,14 +99,14 @@ impl SplitLp {
 
     /// [`SplitLp::solve`] with the solver's feasibility and gap tolerance `tolerance`.
     pub fn solve_to(&self, goal: Goal, margin: f64, tolerance: f64) -> Option<Vec<f64>> {
-        let n = self.bits_d.len();
+        let n = self.terms.slots();
         let mut c = Conic::with_tolerance(tolerance);
         let delta: Vec<usize> = (0..n).map(|_| c.var()).collect();
         let theta = match goal {
             Goal::Bits => {
                 for (i, &d) in delta.iter().enumerate() {
                     // Objective in units of the demand scale, for conditioning.
-                    c.minimize(d, -self.bits_d[i] / self.bit_scale);
+                    c.minimize(d, -self.terms.bits_d[i] / self.bit_scale);
                 }
                 None
             }
@@ -205,7 +178,7 @@ mod tests {
     /// The exact optimum by enumerating the vertices of the 4-dimensional polytope:
     /// every choice of 4 active constraints among the rows and the bounds.
     fn vertex_optimum(lp: &SplitLp) -> f64 {
-        let n = lp.bits_d.len();
+        let n = lp.terms.slots();
         let vars: Vec<usize> = (0..n).collect();
         // Each constraint as (a, b): a·δ + b ≥ 0.
         let mut cons: Vec<(Vec<f64>, f64)> = lp
@@ -267,7 +240,7 @@ mod tests {
             }
             let x: Vec<f64> = (0..n).map(|i| m[i][n] / m[i][i]).collect();
             if cons.iter().all(|(a, b)| a.iter().zip(&x).map(|(p, q)| p * q).sum::<f64>() + b >= -1e-12) {
-                best = best.max(x.iter().zip(&lp.bits_d).map(|(d, b)| d * b).sum());
+                best = best.max(x.iter().zip(&lp.terms.bits_d).map(|(d, b)| d * b).sum());
             }
         });
         best
@@ -302,7 +275,7 @@ mod tests {
             let _ = d;
             // The LP is at least as good as every grid point, and a grid point is
             // within one grid step of each coordinate of the optimum.
-            let total: f64 = lp.bits_d.iter().sum();
+            let total: f64 = lp.terms.bits_d.iter().sum();
             assert!(got >= grid_best - 1e-6 * total, "{form}: LP {got} < grid {grid_best}");
             assert!(got <= grid_best + total / steps as f64, "{form}: LP {got} ≫ grid {grid_best}");
             // And it matches the exact vertex enumeration (margin 1e-9 costs ~nothing).
@@ -330,7 +303,7 @@ mod tests {
             f.slack
         );
         // Cost per unit δ is −dnet (harvest lost plus circuit energy).
-        let ratio: Vec<f64> = (0..delta.len()).map(|i| lp.bits_d[i] / -lp.dnet[i]).collect();
+        let ratio: Vec<f64> = (0..delta.len()).map(|i| lp.terms.bits_d[i] / -lp.dnet(i)).collect();
         let fractional: Vec<usize> = (0..delta.len()).filter(|&i| delta[i] > 1e-6 && delta[i] < 1.0 - 1e-6).collect();
         assert!(fractional.len() <= 1, "more than one fractional slot: {fractional:?} {delta:?}");
         let on_min = (0..delta.len()).filter(|&i| delta[i] > 1e-6).map(|i| ratio[i]).fold(f64::INFINITY, f64::min);
@@ -342,12 +315,12 @@ mod tests {
         // The greedy knapsack reaches the same value.
         let mut order: Vec<usize> = (0..delta.len()).collect();
         order.sort_by(|&a, &b| ratio[b].total_cmp(&ratio[a]));
-        let mut budget: f64 = lp.net0.iter().sum();
+        let mut budget: f64 = (0..delta.len()).map(|i| lp.net0(i)).sum();
         let mut greedy = 0.0;
         for i in order {
-            let take = (budget / -lp.dnet[i]).clamp(0.0, 1.0);
-            greedy += take * lp.bits_d[i];
-            budget -= take * -lp.dnet[i];
+            let take = (budget / -lp.dnet(i)).clamp(0.0, 1.0);
+            greedy += take * lp.terms.bits_d[i];
+            budget -= take * -lp.dnet(i);
         }
         assert!((f.delivered_bits - greedy).abs() < 1e-6 * greedy, "LP {} vs greedy {greedy}", f.delivered_bits);
     }
@@ -415,14 +388,16 @@ mod tests {
 
             let lp = SplitLp::new(&m, &w);
             let clarabel = |lp: &SplitLp| {
-                lp.solve_to(Goal::Bits, 0.0, 1e-12).map(|x| x.iter().zip(&lp.bits_d).map(|(d, b)| d * b).sum::<f64>())
+                lp.solve_to(Goal::Bits, 0.0, 1e-12)
+                    .map(|x| x.iter().zip(&lp.terms.bits_d).map(|(d, b)| d * b).sum::<f64>())
             };
             match status {
                 SplitStatus::Optimal | SplitStatus::DemandUnmet => {
                     let ours = terms.delivered(&delta);
                     // Without the demand row the LP is feasible; its optimum is ours.
-                    let reference = clarabel(&SplitLp { demand: 0.0, ..lp.clone() })
-                        .unwrap_or_else(|| panic!("case {case}: clarabel found no optimum"));
+                    let reference =
+                        clarabel(&SplitLp { terms: SplitTerms { demand: 0.0, ..lp.terms.clone() }, ..lp.clone() })
+                            .unwrap_or_else(|| panic!("case {case}: clarabel found no optimum"));
                     let scale = reference.abs().max(1.0);
                     assert!(
                         (ours - reference).abs() <= 1e-9 * scale,
@@ -442,14 +417,17 @@ mod tests {
                         r.slack
                     );
                     // Away from the demand's edge clarabel agrees whether it is met.
-                    if (ours - lp.demand).abs() > 1e-6 * lp.bit_scale {
+                    if (ours - lp.terms.demand).abs() > 1e-6 * lp.bit_scale {
                         assert_eq!(clarabel(&lp).is_some(), status == SplitStatus::Optimal, "case {case}");
                     }
                 }
                 SplitStatus::EnergyUnmet => {
                     assert!(delta.iter().all(|&d| d == 0.5), "case {case}: δ written");
                     assert!(lp.solve_to(Goal::Bits, 0.0, 1e-12).is_none(), "case {case}: clarabel found a point");
-                    assert!(lp.net0.iter().sum::<f64>() < 0.0 || lp.form == EnergyForm::Causal, "case {case}");
+                    assert!(
+                        (0..m.slots()).map(|i| lp.net0(i)).sum::<f64>() < 0.0 || lp.terms.energy == EnergyForm::Causal,
+                        "case {case}"
+                    );
                 }
                 SplitStatus::Unsolved => panic!("case {case}: the simplex method hit its bound"),
             }

@@ -659,6 +659,36 @@ mod tests {
         }
     }
 
+    /// The coefficients are the slots' own values at δ = 0 and δ = 1 (as the slot report
+    /// computes them): bits affine from 0, energy harvested only while not relaying, and
+    /// the relay and demand rows' constants the slacks of δ = 0.
+    #[test]
+    fn the_split_terms_are_the_slots_at_zero_and_one() {
+        for sets in [&[][..], &["power.p_wpt_w=\"30 dBW\"", "link.energy=\"causal\"", "time.flight_s=6.5"][..]] {
+            let m = model(sets);
+            let w = m.straight_solution(0.5).waypoints;
+            let w: Vec<[f64; 2]> =
+                w.iter().enumerate().map(|(j, p)| [p[0], p[1] + 3.0 * (j as f64 * 0.9).sin()]).collect();
+            let t = m.split_terms(&w);
+            let close = |a: f64, b: f64, what: &str, i: usize| {
+                assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "{sets:?} slot {i} {what}: {a} vs {b}")
+            };
+            for i in 0..m.slots() {
+                let (s0, s1) = (m.slot(w[i], w[i + 1], 0.0), m.slot(w[i], w[i + 1], 1.0));
+                close(t.bits_d[i], s1.bits_d, "a_i", i);
+                close(t.bits_u[i], s1.bits_u, "u_i", i);
+                close(t.harvest[i], s0.e_harvest, "h_i", i);
+                close(t.fly[i], s0.e_consumed(), "f_i", i);
+                close(t.fly[i] + t.circuit, s1.e_consumed(), "f_i + c", i);
+                close(0.0, s0.bits_d, "D_d(0)", i);
+                close(0.0, s1.e_harvest, "E_h(1)", i);
+            }
+            let zero = m.fitness_of(&Solution { waypoints: w.clone(), delta: vec![0.0; m.slots()] });
+            close(t.relay_base, zero.slack.relay, "τξ", 0);
+            close(t.demand, -zero.slack.demand, "ξ", 0);
+        }
+    }
+
     /// The fused split and fitness equals the split, then the fitness, bit for bit, on
     /// every build, whether or not the split wrote a δ, with either energy form, and at
     /// slot counts that are not a multiple of the sums' four lanes.
