@@ -1,5 +1,4 @@
-//! The binary starts and lists its subcommands. (This test also makes `cargo test` build
-//! the `skyisles` executable for the workspace's end-to-end tests in `tests/`.)
+//! The binary starts and lists its subcommands.
 
 use std::process::Command;
 

@@ -25,7 +25,7 @@ import sys
 import tempfile
 import warnings
 import weakref
-from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Union
+from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Union, overload
 
 import numpy as np
 
@@ -554,14 +554,36 @@ def settings(*, config: Optional[Union[str, "os.PathLike[str]"]] = None, **setti
 _settings_file = settings
 
 
+@overload
 def optimize(
-    scenario: Any,
+    scenario: Scenario,
     islands: Union[str, Dict[str, int], None] = None,
     *,
     config: Optional[Union[str, "os.PathLike[str]"]] = None,
     callback: Optional[Callable[[Progress], Any]] = None,
     **settings: Any,
-) -> Any:
+) -> Result: ...
+
+
+@overload
+def optimize(
+    scenario: object,
+    islands: Union[str, Dict[str, int], None] = None,
+    *,
+    config: Optional[Union[str, "os.PathLike[str]"]] = None,
+    callback: Optional[Callable[[ProblemProgress], Any]] = None,
+    **settings: Any,
+) -> ProblemResult: ...
+
+
+def optimize(
+    scenario: Any,
+    islands: Union[str, Dict[str, int], None] = None,
+    *,
+    config: Optional[Union[str, "os.PathLike[str]"]] = None,
+    callback: Optional[Callable[[Any], Any]] = None,
+    **settings: Any,
+) -> Union[Result, ProblemResult]:
     """Optimizes ``scenario`` with GA/IPSO/PSO islands in this process (one thread each).
 
     The keyword arguments are the run's settings (see :func:`settings`): ``seed``,

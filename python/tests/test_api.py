@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -658,3 +659,15 @@ def test_a_refused_run_raises_the_commands_message_not_an_earlier_result(tmp_pat
     finally:
         first.stop()
         assert first.wait(timeout=60) is not None
+
+
+def test_optimize_is_typed_by_what_it_is_given():
+    # A type checker (and help()) sees a Result for a Scenario, a ProblemResult for a
+    # user-defined problem.
+    if not hasattr(typing, "get_overloads"):
+        pytest.skip("typing.get_overloads needs Python 3.11")
+    hints = [typing.get_type_hints(o) for o in typing.get_overloads(skyisles.optimize)]
+    assert [(h["scenario"], h["return"]) for h in hints] == [
+        (skyisles.Scenario, skyisles.Result),
+        (object, skyisles.ProblemResult),
+    ]

@@ -1,6 +1,6 @@
 //! `skyisles scenario`, `skyisles evaluate` and `skyisles plot`, and their input errors.
 
-use skyisles_tests::{Sandbox, run, straight_solution_json};
+use crate::support::{Sandbox, run, straight_solution_json};
 
 #[test]
 fn scenario_show_prints_a_file_that_checks_back() {
@@ -70,7 +70,7 @@ const TINY_RUN: [&str; 7] = ["--islands", "ga:1", "--population", "8", "--max-ge
 #[test]
 fn a_run_says_first_what_the_diagnosis_proves_and_overflows_are_refused() {
     let sb = Sandbox::new();
-    let id = skyisles_tests::run_id("impossible");
+    let id = crate::support::run_id("impossible");
     let out = run(sb
         .skyisles()
         .args(["run", "--run-id", &id, "--out", "out", "--no-polish", "--set", "power.p_wpt_w=0 dBW"])
@@ -286,7 +286,7 @@ fn plot_checks_the_solution_against_the_scenario_as_evaluate_does() {
 }
 
 /// Runs `skyisles evaluate --genomes - <args>` in `sb` with `input` on stdin.
-fn evaluate_genomes(sb: &Sandbox, args: &[&str], input: &str) -> skyisles_tests::Finished {
+fn evaluate_genomes(sb: &Sandbox, args: &[&str], input: &str) -> crate::support::Finished {
     use std::io::Write;
     let mut child = sb
         .skyisles()
@@ -299,7 +299,7 @@ fn evaluate_genomes(sb: &Sandbox, args: &[&str], input: &str) -> skyisles_tests:
         .expect("spawn");
     child.stdin.take().expect("stdin").write_all(input.as_bytes()).expect("write genomes");
     let out = child.wait_with_output().expect("wait");
-    let f = skyisles_tests::Finished {
+    let f = crate::support::Finished {
         code: out.status.code(),
         stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
         stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
@@ -459,7 +459,7 @@ fn evaluate_genomes_refuses_a_bad_line_naming_it() {
 fn skyisles_kernel_forces_a_build_or_is_refused() {
     let sb = Sandbox::new();
     let dir = sb.path().join("portable");
-    let id = skyisles_tests::run_id("kernel");
+    let id = crate::support::run_id("kernel");
     run(sb
         .skyisles()
         .env("SKYISLES_KERNEL", "portable")

@@ -7,7 +7,7 @@
 //! its part, saying so.
 
 use crate::experiment::{TINY, csv_rows, read};
-use skyisles_tests::{SHARD_VARIABLES, Sandbox, Spawned, bin, bin_dir, run, run_id};
+use crate::support::{SHARD_VARIABLES, Sandbox, Spawned, bin_dir, run, run_id, skyisles_bin};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -106,7 +106,7 @@ fn the_slurm_script_runs_the_shard_its_array_task_names() {
         ("SLURM_CPUS_PER_TASK", "1"),
     ];
     let mut cmd = command(&sb, "bash");
-    cmd.arg(&script).envs(array).env("SKYISLES", bin("skyisles")).env("EXPERIMENTS", &file).env("OUT", "out");
+    cmd.arg(&script).envs(array).env("SKYISLES", skyisles_bin()).env("EXPERIMENTS", &file).env("OUT", "out");
     let done = Spawned::start(&mut cmd, sb.path(), "sbatch").wait(TIMEOUT).expect_code(0);
     assert!(done.stderr.contains("shard 1 of 2") && done.stderr.contains("on 1 cores"), "{}", done.stderr);
     assert_eq!(finished(&sb.path().join("out")), runs_of(&all, 1, 2));
@@ -426,7 +426,7 @@ fn the_soak_script_passes_its_short_form() {
     let out = run(command(&sb, "python3")
         .arg(root().join("deploy/soak/soak.py"))
         .args(["--runs", "4", "--seed", "11", "--bin"])
-        .arg(bin("skyisles")));
+        .arg(skyisles_bin()));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
     assert!(out.stdout.contains("4 runs: ") && out.stdout.contains("failed: 0"), "{}", out.stdout);
 }

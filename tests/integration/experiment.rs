@@ -2,7 +2,7 @@
 //! 2 methods × 2 seeds, a few generations) produces every table, figure and the report;
 //! a second invocation runs nothing; the SVGs hold the expected series.
 
-use skyisles_tests::{Sandbox, Spawned, kill9, processes_with, run, shared_memory_of, wait_until};
+use crate::support::{Sandbox, Spawned, kill9, processes_with, run, shared_memory_of, wait_until};
 use std::path::Path;
 use std::time::Duration;
 
@@ -138,7 +138,9 @@ fn a_tiny_experiment_runs_end_to_end_and_resumes_without_new_runs() {
         // Per method: its line, its legend sample and 3 strokes per error bar at 2 points.
         let lines = elements.iter().filter(|e| *e == "polyline" || *e == "path" || *e == "line").count();
         assert!(lines >= 2 * (2 + 2 * 3), "{id}: {lines} line elements");
-        assert!(elements.iter().filter(|e| *e == "circle").count() >= 4, "{id}: point markers");
+        // Point markers, a shape per method (GA circles, PSO triangles).
+        let count = |name: &str| elements.iter().filter(|e| *e == name).count();
+        assert!(count("circle") >= 2 && count("polygon") >= 2, "{id}: point markers {elements:?}");
         let png = std::fs::read(out.join(format!("tiny/{id}.png"))).unwrap();
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     }

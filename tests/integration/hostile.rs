@@ -9,7 +9,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use skyisles_tests::{Sandbox, Spawned, run, run_id, send_signal, shared_memory_of, wait_until};
+use crate::support::{Sandbox, Spawned, run, run_id, send_signal, shared_memory_of, wait_until};
 
 /// The other user.
 const NOBODY: u32 = 65534;

@@ -12,7 +12,7 @@ use std::process::Command;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
-use skyisles_tests::{Finished, Sandbox, Spawned, bin, kill9, run, wait_until};
+use crate::support::{Finished, Sandbox, Spawned, kill9, run, skyisles_bin, wait_until};
 
 const PORT: u16 = 7447;
 
@@ -101,7 +101,7 @@ impl Hosts {
         let mut c = Command::new("ip");
         c.args(["netns", "exec", &self.ns(host), "unshare", "-m", "--propagation", "private", "sh", "-c"]);
         c.arg("mount -t tmpfs tmpfs /dev/shm && exec \"$0\" \"$@\"");
-        c.arg(bin("skyisles")).args(args);
+        c.arg(skyisles_bin()).args(args);
         c.current_dir(dir).env("TMPDIR", &tmp).env("NO_COLOR", "1").env_remove("RUST_LOG");
         c
     }
@@ -221,7 +221,7 @@ fn islands_on_two_hosts_migrate_both_ways_and_match_the_one_host_run() {
     assert!(dir.join("a/islands/island-1/history.csv").exists());
 
     // The result is what `evaluate` computes of the solution written.
-    let evaluated = run(Command::new(bin("skyisles")).current_dir(dir).args([
+    let evaluated = run(Command::new(skyisles_bin()).current_dir(dir).args([
         "evaluate",
         "--json",
         "--solution",
@@ -234,7 +234,7 @@ fn islands_on_two_hosts_migrate_both_ways_and_match_the_one_host_run() {
 
     // --sync is bit-identical to the same run on one host.
     let one_host =
-        run(Command::new(bin("skyisles")).current_dir(dir).env("TMPDIR", dir).args(SYNC_RUN).args(["--out", "one"]))
+        run(Command::new(skyisles_bin()).current_dir(dir).env("TMPDIR", dir).args(SYNC_RUN).args(["--out", "one"]))
             .expect_code(0);
     drop(one_host);
     let (two, one) =
@@ -351,7 +351,7 @@ fn a_joined_host_ends_when_the_coordinators_host_dies() {
     assert_eq!(joined.code, Some(1), "join:\n{}", joined.stderr);
     assert!(joined.stderr.contains("the coordinator's host went away"), "{}", joined.stderr);
     // Its worker is gone too.
-    assert!(skyisles_tests::processes_with(&["worker", &dir.join("b").display().to_string()]).is_empty());
+    assert!(crate::support::processes_with(&["worker", &dir.join("b").display().to_string()]).is_empty());
 }
 
 #[test]

@@ -1,4 +1,5 @@
-//! End-to-end tests: one binary, one module per command, each test in its own sandbox.
+//! End-to-end tests of the `skyisles` executable: one test binary, one module per command,
+//! each test in its own sandbox ([`support`]).
 
 mod cli;
 mod deploy;
@@ -8,3 +9,4 @@ mod hosts;
 mod reproduction;
 mod run;
 mod shard;
+mod support;

@@ -7,10 +7,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use serde_json::Value;
-use skyisles_tests::{
+use crate::support::{
     Sandbox, Spawned, dev_full, processes_with, run, run_id, send_signal, shared_memory_of, tree, wait_until,
 };
+use serde_json::Value;
 
 /// Longest any run of these tests may take.
 const RUN_TIMEOUT: Duration = Duration::from_secs(90);
@@ -212,7 +212,7 @@ fn evaluate_scores_a_runs_solution_against_the_runs_scenario() {
         .expect_code(2)
         .stderr_has(&["made for another scenario", "power.p_wpt_w"]);
     // A solution without a scenario is scored against the flags' (here the seed preset).
-    let hand = sb.write("hand.json", &skyisles_tests::straight_solution_json(40, 0.5));
+    let hand = sb.write("hand.json", &crate::support::straight_solution_json(40, 0.5));
     run(sb.skyisles().arg("evaluate").arg("--solution").arg(&hand)).expect_code(0);
     assert_clean(&id);
 }
@@ -371,11 +371,11 @@ fn a_run_on_threads_finds_what_the_same_run_on_worker_processes_finds() {
         "5",
         "--quiet",
     ];
-    skyisles_tests::run(&mut skyisles_run(&sb, &id, "processes", &flags)).expect_code(0);
+    crate::support::run(&mut skyisles_run(&sb, &id, "processes", &flags)).expect_code(0);
     let threads_id = run_id("runtime-threads");
     let mut threads = skyisles_run(&sb, &threads_id, "threads", &flags);
     threads.args(["--setting", "runtime=\"threads\""]);
-    skyisles_tests::run(&mut threads).expect_code(0);
+    crate::support::run(&mut threads).expect_code(0);
     let read = |f: &str| std::fs::read(sb.path().join(f)).unwrap();
     assert_eq!(read("threads/solution.json"), read("processes/solution.json"), "solutions differ");
     let (p, t) =
@@ -384,7 +384,7 @@ fn a_run_on_threads_finds_what_the_same_run_on_worker_processes_finds() {
         assert_eq!(p[key], t[key], "{key}");
     }
     assert_eq!(t["run_config"]["runtime"], "threads");
-    let files = skyisles_tests::tree(&sb.path().join("threads"));
+    let files = crate::support::tree(&sb.path().join("threads"));
     assert!(files.iter().any(|f| f == "history.csv") && !files.iter().any(|f| f.starts_with("islands")), "{files:?}");
     assert!(!files.iter().any(|f| f == "migrations.csv"), "{files:?}");
     assert_times_agree(&sb.path().join("threads"));
@@ -392,17 +392,17 @@ fn a_run_on_threads_finds_what_the_same_run_on_worker_processes_finds() {
     // Worker-process settings are refused on threads, naming the key.
     let mut refused = skyisles_run(&sb, &run_id("runtime-refused"), "refused", &["--respawn"]);
     refused.args(["--setting", "runtime=\"threads\""]);
-    skyisles_tests::run(&mut refused).expect_code(2).stderr_has(&["respawn", "needs worker processes"]);
+    crate::support::run(&mut refused).expect_code(2).stderr_has(&["respawn", "needs worker processes"]);
     assert_clean(&id);
 }
 
-fn run_and_kill_island_1(sb: &Sandbox, id: &str, extra: &[&str]) -> skyisles_tests::Finished {
+fn run_and_kill_island_1(sb: &Sandbox, id: &str, extra: &[&str]) -> crate::support::Finished {
     run_and_signal_island_1(sb, id, extra, libc::SIGKILL)
 }
 
 /// Starts a run of three islands, waits until island 1 is under way, sends its worker
 /// `signal`.
-fn run_and_signal_island_1(sb: &Sandbox, id: &str, extra: &[&str], signal: libc::c_int) -> skyisles_tests::Finished {
+fn run_and_signal_island_1(sb: &Sandbox, id: &str, extra: &[&str], signal: libc::c_int) -> crate::support::Finished {
     let mut flags =
         vec!["--islands", "ga:2,ipso:1", "--population", "24", "--max-generations", "3000", "--stagnation", "0"];
     flags.extend_from_slice(extra);
@@ -598,7 +598,7 @@ fn the_skyisles_executable_alone_runs_islands() {
     let bin = sb.path().join("bin");
     std::fs::create_dir(&bin).unwrap();
     let lone = bin.join("skyisles");
-    std::fs::copy(skyisles_tests::bin("skyisles"), &lone).unwrap();
+    std::fs::copy(crate::support::skyisles_bin(), &lone).unwrap();
     let id = run_id("lone");
     let done = run(std::process::Command::new(&lone)
         .current_dir(sb.path())
@@ -785,7 +785,7 @@ fn a_worker_plan_with_bad_sizes_exits_2_naming_the_field() {
 fn a_respawn_works_after_the_executable_was_replaced_on_disk() {
     let sb = Sandbox::new();
     let lone = sb.path().join("skyisles-copy");
-    std::fs::copy(skyisles_tests::bin("skyisles"), &lone).unwrap();
+    std::fs::copy(crate::support::skyisles_bin(), &lone).unwrap();
     let id = run_id("replaced");
     let mut cmd = std::process::Command::new(&lone);
     cmd.current_dir(sb.path()).env_remove("RUST_LOG").args(["run", "--run-id", &id, "--out", "out"]).args([
@@ -806,7 +806,7 @@ fn a_respawn_works_after_the_executable_was_replaced_on_disk() {
     let plan = out.join("islands/plan.json");
     let workers = processes_with(&[&plan.to_string_lossy(), "--island 1"]);
     assert_eq!(workers.len(), 1, "one worker for island 1: {workers:?}");
-    skyisles_tests::kill9(workers[0]);
+    crate::support::kill9(workers[0]);
     let done = coordinator.wait(RUN_TIMEOUT).expect_code(0);
     assert!(done.stderr.contains("respawning island 1"), "{}", done.stderr);
     let island = &read_json(&out.join("result.json"))["islands"][1];
@@ -1356,7 +1356,7 @@ fn a_run_folder_that_was_killed_or_changed_is_recognised_as_incomplete() {
     std::fs::write(out.join("history.csv"), format!("{history}0,ga,100000,99,true,NaN,1,1\n")).unwrap();
     run(sb.skyisles().args(["plot", "out"])).expect_code(2).stderr_has(&["incomplete run output", "history.csv"]);
     run(sb.skyisles().args(["evaluate", "--solution", "out/solution.json"])).expect_code(0);
-    std::fs::write(out.join("solution.json"), skyisles_tests::straight_solution_json(40, 0.5)).unwrap();
+    std::fs::write(out.join("solution.json"), crate::support::straight_solution_json(40, 0.5)).unwrap();
     run(sb.skyisles().args(["evaluate", "--solution", "out/solution.json"]))
         .expect_code(2)
         .stderr_has(&["--solution", "solution.json is not the file the run wrote"]);
@@ -1403,7 +1403,7 @@ exec "$2" run --run-id "$3" --out "$1/out" --islands ga:1 --max-generations 100 
     let mut cmd = Command::new("unshare");
     cmd.args(["-m", "--propagation", "private", "sh", "-c", script, "sh"])
         .arg(&disk)
-        .arg(skyisles_tests::bin("skyisles"))
+        .arg(crate::support::skyisles_bin())
         .arg(&id);
     Spawned::start(&mut cmd, sb.path(), "tiny").wait(RUN_TIMEOUT).expect_code(1).stderr_has(&[
         "island 0 lost: its worker died: cannot write",
@@ -1456,7 +1456,7 @@ exit $rc"#;
     let mut cmd = Command::new("unshare");
     cmd.args(["-m", "--propagation", "private", "sh", "-c", script, "sh"])
         .arg(&disk)
-        .arg(skyisles_tests::bin("skyisles"))
+        .arg(crate::support::skyisles_bin())
         .arg(&id)
         .arg(&copy);
     let done = Spawned::start(&mut cmd, sb.path(), "full").wait(RUN_TIMEOUT).expect_code(1);
@@ -1536,7 +1536,7 @@ fn constraint_handling_and_repair_are_flags() {
 fn a_default_run_at_30_dbw_is_feasible_and_near_bcd() {
     let sb = Sandbox::new();
     let power = ["--set", "power.p_wpt_w=30 dBW"];
-    let summary = |done: skyisles_tests::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
+    let summary = |done: crate::support::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
     let bcd = summary(
         run(sb.skyisles().args(["run", "--algorithm", "bcd", "--json", "--out", "bcd"]).args(power)).expect_code(0),
     );
@@ -1569,7 +1569,7 @@ fn a_default_run_at_30_dbw_is_feasible_and_near_bcd() {
 #[test]
 fn bcd_tran_is_tran_s_scheme_below_ours() {
     let sb = Sandbox::new();
-    let summary = |done: skyisles_tests::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
+    let summary = |done: crate::support::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
     let ours =
         summary(run(sb.skyisles().args(["run", "--algorithm", "bcd", "--json", "--out", "ours"])).expect_code(0));
     let tran =
@@ -1600,7 +1600,7 @@ fn bcd_tran_is_tran_s_scheme_below_ours() {
 #[test]
 fn multistart_is_reproducible_and_keeps_its_best_start() {
     let sb = Sandbox::new();
-    let summary = |done: skyisles_tests::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
+    let summary = |done: crate::support::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
     let flags = ["run", "--algorithm", "multistart", "--starts", "3", "--seed", "4", "--json", "--out"];
     let a = summary(run(sb.skyisles().args(flags).arg("a")).expect_code(0));
     let b = summary(run(sb.skyisles().args(flags).arg("b")).expect_code(0));
@@ -1643,7 +1643,7 @@ fn multistart_is_reproducible_and_keeps_its_best_start() {
 #[test]
 fn a_sync_memetic_run_is_reproducible_and_climbs_to_bcd_s_level() {
     let sb = Sandbox::new();
-    let summary = |done: skyisles_tests::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
+    let summary = |done: crate::support::Finished| -> Value { serde_json::from_str(&done.stdout).expect("JSON") };
     let bcd = summary(run(sb.skyisles().args(["run", "--algorithm", "bcd", "--json", "--out", "bcd"])).expect_code(0));
     let id = run_id("memetic");
     let flags =

@@ -4,7 +4,7 @@
 //! shard values exit 2.
 
 use crate::experiment::{TINY, csv_rows, read};
-use skyisles_tests::{Sandbox, Spawned, run};
+use crate::support::{Sandbox, Spawned, run};
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::time::Duration;
@@ -153,7 +153,7 @@ fn the_list_is_stable_and_names_what_each_task_runs() {
     sb.write("many.toml", &TINY.replace("seeds = 2", "seeds = 1000"));
     let mut cmd = std::process::Command::new("bash");
     cmd.arg("-c").arg("set -o pipefail; \"$0\" experiment many.toml --list | head -n 1");
-    cmd.arg(skyisles_tests::bin("skyisles")).current_dir(sb.path());
+    cmd.arg(crate::support::skyisles_bin()).current_dir(sb.path());
     let head = run(&mut cmd);
     assert_eq!(head.code, Some(0), "{}", head.stderr);
     assert_eq!(head.stdout, format!("{}\n", all[0]));

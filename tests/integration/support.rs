@@ -1,9 +1,9 @@
-//! Support for the end-to-end tests: locating the real binaries, running them in a
-//! directory of the test's own, and checking their exit status and output.
+//! Support for the end-to-end tests: the real `skyisles` executable, run in a directory
+//! of the test's own, and its exit status and output checked.
 //!
-//! The binaries are built by `cargo test` itself (the coordinator and worker packages
-//! each have an integration test, which makes cargo build their executables) into the
-//! same target directory as this test binary.
+//! These tests are the `skyisles` package's integration tests (coordinator/Cargo.toml
+//! points at this folder), so cargo builds the executable before them and names it in
+//! `CARGO_BIN_EXE_skyisles`.
 
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -19,18 +19,14 @@ pub const MEMORY_LIMIT: u64 = 512 << 20;
 /// How long a program run with [`Sandbox::run_bounded`] may take.
 pub const BOUNDED_TIMEOUT: Duration = Duration::from_secs(20);
 
-/// The directory holding the workspace's executables for this build profile.
-pub fn bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    // target/<profile>/deps/<test binary>
-    exe.parent().and_then(Path::parent).expect("target/<profile>").to_path_buf()
+/// The `skyisles` executable of this build.
+pub fn skyisles_bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_skyisles"))
 }
 
-/// The path of a workspace executable, e.g. `skyisles` or `skyisles-worker`.
-pub fn bin(name: &str) -> PathBuf {
-    let path = bin_dir().join(name);
-    assert!(path.exists(), "{} is missing: run the tests with `cargo test --workspace`", path.display());
-    path
+/// The directory holding [`skyisles_bin`] (what a unit file's `/usr/local/bin` becomes).
+pub fn bin_dir() -> PathBuf {
+    skyisles_bin().parent().expect("the executable's directory").to_path_buf()
 }
 
 /// The environment variables `skyisles experiment` takes its shard from (a test run
@@ -70,7 +66,7 @@ impl Sandbox {
     /// A `skyisles` command running in the sandbox, with none of the variables that
     /// select an experiment shard (tests that want them set them).
     pub fn skyisles(&self) -> Command {
-        let mut c = Command::new(bin("skyisles"));
+        let mut c = Command::new(skyisles_bin());
         c.current_dir(self.path()).env("NO_COLOR", "1").env_remove("RUST_LOG");
         for v in SHARD_VARIABLES {
             c.env_remove(v);

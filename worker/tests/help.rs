@@ -1,6 +1,4 @@
 //! The binary starts, documents its flags and refuses a missing plan with exit code 2.
-//! (This test also makes `cargo test` build the `skyisles-worker` executable for the
-//! workspace's end-to-end tests in `tests/`.)
 
 use std::process::Command;
 

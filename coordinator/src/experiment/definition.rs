@@ -423,6 +423,8 @@ struct ExperimentFile {
     #[serde(default)]
     kind: Kind,
     #[serde(default)]
+    of_seed: bool,
+    #[serde(default)]
     scenario: ScenarioSpec,
     sweep: Option<Sweep>,
     #[serde(default)]
@@ -444,6 +446,10 @@ pub struct Experiment {
     pub title: String,
     /// Plain sweep or trajectory figure.
     pub kind: Kind,
+    /// Whether it reproduces a figure of the seed (`of_seed = true`): its claims are the
+    /// seed's, and the report is the seed's reproduction. Any other experiment's claims
+    /// are its author's.
+    pub of_seed: bool,
     /// The base scenario.
     pub scenario: ScenarioSpec,
     /// The swept key.
@@ -613,6 +619,7 @@ fn check(file: &Path, f: ExperimentFile, profile_name: &str) -> anyhow::Result<E
         title: f.title.unwrap_or_else(|| id.clone()),
         id,
         kind: f.kind,
+        of_seed: f.of_seed,
         scenario: f.scenario,
         sweep,
         methods: f.methods,

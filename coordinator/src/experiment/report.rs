@@ -88,10 +88,7 @@ pub fn section(
         let _ = writeln!(s, "{line}\n");
     }
     if !verdicts.is_empty() {
-        // A claim beyond the seed says so in its text: an experiment of such claims alone
-        // is not the seed's.
-        let of_seed = verdicts.iter().any(|v| !v.text.starts_with("(not in the seed)"));
-        let _ = writeln!(s, "{}\n", if of_seed { "Claims of the seed:" } else { "Claims (not in the seed):" });
+        let _ = writeln!(s, "{}\n", if experiment.of_seed { "Claims of the seed:" } else { "Claims:" });
         for v in verdicts {
             let _ = write!(s, "- **{}** — {}: {}", v.status.word(), v.text, v.evidence);
             if let Some((status, evidence)) = &v.against_ours {

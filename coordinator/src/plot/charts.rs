@@ -183,6 +183,11 @@ where
     root.fill(&WHITE).map_err(pe)?;
     let mut builder = ChartBuilder::on(root);
     builder.caption(title, ("sans-serif", 24)).margin(16).x_label_area_size(50).y_label_area_size(80);
+    // A band above the data as tall as the legend, which sits in it: it covers no point.
+    let plot_px = (f64::from(root.dim_in_pixel().1) - 24.0 - 2.0 * 16.0 - 50.0 - 12.0).max(100.0);
+    let band = ((series.len() as f64 * 21.0 + 24.0) / plot_px).min(0.6);
+    let grow = |lo: f64, hi: f64| hi + (hi - lo) * band / (1.0 - band);
+    let y1 = if log_y { 10f64.powf(grow(y0.log10(), y1.log10())) } else { grow(y0, y1) };
     macro_rules! body {
         ($chart:ident) => {{
             $chart
@@ -206,7 +211,31 @@ where
                     .map_err(pe)?
                     .label(s.label.clone())
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2)));
-                $chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(pe)?;
+                // Each series its own shape, the earlier ones larger: a line drawn over
+                // another leaves the other's markers showing around its own.
+                // (circle, triangle, square, diamond; filled).
+                // At most about 30 markers a series (a history of thousands of rows would
+                // be a band of them), the last point always.
+                let (r, fill) = (4 + (series.len() - 1 - i).min(3) as i32, color.filled());
+                let every = pts.len().div_ceil(30).max(1);
+                let pts: Vec<(f64, f64)> = pts
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| j % every == 0 || j + 1 == pts.len())
+                    .map(|(_, &p)| p)
+                    .collect();
+                match i % 4 {
+                    0 => $chart.draw_series(pts.iter().map(|&p| Circle::new(p, r, fill))),
+                    1 => $chart.draw_series(pts.iter().map(|&p| TriangleMarker::new(p, r + 1, fill))),
+                    2 => $chart.draw_series(
+                        pts.iter()
+                            .map(|&p| EmptyElement::at(p) + Rectangle::new([(1 - r, 1 - r), (r - 1, r - 1)], fill)),
+                    ),
+                    _ => $chart.draw_series(pts.iter().map(|&p| {
+                        EmptyElement::at(p) + Polygon::new(vec![(0, -r - 1), (r + 1, 0), (0, r + 1), (-r - 1, 0)], fill)
+                    })),
+                }
+                .map_err(pe)?;
                 let cap = dodge * 0.8;
                 for p in s.points.iter().filter(|p| p.1.is_finite() && p.2.is_finite() && p.3.is_finite()) {
                     let x = p.0 + off;
@@ -231,13 +260,33 @@ where
         }};
     }
     if log_y {
-        let mut chart = builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(pe)?;
+        let ticks = log_ticks(y0, y1);
+        let mut chart = builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale().with_key_points(ticks)).map_err(pe)?;
         body!(chart);
     } else {
         let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1).map_err(pe)?;
         body!(chart);
     }
     Ok(())
+}
+
+/// The 1, 2, 5 of every decade within [lo, hi] (the powers of ten alone beyond four
+/// decades; the two ends when no such point falls inside): a log axis labelled more
+/// densely than at its powers of ten, and never with fewer than two labels.
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let mut ticks = Vec::new();
+    if lo > 0.0 && hi > lo && (hi / lo).is_finite() {
+        let steps: &[f64] = if hi / lo > 1e4 { &[1.0] } else { &[1.0, 2.0, 5.0] };
+        let mut decade = 10f64.powf(lo.log10().floor());
+        while decade <= hi && ticks.len() < 64 {
+            ticks.extend(steps.iter().map(|m| m * decade).filter(|&v| v >= lo && v <= hi));
+            decade *= 10.0;
+        }
+    }
+    if ticks.len() < 2 {
+        ticks = vec![lo, hi];
+    }
+    ticks
 }
 
 /// An axis tick label: at most three decimals, trailing zeros dropped (a log axis
@@ -437,6 +486,15 @@ where
         .max_light_lines(3)
         .draw()
         .map_err(pe)?;
+    // The axes' names, beyond their ends (plotters' 3D axes have no descriptions).
+    let font = || ("sans-serif", 14).into_font().color(&RGBColor(90, 90, 90));
+    chart
+        .draw_series([
+            Text::new("x [m]".to_string(), (xm, 0.0, y1 + 0.2 * (y1 - y0)), font()),
+            Text::new("y [m]".to_string(), (x1 + 0.08 * (x1 - x0), 0.0, ym), font()),
+            Text::new("altitude [m]".to_string(), (x0, z1 * 1.08, y0), font()),
+        ])
+        .map_err(pe)?;
     chart
         .draw_series([PathElement::new(
             wp.iter().map(|p| (p[0], h, p[1])).collect::<Vec<_>>(),
@@ -463,7 +521,9 @@ where
             .map_err(pe)?;
     }
 
-    // δ per slot, with the distances on a second axis.
+    // δ per slot, with the distances on a second axis; the bars reach 1, the distances
+    // their largest value at 1 on their axis, and the legend sits in the band above.
+    const HEADROOM: f64 = 1.4;
     let dmax = report.slots.d_su_m.iter().chain(&report.slots.d_du_m).copied().fold(0.0f64, f64::max) * 1.1;
     let mut chart = ChartBuilder::on(&bottom)
         .caption("Time splitting per slot: transmit δ_i (red), harvest 1 − δ_i (blue)", ("sans-serif", 15))
@@ -471,14 +531,15 @@ where
         .x_label_area_size(40)
         .y_label_area_size(50)
         .right_y_label_area_size(60)
-        .build_cartesian_2d(0.5..(n as f64 + 0.5), 0.0..1.0)
+        .build_cartesian_2d(0.5..(n as f64 + 0.5), 0.0..HEADROOM)
         .map_err(pe)?
-        .set_secondary_coord(0.5..(n as f64 + 0.5), 0.0..dmax.max(1.0));
+        .set_secondary_coord(0.5..(n as f64 + 0.5), 0.0..dmax.max(1.0) * HEADROOM);
     chart
         .configure_mesh()
         .x_desc("slot i")
         .y_desc("fraction of the slot")
         .x_label_formatter(&|x| format!("{}", x.round() as i64))
+        .y_label_formatter(&|v| if *v <= 1.0 + 1e-9 { tick(*v) } else { String::new() })
         .label_style(("sans-serif", 13))
         .axis_desc_style(("sans-serif", 15))
         .disable_x_mesh()
@@ -536,6 +597,19 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_log_axis_gets_one_two_five_ticks_and_never_fewer_than_two() {
+        let close =
+            |a: &[f64], b: &[f64]| a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * y);
+        let t = log_ticks(0.007, 2.3);
+        assert!(close(&t, &[0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0]), "{t:?}");
+        let t = log_ticks(1e-6, 4000.0);
+        assert!(close(&t, &[1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0, 1000.0]), "{t:?}");
+        // Within one decade, between 1, 2 and 5: the ends.
+        assert_eq!(log_ticks(2.5, 4.5), vec![2.5, 4.5]);
+        assert_eq!(log_ticks(0.0, 1.0), vec![0.0, 1.0]);
+    }
 
     #[test]
     fn a_line_chart_has_its_series_and_text() {

@@ -90,18 +90,46 @@ impl Display {
         }
     }
 
-    /// Removes the display.
+    /// Stops the display, its last frame left on the terminal (each island's last line
+    /// stays above the run's summary).
     pub fn finish(&self) {
         if let Some(h) = &self.header {
-            h.finish_and_clear();
+            h.finish();
         }
         for l in &self.lines {
-            l.finish_and_clear();
-        }
-        if let Some(m) = &self.multi {
-            let _ = m.clear();
+            l.finish();
         }
     }
+}
+
+/// `text`'s lines wrapped at spaces to `width` visible columns (escape codes take none),
+/// the continuations indented by four: a terminal would break them mid-word. A word
+/// longer than a line stays whole.
+fn wrap(text: &str, width: usize) -> String {
+    const INDENT: &str = "    ";
+    let mut out = String::with_capacity(text.len() + 16);
+    for (k, line) in text.split('\n').enumerate() {
+        if k > 0 {
+            out.push('\n');
+        }
+        let mut used = 0;
+        for (j, word) in line.split(' ').enumerate() {
+            let w = console::measure_text_width(word);
+            if j > 0 {
+                if used > INDENT.len() && used + 1 + w > width {
+                    out.push('\n');
+                    out.push_str(INDENT);
+                    used = INDENT.len();
+                } else {
+                    out.push(' ');
+                    used += 1;
+                }
+            }
+            out.push_str(word);
+            used += w;
+        }
+    }
+    out
 }
 
 /// A log line's writer: collects the line, then prints it above the display.
@@ -123,7 +151,14 @@ impl Write for LogWriter {
 
 impl Drop for LogWriter {
     fn drop(&mut self) {
-        let buf = std::mem::take(&mut self.buf);
+        let mut buf = std::mem::take(&mut self.buf);
+        // On a terminal (the display's), lines wrap at its width between words.
+        if self.multi.is_some()
+            && let Some((_, cols)) = console::Term::stderr().size_checked()
+            && let Ok(text) = std::str::from_utf8(&buf)
+        {
+            buf = wrap(text, usize::from(cols).max(40)).into_bytes();
+        }
         let print = || {
             let _ = std::io::stderr().write_all(&buf);
         };
@@ -131,5 +166,30 @@ impl Drop for LogWriter {
             Some(m) => m.suspend(print),
             None => print(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::wrap;
+
+    #[test]
+    fn log_lines_wrap_between_words_and_escape_codes_take_no_width() {
+        let line = "INFO run finished mbit=73.060016 feasible=true \x1b[2mstop=\x1b[0m\"stagnation\" generations=230\n";
+        let wrapped = wrap(line, 30);
+        let lines: Vec<&str> = wrapped.lines().collect();
+        assert!(lines.len() >= 3, "{wrapped:?}");
+        for l in &lines {
+            assert!(console::measure_text_width(l) <= 30, "{l:?} in {wrapped:?}");
+        }
+        assert!(lines[1..].iter().all(|l| l.starts_with("    ")), "{wrapped:?}");
+        // Nothing lost or reordered: the words are the line's.
+        let words = |s: &str| s.split_whitespace().map(str::to_string).collect::<Vec<_>>();
+        assert_eq!(words(&wrapped), words(line));
+        assert!(wrapped.ends_with('\n'));
+        // A short line, and a word wider than the line, stay as they are.
+        assert_eq!(wrap("short\n", 30), "short\n");
+        let long = "x".repeat(50);
+        assert_eq!(wrap(&long, 30), long);
     }
 }
