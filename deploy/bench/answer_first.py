@@ -26,7 +26,12 @@ POINTS = {
     "T40": ["--set", "time.flight_s=40"],
     "T80": ["--set", "time.flight_s=80"],
     "T140": ["--set", "time.flight_s=140"],
+    # Keep-out zones (docs/model.md §14), not in the default list: --points ko10-2-3 ...
+    "ko10-2-3": ["--set", "geometry.keep_out=[{center = [10, 2], radius_m = 3}]"],
+    "ko9-2-2.5": ["--set", "geometry.keep_out=[{center = [9, 2], radius_m = 2.5}]"],
+    "ko10-1-4": ["--set", "geometry.keep_out=[{center = [10, 1], radius_m = 4}]"],
 }
+DEFAULT_POINTS = ["seed", "30dBW", "34dBW", "T40", "T80", "T140"]
 
 
 def run(binary, out, args):
@@ -54,7 +59,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--bin", default="target/release/skyisles")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
-    parser.add_argument("--points", nargs="+", default=list(POINTS), choices=list(POINTS))
+    parser.add_argument("--points", nargs="+", default=DEFAULT_POINTS, choices=list(POINTS))
     parser.add_argument("--out", default="/tmp/skyisles-answer-first")
     a = parser.parse_args()
     print("| point | BCD wall s | default wall s | ratio | time_to_bcd s | time_to_bcd / BCD wall | "

@@ -598,8 +598,8 @@ def optimize(
     brought nothing). ``polish`` runs the command's final BCD polish.
 
     The GIL is released while the islands run. ``callback(progress)`` is called from
-    this thread for every generation of the run (with ``sync=True``: every epoch, each
-    ``migration_interval`` generations), in order, as a :class:`Progress`, and once
+    this thread for every generation of the run (with ``sync=True``, once every island
+    has ended it), in order, as a :class:`Progress`, and once
     more at the end with the result's numbers (``final`` True); returning True stops
     the run (it is not called again until the end). Ctrl-C stops it too; either
     way the best so far is returned with ``interrupted`` set.

@@ -192,8 +192,8 @@ def test_pythons_defaults_are_the_commands_but_the_documented_sync_and_runtime()
 
 
 def test_a_callback_sees_every_generation_then_the_final_state_and_can_stop_the_run():
-    # Asynchronous runs: every generation; synchronous ones: every epoch.
-    for sync, step in ((False, 1), (True, 10)):
+    # Every generation, whether the run is synchronous (migration at epochs of 10) or not.
+    for sync in (False, True):
         seen = []
 
         def callback(p):
@@ -210,7 +210,11 @@ def test_a_callback_sees_every_generation_then_the_final_state_and_can_stop_the_
             r.generations, r.delivered_mbit, r.feasible, r.evaluations)
         generations = [p.generation for p in running]
         # In order, none left out, none after the one that stopped the run.
-        assert generations == list(range(generations[0], 51, step)), (sync, generations)
+        assert generations == list(range(generations[0], 51)), (sync, generations)
+        assert generations[0] <= 2, (sync, generations)
+        # The history has the same rows as the callback saw, up to the polish's.
+        history = np.asarray(r.history["generation"])
+        assert list(history[: len(generations)]) == generations, (sync, history)
 
 
 def test_a_callback_that_raises_stops_the_run_and_its_error_is_raised():

@@ -12,6 +12,7 @@
 //! global best of that epoch, and every island stops at that same epoch. Asynchronous
 //! migration never waits for a neighbour; the stop criteria follow the slowest island.
 
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
@@ -174,6 +175,9 @@ struct BoardState {
     failed: bool,
     /// What [`ArchipelagoOutcome::trace`] returns.
     trace: Vec<Glimpse>,
+    /// Synchronous runs: the generations inside an epoch that some but not every island
+    /// has reached, with how many have, their evaluations and their best.
+    between: BTreeMap<u64, (usize, u64, Score)>,
 }
 
 impl Board {
@@ -206,6 +210,36 @@ impl Board {
             self.watch.record(glimpse);
         }
         *self.watch.glimpse.lock().unwrap_or_else(|poisoned| poisoned.into_inner()) = glimpse;
+    }
+
+    /// A synchronous run's island ended a generation inside an epoch (its end is
+    /// [`Board::post`]ed): once every island has, the run's best at that generation (no
+    /// stop is decided there) joins the trace, so a synchronous run's trace has every
+    /// generation as an asynchronous run's has.
+    fn between_epochs(&self, islands: usize, generation: u64, evaluations: u64, best: Score) {
+        let mut state = self.lock();
+        let entry = state.between.entry(generation).or_insert((0, 0, best));
+        entry.0 += 1;
+        entry.1 += evaluations;
+        if best.total_cmp(&entry.2).is_lt() {
+            entry.2 = best;
+        }
+        let (count, evaluations, best) = *entry;
+        if count < islands {
+            return;
+        }
+        state.between.remove(&generation);
+        let glimpse = Glimpse {
+            generation,
+            evaluations,
+            best: Some(best),
+            stopping: false,
+            time_s: self.started.elapsed().as_secs_f64(),
+        };
+        if state.trace.last().is_none_or(|last| last.generation < generation) {
+            state.trace.push(glimpse);
+            self.watch.record(glimpse);
+        }
     }
 
     fn fail(&self) {
@@ -292,19 +326,23 @@ impl Link for ChannelLink {
 struct BoardReporter {
     id: IslandId,
     sync: bool,
+    islands: usize,
     board: Arc<Board>,
 }
 
 impl Observer for BoardReporter {
     fn migrated(&mut self, view: &View<'_>) -> Result<(), LoopError> {
         let island = view.island;
+        let generation = island.generation();
+        let evaluations = island.evaluations();
         let epoch = match self.sync {
             false => None,
             true if view.migration.epoch_completed => Some(view.migration.epoch - 1),
-            true => return Ok(()),
+            true => {
+                self.board.between_epochs(self.islands, generation, evaluations, island.best_score());
+                return Ok(());
+            }
         };
-        let generation = island.generation();
-        let evaluations = island.evaluations();
         self.board.post(IslandReport { island: self.id, epoch, generation, evaluations, best: island.best_score() });
         Ok(())
     }
@@ -348,6 +386,7 @@ pub fn evolve_watched(
             tally: Tally::new(n, config.stop.clone(), migration.sync),
             failed: false,
             trace: Vec::new(),
+            between: BTreeMap::new(),
         }),
         started,
         watch: Arc::clone(watch),
@@ -382,7 +421,8 @@ pub fn evolve_watched(
                     max_generations,
                     MigrationStatus::default(),
                 );
-                let reporter = BoardReporter { id: id as IslandId, sync: migration.sync, board: Arc::clone(&board) };
+                let reporter =
+                    BoardReporter { id: id as IslandId, sync: migration.sync, islands: n, board: Arc::clone(&board) };
                 scope.spawn(move || {
                     let result = Executor::new(problem, island).migrate_with(migrator).observe(reporter).run();
                     if !matches!(&result, Ok(f) if f.ending == Ending::Requested) {
@@ -464,11 +504,14 @@ mod tests {
         assert_eq!(a.stop, StopReason::MaxGenerations { generations: 60 });
         assert_eq!(a.best, b.best);
         assert_eq!(a.islands, b.islands);
-        // One trace entry per decided epoch, the best never worse than before.
+        // One trace entry per generation (the epochs' ends decided ones), the best never
+        // worse than before; the stop decided at the last.
+        assert_eq!(a.trace.iter().map(|g| g.generation).collect::<Vec<_>>(), (1..=60).collect::<Vec<_>>());
         assert_eq!(
-            a.trace.iter().map(|g| g.generation).collect::<Vec<_>>(),
-            (1..=12).map(|e| 5 * e).collect::<Vec<_>>()
+            a.trace,
+            b.trace.iter().zip(&a.trace).map(|(b, a)| Glimpse { time_s: a.time_s, ..*b }).collect::<Vec<_>>()
         );
+        assert!(a.trace.iter().all(|g| g.stopping == (g.generation == 60)));
         assert!(a.trace.windows(2).all(|w| w[1].best.unwrap().value <= w[0].best.unwrap().value));
         assert_eq!(a.trace.last().and_then(|g| g.best).map(|s| s.value), Some(a.best.evaluation.fitness));
         for island in &a.islands {

@@ -1,6 +1,6 @@
 //! The coordinator's side of `--remote-islands`: the bridge to the other hosts
 //! ([`skyisles_bridge::Hub`]) and the command it prints for them. Builds without the
-//! `hosts` feature (the Python package's) have no bridge: their check refuses
+//! `hosts` feature (`--no-default-features`) have no bridge: their check refuses
 //! `remote_islands`, so the stand-in here is never reached.
 
 #[cfg(feature = "hosts")]
