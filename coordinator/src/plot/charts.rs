@@ -211,11 +211,10 @@ where
                     .map_err(pe)?
                     .label(s.label.clone())
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2)));
-                // Each series its own shape, the earlier ones larger: a line drawn over
-                // another leaves the other's markers showing around its own.
-                // (circle, triangle, square, diamond; filled).
-                // At most about 30 markers a series (a history of thousands of rows would
-                // be a band of them), the last point always.
+                // Each series its own shape (circle, triangle, square, diamond), the
+                // earlier ones larger: a line drawn over another leaves the other's
+                // markers showing around its own. At most about 30 markers a series (a
+                // history of thousands of rows would be a band of them), the last always.
                 let (r, fill) = (4 + (series.len() - 1 - i).min(3) as i32, color.filled());
                 let every = pts.len().div_ceil(30).max(1);
                 let pts: Vec<(f64, f64)> = pts
