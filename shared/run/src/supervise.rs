@@ -317,7 +317,6 @@ async fn supervise(
         files.push(crate::remote::join_token_path(&plan));
     }
     out.will_write(&files)?;
-    let plan_path = plan.write()?;
     let problem = plan.problem().map_err(|e| anyhow::anyhow!(e))?;
     let genome_len = problem.dimension();
     let n = plan.island_count();
@@ -337,6 +336,11 @@ async fn supervise(
         let mut progress = endpoint.progress_receiver(genome_len)?;
         let mut control = endpoint.control_sender(ControlState::default())?;
         let wake = endpoint.wake_listener()?;
+        // The plan appears only once the coordinator's ports exist: a worker started as
+        // soon as it appears (by hand, by a service manager) sends its ready report to a
+        // subscriber that is listening. Sent earlier it was lost, and an asynchronous
+        // island then waited for a start that waited for it, until the join timeout.
+        let plan_path = plan.write()?;
         let hub_events = Arc::new(tokio::sync::Notify::new());
         let hub = match &config.remote {
             Some(remote) => {
