@@ -183,11 +183,17 @@ impl StopTracker {
     /// When the stall rule would stop the run if nothing improves (elapsed time), once
     /// the generations it waits for are done.
     pub fn stall_due(&self, generation: u64) -> Option<Duration> {
-        let c = &self.criteria;
         let (_, at) = self.stall_reference?;
-        (c.stall > 0.0 && generation >= c.min_generations.max(STALL_MIN_GENERATIONS))
-            .then(|| Duration::try_from_secs_f64(at / (1.0 - c.stall)).ok())
+        self.stall_judges(generation)
+            .then(|| Duration::try_from_secs_f64(at / (1.0 - self.criteria.stall)).ok())
             .flatten()
+    }
+
+    /// Whether the stall rule is on and judges the run after `generation` generations
+    /// (from `min_generations` and [`STALL_MIN_GENERATIONS`] on).
+    fn stall_judges(&self, generation: u64) -> bool {
+        let c = &self.criteria;
+        c.stall > 0.0 && generation >= c.min_generations.max(STALL_MIN_GENERATIONS)
     }
 
     /// Records the state after `generation` completed generations (0 for the
@@ -242,8 +248,7 @@ impl StopTracker {
             return Some(StopReason::Stagnation { generations: since, last_improvement: last });
         }
         if let Some((_, at)) = self.stall_reference
-            && c.stall > 0.0
-            && generation >= STALL_MIN_GENERATIONS
+            && self.stall_judges(generation)
             && now > 0.0
             && now - at >= c.stall * now
         {
